@@ -1,0 +1,7 @@
+"""Safety constraints: each hands the solvers locks and inequalities (``ConstraintTerms``)."""
+
+from wbcf.constraints.constraint import Constraint, ConstraintTerms
+from wbcf.constraints.joint_limits import JointLimits
+from wbcf.constraints.torque_limits import TorqueLimits
+
+__all__ = ["Constraint", "ConstraintTerms", "JointLimits", "TorqueLimits"]

@@ -1,0 +1,155 @@
+"""Joint position and velocity limits."""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from wbcf.constraints.constraint import Array, Constraint, ConstraintTerms
+from wbcf.errors import ConfigurationError
+from wbcf.robot import Robot, as_vector
+from wbcf.tasks.task import Gains, TaskTerms, pd_reference
+
+
+class JointLimits(Constraint):
+    """Keep every joint inside its position and velocity limits.
+
+    Null-space solver (8.11-8.15): a joint that enters its activation zone (within ``margin``
+    of a limit) is locked by an attractor at the top level, a 1-D task with Jacobian row
+    :math:`e_i^T` pulling it back to the zone's boundary with a PD law with velocity
+    saturation; a joint faster than ``velocity_activation`` of its speed limit is damped back to
+    that speed. The rows are unilateral: the solver releases a row when the rest of the stack
+    would move the joint away from its limit anyway.
+
+    Stacked QP: bounds on q̈ that the next control step cannot violate:
+
+    .. math::
+
+        \\frac{-v_{max} - \\dot q}{\\Delta t} \\le \\ddot q \\le \\frac{v_{max} - \\dot q}{\\Delta t},
+        \\qquad
+        q + \\dot q \\Delta t + \\tfrac12 \\ddot q \\Delta t^2 \\in [q_{min}, q_{max}],
+        \\qquad
+        |\\dot q + \\ddot q \\Delta t| \\le \\sqrt{2 a_{max} d}
+
+    (d: distance to the limit left after the step, a_max: braking acceleration). The position
+    and braking bounds are clamped into the velocity bounds, so the box is never empty, even
+    when a start is on or past a limit.
+
+    Args:
+        q_min, q_max: position limits [rad] (default: the robot's).
+        v_max: velocity limits [rad/s] (default: the robot's).
+        margin: width of the activation zone [rad] (default: min(0.1, 10 % of the range)).
+        a_max: braking acceleration [rad/s²] for the QP bound (default per joint:
+            0.3 τ_max / M_ii at the neutral configuration).
+        kp, kd: gains of the lock attractor [1/s², 1/s]; lock_speed: its speed saturation [rad/s].
+        velocity_activation: fraction of v_max above which the null-space solver damps a joint.
+    """
+
+    def __init__(
+        self,
+        *,
+        q_min: npt.ArrayLike | None = None,
+        q_max: npt.ArrayLike | None = None,
+        v_max: npt.ArrayLike | None = None,
+        margin: float | npt.ArrayLike | None = None,
+        a_max: float | npt.ArrayLike | None = None,
+        kp: float = 400.0,
+        kd: float | None = None,
+        lock_speed: float | None = 1.0,
+        velocity_activation: float = 0.9,
+        name: str | None = None,
+    ) -> None:
+        super().__init__(name=name or "joint_limits")
+        self._given = {"q_min": q_min, "q_max": q_max, "v_max": v_max, "margin": margin, "a_max": a_max}
+        self.gains = Gains(kp, kd, lock_speed)
+        if not 0 < velocity_activation <= 1:
+            raise ConfigurationError(f"velocity_activation must be in (0, 1], got {velocity_activation}")
+        self.velocity_activation = velocity_activation
+        self._bound = False
+
+    def _vector(self, key: str, default: Array, n: int) -> Array:
+        value = self._given[key]
+        if value is None:
+            return default
+        array = np.broadcast_to(np.asarray(value, dtype=np.float64), (n,)).copy()
+        return as_vector(array, n, f"{self.name}: {key}")
+
+    def bind(self, robot: Robot) -> None:
+        n, limits = robot.nv, robot.limits
+        self.q_min = self._vector("q_min", limits.q_min, n)
+        self.q_max = self._vector("q_max", limits.q_max, n)
+        self.v_max = self._vector("v_max", limits.v_max, n)
+        if np.any(self.q_min >= self.q_max):
+            raise ConfigurationError(f"{self.name}: q_min must be below q_max for every joint")
+        span = np.where(np.isfinite(self.q_max - self.q_min), self.q_max - self.q_min, np.inf)
+        self.margin = self._vector("margin", np.minimum(0.1, 0.1 * span), n)
+        if np.any(self.margin < 0) or np.any(2 * self.margin >= span):
+            raise ConfigurationError(f"{self.name}: margin must be ≥ 0 and below half the range")
+        tau_max = np.where(np.isfinite(limits.tau_max), limits.tau_max, 1e3)
+        M0 = np.diag(robot.M) if robot.tick else np.ones(n)
+        self.a_max = self._vector("a_max", 0.3 * tau_max / np.maximum(M0, 1e-6), n)
+        if np.any(self.a_max <= 0):
+            raise ConfigurationError(f"{self.name}: a_max must be > 0")
+        self._eye = np.eye(n)
+        self._bound = True
+
+    # ------------------------------------------------------------------ QP bounds
+    def acceleration_bounds(self, q: Array, v: Array, dt: float) -> tuple[Array, Array]:
+        """Bounds on q̈ over one control period dt [s] (see the class docstring)."""
+        lo_v = (-self.v_max - v) / dt
+        hi_v = (self.v_max - v) / dt
+        q_next = q + v * dt
+        hi_p = 2.0 * (self.q_max - q_next) / dt**2
+        lo_p = 2.0 * (self.q_min - q_next) / dt**2
+        brake_hi = np.sqrt(2.0 * self.a_max * np.maximum(self.q_max - q_next, 0.0))
+        brake_lo = np.sqrt(2.0 * self.a_max * np.maximum(q_next - self.q_min, 0.0))
+        hi_b = (brake_hi - v) / dt
+        lo_b = (-brake_lo - v) / dt
+        upper = np.clip(np.minimum(hi_p, hi_b), lo_v, hi_v)
+        lower = np.clip(np.maximum(lo_p, lo_b), lo_v, hi_v)
+        lower = np.minimum(lower, upper)
+        return lower, upper
+
+    # ------------------------------------------------------------------ null-space locks
+    def _locks(self, q: Array, v: Array) -> TaskTerms | None:
+        over = q > self.q_max - self.margin
+        under = q < self.q_min + self.margin
+        fast = (np.abs(v) > self.velocity_activation * self.v_max) & ~over & ~under
+        active = np.flatnonzero(over | under | fast)
+        if active.size == 0:
+            return None
+        refs, errors, signs = [], [], []
+        for i in active:
+            if over[i] or under[i]:
+                boundary = self.q_max[i] - self.margin[i] if over[i] else self.q_min[i] + self.margin[i]
+                error = np.array([boundary - q[i]])
+                refs.append(float(pd_reference(error, v[i : i + 1], self.gains)[0]))
+                errors.append(float(error[0]))
+                signs.append(1.0 if over[i] else -1.0)
+            else:
+                sign = float(np.sign(v[i]))
+                allowed = sign * self.velocity_activation * self.v_max[i]
+                refs.append(-float(self.gains.kd) * (v[i] - allowed))  # type: ignore[arg-type]
+                errors.append(0.0)
+                signs.append(sign)
+        return TaskTerms(
+            name=self.name,
+            J=self._eye[active],
+            drift=np.zeros(active.size),
+            acc_ref=np.array(refs),
+            error=np.array(errors),
+            velocity=v[active].copy(),
+            weight=np.ones(active.size),
+            unilateral=np.array(signs),
+        )
+
+    def compute(self, robot: Robot, dt: float) -> ConstraintTerms:
+        if not self._bound:
+            self.bind(robot)
+        lower, upper = self.acceleration_bounds(robot.q, robot.v, dt)
+        return ConstraintTerms(
+            name=self.name, locks=self._locks(robot.q, robot.v), acc_lower=lower, acc_upper=upper
+        )
+
+
+__all__ = ["JointLimits"]

@@ -1,0 +1,208 @@
+"""Tasks on the placement of a frame: pose, position, orientation, or any subset of axes."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from wbcf.errors import ConfigurationError, ShapeError
+from wbcf.robot import Robot, as_vector
+from wbcf.tasks.task import Array, Gains, Task, TaskTerms, pd_reference, weights
+
+AXES: tuple[str, ...] = ("x", "y", "z", "rx", "ry", "rz")
+LINEAR_AXES = AXES[:3]
+ANGULAR_AXES = AXES[3:]
+
+
+def as_transform(target: pin.SE3 | npt.ArrayLike, what: str = "target") -> pin.SE3:
+    """A pin.SE3 from an SE3 or a 4×4 homogeneous matrix."""
+    if isinstance(target, pin.SE3):
+        return target.copy()
+    matrix = np.asarray(target, dtype=np.float64)
+    if matrix.shape != (4, 4):
+        raise ShapeError(f"{what}: expected a pin.SE3 or a 4×4 matrix, got shape {matrix.shape}")
+    if not np.all(np.isfinite(matrix)):
+        raise ShapeError(f"{what}: non-finite entries")
+    R = matrix[:3, :3]
+    if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+        raise ConfigurationError(f"{what}: the 3×3 block is not a rotation matrix")
+    return pin.SE3(R, matrix[:3, 3])
+
+
+class FrameTask(Task):
+    """Drive a frame to a target placement in the world frame, on any subset of its 6 axes.
+
+    The task quantity is the frame's placement; its error, in the world frame, is
+
+    .. math::
+
+        e = \\begin{bmatrix} p_d - p \\\\ \\log_3(R_d R^T) \\end{bmatrix}
+
+    and its Jacobian the world-aligned frame Jacobian (ė = −J q̇ at e = 0). With
+    ``axes_frame`` other than ``"world"``, error, Jacobian and drift are expressed in the
+    instantaneous axes of that frame (``"local"``: the controlled frame itself, ``"target"``:
+    the target frame, or any frame name) before the rows in ``axes`` are kept: the task then
+    regulates the world acceleration projected on those axes, Ω = R S Rᵀ (8.32).
+
+    Args:
+        frame: name of the controlled frame (a site, body or joint frame of the robot).
+        target: target placement of the frame in the world frame (pin.SE3 or 4×4); None holds
+            the placement the frame has the first time the task is computed.
+        axes: controlled axes, a subset of ``("x", "y", "z", "rx", "ry", "rz")``.
+        axes_frame: frame whose axes the selection refers to.
+        kp: stiffness [1/s²]; kd: damping [1/s] (default 2√kp).
+        max_linear_speed: saturation of the approach speed [m/s] (8.17), or None.
+        max_angular_speed: saturation of the approach rate [rad/s], or None.
+        weight: weight inside its level (scalar or per selected axis).
+        name: unique name in a stack (default ``"<kind>:<frame>"``).
+    """
+
+    kind = "frame"
+    default_axes: tuple[str, ...] = AXES
+
+    def __init__(
+        self,
+        frame: str,
+        target: pin.SE3 | npt.ArrayLike | None = None,
+        *,
+        axes: Sequence[str] | None = None,
+        axes_frame: str = "world",
+        kp: float = 100.0,
+        kd: float | None = None,
+        max_linear_speed: float | None = None,
+        max_angular_speed: float | None = None,
+        weight: float | Sequence[float] = 1.0,
+        name: str | None = None,
+    ) -> None:
+        self.frame = frame
+        axes = tuple(self.default_axes if axes is None else axes)
+        unknown = [a for a in axes if a not in AXES]
+        if unknown or not axes or len(set(axes)) != len(axes):
+            raise ConfigurationError(
+                f"axes {list(axes)!r}: each must be one of {list(AXES)}, once, at least one"
+            )
+        self.axes = tuple(a for a in AXES if a in axes)
+        self._rows = np.array([AXES.index(a) for a in self.axes])
+        self._linear = np.array([i for i, r in enumerate(self._rows) if r < 3], dtype=int)
+        self._angular = np.array([i for i, r in enumerate(self._rows) if r >= 3], dtype=int)
+        self.axes_frame = axes_frame
+        self.linear_gains = Gains(kp, kd, max_linear_speed)
+        self.angular_gains = Gains(kp, kd, max_angular_speed)
+        super().__init__(name=name, weight=weight)
+        self._weights = weights(weight, len(self.axes), f"task {self.name!r}")
+        self.target: pin.SE3 | None = None if target is None else as_transform(target)
+        self.target_velocity: Array | None = None
+        self.target_acceleration: Array | None = None
+        self._fid: int | None = None
+        self._axes_fid: int | None = None
+
+    def default_name(self) -> str:
+        return f"{self.kind}:{self.frame}"
+
+    # ------------------------------------------------------------------ targets
+    def set_target(self, target: pin.SE3 | npt.ArrayLike) -> None:
+        """Target placement of the frame in the world frame (pin.SE3 or 4×4)."""
+        self.target = as_transform(target, f"task {self.name!r} target")
+
+    def set_target_position(self, position: npt.ArrayLike) -> None:
+        """Target position of the frame origin in the world frame [m] (rotation kept)."""
+        p = as_vector(position, 3, f"task {self.name!r} target position")
+        rotation = np.eye(3) if self.target is None else self.target.rotation
+        self.target = pin.SE3(rotation, p)
+
+    def set_target_from_robot(self, robot: Robot) -> None:
+        """Hold the frame where it is now."""
+        self.target = robot.transform(self.frame).copy()
+
+    def set_target_motion(
+        self, velocity: npt.ArrayLike | None = None, acceleration: npt.ArrayLike | None = None
+    ) -> None:
+        """Feed-forward velocity [m/s; rad/s] and acceleration [m/s²; rad/s²] of the target,
+        world-aligned, 6-vectors (linear first), for trajectory tracking; None clears."""
+        self.target_velocity = (
+            None if velocity is None else as_vector(velocity, 6, f"task {self.name!r} target velocity")
+        )
+        self.target_acceleration = (
+            None
+            if acceleration is None
+            else as_vector(acceleration, 6, f"task {self.name!r} target acceleration")
+        )
+
+    # ------------------------------------------------------------------ terms
+    def bind(self, robot: Robot) -> None:
+        self._fid = robot.frame_id(self.frame)
+        if self.axes_frame not in ("world", "local", "target"):
+            self._axes_fid = robot.frame_id(self.axes_frame)
+
+    def _axes_rotation(self, robot: Robot, current: pin.SE3, target: pin.SE3) -> Array | None:
+        if self.axes_frame == "world":
+            return None
+        if self.axes_frame == "local":
+            return np.asarray(current.rotation)
+        if self.axes_frame == "target":
+            return np.asarray(target.rotation)
+        assert self._axes_fid is not None
+        return np.asarray(robot.transform(self._axes_fid).rotation)
+
+    def compute(self, robot: Robot) -> TaskTerms:
+        if self._fid is None:
+            self.bind(robot)
+        fid = self._fid
+        assert fid is not None
+        current = robot.transform(fid)
+        if self.target is None:
+            self.target = current.copy()
+        target = self.target
+        J = robot.jacobian(fid)
+        drift = robot.drift(fid)
+        error = np.empty(6)
+        error[:3] = target.translation - current.translation
+        error[3:] = pin.log3(target.rotation @ current.rotation.T)
+        feed_v, feed_a = self.target_velocity, self.target_acceleration
+        R = self._axes_rotation(robot, current, target)
+        if R is not None:
+            RT = R.T
+            J = np.vstack((RT @ J[:3], RT @ J[3:]))
+            drift = np.concatenate((RT @ drift[:3], RT @ drift[3:]))
+            error = np.concatenate((RT @ error[:3], RT @ error[3:]))
+            if feed_v is not None:
+                feed_v = np.concatenate((RT @ feed_v[:3], RT @ feed_v[3:]))
+            if feed_a is not None:
+                feed_a = np.concatenate((RT @ feed_a[:3], RT @ feed_a[3:]))
+        rows = self._rows
+        J = J[rows]
+        drift = drift[rows]
+        error = error[rows]
+        velocity = J @ robot.v
+        fv = None if feed_v is None else feed_v[rows]
+        fa = None if feed_a is None else feed_a[rows]
+        acc_ref = np.empty(len(rows))
+        for group, gains in ((self._linear, self.linear_gains), (self._angular, self.angular_gains)):
+            if group.size:
+                acc_ref[group] = pd_reference(
+                    error[group],
+                    velocity[group],
+                    gains,
+                    None if fv is None else fv[group],
+                    None if fa is None else fa[group],
+                )
+        return TaskTerms(
+            name=self.name,
+            J=J,
+            drift=drift,
+            acc_ref=acc_ref,
+            error=error,
+            velocity=velocity,
+            weight=self._weights,
+        )
+
+    def describe(self) -> str:
+        axes = "" if self.axes == self.default_axes else f", axes={''.join(self.axes)}"
+        frame = "" if self.axes_frame == "world" else f" in {self.axes_frame}"
+        return f"{type(self).__name__}({self.name!r}{axes}{frame}, kp={self.linear_gains.kp:g})"
+
+
+__all__ = ["ANGULAR_AXES", "AXES", "LINEAR_AXES", "FrameTask", "as_transform"]

@@ -1,0 +1,159 @@
+"""The task contract: every operational task hands the solvers a :class:`TaskTerms`.
+
+A task regulates a task-space quantity x(q) with Jacobian J (ẋ = J q̇). Each tick it reports
+
+* ``J``: the Jacobian (k × nv),
+* ``drift``: :math:`\\dot J \\dot q` (k),
+* ``acc_ref``: the reference acceleration ẍ* of a PD law with velocity saturation (8.16-8.17),
+* ``error``: x_d ⊖ x, the displacement that takes the current value to the target (k),
+
+so that the solvers ask for :math:`J \\ddot q + \\dot J \\dot q = \\ddot x^*`.
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from wbcf.errors import ConfigurationError
+from wbcf.robot import Robot
+
+Array = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class TaskTerms:
+    """What a task hands to the solvers for one tick.
+
+    Attributes:
+        name: the task's name (unique in a stack).
+        J: task Jacobian, shape (k, nv).
+        drift: :math:`\\dot J \\dot q`, shape (k,).
+        acc_ref: reference acceleration ẍ*, shape (k,).
+        error: x_d ⊖ x, shape (k,).
+        velocity: ẋ = J q̇, shape (k,).
+        weight: weight of each row inside its level, shape (k,).
+        force_selection: Ω_f of the hybrid force/motion law (8.9), shape (k, k), or None for a
+            pure motion task; Ω_m = I − Ω_f.
+        force_ref: f*, the force reference of the force-controlled directions, shape (k,).
+        unilateral: for constraint rows only: +1 / −1 per row if the row only holds the motion
+            back in that direction (a joint limit, an obstacle); None for a bilateral task.
+    """
+
+    name: str
+    J: Array
+    drift: Array
+    acc_ref: Array
+    error: Array
+    velocity: Array
+    weight: Array
+    force_selection: Array | None = None
+    force_ref: Array | None = None
+    unilateral: Array | None = None
+
+    @property
+    def dim(self) -> int:
+        return int(self.J.shape[0])
+
+    @property
+    def residual_ref(self) -> Array:
+        """The right-hand side the solvers regulate J q̈ to: ẍ* − J̇ q̇."""
+        return self.acc_ref - self.drift
+
+
+@dataclass
+class Gains:
+    """PD gains with velocity saturation (8.16-8.17).
+
+    .. math::
+
+        v_{des} = \\frac{k_p}{k_d}(x_d - x), \\quad
+        \\nu = \\min\\left(1, \\frac{v_{max}}{\\lVert v_{des} \\rVert}\\right), \\quad
+        \\ddot x^* = \\ddot x_d - k_d(\\dot x - \\dot x_d - \\nu\\, v_{des})
+
+    Attributes:
+        kp: stiffness [1/s²].
+        kd: damping [1/s]; defaults to critical damping 2√kp.
+        v_max: saturation of the commanded approach speed (in the task's units per second),
+            or None for no saturation.
+    """
+
+    kp: float = 100.0
+    kd: float | None = None
+    v_max: float | None = None
+
+    def __post_init__(self) -> None:
+        if not np.isfinite(self.kp) or self.kp < 0:
+            raise ConfigurationError(f"kp must be a finite number ≥ 0 [1/s²], got {self.kp}")
+        if self.kd is None:
+            self.kd = 2.0 * float(np.sqrt(self.kp))
+        if not np.isfinite(self.kd) or self.kd <= 0:
+            raise ConfigurationError(f"kd must be a finite number > 0 [1/s], got {self.kd}")
+        if self.v_max is not None and not self.v_max > 0:
+            raise ConfigurationError(f"v_max must be > 0, got {self.v_max}")
+
+
+def pd_reference(
+    error: Array,
+    velocity: Array,
+    gains: Gains,
+    target_velocity: Array | None = None,
+    target_acceleration: Array | None = None,
+) -> Array:
+    """Reference acceleration of the PD law with velocity saturation (8.16-8.17)."""
+    kd = float(gains.kd)  # type: ignore[arg-type]
+    v_des = (gains.kp / kd) * error
+    if gains.v_max is not None:
+        norm = float(np.sqrt(v_des @ v_des))
+        if norm > gains.v_max:
+            v_des = v_des * (gains.v_max / norm)
+    relative = velocity if target_velocity is None else velocity - target_velocity
+    acc = -kd * (relative - v_des)
+    if target_acceleration is not None:
+        acc = acc + target_acceleration
+    return acc
+
+
+def weights(weight: float | Sequence[float] | Array, dim: int, what: str) -> Array:
+    """A positive weight per row from a scalar or a vector."""
+    w = np.broadcast_to(np.asarray(weight, dtype=np.float64), (dim,)).copy()
+    if not np.all(np.isfinite(w)) or np.any(w <= 0):
+        raise ConfigurationError(f"{what}: weights must be finite and > 0, got {weight}")
+    return w
+
+
+class Task(abc.ABC):
+    """Base of every operational task: a name, a weight inside its level, and :meth:`compute`.
+
+    Args:
+        name: unique name in a stack; a default is derived from the task's type and frame.
+        weight: weight of the task's rows inside its level (scalar or one per row).
+    """
+
+    def __init__(self, *, name: str | None = None, weight: float | Sequence[float] = 1.0) -> None:
+        self.name = name or self.default_name()
+        self.weight = weight
+
+    def default_name(self) -> str:
+        return type(self).__name__
+
+    @abc.abstractmethod
+    def compute(self, robot: Robot) -> TaskTerms:
+        """The task's terms at the robot's current state (after ``robot.update``)."""
+
+    def bind(self, robot: Robot) -> None:  # noqa: B027 - optional hook
+        """Resolve names against a robot (called once when a stack meets a robot)."""
+
+    def describe(self) -> str:
+        """One line for the stack's repr."""
+        return f"{type(self).__name__}({self.name!r})"
+
+    def __repr__(self) -> str:
+        return self.describe()
+
+
+__all__ = ["Gains", "Task", "TaskTerms", "pd_reference", "weights"]

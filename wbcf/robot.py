@@ -1,0 +1,173 @@
+"""The controller's robot model: one pinocchio pass per control tick, shared by every task."""
+
+from __future__ import annotations
+
+import os
+
+import mujoco
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from wbcf.description import Description, JointLimits
+from wbcf.errors import FrameNotFound, JointNotFound, NonFiniteError, ShapeError, WbcfError
+
+Array = npt.NDArray[np.float64]
+
+_WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def _symmetric_from_upper(upper: Array, mask: npt.NDArray[np.bool_]) -> Array:
+    """Full symmetric matrix from pinocchio's upper-triangular M or M⁻¹ (mask: upper part)."""
+    return np.where(mask, upper, upper.T)
+
+
+def as_vector(value: npt.ArrayLike, size: int, what: str) -> Array:
+    """A finite float vector of the given size, or a ShapeError / NonFiniteError naming it."""
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(f"{what}: expected {size} numbers, got {value!r}") from exc
+    if array.shape != (size,):
+        raise ShapeError(f"{what}: expected shape ({size},), got shape {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise NonFiniteError(f"{what}: non-finite values at indices {np.flatnonzero(~np.isfinite(array)).tolist()}")
+    return array
+
+
+class Robot:
+    """Kinematics and dynamics of a fixed-base manipulator, updated once per control tick.
+
+    :meth:`update` runs one pinocchio pass and keeps everything the tasks read:
+
+    .. math::
+
+        M(q) \\ddot q + h(q, \\dot q) = \\tau, \\qquad h = C(q, \\dot q)\\dot q + g(q)
+
+    the mass matrix ``M`` and its inverse ``M_inv``, the bias ``h``, every frame's placement in
+    the world (= robot base) frame, the frame Jacobians and the drifts :math:`\\dot J \\dot q`.
+    Frame Jacobians are *world-aligned*: rows 0-2 map :math:`\\dot q` to the linear velocity of
+    the frame origin in the world frame [m/s], rows 3-5 to the frame's angular velocity in the
+    world frame [rad/s] (pinocchio's ``LOCAL_WORLD_ALIGNED``, MuJoCo's ``mj_jacSite``).
+
+    Args:
+        description: a :class:`~wbcf.description.Description`, or a robot name / MJCF path
+            (then ``tool`` may name a tool to attach).
+        tool: optional tool, used only when ``description`` is not a Description.
+    """
+
+    def __init__(
+        self,
+        description: Description | str | os.PathLike[str] | mujoco.MjSpec = "tx90",
+        tool: str | os.PathLike[str] | mujoco.MjSpec | None = None,
+    ) -> None:
+        if not isinstance(description, Description):
+            description = Description(description, tool=tool)
+        elif tool is not None:
+            raise WbcfError("pass the tool to the Description, not to Robot, when giving one")
+        self.description = description
+        self.model: pin.Model = description.pin_model
+        self.data: pin.Data = self.model.createData()
+        self.nq = int(self.model.nq)
+        self.nv = int(self.model.nv)
+        self.limits: JointLimits = description.limits
+        self.joint_names: list[str] = list(description.joint_names)
+        self._frame_names = [f.name for f in self.model.frames if f.name != "universe"]
+        self._zero = np.zeros(self.nv)
+        self._upper = np.triu(np.ones((self.nv, self.nv), dtype=bool))
+        self.q = pin.neutral(self.model)
+        self.v = np.zeros(self.nv)
+        self.M: Array = np.eye(self.nv)
+        self.M_inv: Array = np.eye(self.nv)
+        self.h: Array = np.zeros(self.nv)
+        self._jacobians: dict[int, Array] = {}
+        self._drifts: dict[int, Array] = {}
+        self.tick = 0
+        self.update(self.q, self.v)
+
+    # ------------------------------------------------------------------ names
+    @property
+    def frame_names(self) -> list[str]:
+        """Names of the frames (sites, bodies, joints) the tasks can refer to."""
+        return list(self._frame_names)
+
+    def frame_id(self, name: str) -> int:
+        """pinocchio id of a frame; raises FrameNotFound listing the valid names."""
+        if not isinstance(name, str) or not self.model.existFrame(name):
+            raise FrameNotFound(str(name), self._frame_names, where=f"robot {self.description.name!r}")
+        return int(self.model.getFrameId(name))
+
+    def joint_index(self, name: str) -> int:
+        """Index of a joint in q and v; raises JointNotFound listing the valid names."""
+        try:
+            return self.joint_names.index(name)
+        except ValueError:
+            raise JointNotFound(str(name), self.joint_names, where=f"robot {self.description.name!r}") from None
+
+    # ------------------------------------------------------------------ per tick
+    def update(self, q: npt.ArrayLike, v: npt.ArrayLike) -> None:
+        """Compute, once for this tick, everything the tasks and solvers read.
+
+        Args:
+            q: joint positions [rad or m], shape (nq,).
+            v: joint velocities [rad/s or m/s], shape (nv,).
+        """
+        q = as_vector(q, self.nq, "joint positions q")
+        v = as_vector(v, self.nv, "joint velocities v")
+        model, data = self.model, self.data
+        pin.computeAllTerms(model, data, q, v)
+        pin.forwardKinematics(model, data, q, v, self._zero)  # data.a: accelerations at q̈ = 0
+        pin.updateFramePlacements(model, data)
+        pin.computeMinverse(model, data, q)
+        self.q, self.v = q, v
+        self.M = _symmetric_from_upper(data.M, self._upper)
+        self.M_inv = _symmetric_from_upper(data.Minv, self._upper)
+        self.h = data.nle.copy()
+        self._jacobians.clear()
+        self._drifts.clear()
+        self.tick += 1
+
+    def transform(self, frame: str | int) -> pin.SE3:
+        """Placement of a frame in the world frame (maps frame coordinates to world)."""
+        fid = frame if isinstance(frame, int) else self.frame_id(frame)
+        return self.data.oMf[fid]
+
+    def position(self, frame: str | int) -> Array:
+        """Position of a frame's origin in the world frame [m]."""
+        return np.array(self.transform(frame).translation)
+
+    def rotation(self, frame: str | int) -> Array:
+        """Rotation matrix mapping frame coordinates to world coordinates."""
+        return np.array(self.transform(frame).rotation)
+
+    def jacobian(self, frame: str | int) -> Array:
+        """World-aligned 6×nv Jacobian of a frame (linear rows first), cached for the tick."""
+        fid = frame if isinstance(frame, int) else self.frame_id(frame)
+        J = self._jacobians.get(fid)
+        if J is None:
+            J = pin.getFrameJacobian(self.model, self.data, fid, _WORLD_ALIGNED)
+            self._jacobians[fid] = J
+        return J
+
+    def drift(self, frame: str | int) -> Array:
+        """:math:`\\dot J \\dot q` of a frame, world-aligned (classical acceleration at q̈ = 0).
+
+        Linear part [m/s²], angular part [rad/s²], cached for the tick.
+        """
+        fid = frame if isinstance(frame, int) else self.frame_id(frame)
+        a = self._drifts.get(fid)
+        if a is None:
+            a = pin.getFrameClassicalAcceleration(self.model, self.data, fid, _WORLD_ALIGNED).vector
+            self._drifts[fid] = a
+        return a
+
+    def frame_velocity(self, frame: str | int) -> Array:
+        """World-aligned velocity of a frame [m/s; rad/s] (= J v)."""
+        fid = frame if isinstance(frame, int) else self.frame_id(frame)
+        return pin.getFrameVelocity(self.model, self.data, fid, _WORLD_ALIGNED).vector
+
+    def __repr__(self) -> str:
+        return f"Robot({self.description.name!r}, nq={self.nq}, joints={self.joint_names})"
+
+
+__all__ = ["Robot", "as_vector"]

@@ -1,0 +1,765 @@
+"""The MuJoCo plant: joint-torque control of a :class:`~wbcf.Description` in simulation.
+
+The control period and the physics step are kept apart (dm_control's habit): every call to
+:meth:`MujocoPlant.step` holds one torque command for ``control_dt`` and advances the physics by
+``control_dt / physics_dt`` steps, and the constructor checks that one divides the other.
+
+Offscreen rendering (:class:`VideoRecorder`) needs an OpenGL backend chosen through the
+``MUJOCO_GL`` environment variable *before the first GL context is created*; MuJoCo reads the
+variable when it is first imported. :func:`ensure_offscreen_gl` picks one (EGL, else OSMesa),
+and is called by the recorder. Setting ``MUJOCO_GL=egl`` in the environment before Python starts
+is the most robust choice on a headless machine.
+"""
+
+from __future__ import annotations
+
+import importlib
+import logging
+import math
+import os
+import subprocess
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import mujoco
+import numpy as np
+import numpy.typing as npt
+
+from wbcf.description import Description
+from wbcf.errors import (
+    ConfigurationError,
+    FrameNotFound,
+    JointNotFound,
+    NonFiniteError,
+    NotFoundError,
+    ShapeError,
+    WbcfError,
+)
+
+logger = logging.getLogger(__name__)
+
+#: Relative tolerance on ``control_dt / physics_dt`` being an integer.
+DT_RELATIVE_TOLERANCE = 1e-9
+#: Torque clipping is logged at most once per this much simulated time [s].
+CLIP_WARNING_PERIOD = 1.0
+#: Name of the pseudo-frame "world" accepted by :meth:`MujocoPlant.wrench`.
+WORLD_FRAME = "world"
+
+StepHook = Callable[["MujocoPlant"], None]
+
+
+# ---------------------------------------------------------------------------------- OpenGL
+_OFFSCREEN_BACKENDS = ("egl", "osmesa")
+_GL_PACKAGES = {
+    "egl": "libegl1 libegl-mesa0 libopengl0 libgl1 libgl1-mesa-dri",
+    "osmesa": "libosmesa6",
+}
+_PROBE_SCRIPT = """
+import os, sys
+os.environ["MUJOCO_GL"] = sys.argv[1]
+import mujoco
+model = mujoco.MjModel.from_xml_string(
+    "<mujoco><worldbody><light pos='0 0 1'/><geom size='0.1'/></worldbody></mujoco>")
+data = mujoco.MjData(model)
+mujoco.mj_forward(model, data)
+with mujoco.Renderer(model, 16, 16) as renderer:
+    renderer.update_scene(data)
+    renderer.render()
+"""
+_chosen_gl: str | None = None
+
+
+def _probe_gl(backend: str) -> bool:
+    """Whether MuJoCo renders with ``backend``, tried in a fresh interpreter.
+
+    A separate process is needed: a backend that fails can leave PyOpenGL bound to its platform
+    (or, for OSMesa without libOSMesa, break ``import mujoco`` altogether).
+    """
+    env = dict(os.environ, MUJOCO_GL=backend)
+    env.pop("PYOPENGL_PLATFORM", None)
+    try:
+        result = subprocess.run(
+            [sys.executable, "-c", _PROBE_SCRIPT, backend],
+            env=env,
+            capture_output=True,
+            timeout=120,
+            check=False,
+        )
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+    if result.returncode != 0:
+        logger.debug("MUJOCO_GL=%s does not work: %s", backend, result.stderr.decode()[-400:])
+    return result.returncode == 0
+
+
+def _bind_gl(backend: str) -> None:
+    """Make an already imported ``mujoco`` create its GL contexts with ``backend``.
+
+    MuJoCo binds ``GLContext`` when it is first imported; if that happened before
+    ``MUJOCO_GL`` was set (``import wbcf`` imports mujoco), rebind it. This works as long as no
+    GL context exists yet and PyOpenGL is not loaded for another platform.
+    """
+    modules = [
+        sys.modules[name]
+        for name in ("mujoco.rendering.classic.gl_context", "mujoco.gl_context")
+        if name in sys.modules
+    ]
+    if not modules or getattr(modules[0], "_MUJOCO_GL", backend) == backend:
+        return
+    if backend not in _OFFSCREEN_BACKENDS:
+        return  # glfw, glx, ...: nothing to rebind offscreen
+    try:
+        context_class = importlib.import_module(f"mujoco.{backend}").GLContext
+    except ImportError as error:
+        raise ConfigurationError(
+            f"cannot switch MuJoCo to MUJOCO_GL={backend!r} after it was imported ({error}); "
+            f"set MUJOCO_GL={backend} in the environment before starting Python"
+        ) from error
+    for module in (*modules, mujoco):
+        module.GLContext = context_class  # type: ignore[attr-defined]
+
+
+def ensure_offscreen_gl() -> str:
+    """Pick an offscreen OpenGL backend for MuJoCo and return its name.
+
+    If ``MUJOCO_GL`` is set, it is respected. Otherwise EGL is tried, then OSMesa (software),
+    each in a short-lived subprocess, and the first that renders is written to
+    ``os.environ["MUJOCO_GL"]``. The choice must be made before the first GL context is
+    created (the first :class:`mujoco.Renderer`): MuJoCo reads ``MUJOCO_GL`` when imported, and
+    if it was imported earlier this function rebinds its context class. The result is cached
+    for the process.
+
+    Debian 12 packages: EGL needs ``libegl1 libegl-mesa0 libopengl0 libgl1 libgl1-mesa-dri``;
+    OSMesa needs ``libosmesa6``.
+
+    Returns:
+        The backend in use ("egl", "osmesa", or whatever ``MUJOCO_GL`` was set to).
+
+    Raises:
+        ConfigurationError: no backend works, or mujoco cannot be switched to it any more.
+    """
+    global _chosen_gl
+    if _chosen_gl is not None:
+        return _chosen_gl
+    backend = os.environ.get("MUJOCO_GL", "").strip().lower()
+    if not backend:
+        for candidate in _OFFSCREEN_BACKENDS:
+            if _probe_gl(candidate):
+                backend = candidate
+                break
+        else:
+            needed = "; ".join(f"{k}: apt-get install {v}" for k, v in _GL_PACKAGES.items())
+            raise ConfigurationError(
+                f"no offscreen OpenGL backend works for MuJoCo (tried MUJOCO_GL="
+                f"{' and '.join(_OFFSCREEN_BACKENDS)}); install the libraries ({needed})"
+            )
+        os.environ["MUJOCO_GL"] = backend
+        logger.info("offscreen rendering with MUJOCO_GL=%s", backend)
+    _bind_gl(backend)
+    _chosen_gl = backend
+    return backend
+
+
+def has_display() -> bool:
+    """Whether a graphical display is available ($DISPLAY or $WAYLAND_DISPLAY set)."""
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+# ---------------------------------------------------------------------------------- plant
+@dataclass(frozen=True)
+class PlantState:
+    """Joint state of the robot at one instant (read-only copies).
+
+    Attributes:
+        t: simulated time [s].
+        q: joint positions, in ``description.joint_names`` order [rad or m].
+        v: joint velocities, same order [rad/s or m/s].
+    """
+
+    t: float
+    q: npt.NDArray[np.float64]
+    v: npt.NDArray[np.float64]
+
+
+def _frozen(array: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    out = np.array(array, dtype=np.float64, copy=True)
+    out.setflags(write=False)
+    return out
+
+
+def _check_dt(control_dt: float, physics_dt: float) -> int:
+    """Number of physics steps per control period; raises if they do not divide."""
+    for name, value in (("control_dt", control_dt), ("physics_dt", physics_dt)):
+        if not (math.isfinite(value) and value > 0.0):
+            raise ConfigurationError(f"{name} must be finite and > 0 s, got {value!r}")
+    ratio = control_dt / physics_dt
+    n = max(1, round(ratio))
+    if ratio < 1.0 - DT_RELATIVE_TOLERANCE or abs(ratio - n) > DT_RELATIVE_TOLERANCE * ratio:
+        raise ConfigurationError(
+            f"control_dt={control_dt!r} s must be an integer multiple (>= 1) of "
+            f"physics_dt={physics_dt!r} s (ratio {ratio:.6g}); the nearest valid control_dt is "
+            f"{n * physics_dt!r} s ({n} x physics_dt)"
+        )
+    return n
+
+
+def _site_pose(
+    model: mujoco.MjModel, data: mujoco.MjData, frame: str
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """Position [m] and rotation (frame axes in world) of a site, or of the world frame."""
+    if frame == WORLD_FRAME:
+        return np.zeros(3), np.eye(3)
+    site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, frame)
+    if site < 0:
+        names = [WORLD_FRAME] + [model.site(i).name for i in range(model.nsite)]
+        raise FrameNotFound(frame, names, where="the plant's sites")
+    return data.site_xpos[site].copy(), data.site_xmat[site].reshape(3, 3).copy()
+
+
+class MujocoPlant:
+    """A robot description simulated in MuJoCo, driven by joint torques.
+
+    Robot joints are found by name (``description.joint_names``) in the compiled plant, so the
+    scene may add other bodies and joints. Each robot joint must be driven by exactly one
+    direct torque actuator (``<motor joint=...>``); the torque is
+    :math:`\\tau = \\text{gear} \\cdot \\text{gain} \\cdot u` and MuJoCo clips ``u`` to
+    ``ctrlrange`` and the joint torque to ``actuatorfrcrange``.
+
+    Args:
+        description: robot (+ tool) and scene to simulate.
+        control_dt: control period: each torque command is held this long [s].
+        physics_dt: physics step, written to ``model.opt.timestep`` [s]; must divide
+            ``control_dt`` (relative tolerance 1e-9).
+        render: open MuJoCo's passive viewer now and sync it after every step (needs a
+            display, see :meth:`viewer`). Headless (False) by default.
+        force_sensor: name of the wrist force sensor (may be absent if :meth:`wrench` is not
+            used).
+        torque_sensor: name of the wrist torque sensor, on the same site.
+
+    Attributes:
+        model: the compiled MuJoCo model (scene + robot + tool).
+        data: its MuJoCo data. After :meth:`step`, derived quantities (positions of bodies,
+            sensors, bias forces) belong to the last physics sub-step; call :meth:`forward` to
+            bring them to the current state.
+        n_substeps: physics steps per control period.
+        qpos_addresses: ``qpos`` index of each robot joint.
+        dof_addresses: ``qvel`` index of each robot joint.
+        actuator_ids: actuator driving each robot joint.
+        tau_applied: joint torques actually applied during the last step [N·m or N].
+        tau_clipped: per joint, whether the last command was clipped by the actuator limits.
+
+    Raises:
+        ConfigurationError: inconsistent periods, or a robot joint without (or with several, or
+            with a non-torque) actuator.
+        JointNotFound: a robot joint missing from the plant model.
+    """
+
+    def __init__(
+        self,
+        description: Description,
+        control_dt: float = 0.002,
+        physics_dt: float = 0.001,
+        render: bool = False,
+        force_sensor: str = "wrist_force",
+        torque_sensor: str = "wrist_torque",
+    ) -> None:
+        self.n_substeps = _check_dt(float(control_dt), float(physics_dt))
+        self.control_dt = float(control_dt)
+        self.physics_dt = float(physics_dt)
+        self.description = description
+        self.joint_names: list[str] = list(description.joint_names)
+        self.model: mujoco.MjModel = description.compile_plant()
+        self.model.opt.timestep = self.physics_dt
+        self.data = mujoco.MjData(self.model)
+        self._map_joints()
+        self._map_actuators()
+        self._map_sensors(force_sensor, torque_sensor)
+        n = len(self.joint_names)
+        self.tau_applied: npt.NDArray[np.float64] = np.zeros(n)
+        self.tau_clipped: npt.NDArray[np.bool_] = np.zeros(n, dtype=bool)
+        self._hooks: list[StepHook] = []
+        self._viewer: Any = None
+        self._stale = True
+        self._last_clip_warning = -math.inf
+        self.reset(self.model.qpos0[self.qpos_addresses])
+        if render:
+            self.viewer()
+
+    # ------------------------------------------------------------------ construction
+    def _map_joints(self) -> None:
+        m = self.model
+        allowed = {int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)}
+        ids = []
+        for name in self.joint_names:
+            j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
+            if j < 0:
+                raise JointNotFound(name, [m.joint(i).name for i in range(m.njnt)], "the plant")
+            if int(m.jnt_type[j]) not in allowed:
+                raise ConfigurationError(f"robot joint {name!r} is not a hinge or slide joint")
+            ids.append(j)
+        self.joint_ids = np.array(ids, dtype=int)
+        self.qpos_addresses = m.jnt_qposadr[self.joint_ids].astype(int)
+        self.dof_addresses = m.jnt_dofadr[self.joint_ids].astype(int)
+
+    def _map_actuators(self) -> None:
+        m = self.model
+        by_joint: dict[int, list[int]] = {int(j): [] for j in self.joint_ids}
+        for a in range(m.nu):
+            if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT:
+                j = int(m.actuator_trnid[a, 0])
+                if j in by_joint:
+                    by_joint[j].append(a)
+        actuators = []
+        for name, j in zip(self.joint_names, self.joint_ids, strict=True):
+            found = by_joint[int(j)]
+            if len(found) != 1:
+                names = [m.actuator(a).name for a in found]
+                raise ConfigurationError(
+                    f"robot joint {name!r} must be driven by exactly one motor, found "
+                    f"{len(found)}: {names}"
+                )
+            a = found[0]
+            direct = (
+                m.actuator_gaintype[a] == mujoco.mjtGain.mjGAIN_FIXED
+                and m.actuator_biastype[a] == mujoco.mjtBias.mjBIAS_NONE
+                and m.actuator_dyntype[a] == mujoco.mjtDyn.mjDYN_NONE
+            )
+            gain = float(m.actuator_gear[a, 0] * m.actuator_gainprm[a, 0])
+            if not direct or gain == 0.0:
+                raise ConfigurationError(
+                    f"actuator {m.actuator(a).name!r} of joint {name!r} is not a direct torque "
+                    "motor (<motor>: fixed gain, no bias, no dynamics, non-zero gear)"
+                )
+            actuators.append(a)
+        self.actuator_ids = np.array(actuators, dtype=int)
+        ids = self.actuator_ids
+        self._gear = m.actuator_gear[ids, 0].copy()
+        self._gain = m.actuator_gainprm[ids, 0].copy()
+        clamp = not (m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CLAMPCTRL)
+        self._ctrl_limited = m.actuator_ctrllimited[ids].astype(bool) & clamp
+        self._ctrl_range = m.actuator_ctrlrange[ids].copy()
+        self._force_limited = m.actuator_forcelimited[ids].astype(bool)
+        self._force_range = m.actuator_forcerange[ids].copy()
+        self._joint_limited = m.jnt_actfrclimited[self.joint_ids].astype(bool)
+        self._joint_range = m.jnt_actfrcrange[self.joint_ids].copy()
+
+    def _map_sensors(self, force_sensor: str, torque_sensor: str) -> None:
+        m = self.model
+        self._sensor_names = (force_sensor, torque_sensor)
+        self._force_adr = self._torque_adr = self._sensor_site = -1
+        ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, s) for s in self._sensor_names]
+        if min(ids) < 0:
+            return  # no wrist sensor: wrench() raises when called
+        f, t = ids
+        if (
+            m.sensor_type[f] != mujoco.mjtSensor.mjSENS_FORCE
+            or m.sensor_type[t] != mujoco.mjtSensor.mjSENS_TORQUE
+            or m.sensor_objid[f] != m.sensor_objid[t]
+        ):
+            raise ConfigurationError(
+                f"sensors {force_sensor!r} and {torque_sensor!r} must be a force and a torque "
+                "sensor on the same site"
+            )
+        self._force_adr, self._torque_adr = int(m.sensor_adr[f]), int(m.sensor_adr[t])
+        self._sensor_site = int(m.sensor_objid[f])
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def n_joints(self) -> int:
+        """Number of robot joints."""
+        return len(self.joint_names)
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s]."""
+        return float(self.data.time)
+
+    @property
+    def sensor_site(self) -> str:
+        """Name of the site the wrist force/torque sensor is mounted on."""
+        self._require_sensor()
+        return str(self.model.site(self._sensor_site).name)
+
+    def _vector(self, value: npt.ArrayLike, name: str) -> npt.NDArray[np.float64]:
+        array = np.asarray(value, dtype=np.float64)
+        if array.shape != (self.n_joints,):
+            raise ShapeError(
+                f"{name} must have shape ({self.n_joints},) (one per joint "
+                f"{self.joint_names}), got {array.shape}"
+            )
+        if not np.all(np.isfinite(array)):
+            raise NonFiniteError(f"{name} must be finite, got {array}")
+        return array
+
+    def _require_sensor(self) -> None:
+        if self._sensor_site < 0:
+            m = self.model
+            names = [m.sensor(i).name for i in range(m.nsensor)]
+            raise ConfigurationError(
+                f"the plant has no force/torque sensors {list(self._sensor_names)}; its "
+                f"sensors are: {names}"
+            )
+
+    def _applied_torque(self, tau: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        """The joint torque MuJoCo applies for the command ``tau`` (its clipping chain)."""
+        ctrl = tau / (self._gear * self._gain)
+        ctrl = np.where(
+            self._ctrl_limited,
+            np.clip(ctrl, self._ctrl_range[:, 0], self._ctrl_range[:, 1]),
+            ctrl,
+        )
+        force = self._gain * ctrl
+        force = np.where(
+            self._force_limited,
+            np.clip(force, self._force_range[:, 0], self._force_range[:, 1]),
+            force,
+        )
+        torque = self._gear * force
+        return np.where(
+            self._joint_limited,
+            np.clip(torque, self._joint_range[:, 0], self._joint_range[:, 1]),
+            torque,
+        )
+
+    # ------------------------------------------------------------------ simulation
+    def reset(self, q: npt.ArrayLike, v: npt.ArrayLike | None = None) -> PlantState:
+        """Reset the whole plant (time 0, scene at its default pose) and set the robot joints.
+
+        Args:
+            q: joint positions, in ``joint_names`` order [rad or m].
+            v: joint velocities [rad/s or m/s]; zero if omitted.
+
+        Returns:
+            The state after the reset.
+
+        Raises:
+            ShapeError: ``q`` or ``v`` of the wrong shape.
+            NonFiniteError: a NaN or infinite value.
+        """
+        q = self._vector(q, "q")
+        v = np.zeros(self.n_joints) if v is None else self._vector(v, "v")
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[self.qpos_addresses] = q
+        self.data.qvel[self.dof_addresses] = v
+        self.tau_applied = np.zeros(self.n_joints)
+        self.tau_clipped = np.zeros(self.n_joints, dtype=bool)
+        self._last_clip_warning = -math.inf
+        self._stale = True
+        self.forward()
+        return self.state()
+
+    def state(self) -> PlantState:
+        """The current joint state (copies)."""
+        d = self.data
+        return PlantState(
+            t=float(d.time),
+            q=_frozen(d.qpos[self.qpos_addresses]),
+            v=_frozen(d.qvel[self.dof_addresses]),
+        )
+
+    def forward(self) -> None:
+        """Recompute MuJoCo's derived quantities (kinematics, sensors, ...) for the current state.
+
+        Called by :meth:`wrench` and the recorder; it does not change the trajectory.
+        """
+        if self._stale:
+            mujoco.mj_forward(self.model, self.data)
+            self._stale = False
+
+    def step(self, tau: npt.ArrayLike) -> PlantState:
+        """Apply joint torques for one control period (zero-order hold) and return the state.
+
+        The command is held over ``n_substeps`` physics steps. Torques beyond the actuator
+        limits are clipped by MuJoCo; :attr:`tau_applied` and :attr:`tau_clipped` tell what was
+        applied, and clipping is logged (at most once per simulated second).
+
+        Args:
+            tau: joint torques, in ``joint_names`` order [N·m, or N for slide joints].
+
+        Returns:
+            The state at the end of the control period.
+
+        Raises:
+            ShapeError: ``tau`` not of shape ``(n_joints,)``.
+            NonFiniteError: ``tau`` has a NaN or an infinite value.
+            WbcfError: the simulation diverged (MuJoCo reported bad accelerations).
+        """
+        tau = self._vector(tau, "tau")
+        applied = self._applied_torque(tau)
+        self.tau_applied = applied
+        self.tau_clipped = np.abs(applied - tau) > 1e-12 * np.maximum(1.0, np.abs(tau))
+        if self.tau_clipped.any() and self.time - self._last_clip_warning >= CLIP_WARNING_PERIOD:
+            self._last_clip_warning = self.time
+            logger.warning(
+                "t=%.3f s: torque clipped on joints %s (asked %s, applied %s)",
+                self.time,
+                [n for n, c in zip(self.joint_names, self.tau_clipped, strict=True) if c],
+                tau[self.tau_clipped],
+                applied[self.tau_clipped],
+            )
+        bad = mujoco.mjtWarning.mjWARN_BADQACC
+        warnings_before = int(self.data.warning[bad].number)
+        self.data.ctrl[self.actuator_ids] = tau / (self._gear * self._gain)
+        mujoco.mj_step(self.model, self.data, nstep=self.n_substeps)
+        self._stale = True
+        if int(self.data.warning[bad].number) != warnings_before:
+            raise WbcfError(
+                f"simulation diverged before t={self.time:.4f} s (MuJoCo: bad acceleration, "
+                "state reset); reduce physics_dt or the commanded torques"
+            )
+        for hook in list(self._hooks):
+            hook(self)
+        if self._viewer is not None and self._viewer.is_running():
+            self._viewer.sync()
+        return self.state()
+
+    def add_step_hook(self, hook: StepHook) -> None:
+        """Call ``hook(plant)`` after every :meth:`step` (e.g. a :class:`VideoRecorder`)."""
+        self._hooks.append(hook)
+
+    def remove_step_hook(self, hook: StepHook) -> None:
+        """Stop calling ``hook`` after each step (no error if it was not registered)."""
+        if hook in self._hooks:
+            self._hooks.remove(hook)
+
+    # ------------------------------------------------------------------ sensing
+    def tool_weight(self) -> npt.NDArray[np.float64]:
+        """Static weight of everything below the sensor, as the sensor would read it.
+
+        The bodies of the subtree rooted at the sensor's body (``tool0`` and the tool) have mass
+        :math:`m` and centre of mass :math:`c` (MuJoCo's subtree mass and COM); their weight
+        pulls on the flange with :math:`f = m g` at :math:`c`.
+
+        Returns:
+            ``[force; torque]`` in the sensor site frame, torque about the site origin [N, N·m].
+        """
+        self._require_sensor()
+        self.forward()
+        m, d = self.model, self.data
+        body = int(m.site_bodyid[self._sensor_site])
+        R = d.site_xmat[self._sensor_site].reshape(3, 3)
+        arm = d.subtree_com[body] - d.site_xpos[self._sensor_site]
+        force = m.body_subtreemass[body] * m.opt.gravity
+        return np.concatenate([R.T @ force, R.T @ np.cross(arm, force)])
+
+    def wrench(
+        self, frame: str | None = None, gravity_compensated: bool = False
+    ) -> npt.NDArray[np.float64]:
+        """Reading of the wrist force/torque sensor, ``[force; torque]`` [N, N·m].
+
+        Sign convention (checked in tests/test_sim.py): the reading is the wrench that the
+        bodies below the sensor (``tool0``, the tool, and through it whatever pushes on the
+        tool) apply to the robot's flange (``link6``), like a real F/T sensor reporting the load
+        on its tool side. It is the *negative* of MuJoCo's ``force``/``torque`` sensordata,
+        which is the wrench the parent body (``link6``) applies to the sensor's body. A tool of
+        mass :math:`m` hanging at rest reads :math:`m g`, pointing down; an environment pushing
+        on the tool with a force :math:`F` adds :math:`+F` at rest. With
+        :math:`M \\ddot q + h = \\tau - J^T F_{ext}` (DESIGN.md, :math:`F_{ext}` applied by the
+        robot to the environment), the gravity-compensated static reading is
+        :math:`-F_{ext}`. In motion the reading also holds the tool's inertial forces.
+
+        Args:
+            frame: frame the wrench is expressed in. ``None``: the sensor site (``ft_sensor``
+                on the TX90): its axes, torque about its origin. A site name: force
+                and torque rotated into that site's axes and the torque taken about its origin,
+                :math:`\\tau_B = R_B^T (R_S \\tau_S + (p_S - p_B) \\times R_S f_S)`, with
+                :math:`R_X`, :math:`p_X` the rotation (site axes to world) and position of
+                site X in the world. ``"world"``: world axes, torque about the world origin.
+            gravity_compensated: subtract the static weight of the tool
+                (:meth:`tool_weight`), so a freely hanging tool at rest reads ≈ 0.
+
+        Returns:
+            The 6-vector ``[force; torque]`` in ``frame``.
+
+        Raises:
+            ConfigurationError: the plant has no wrist force/torque sensor.
+            FrameNotFound: ``frame`` is not a site of the plant (the message lists them).
+        """
+        self._require_sensor()
+        self.forward()
+        d = self.data
+        # MuJoCo's force/torque sensors give the wrench the parent (link6) applies to the
+        # sensor's body (tool0 and its subtree): negate it to get the one applied to the flange.
+        reading = -np.concatenate(
+            [
+                d.sensordata[self._force_adr : self._force_adr + 3],
+                d.sensordata[self._torque_adr : self._torque_adr + 3],
+            ]
+        )
+        if gravity_compensated:
+            reading = reading - self.tool_weight()
+        if frame is None or frame == self.sensor_site:
+            return reading
+        p_S = d.site_xpos[self._sensor_site]
+        R_S = d.site_xmat[self._sensor_site].reshape(3, 3)
+        p_B, R_B = _site_pose(self.model, d, frame)
+        force_world = R_S @ reading[:3]
+        torque_world = R_S @ reading[3:] + np.cross(p_S - p_B, force_world)
+        return np.concatenate([R_B.T @ force_world, R_B.T @ torque_world])
+
+    # ------------------------------------------------------------------ display
+    def viewer(self) -> Any:
+        """Open MuJoCo's passive viewer on this plant (synced after every :meth:`step`).
+
+        Returns:
+            The viewer handle (``mujoco.viewer.Handle``); the same one if already open.
+
+        Raises:
+            ConfigurationError: no display ($DISPLAY and $WAYLAND_DISPLAY are unset).
+        """
+        if not has_display():
+            raise ConfigurationError(
+                "no display: $DISPLAY and $WAYLAND_DISPLAY are unset, so MuJoCo's viewer "
+                "cannot open; run headless (render=False) and record a VideoRecorder instead"
+            )
+        if self._viewer is None or not self._viewer.is_running():
+            import mujoco.viewer
+
+            self._viewer = mujoco.viewer.launch_passive(self.model, self.data)
+        return self._viewer
+
+    def close(self) -> None:
+        """Close the viewer, if open."""
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
+
+    def __repr__(self) -> str:
+        return (
+            f"MujocoPlant({self.description.name!r}, control_dt={self.control_dt}, "
+            f"physics_dt={self.physics_dt}, t={self.time:.4f})"
+        )
+
+
+# ---------------------------------------------------------------------------------- video
+class VideoRecorder:
+    """Record an mp4 of a plant, offscreen, at a fixed frame rate.
+
+    The recorder registers itself as a step hook of the plant: after each
+    :meth:`MujocoPlant.step` it writes as many frames as video periods have elapsed (the same
+    image repeated when the control period is longer than a frame), so the video plays in
+    simulated real time whatever the control rate. The first frame shows the state when the
+    recorder is created, so after a duration :math:`T` the file holds
+    :math:`\\lfloor T \\cdot \\text{fps} \\rfloor + 1` frames. Rendering uses
+    ``mujoco.Renderer`` with the backend of :func:`ensure_offscreen_gl`; writing uses imageio's
+    ffmpeg (H.264).
+
+    Args:
+        plant: the plant to film.
+        path: output file (``.mp4``); its folder is created if needed.
+        fps: frame rate [1/s].
+        width: image width [px], even.
+        height: image height [px], even.
+        camera: a camera name or id of the plant model, or None for MuJoCo's default free
+            camera.
+
+    Raises:
+        ConfigurationError: bad fps or size, or no offscreen GL backend.
+        NotFoundError: ``camera`` is not a camera of the model (the message lists them).
+
+    Example:
+        >>> with VideoRecorder(plant, "out.mp4", camera="overview"):  # doctest: +SKIP
+        ...     for _ in range(500):
+        ...         plant.step(tau)
+    """
+
+    def __init__(
+        self,
+        plant: MujocoPlant,
+        path: str | os.PathLike[str],
+        fps: float = 30,
+        width: int = 640,
+        height: int = 480,
+        camera: str | int | None = None,
+    ) -> None:
+        if not (math.isfinite(fps) and fps > 0):
+            raise ConfigurationError(f"fps must be finite and > 0, got {fps!r}")
+        for name, value in (("width", width), ("height", height)):
+            if int(value) != value or value <= 0 or value % 2:
+                raise ConfigurationError(f"{name} must be a positive even integer, got {value!r}")
+        self.plant = plant
+        self.path = Path(path)
+        self.fps = float(fps)
+        self.width, self.height = int(width), int(height)
+        self.camera = self._camera_id(camera)
+        self.frames_written = 0
+        ensure_offscreen_gl()
+        import imageio.v2 as imageio
+
+        visual = plant.model.vis.global_
+        visual.offwidth = max(int(visual.offwidth), self.width)
+        visual.offheight = max(int(visual.offheight), self.height)
+        self._renderer = mujoco.Renderer(plant.model, self.height, self.width)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._writer = imageio.get_writer(
+            str(self.path), format="FFMPEG", fps=self.fps, macro_block_size=2
+        )
+        self._t0 = plant.time
+        self._t_last = plant.time
+        self._closed = False
+        self._write_due()
+        plant.add_step_hook(self._on_step)
+
+    def _camera_id(self, camera: str | int | None) -> int:
+        m = self.plant.model
+        names = [m.camera(i).name for i in range(m.ncam)]
+        if camera is None:
+            return -1
+        if isinstance(camera, str):
+            cam = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+            if cam < 0:
+                raise NotFoundError(camera, names, where="the plant's cameras")
+            return int(cam)
+        if not -1 <= int(camera) < m.ncam:
+            raise NotFoundError(str(camera), names, where="the plant's cameras")
+        return int(camera)
+
+    def _write_due(self) -> None:
+        due = math.floor((self.plant.time - self._t0) * self.fps + 1e-6) + 1
+        if due <= self.frames_written:
+            return
+        self.plant.forward()
+        self._renderer.update_scene(self.plant.data, camera=self.camera)
+        image = self._renderer.render()
+        while self.frames_written < due:
+            self._writer.append_data(image)
+            self.frames_written += 1
+
+    def _on_step(self, plant: MujocoPlant) -> None:
+        if plant.time < self._t_last:  # the plant was reset: continue the video from here
+            self._t0 = plant.time - self.frames_written / self.fps
+        self._t_last = plant.time
+        self._write_due()
+
+    def close(self) -> None:
+        """Stop recording and finish the file (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        self.plant.remove_step_hook(self._on_step)
+        self._writer.close()
+        self._renderer.close()
+
+    def __enter__(self) -> VideoRecorder:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        traceback: TracebackType | None,
+    ) -> None:
+        self.close()
+
+
+__all__ = [
+    "MujocoPlant",
+    "PlantState",
+    "VideoRecorder",
+    "ensure_offscreen_gl",
+    "has_display",
+]

@@ -1,0 +1,113 @@
+"""What a solver returns: the command and an honest account of how it was obtained."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from wbcf.stack import LevelTerms
+from wbcf.tasks.task import TaskTerms
+
+Array = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class LevelStatus:
+    """How one priority level was solved.
+
+    Attributes:
+        index: level number, 1 = highest.
+        solved: False when the level could not be solved (the command then comes from the
+            levels above it).
+        residual: ‖J q̈ + J̇ q̇ − ẍ*‖ of the level's tasks with the final command.
+        message: the solver's word on it ("ok", "infeasible", ...).
+    """
+
+    index: int
+    solved: bool
+    residual: float
+    message: str = "ok"
+
+
+@dataclass(frozen=True)
+class SolveStatus:
+    """The account of one solve.
+
+    Attributes:
+        ok: every level was solved and nothing was saturated.
+        levels: one :class:`LevelStatus` per level with tasks.
+        saturated: the torque was clipped to its limits (null-space solver).
+        fallback: index of the first level that failed, or None.
+        locks: names of the constraint rows active this tick (null-space solver).
+        message: one line for a log.
+    """
+
+    ok: bool
+    levels: tuple[LevelStatus, ...] = ()
+    saturated: bool = False
+    fallback: int | None = None
+    locks: tuple[str, ...] = ()
+    message: str = "ok"
+
+
+@dataclass(frozen=True)
+class Command:
+    """The command of one control tick.
+
+    Attributes:
+        tau: joint torques [N·m].
+        qdd: joint accelerations the command produces on the model [rad/s²].
+        status: how it was obtained.
+        errors: ‖x_d ⊖ x‖ of each task by name (units of the task).
+    """
+
+    tau: Array
+    qdd: Array
+    status: SolveStatus
+    errors: dict[str, float] = field(default_factory=dict)
+
+
+def stack_rows(tasks: Sequence[TaskTerms]) -> tuple[Array, Array, Array]:
+    """Rows of the tasks of one level scaled by √weight: (√W J, √W (ẍ* − J̇q̇), √w)."""
+    if len(tasks) == 1:
+        t = tasks[0]
+        s = np.sqrt(t.weight)
+        return t.J * s[:, None], (t.acc_ref - t.drift) * s, s
+    s = np.sqrt(np.concatenate([t.weight for t in tasks]))
+    J = np.vstack([t.J for t in tasks]) * s[:, None]
+    r = np.concatenate([t.acc_ref - t.drift for t in tasks]) * s
+    return J, r, s
+
+
+def level_residual(tasks: Sequence[TaskTerms], qdd: Array) -> float:
+    """‖J q̈ + J̇ q̇ − ẍ*‖ over the tasks of a level (unweighted)."""
+    total = 0.0
+    for t in tasks:
+        d = t.J @ qdd + t.drift - t.acc_ref
+        total += float(d @ d)
+    return float(np.sqrt(total))
+
+
+def task_errors(levels: Sequence[LevelTerms]) -> dict[str, float]:
+    return {t.name: float(np.linalg.norm(t.error)) for lt in levels for t in lt.tasks}
+
+
+def torque_bounds(levels: Sequence[LevelTerms], n: int) -> tuple[Array, Array] | None:
+    """Intersection of every constraint's torque bounds, or None when there are none."""
+    lower, upper = np.full(n, -np.inf), np.full(n, np.inf)
+    found = False
+    for lt in levels:
+        for c in lt.constraints:
+            if c.tau_lower is not None:
+                lower = np.maximum(lower, c.tau_lower)
+                found = True
+            if c.tau_upper is not None:
+                upper = np.minimum(upper, c.tau_upper)
+                found = True
+    return (lower, upper) if found else None
+
+
+__all__ = ["Command", "LevelStatus", "SolveStatus", "level_residual", "stack_rows", "task_errors", "torque_bounds"]

@@ -1,0 +1,149 @@
+"""QP backends for the stacked QP, chosen by name.
+
+``"proxqp"`` (default) keeps one persistent, warm-started ``proxsuite.proxqp.dense.QP`` per
+level and updates it every tick; any other name goes through ``qpsolvers.solve_qp`` (daqp,
+quadprog, osqp, ... when installed). Every backend solves
+
+.. math::
+
+    \\min_x \\tfrac12 x^T H x + g^T x \\quad \\text{s.t.} \\quad A x = b, \\;
+    l \\le C x \\le u, \\; l_{box} \\le x \\le u_{box}
+
+and never raises: it returns the solution or None with a message.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+import proxsuite
+import qpsolvers
+
+from wbcf.errors import SolverNotFound
+
+Array = npt.NDArray[np.float64]
+
+_BIG = 1e20  # proxsuite's stand-in for an infinite bound
+
+
+@dataclass
+class QPProblem:
+    """One QP, kept with its result so that a failure can be investigated."""
+
+    H: Array
+    g: Array
+    A: Array
+    b: Array
+    C: Array
+    l: Array
+    u: Array
+    lb: Array
+    ub: Array
+
+    def violation(self, x: Array) -> float:
+        """Largest violation of the constraints by x."""
+        worst = 0.0
+        if self.A.shape[0]:
+            worst = max(worst, float(np.max(np.abs(self.A @ x - self.b))))
+        if self.C.shape[0]:
+            Cx = self.C @ x
+            worst = max(worst, float(np.max(self.l - Cx)), float(np.max(Cx - self.u)))
+        worst = max(worst, float(np.max(self.lb - x)), float(np.max(x - self.ub)))
+        return worst
+
+
+def available_backends() -> list[str]:
+    """Installed QP backends, by qpsolvers name."""
+    return sorted(qpsolvers.available_solvers)
+
+
+class ProxQPBackend:
+    """Persistent, warm-started dense proxsuite QP (re-created only when dimensions change)."""
+
+    name = "proxqp"
+
+    def __init__(self, eps_abs: float = 1e-9, max_iter: int = 2000) -> None:
+        self.eps_abs = eps_abs
+        self.max_iter = max_iter
+        self._qp: proxsuite.proxqp.dense.QP | None = None
+        self._dims: tuple[int, int, int] = (-1, -1, -1)
+
+    def solve(self, p: QPProblem) -> tuple[Array | None, str]:
+        n, n_eq, n_in = p.H.shape[0], p.A.shape[0], p.C.shape[0]
+        l, u = np.maximum(p.l, -_BIG), np.minimum(p.u, _BIG)
+        lb, ub = np.maximum(p.lb, -_BIG), np.minimum(p.ub, _BIG)
+        # proxsuite wants None, not a 0-row array, for an empty block
+        A, b = (p.A, p.b) if n_eq else (None, None)
+        C = p.C if n_in else None
+        if not n_in:
+            l = u = None
+        if self._qp is None or self._dims != (n, n_eq, n_in):
+            qp = proxsuite.proxqp.dense.QP(n, n_eq, n_in, True)
+            qp.settings.eps_abs = self.eps_abs
+            qp.settings.eps_rel = 0.0
+            qp.settings.max_iter = self.max_iter
+            qp.settings.verbose = False
+            qp.init(p.H, p.g, A, b, C, l, u, lb, ub)
+            qp.solve()
+            # warm start only once there is a previous result (proxsuite crashes otherwise)
+            qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+            self._qp, self._dims = qp, (n, n_eq, n_in)
+        else:
+            self._qp.update(p.H, p.g, A, b, C, l, u, lb, ub)
+            self._qp.solve()
+        status = self._qp.results.info.status
+        if status != proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED:
+            return None, f"proxqp: {status.name}"
+        return np.array(self._qp.results.x), "ok"
+
+
+class QpsolversBackend:
+    """Any qpsolvers backend (one-shot: the solver is set up at every call)."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+
+    def solve(self, p: QPProblem) -> tuple[Array | None, str]:
+        finite_u, finite_l = np.isfinite(p.u), np.isfinite(p.l)
+        G = np.vstack((p.C[finite_u], -p.C[finite_l]))
+        h = np.concatenate((p.u[finite_u], -p.l[finite_l]))
+        A, b = _independent_rows(p.A, p.b)
+        try:
+            x = qpsolvers.solve_qp(
+                p.H,
+                p.g,
+                G if G.shape[0] else None,
+                h if h.shape[0] else None,
+                A if A.shape[0] else None,
+                b if b.shape[0] else None,
+                lb=np.maximum(p.lb, -_BIG),
+                ub=np.minimum(p.ub, _BIG),
+                solver=self.name,
+            )
+        except Exception as exc:  # a backend's own failure is reported, never raised
+            return None, f"{self.name}: {type(exc).__name__}: {exc}"
+        if x is None:
+            return None, f"{self.name}: no solution"
+        return np.asarray(x, dtype=np.float64), "ok"
+
+
+def _independent_rows(A: Array, b: Array, rcond: float = 1e-9) -> tuple[Array, Array]:
+    """An equivalent set of linearly independent equality rows (active-set solvers need it)."""
+    if A.shape[0] == 0:
+        return A, b
+    U, S, Vt = np.linalg.svd(A, full_matrices=False)
+    keep = S > rcond * S[0]
+    return Vt[keep], (U[:, keep].T @ b) / S[keep]
+
+
+def make_backend(name: str) -> ProxQPBackend | QpsolversBackend:
+    """A backend by name; raises SolverNotFound listing the installed ones."""
+    installed = available_backends()
+    if name not in installed:
+        raise SolverNotFound(name, installed, where="installed QP backends")
+    return ProxQPBackend() if name == "proxqp" else QpsolversBackend(name)
+
+
+__all__ = ["ProxQPBackend", "QPProblem", "QpsolversBackend", "available_backends", "make_backend"]

@@ -1,0 +1,114 @@
+"""The priority hierarchy: ordered levels of tasks and constraints."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+
+from wbcf.constraints.constraint import Constraint, ConstraintTerms
+from wbcf.errors import ConfigurationError, NotFoundError
+from wbcf.robot import Robot
+from wbcf.tasks.task import Task, TaskTerms
+
+Entry = Task | Constraint
+
+
+class TaskNotFound(NotFoundError):
+    kind = "task"
+
+
+@dataclass(frozen=True)
+class LevelTerms:
+    """The terms of one level for one tick: its tasks' and its constraints'."""
+
+    tasks: tuple[TaskTerms, ...]
+    constraints: tuple[ConstraintTerms, ...]
+
+
+class Level:
+    """One priority level: tasks combined by their weights, and constraints."""
+
+    def __init__(self, entries: Sequence[Entry], name: str = "") -> None:
+        self.entries = list(entries)
+        for entry in self.entries:
+            if not isinstance(entry, Task | Constraint):
+                raise ConfigurationError(
+                    f"a level holds tasks and constraints, got {type(entry).__name__}: {entry!r}"
+                )
+        self.tasks = [e for e in self.entries if isinstance(e, Task)]
+        self.constraints = [e for e in self.entries if isinstance(e, Constraint)]
+        self.name = name
+
+    def __iter__(self) -> Iterator[Entry]:
+        return iter(self.entries)
+
+
+class Stack:
+    """Ordered priority levels, highest first (Table 8.1: safety, operational, posture).
+
+    Each argument is one level: a task or constraint, or a sequence of them. Tasks sharing a
+    level are combined by their weights; every level is strictly above the next. A
+    constraint's null-space locks are placed just above the tasks of its own level.
+
+    Example::
+
+        Stack([JointLimits(), TorqueLimits()], PoseTask("flange", target), PostureTask())
+    """
+
+    def __init__(self, *levels: Entry | Sequence[Entry]) -> None:
+        if not levels:
+            raise ConfigurationError("a stack needs at least one level")
+        self.levels = [Level([lv] if isinstance(lv, Task | Constraint) else list(lv)) for lv in levels]
+        names = [e.name for lv in self.levels for e in lv]
+        duplicates = sorted({n for n in names if names.count(n) > 1})
+        if duplicates:
+            raise ConfigurationError(
+                f"names in a stack must be unique; repeated: {duplicates} (pass name=... to tell them apart)"
+            )
+        self._robot: Robot | None = None
+
+    @property
+    def tasks(self) -> list[Task]:
+        return [t for lv in self.levels for t in lv.tasks]
+
+    @property
+    def constraints(self) -> list[Constraint]:
+        return [c for lv in self.levels for c in lv.constraints]
+
+    def __getitem__(self, name: str) -> Entry:
+        """A task or constraint by name; raises TaskNotFound listing the names."""
+        for level in self.levels:
+            for entry in level:
+                if entry.name == name:
+                    return entry
+        raise TaskNotFound(name, [e.name for lv in self.levels for e in lv], where="stack")
+
+    def bind(self, robot: Robot) -> None:
+        """Resolve every frame and joint name against the robot (raises on unknown names)."""
+        if self._robot is robot:
+            return
+        for level in self.levels:
+            for entry in level:
+                entry.bind(robot)
+        self._robot = robot
+
+    def evaluate(self, robot: Robot, dt: float) -> list[LevelTerms]:
+        """Every level's terms at the robot's current state; dt: control period [s]."""
+        self.bind(robot)
+        return [
+            LevelTerms(
+                tasks=tuple(t.compute(robot) for t in level.tasks),
+                constraints=tuple(c.compute(robot, dt) for c in level.constraints),
+            )
+            for level in self.levels
+        ]
+
+    def __repr__(self) -> str:
+        lines = [f"Stack({len(self.levels)} levels, highest first)"]
+        for i, level in enumerate(self.levels, 1):
+            parts = [e.describe() + (f" w={e.weight}" if isinstance(e, Task) and e.weight != 1.0 else "") for e in level]
+            lines.append(f"  {i}. " + ", ".join(parts))
+        return "\n".join(lines)
+
+
+__all__ = ["Level", "LevelTerms", "Stack", "TaskNotFound"]
