@@ -71,15 +71,13 @@ class Command:
 
 
 def stack_rows(tasks: Sequence[TaskTerms]) -> tuple[Array, Array, Array]:
-    """Rows of the tasks of one level scaled by √weight: (√W J, √W (ẍ* − J̇q̇), √w)."""
+    """The rows of one level's tasks, unweighted: (J, ẍ* − J̇q̇, weight per row)."""
     if len(tasks) == 1:
         t = tasks[0]
-        s = np.sqrt(t.weight)
-        return t.J * s[:, None], (t.acc_ref - t.drift) * s, s
-    s = np.sqrt(np.concatenate([t.weight for t in tasks]))
-    J = np.vstack([t.J for t in tasks]) * s[:, None]
-    r = np.concatenate([t.acc_ref - t.drift for t in tasks]) * s
-    return J, r, s
+        return t.J, t.acc_ref - t.drift, t.weight
+    J = np.vstack([t.J for t in tasks])
+    r = np.concatenate([t.acc_ref - t.drift for t in tasks])
+    return J, r, np.concatenate([t.weight for t in tasks])
 
 
 def level_residual(tasks: Sequence[TaskTerms], qdd: Array) -> float:

@@ -125,7 +125,9 @@ class HQPSolver:
             if not lt.tasks:
                 continue
             C, l, u, lb, ub = self._inequalities(robot, levels, k + 1)
-            J, r, _ = stack_rows(lt.tasks)
+            J, r, w = stack_rows(lt.tasks)
+            s = np.sqrt(w)
+            J, r = J * s[:, None], r * s
             A = np.vstack(kept) if kept else np.zeros((0, n))
             b = A @ qdd if qdd is not None and kept else np.zeros(A.shape[0])
             problem = QPProblem(H=J.T @ J + eps * M, g=eps * h - J.T @ r, A=A, b=b, C=C, l=l, u=u, lb=lb, ub=ub)

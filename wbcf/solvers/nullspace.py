@@ -24,19 +24,19 @@ from wbcf.tasks.task import TaskTerms
 def psd_inverses(A: Array, rcond: float, damping: float) -> tuple[Array, Array]:
     """Damped and truncated inverses of a symmetric positive semi-definite matrix.
 
-    Eigenvalues below ``rcond · λ_max`` are treated as zero (rank-revealing); the kept ones are
-    inverted exactly (truncated inverse) and with damping μ = damping · λ_max,
-    λ / (λ² + μ²) (damped inverse).
+    Eigenvalues below ``rcond`` are dropped (rank-revealing); the kept ones are inverted
+    exactly (truncated inverse, the Moore-Penrose inverse of the kept part) and as
+    λ / (λ² + μ²) with μ = ``damping`` (damped inverse). The caller scales A so that these
+    absolute thresholds mean something (see :class:`NullspaceSolver`).
     """
     w, V = np.linalg.eigh(A)
-    top = w[-1]
-    if not top > 0:
+    keep = w > rcond
+    if not keep.any():
         zero = np.zeros_like(A)
         return zero, zero
-    keep = w > rcond * top
     safe = np.where(keep, w, 1.0)
     truncated = np.where(keep, 1.0 / safe, 0.0)
-    damped = np.where(keep, w / (w * w + (damping * top) ** 2), 0.0)
+    damped = np.where(keep, w / (w * w + damping * damping), 0.0)
     return (V * damped) @ V.T, (V * truncated) @ V.T
 
 
@@ -57,16 +57,17 @@ class NullspaceSolver:
         N_{p(i+1)} = N_{p(i)} - \\bar J_{p(i)} J_{p(i)}, \\qquad
         \\tau = \\textstyle\\sum_i J_{p(i)}^T F_{p(i)}
 
-    Metric. Each level changes the joint acceleration by
-    :math:`\\Delta\\ddot q_i = \\arg\\min \\lVert J_{p(i)} \\Delta - e_i \\rVert^2 + \\mu^2
-    \\lVert \\Delta \\rVert_M^2`, with :math:`e_i` the level's acceleration error left by the
-    levels above: the task-space residual is least squares (rows weighted by √w), and what the
-    level leaves free is resolved by the smallest change in the **inertia-weighted** norm
-    :math:`\\lVert \\Delta \\rVert_M^2 = \\Delta^T M \\Delta`. Without any task the robot
+    Metric (**inertia-weighted**). Each level changes the joint acceleration by the Δ that
+    minimizes its task-space residual :math:`\\lVert J_{p(i)} \\Delta - e_i \\rVert^2_{W D^{-1}}`
+    (e_i: the level's acceleration error left by the levels above; W: the rows' weights;
+    D = diag(J_i M⁻¹ J_iᵀ): each row also weighted by its effective mass, which makes the
+    metric independent of the rows' units), and among those the smallest change in the
+    inertia norm :math:`\\lVert \\Delta \\rVert_M^2 = \\Delta^T M \\Delta`. Without any task the robot
     accelerates freely (τ = 0, Gauss's principle), so a stack whose levels leave directions
     free should end with a posture level. Where :math:`J_{p(i)}` loses rank (a higher level
-    took directions away, or a singularity), eigenvalues of :math:`J_{p(i)} M^{-1} J_{p(i)}^T`
-    below ``rcond`` · λ_max are dropped and the rest damped by μ = ``damping`` · λ_max; the
+    took directions away, or a singularity), the eigenvalues of the row-scaled
+    :math:`J_{p(i)} M^{-1} J_{p(i)}^T` below ``rcond`` · max w are dropped and the rest damped
+    by μ = ``damping`` · max w (:func:`psd_inverses`); the
     projector :math:`N_{p(i+1)}` uses the undamped (truncated) inverse, so lower levels never
     act in the directions of higher ones.
 
@@ -94,16 +95,22 @@ class NullspaceSolver:
         qdd = -(M_inv @ h)  # free acceleration: τ = 0
         N: Array | None = None
         for group in groups:
-            J, r, s = stack_rows(group)
+            J, r, w = stack_rows(group)
             force = None
             if any(t.force_selection is not None for t in group):
-                r, force = self._hybrid(group, s)
+                r, force = self._hybrid(group)
+            # Row scaling c = √(w / D), D = diag(J M⁻¹ Jᵀ) before projection: the metric of
+            # the level's residual, and thresholds that do not depend on the rows' units.
+            D = np.sum((J @ M_inv) * J, axis=1)
+            c = np.sqrt(w / np.where(D > 0, D, 1.0))
+            J = J * c[:, None]
             Jp = J if N is None else J @ N
             MJt = M_inv @ Jp.T
-            damped, truncated = psd_inverses(Jp @ MJt, self.rcond, self.damping)
-            F = damped @ (r - J @ qdd)
+            top = float(np.max(w))
+            damped, truncated = psd_inverses(Jp @ MJt, self.rcond * top, self.damping * top)
+            F = damped @ (r * c - J @ qdd)
             if force is not None:
-                F = F + force
+                F = F + force / c
             dtau = Jp.T @ F
             tau += dtau
             qdd = qdd + M_inv @ dtau
@@ -112,8 +119,8 @@ class NullspaceSolver:
         return tau, qdd
 
     @staticmethod
-    def _hybrid(group: Sequence[TaskTerms], s: Array) -> tuple[Array, Array]:
-        """Motion right-hand side √W(Ω_m ẍ* − J̇q̇) and force term (√W)⁻¹ Ω_f f* (8.9)."""
+    def _hybrid(group: Sequence[TaskTerms]) -> tuple[Array, Array]:
+        """Motion right-hand side Ω_m ẍ* − J̇q̇ and force term Ω_f f* of a level (8.9)."""
         motion, force = [], []
         for t in group:
             if t.force_selection is None:
@@ -125,7 +132,7 @@ class NullspaceSolver:
                 motion.append(omega_m @ t.acc_ref - t.drift)
                 f_ref = np.zeros(t.dim) if t.force_ref is None else t.force_ref
                 force.append(omega_f @ f_ref)
-        return np.concatenate(motion) * s, np.concatenate(force) / s
+        return np.concatenate(motion), np.concatenate(force)
 
     @staticmethod
     def _released(lock: TaskTerms, qdd_free: Array) -> TaskTerms | None:

@@ -64,7 +64,7 @@ class ProxQPBackend:
 
     name = "proxqp"
 
-    def __init__(self, eps_abs: float = 1e-9, max_iter: int = 2000) -> None:
+    def __init__(self, eps_abs: float = 1e-9, max_iter: int = 500) -> None:
         self.eps_abs = eps_abs
         self.max_iter = max_iter
         self._qp: proxsuite.proxqp.dense.QP | None = None
