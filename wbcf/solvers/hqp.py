@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from wbcf.robot import Robot
@@ -13,9 +15,48 @@ from wbcf.solvers.command import (
     level_residual,
     stack_rows,
     task_errors,
+    torque_bounds,
 )
 from wbcf.solvers.qp import ProxQPBackend, QPProblem, QpsolversBackend, make_backend
 from wbcf.stack import LevelTerms, Stack
+
+
+@dataclass
+class _Inequalities:
+    """Accumulated inequalities on q̈: l ≤ C q̈ ≤ u and lb ≤ q̈ ≤ ub."""
+
+    C: Array
+    l: Array
+    u: Array
+    lb: Array
+    ub: Array
+
+    @classmethod
+    def empty(cls, n: int) -> _Inequalities:
+        return cls(np.zeros((0, n)), np.zeros(0), np.zeros(0), np.full(n, -np.inf), np.full(n, np.inf))
+
+    def add_rows(self, C: Array, l: Array, u: Array) -> None:
+        self.C = np.vstack((self.C, C))
+        self.l = np.concatenate((self.l, l))
+        self.u = np.concatenate((self.u, u))
+
+    def intersect(self, other: _Inequalities) -> None:
+        self.lb = np.maximum(self.lb, other.lb)
+        self.ub = np.minimum(self.ub, other.ub)
+        if other.C.shape[0]:
+            self.add_rows(other.C, other.l, other.u)
+
+    def widen_to(self, x: Array) -> None:
+        """Widen the bounds just enough that x satisfies them (x is the solution above)."""
+        self.lb = np.minimum(self.lb, x)
+        self.ub = np.maximum(self.ub, x)
+        if self.C.shape[0]:
+            Cx = self.C @ x
+            self.l = np.minimum(self.l, Cx)
+            self.u = np.maximum(self.u, Cx)
+
+    def as_dict(self) -> dict[str, Array]:
+        return {"C": self.C, "l": self.l, "u": self.u, "lb": self.lb, "ub": self.ub}
 
 
 class HQPSolver:
@@ -42,7 +83,9 @@ class HQPSolver:
     achieved and no inequality is active (the Gauss-principle solution).
 
     Inequalities (all written on q̈): acceleration bounds and rows from constraints, and torque
-    bounds as τ_min − h ≤ M q̈ ≤ τ_max − h.
+    bounds as τ_min − h ≤ M q̈ ≤ τ_max − h. Those of the levels above are widened just enough
+    to contain the solution above (by the backend's tolerance at most), so that a bound met on
+    its edge above does not make a level below infeasible.
 
     It never raises inside the loop: a level that cannot be solved leaves the command of the
     levels above it (said in ``status.fallback`` and the level's status). If even the first
@@ -50,17 +93,21 @@ class HQPSolver:
 
     Args:
         backend: QP backend by qpsolvers name ("proxqp" default: persistent and warm-started).
-        regularization: ε of the levels' cost (conditioning only; keep it small).
+        regularization: ε of the levels' cost (conditioning only); default 1e-10 for proxqp,
+            1e-8 for the other backends, whose active-set methods need a clearly positive
+            definite Hessian (the optimum of a level is then biased by about ε / σ²(J)).
         tolerance: largest constraint violation accepted from a backend.
     """
 
     name = "hqp"
 
     def __init__(
-        self, backend: str = "proxqp", regularization: float = 1e-10, tolerance: float = 1e-6
+        self, backend: str = "proxqp", regularization: float | None = None, tolerance: float = 1e-6
     ) -> None:
         make_backend(backend)  # raises SolverNotFound with the installed names
         self.backend = backend
+        if regularization is None:
+            regularization = 1e-10 if backend == "proxqp" else 1e-8
         self.regularization = regularization
         self.tolerance = tolerance
         self._backends: dict[int, ProxQPBackend | QpsolversBackend] = {}
@@ -73,35 +120,23 @@ class HQPSolver:
         return backend
 
     @staticmethod
-    def _inequalities(robot: Robot, levels: list[LevelTerms], upto: int) -> tuple[Array, Array, Array, Array, Array]:
+    def _level_inequalities(robot: Robot, lt: LevelTerms) -> _Inequalities:
+        """The inequalities of one level's constraints, all written on q̈."""
         n = robot.nv
-        lb, ub = np.full(n, -np.inf), np.full(n, np.inf)
-        tau_lo, tau_hi = np.full(n, -np.inf), np.full(n, np.inf)
-        rows, lows, highs = [], [], []
-        for lt in levels[:upto]:
-            for c in lt.constraints:
-                if c.acc_lower is not None:
-                    lb = np.maximum(lb, c.acc_lower)
-                if c.acc_upper is not None:
-                    ub = np.minimum(ub, c.acc_upper)
-                if c.tau_lower is not None:
-                    tau_lo = np.maximum(tau_lo, c.tau_lower)
-                if c.tau_upper is not None:
-                    tau_hi = np.minimum(tau_hi, c.tau_upper)
-                if c.C is not None:
-                    assert c.lower is not None and c.upper is not None
-                    rows.append(c.C)
-                    lows.append(c.lower)
-                    highs.append(c.upper)
-        if np.isfinite(tau_lo).any() or np.isfinite(tau_hi).any():
-            rows.append(robot.M)
-            lows.append(tau_lo - robot.h)
-            highs.append(tau_hi - robot.h)
-        if rows:
-            C, l, u = np.vstack(rows), np.concatenate(lows), np.concatenate(highs)
-        else:
-            C, l, u = np.zeros((0, n)), np.zeros(0), np.zeros(0)
-        return C, l, u, lb, ub
+        ineq = _Inequalities.empty(n)
+        for c in lt.constraints:
+            if c.acc_lower is not None:
+                ineq.lb = np.maximum(ineq.lb, c.acc_lower)
+            if c.acc_upper is not None:
+                ineq.ub = np.minimum(ineq.ub, c.acc_upper)
+            if c.C is not None:
+                assert c.lower is not None and c.upper is not None
+                ineq.add_rows(c.C, c.lower, c.upper)
+            if c.tau_lower is not None or c.tau_upper is not None:
+                lo = np.full(n, -np.inf) if c.tau_lower is None else c.tau_lower
+                hi = np.full(n, np.inf) if c.tau_upper is None else c.tau_upper
+                ineq.add_rows(robot.M, lo - robot.h, hi - robot.h)
+        return ineq
 
     def solve(self, stack: Stack, robot: Robot, dt: float) -> Command:
         """The command for the robot's current state (after ``robot.update``).
@@ -120,17 +155,19 @@ class HQPSolver:
         statuses: list[LevelStatus] = []
         fallback: int | None = None
         message = "ok"
-        last_inequalities = self._inequalities(robot, levels, len(levels))
+        ineq = _Inequalities.empty(n)
         for k, lt in enumerate(levels):
+            if qdd is not None:
+                # what the levels above achieved stays feasible below, even on a bound's edge
+                ineq.widen_to(qdd)
+            ineq.intersect(self._level_inequalities(robot, lt))
             if not lt.tasks:
                 continue
-            C, l, u, lb, ub = self._inequalities(robot, levels, k + 1)
             J, r, w = stack_rows(lt.tasks)
             s = np.sqrt(w)
             J, r = J * s[:, None], r * s
-            A = np.vstack(kept) if kept else np.zeros((0, n))
-            b = A @ qdd if qdd is not None and kept else np.zeros(A.shape[0])
-            problem = QPProblem(H=J.T @ J + eps * M, g=eps * h - J.T @ r, A=A, b=b, C=C, l=l, u=u, lb=lb, ub=ub)
+            A, b = self._kept(kept, qdd, n)
+            problem = QPProblem(H=J.T @ J + eps * M, g=eps * h - J.T @ r, A=A, b=b, **ineq.as_dict())
             x, note = self._solve(k, problem)
             if x is None:
                 fallback = k + 1
@@ -139,12 +176,16 @@ class HQPSolver:
                 break
             qdd = x
             kept.append(J)
-            statuses.append(LevelStatus(index=k + 1, solved=True, residual=0.0))
+            statuses.append(LevelStatus(index=k + 1, solved=True, residual=0.0, message=note))
         # Final level: least torque in the M⁻¹ metric among the commands keeping every level.
-        C, l, u, lb, ub = last_inequalities if fallback is None else self._inequalities(robot, levels, fallback - 1 if fallback > 1 else 0)
-        A = np.vstack(kept) if kept else np.zeros((0, n))
-        b = A @ qdd if qdd is not None and kept else np.zeros(A.shape[0])
-        x, note = self._solve(-1, QPProblem(H=M, g=h, A=A, b=b, C=C, l=l, u=u, lb=lb, ub=ub))
+        if fallback is not None:
+            ineq = _Inequalities.empty(n)
+            for lt in levels[: fallback - 1]:
+                ineq.intersect(self._level_inequalities(robot, lt))
+        if qdd is not None:
+            ineq.widen_to(qdd)
+        A, b = self._kept(kept, qdd, n)
+        x, note = self._solve(-1, QPProblem(H=M, g=h, A=A, b=b, **ineq.as_dict()))
         if x is not None:
             qdd = x
         elif qdd is None:
@@ -153,13 +194,24 @@ class HQPSolver:
             message = f"no level solved ({note}); holding against gravity"
         tau = M @ qdd + h
         statuses = [
-            LevelStatus(s.index, s.solved, level_residual(levels[s.index - 1].tasks, qdd) if s.solved else s.residual, s.message)
-            for s in statuses
+            LevelStatus(
+                st.index,
+                st.solved,
+                level_residual(levels[st.index - 1].tasks, qdd) if st.solved else st.residual,
+                st.message,
+            )
+            for st in statuses
         ]
-        status = SolveStatus(
-            ok=fallback is None, levels=tuple(statuses), fallback=fallback, message=message
-        )
+        status = SolveStatus(ok=fallback is None, levels=tuple(statuses), fallback=fallback, message=message)
         return Command(tau=tau, qdd=qdd, status=status, errors=task_errors(levels))
+
+    @staticmethod
+    def _kept(kept: list[Array], qdd: Array | None, n: int) -> tuple[Array, Array]:
+        """Equalities J_j q̈ = J_j q̈* that keep what the levels above achieved."""
+        if not kept or qdd is None:
+            return np.zeros((0, n)), np.zeros(0)
+        A = np.vstack(kept)
+        return A, A @ qdd
 
     def _solve(self, key: int, problem: QPProblem) -> tuple[Array | None, str]:
         self.last_problem = problem
@@ -171,13 +223,11 @@ class HQPSolver:
         violation = problem.violation(x)
         if violation > self.tolerance * (1.0 + float(np.max(np.abs(problem.b), initial=0.0))):
             return None, f"{self.backend}: constraints violated by {violation:.2e}"
-        return x, "ok"
+        return x, note
 
     @staticmethod
     def _hold(robot: Robot, levels: list[LevelTerms]) -> Array:
         """q̈ of gravity compensation with joint damping, within the torque bounds."""
-        from wbcf.solvers.command import torque_bounds
-
         tau = robot.h - 10.0 * (robot.M @ robot.v)
         bounds = torque_bounds(levels, robot.nv)
         if bounds is not None:

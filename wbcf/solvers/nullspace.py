@@ -21,25 +21,6 @@ from wbcf.stack import Stack
 from wbcf.tasks.task import TaskTerms
 
 
-def psd_inverses(A: Array, rcond: float, damping: float) -> tuple[Array, Array]:
-    """Damped and truncated inverses of a symmetric positive semi-definite matrix.
-
-    Eigenvalues below ``rcond`` are dropped (rank-revealing); the kept ones are inverted
-    exactly (truncated inverse, the Moore-Penrose inverse of the kept part) and as
-    λ / (λ² + μ²) with μ = ``damping`` (damped inverse). The caller scales A so that these
-    absolute thresholds mean something (see :class:`NullspaceSolver`).
-    """
-    w, V = np.linalg.eigh(A)
-    keep = w > rcond
-    if not keep.any():
-        zero = np.zeros_like(A)
-        return zero, zero
-    safe = np.where(keep, w, 1.0)
-    truncated = np.where(keep, 1.0 / safe, 0.0)
-    damped = np.where(keep, w / (w * w + damping * damping), 0.0)
-    return (V * damped) @ V.T, (V * truncated) @ V.T
-
-
 class NullspaceSolver:
     """Prioritized torque control by dynamically consistent null-space projection (8.4-8.9).
 
@@ -65,11 +46,11 @@ class NullspaceSolver:
     inertia norm :math:`\\lVert \\Delta \\rVert_M^2 = \\Delta^T M \\Delta`. Without any task the robot
     accelerates freely (τ = 0, Gauss's principle), so a stack whose levels leave directions
     free should end with a posture level. Where :math:`J_{p(i)}` loses rank (a higher level
-    took directions away, or a singularity), the eigenvalues of the row-scaled
-    :math:`J_{p(i)} M^{-1} J_{p(i)}^T` below ``rcond`` · max w are dropped and the rest damped
-    by μ = ``damping`` · max w (:func:`psd_inverses`); the
-    projector :math:`N_{p(i+1)}` uses the undamped (truncated) inverse, so lower levels never
-    act in the directions of higher ones.
+    took directions away, or a singularity), singular values of the row-scaled, whitened
+    :math:`J_{p(i)}` below ``rcond`` · √max w count as zero (rank-revealing) and the inverse is
+    damped by μ = ``damping`` · √max w, σ / (σ² + μ²); the projector :math:`N_{p(i+1)}` takes
+    away every direction of nonzero σ, damped or not, so lower levels never act in the
+    directions of higher ones.
 
     Constraints: their active rows (``ConstraintTerms.locks``) form a level just above the
     tasks of their own level. Unilateral rows are released when the stack without locks would
@@ -77,8 +58,8 @@ class NullspaceSolver:
     projection: τ is saturated to them afterwards and ``status.saturated`` says so.
 
     Args:
-        rcond: relative threshold of the rank-revealing inverse.
-        damping: relative damping μ / λ_max of the damped inverse.
+        rcond: relative singular-value threshold of the rank-revealing inverse.
+        damping: relative damping of the damped inverse (acts near singularities only).
     """
 
     name = "nullspace"
@@ -88,35 +69,49 @@ class NullspaceSolver:
         self.damping = damping
 
     def hierarchy(self, robot: Robot, groups: Sequence[Sequence[TaskTerms]]) -> tuple[Array, Array]:
-        """τ and q̈ of the projection hierarchy over ordered groups of task terms."""
-        M_inv, h = robot.M_inv, robot.h
-        n = robot.nv
-        tau = np.zeros(n)
-        qdd = -(M_inv @ h)  # free acceleration: τ = 0
-        N: Array | None = None
+        """τ and q̈ of the projection hierarchy over ordered groups of task terms.
+
+        Computed in inertia-whitened coordinates y = Lᵀ q̈ (M = L Lᵀ), where the dynamically
+        consistent quantities become orthogonal ones: with J̃ = J L⁻ᵀ and P the orthogonal
+        projector onto what the levels above left free,
+        :math:`J_{p(i)} M^{-1} J_{p(i)}^T = \\tilde J_i P \\tilde J_i^T`,
+        :math:`M^{-1} J_{p(i)}^T = L^{-T} P \\tilde J_i^T` and
+        :math:`N_{p(i)} = L^{-T} P L^T`. The SVD of :math:`\\tilde J_i P` gives Λ_p(i) and the
+        new directions of P at machine precision, so lower levels stay out of higher ones even
+        near singularities. The command is :math:`\\tau = \\sum_i J_{p(i)}^T F_{p(i)} =
+        M \\ddot q + h`.
+        """
+        M, h = robot.M, robot.h
+        L = np.linalg.cholesky(M)
+        Lit = np.linalg.inv(L).T  # L⁻ᵀ: q̈ = L⁻ᵀ y
+        qdd = -(robot.M_inv @ h)  # free acceleration: τ = 0
+        used: Array | None = None  # orthonormal rows: directions (in y) taken by higher levels
         for group in groups:
             J, r, w = stack_rows(group)
             force = None
             if any(t.force_selection is not None for t in group):
                 r, force = self._hybrid(group)
-            # Row scaling c = √(w / D), D = diag(J M⁻¹ Jᵀ) before projection: the metric of
-            # the level's residual, and thresholds that do not depend on the rows' units.
-            D = np.sum((J @ M_inv) * J, axis=1)
+            Jt = J @ Lit  # J̃ = J L⁻ᵀ
+            # Row scaling c = √(w / D), D = diag(J M⁻¹ Jᵀ) = row norms² of J̃ before projection:
+            # the metric of the level's residual, and thresholds independent of the rows' units.
+            D = np.einsum("ij,ij->i", Jt, Jt)
             c = np.sqrt(w / np.where(D > 0, D, 1.0))
-            J = J * c[:, None]
-            Jp = J if N is None else J @ N
-            MJt = M_inv @ Jp.T
-            top = float(np.max(w))
-            damped, truncated = psd_inverses(Jp @ MJt, self.rcond * top, self.damping * top)
-            F = damped @ (r * c - J @ qdd)
-            if force is not None:
-                F = F + force / c
-            dtau = Jp.T @ F
-            tau += dtau
-            qdd = qdd + M_inv @ dtau
-            projector = MJt @ truncated @ Jp
-            N = np.eye(n) - projector if N is None else N - projector
-        return tau, qdd
+            Jt *= c[:, None]
+            Jp = Jt if used is None else Jt - (Jt @ used.T) @ used  # J̃ P
+            U, S, Vt = np.linalg.svd(Jp, full_matrices=False)
+            scale = float(np.sqrt(np.max(w)))
+            rank = S > self.rcond * scale
+            if not rank.any():
+                continue
+            U, S, Vt = U[:, rank], S[rank], Vt[rank]
+            mu = self.damping * scale
+            e = c * (r - J @ qdd)  # F_p = Λ_p (ẍ* − J̇q̇ + J M⁻¹(h − Σ τ_j)), scaled rows
+            dy = Vt.T @ ((S / (S * S + mu * mu)) * (U.T @ e))
+            if force is not None:  # Ω_f f*: Δq̈ = M⁻¹ J_pᵀ Ω_f f*
+                dy = dy + Jp.T @ (force / c)
+            qdd = qdd + Lit @ dy
+            used = Vt if used is None else np.vstack((used, Vt))
+        return M @ qdd + h, qdd
 
     @staticmethod
     def _hybrid(group: Sequence[TaskTerms]) -> tuple[Array, Array]:
@@ -208,4 +203,4 @@ class NullspaceSolver:
         return Command(tau=tau, qdd=qdd, status=status, errors=task_errors(levels))
 
 
-__all__ = ["NullspaceSolver", "psd_inverses"]
+__all__ = ["NullspaceSolver"]

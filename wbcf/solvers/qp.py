@@ -60,43 +60,73 @@ def available_backends() -> list[str]:
 
 
 class ProxQPBackend:
-    """Persistent, warm-started dense proxsuite QP (re-created only when dimensions change)."""
+    """Persistent, warm-started dense proxsuite QP.
+
+    The QP is updated and solved from the previous result every tick; it is set up anew when
+    the dimensions change, or once when a warm-started solve fails (a jump in the state can
+    leave the previous iterate and penalties far from the new problem).
+    """
 
     name = "proxqp"
 
-    def __init__(self, eps_abs: float = 1e-9, max_iter: int = 500) -> None:
+    def __init__(
+        self,
+        eps_abs: float = 1e-7,
+        eps_rel: float = 1e-10,
+        max_iter: int = 500,
+        approximate_dual: float = 1e-5,
+    ) -> None:
         self.eps_abs = eps_abs
+        self.eps_rel = eps_rel
+        self.approximate_dual = approximate_dual
         self.max_iter = max_iter
         self._qp: proxsuite.proxqp.dense.QP | None = None
         self._dims: tuple[int, int, int] = (-1, -1, -1)
 
     def solve(self, p: QPProblem) -> tuple[Array | None, str]:
-        n, n_eq, n_in = p.H.shape[0], p.A.shape[0], p.C.shape[0]
+        A_eq, b_eq = independent_rows(p.A, p.b)
+        n, n_eq, n_in = p.H.shape[0], A_eq.shape[0], p.C.shape[0]
         l, u = np.maximum(p.l, -_BIG), np.minimum(p.u, _BIG)
         lb, ub = np.maximum(p.lb, -_BIG), np.minimum(p.ub, _BIG)
         # proxsuite wants None, not a 0-row array, for an empty block
-        A, b = (p.A, p.b) if n_eq else (None, None)
+        A, b = (A_eq, b_eq) if n_eq else (None, None)
         C = p.C if n_in else None
         if not n_in:
             l = u = None
-        if self._qp is None or self._dims != (n, n_eq, n_in):
-            qp = proxsuite.proxqp.dense.QP(n, n_eq, n_in, True)
-            qp.settings.eps_abs = self.eps_abs
-            qp.settings.eps_rel = 0.0
-            qp.settings.max_iter = self.max_iter
-            qp.settings.verbose = False
-            qp.init(p.H, p.g, A, b, C, l, u, lb, ub)
-            qp.solve()
-            # warm start only once there is a previous result (proxsuite crashes otherwise)
-            qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-            self._qp, self._dims = qp, (n, n_eq, n_in)
-        else:
-            self._qp.update(p.H, p.g, A, b, C, l, u, lb, ub)
+        args = (p.H, p.g, A, b, C, l, u, lb, ub)
+        solved = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+        if self._qp is not None and self._dims == (n, n_eq, n_in):
+            self._qp.update(*args, update_preconditioner=False)
             self._qp.solve()
-        status = self._qp.results.info.status
-        if status != proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED:
-            return None, f"proxqp: {status.name}"
-        return np.array(self._qp.results.x), "ok"
+            if self._qp.results.info.status == solved:
+                return np.array(self._qp.results.x), "ok"
+        # first call, new dimensions, or a warm start that failed: solve from scratch
+        self._qp = self._setup(n, n_eq, n_in, args)
+        self._dims = (n, n_eq, n_in)
+        info = self._qp.results.info
+        if info.status == solved:
+            return np.array(self._qp.results.x), "ok"
+        # Ill-conditioned levels can stall just above a tight dual tolerance: accept a result
+        # that is primal-feasible and near-optimal, and say so.
+        if (
+            info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_MAX_ITER_REACHED
+            and info.pri_res <= 10 * self.eps_abs
+            and info.dua_res <= self.approximate_dual * (1.0 + float(np.linalg.norm(p.g)))
+        ):
+            return np.array(self._qp.results.x), f"ok (approximate: dual residual {info.dua_res:.1e})"
+        return None, f"proxqp: {info.status.name}"
+
+    def _setup(self, n: int, n_eq: int, n_in: int, args: tuple) -> proxsuite.proxqp.dense.QP:
+        qp = proxsuite.proxqp.dense.QP(n, n_eq, n_in, True)
+        qp.settings.eps_abs = self.eps_abs
+        qp.settings.eps_rel = self.eps_rel
+        qp.settings.max_iter = self.max_iter
+        qp.settings.verbose = False
+        qp.init(*args)
+        qp.solve()
+        # warm start only once there is a previous result (proxsuite crashes otherwise)
+        qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        return qp
 
 
 class QpsolversBackend:
@@ -109,7 +139,7 @@ class QpsolversBackend:
         finite_u, finite_l = np.isfinite(p.u), np.isfinite(p.l)
         G = np.vstack((p.C[finite_u], -p.C[finite_l]))
         h = np.concatenate((p.u[finite_u], -p.l[finite_l]))
-        A, b = _independent_rows(p.A, p.b)
+        A, b = independent_rows(p.A, p.b)
         try:
             x = qpsolvers.solve_qp(
                 p.H,
@@ -129,8 +159,13 @@ class QpsolversBackend:
         return np.asarray(x, dtype=np.float64), "ok"
 
 
-def _independent_rows(A: Array, b: Array, rcond: float = 1e-9) -> tuple[Array, Array]:
-    """An equivalent set of linearly independent equality rows (active-set solvers need it)."""
+def independent_rows(A: Array, b: Array, rcond: float = 1e-9) -> tuple[Array, Array]:
+    """An equivalent set of orthonormal, linearly independent equality rows.
+
+    The levels above a QP level are kept as equalities J_j q̈ = J_j q̈*; their rows overlap
+    when levels share directions, and a redundant, slightly inconsistent set makes solvers
+    report infeasibility.
+    """
     if A.shape[0] == 0:
         return A, b
     U, S, Vt = np.linalg.svd(A, full_matrices=False)

@@ -1,0 +1,208 @@
+"""Solver properties: strict priority, agreement of the two solvers, each one's own optimum."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import scipy.linalg
+
+import wbcf
+from wbcf.constraints import JointLimits, TorqueLimits
+from wbcf.solvers.command import stack_rows
+from wbcf.solvers.qp import available_backends
+from wbcf.tasks import JointTask, OrientationTask, PoseTask, PositionTask, PostureTask
+
+from .helpers import random_state, relative_error
+
+DT = 0.002
+STATES = 200
+
+
+def achieved(terms: list, qdd: np.ndarray) -> np.ndarray:
+    """What a level achieves: J q̈ + J̇ q̇ over its tasks."""
+    return np.concatenate([t.J @ qdd + t.drift for t in terms])
+
+
+def random_target(robot: wbcf.Robot, frame: str, rng: np.random.Generator, reach: float = 0.15) -> pin.SE3:
+    T = robot.transform(frame)
+    R = pin.exp3(rng.normal(scale=0.4, size=3)) @ T.rotation
+    return pin.SE3(R, T.translation + rng.uniform(-reach, reach, 3))
+
+
+def conflicting_levels(robot: wbcf.Robot, rng: np.random.Generator) -> list[list]:
+    """Three levels that fight: the lower ones pull against the higher ones."""
+    if robot.nq == 6:
+        level1 = [PoseTask("flange", random_target(robot, "flange", rng), axes=("x", "y", "z", "rz"))]
+        level2 = [PositionTask("wrist_center", random_target(robot, "wrist_center", rng)), OrientationTask("flange", random_target(robot, "flange", rng), weight=0.3)]
+    else:
+        level1 = [PositionTask("flange", random_target(robot, "flange", rng)), PositionTask("elbow", random_target(robot, "elbow", rng), weight=0.5)]
+        level2 = [OrientationTask("flange", random_target(robot, "flange", rng))]
+    q_ref = random_state(robot, rng)[0]
+    return [level1, level2, [PostureTask(q_ref)]]
+
+
+# osqp (first-order, 1e-3-accurate by default) cannot meet 1e-6 priority tolerances
+BACKENDS = [b for b in available_backends() if b != "osqp"]
+SOLVER_NAMES = ["nullspace"] + [f"hqp-{b}" for b in BACKENDS]
+
+
+def make(name: str) -> wbcf.NullspaceSolver | wbcf.HQPSolver:
+    return wbcf.NullspaceSolver() if name == "nullspace" else wbcf.HQPSolver(backend=name[4:])
+
+
+@pytest.mark.parametrize("robot_name", ["tx90", "iiwa14"])
+@pytest.mark.parametrize("solver_name", SOLVER_NAMES)
+def test_strict_priority(robot_name: str, solver_name: str, rng: np.random.Generator) -> None:
+    """What a higher level achieves is the same with and without the levels below it."""
+    robot = wbcf.Robot(robot_name)
+    states = STATES if solver_name in ("nullspace", "hqp-proxqp") else 40
+    worst = 0.0
+    for _ in range(states):
+        q, v = random_state(robot, rng)
+        robot.update(q, v)
+        levels = conflicting_levels(robot, rng)
+        full = wbcf.Stack(*levels)
+        solver_full, solver_cut = make(solver_name), make(solver_name)
+        command = solver_full.solve(full, robot, DT)
+        assert command.status.ok, command.status.message
+        qdd_full = command.qdd
+        for depth in (1, 2):
+            cut = wbcf.Stack(*levels[:depth])
+            qdd_cut = solver_cut.solve(cut, robot, DT).qdd
+            for level in levels[:depth]:
+                terms = [t.compute(robot) for t in level]
+                a_cut = achieved(terms, qdd_cut)
+                worst = max(worst, relative_error(achieved(terms, qdd_full), a_cut))
+    assert worst < 1e-6, f"a lower level changed a higher one by {worst:.2e} (relative)"
+
+
+@pytest.mark.parametrize("robot_name", ["tx90", "iiwa14"])
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_solvers_agree_when_every_level_is_achievable(robot_name: str, backend: str, rng: np.random.Generator) -> None:
+    robot = wbcf.Robot(robot_name)
+    ns, hqp = wbcf.NullspaceSolver(), wbcf.HQPSolver(backend=backend)
+    worst, compared = 0.0, 0
+    for _ in range(STATES if backend == "proxqp" else 40):
+        q, v = random_state(robot, rng)
+        robot.update(q, v)
+        # 3 + 3 (+ 1 on the 7-DOF arm, or left free) rows: achievable at a regular configuration
+        levels = [
+            [PositionTask("flange", random_target(robot, "flange", rng))],
+            [OrientationTask("flange", random_target(robot, "flange", rng))],
+        ]
+        if robot.nq == 7 and rng.random() < 0.5:
+            levels.append([JointTask({"joint3": float(rng.uniform(-1, 1))})])
+        limits, torques = JointLimits(margin=0.0), TorqueLimits()
+        stack = wbcf.Stack([limits, torques], *levels)
+        # keep states where the levels are well conditioned and no inequality binds
+        J = np.vstack([t.compute(robot).J for lv in levels for t in lv])
+        if np.linalg.svd(J, compute_uv=False)[-1] < 0.05:
+            continue
+        a, b = ns.solve(stack, robot, DT), hqp.solve(stack, robot, DT)
+        lo, hi = limits.acceleration_bounds(q, v, DT)
+        inside = np.all(a.qdd > lo + 1e-3) and np.all(a.qdd < hi - 1e-3)
+        if a.status.saturated or a.status.locks or not inside:
+            continue
+        compared += 1
+        assert b.status.ok, b.status.message
+        worst = max(worst, relative_error(a.tau, b.tau))
+    assert compared >= 20, f"only {compared} states without active inequalities"
+    assert worst < 1e-6, f"solvers differ by {worst:.2e} (relative)"
+
+
+def _null_basis(J: np.ndarray) -> np.ndarray:
+    return scipy.linalg.null_space(J, rcond=1e-10) if J.size else np.eye(J.shape[1])
+
+
+@pytest.mark.parametrize("robot_name", ["tx90", "iiwa14"])
+def test_each_solver_is_the_optimum_of_its_own_metric(robot_name: str, rng: np.random.Generator) -> None:
+    """Partly achievable levels: each level's result is the optimum of the solver's metric.
+
+    Computed independently: an explicit basis Z of what the higher levels leave free, and a
+    weighted least-squares problem over it.
+    HQP: residual in the weights W, then least ‖τ‖_{M⁻¹}.
+    Null space: residual in W D⁻¹ (D = diag J M⁻¹ Jᵀ), then the least M-norm change per level.
+    """
+    robot = wbcf.Robot(robot_name)
+    for _ in range(50):
+        q, v = random_state(robot, rng)
+        robot.update(q, v)
+        levels = conflicting_levels(robot, rng)
+        stack = wbcf.Stack(*levels)
+        M, M_inv, h = robot.M, robot.M_inv, robot.h
+        terms = [[t.compute(robot) for t in lv] for lv in levels]
+        for solver in (wbcf.NullspaceSolver(), wbcf.HQPSolver()):
+            qdd = solver.solve(stack, robot, DT).qdd
+            ns = isinstance(solver, wbcf.NullspaceSolver)
+            x = -(M_inv @ h)  # start: free acceleration (τ = 0)
+            kept = np.zeros((0, robot.nv))
+            for lt in terms:
+                J, r, w = stack_rows(lt)
+                if ns:
+                    w = w / np.sum((J @ M_inv) * J, axis=1)
+                Z = _null_basis(kept)
+                s = np.sqrt(w)
+                # least squares over x + Z u in the level's metric, least M-norm change Z u
+                A = (J @ Z) * s[:, None]
+                Lm = np.linalg.cholesky(Z.T @ M @ Z)
+                u = np.linalg.solve(Lm.T, np.linalg.lstsq(A @ np.linalg.inv(Lm.T), s * (r - J @ x), rcond=1e-9)[0])
+                x = x + Z @ u
+                residual_expected = np.linalg.norm(s * (J @ x - r))
+                residual = np.linalg.norm(s * (J @ qdd - r))
+                assert residual <= residual_expected * (1 + 1e-5) + 1e-6 * (1 + np.linalg.norm(s * r))
+                kept = np.vstack((kept, J))
+            Z = _null_basis(kept)
+            if ns:
+                np.testing.assert_allclose(qdd, x, rtol=1e-5, atol=1e-5 * max(1.0, np.linalg.norm(x)))
+            else:
+                # least torque in the M⁻¹ metric over what the levels leave free: Zᵀ τ = 0
+                tau = M @ qdd + h
+                assert np.linalg.norm(Z.T @ tau) <= 1e-6 * max(1.0, np.linalg.norm(tau))
+
+
+def test_hqp_keeps_acceleration_bounds_and_torque_limits(rng: np.random.Generator) -> None:
+    robot = wbcf.Robot("tx90")
+    limits, torques = JointLimits(), TorqueLimits(scale=0.3)
+    for _ in range(50):
+        q, v = random_state(robot, rng, shrink=0.98)
+        robot.update(q, v)
+        stack = wbcf.Stack([limits, torques], PoseTask("flange", random_target(robot, "flange", rng, reach=0.5), kp=2000.0))
+        cmd = wbcf.HQPSolver().solve(stack, robot, DT)
+        if cmd.status.fallback is not None:
+            continue
+        lo, hi = limits.acceleration_bounds(q, v, DT)
+        assert np.all(cmd.qdd >= lo - 1e-6) and np.all(cmd.qdd <= hi + 1e-6)
+        assert np.all(np.abs(cmd.tau) <= torques.tau_max + 1e-6)
+
+
+def test_joint_limit_bounds_are_never_empty_and_never_violated_next_step(rng: np.random.Generator) -> None:
+    robot = wbcf.Robot("tx90")
+    limits = JointLimits()
+    limits.bind(robot)
+    for _ in range(2000):
+        q = rng.uniform(limits.q_min - 0.05, limits.q_max + 0.05)
+        v = rng.uniform(-1.2, 1.2) * limits.v_max
+        lo, hi = limits.acceleration_bounds(q, v, DT)
+        assert np.all(lo <= hi)
+        inside = (q >= limits.q_min) & (q <= limits.q_max) & (np.abs(v) <= limits.v_max)
+        for qdd in (lo, hi):
+            v_next = v + qdd * DT
+            q_next = q + v * DT + 0.5 * qdd * DT**2
+            ok = (q_next <= limits.q_max + 1e-9) & (q_next >= limits.q_min - 1e-9) & (np.abs(v_next) <= limits.v_max + 1e-9)
+            assert np.all(ok[inside])
+
+
+def test_infeasible_level_falls_back_to_the_levels_above() -> None:
+    robot = wbcf.Robot("tx90")
+    q = np.array([0.0, 0.4, 1.2, 0.0, 0.8, 0.0])
+    robot.update(q, np.zeros(6))
+    T = robot.transform("flange")
+    # level 2 has torque bounds that gravity alone violates: it cannot be solved
+    stack = wbcf.Stack(PositionTask("flange", T.translation), [TorqueLimits(tau_max=1e-3), PostureTask(q)])
+    cmd = wbcf.HQPSolver().solve(stack, robot, DT)
+    assert cmd.status.fallback == 2 and not cmd.status.ok
+    assert not cmd.status.levels[-1].solved
+    assert "level 2" in cmd.status.message
+    t = stack["position:flange"].compute(robot)
+    np.testing.assert_allclose(t.J @ cmd.qdd + t.drift, t.acc_ref, atol=1e-6)
