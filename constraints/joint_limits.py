@@ -31,7 +31,8 @@ class JointLimits(Constraint):
         \\qquad
         |\\dot q + \\ddot q \\Delta t| \\le \\sqrt{2 a_{max} d}
 
-    (d: distance to the limit left after the step, a_max: braking acceleration). The position
+    (d: distance to the limit left after the step, a_max: braking acceleration), with the
+    position limits moved ``buffer`` inside. The position
     and braking bounds are clamped into the velocity bounds, so the box is never empty, even
     when a start is on or past a limit.
 
@@ -43,6 +44,8 @@ class JointLimits(Constraint):
             0.3 τ_max / M_ii at the neutral configuration).
         kp, kd: gains of the lock attractor [1/s², 1/s]; lock_speed: its speed saturation [rad/s].
         velocity_activation: fraction of v_max above which the null-space solver damps a joint.
+        buffer: the QP bounds keep this far inside the position limits [rad], for the
+            difference between the controller's one-step model and the plant's integrator.
     """
 
     def __init__(
@@ -57,6 +60,7 @@ class JointLimits(Constraint):
         kd: float | None = None,
         lock_speed: float | None = 1.0,
         velocity_activation: float = 0.9,
+        buffer: float = 1e-3,
         name: str | None = None,
     ) -> None:
         super().__init__(name=name or "joint_limits")
@@ -65,6 +69,9 @@ class JointLimits(Constraint):
         if not 0 < velocity_activation <= 1:
             raise ConfigurationError(f"velocity_activation must be in (0, 1], got {velocity_activation}")
         self.velocity_activation = velocity_activation
+        if not buffer >= 0:
+            raise ConfigurationError(f"buffer must be ≥ 0 [rad], got {buffer}")
+        self.buffer = buffer
         self._bound = False
 
     def _vector(self, key: str, default: Array, n: int) -> Array:
@@ -99,10 +106,11 @@ class JointLimits(Constraint):
         lo_v = (-self.v_max - v) / dt
         hi_v = (self.v_max - v) / dt
         q_next = q + v * dt
-        hi_p = 2.0 * (self.q_max - q_next) / dt**2
-        lo_p = 2.0 * (self.q_min - q_next) / dt**2
-        brake_hi = np.sqrt(2.0 * self.a_max * np.maximum(self.q_max - q_next, 0.0))
-        brake_lo = np.sqrt(2.0 * self.a_max * np.maximum(q_next - self.q_min, 0.0))
+        q_max, q_min = self.q_max - self.buffer, self.q_min + self.buffer
+        hi_p = 2.0 * (q_max - q_next) / dt**2
+        lo_p = 2.0 * (q_min - q_next) / dt**2
+        brake_hi = np.sqrt(2.0 * self.a_max * np.maximum(q_max - q_next, 0.0))
+        brake_lo = np.sqrt(2.0 * self.a_max * np.maximum(q_next - q_min, 0.0))
         hi_b = (brake_hi - v) / dt
         lo_b = (-brake_lo - v) / dt
         upper = np.clip(np.minimum(hi_p, hi_b), lo_v, hi_v)

@@ -395,6 +395,11 @@ class MujocoPlant:
             raise NonFiniteError(f"{name} must be finite, got {array}")
         return array
 
+    @property
+    def has_wrench_sensor(self) -> bool:
+        """Whether the plant has the wrist force/torque sensors."""
+        return self._sensor_site >= 0
+
     def _require_sensor(self) -> None:
         if self._sensor_site < 0:
             m = self.model
