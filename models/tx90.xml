@@ -57,7 +57,7 @@
             <body name="link4" pos="0 0 0.225">
               <joint name="joint4" axis="0 0 1" range="-4.712389 4.712389" actuatorfrcrange="-60 60"/>
               <inertial pos="0 0 0.02" mass="10" diaginertia="0.07 0.07 0.02"/>
-              <geom name="link4_geom" fromto="0 0 -0.10 0 0 0.13" size="0.06"/>
+              <geom name="link4_geom" fromto="0 0 -0.12 0 0 0.05" size="0.06"/>
 
               <body name="link5" pos="0 0 0.2">
                 <joint name="joint5" axis="0 1 0" range="-2.007129 2.443461" actuatorfrcrange="-60 60"/>
@@ -68,7 +68,7 @@
                 <body name="link6" pos="0 0 0.1">
                   <joint name="joint6" axis="0 0 1" range="-4.712389 4.712389" actuatorfrcrange="-30 30"/>
                   <inertial pos="0 0 -0.02" mass="1" diaginertia="0.0015 0.0015 0.0012"/>
-                  <geom name="link6_geom" type="cylinder" pos="0 0 -0.012" size="0.04 0.012"/>
+                  <geom name="link6_geom" type="cylinder" pos="0 0 -0.012" size="0.037 0.012"/>
                   <site name="flange" pos="0 0 0"/>
 
                   <body name="tool0" pos="0 0 0">
