@@ -69,6 +69,9 @@
                   <joint name="joint6" axis="0 0 1" range="-4.712389 4.712389" actuatorfrcrange="-30 30"/>
                   <inertial pos="0 0 -0.02" mass="1" diaginertia="0.0015 0.0015 0.0012"/>
                   <geom name="link6_geom" type="cylinder" pos="0 0 -0.012" size="0.037 0.012"/>
+                  <!-- visual only: the wrist housing up to the flange -->
+                  <geom name="link6_visual" type="cylinder" pos="0 0 -0.06" size="0.03 0.036"
+                        contype="0" conaffinity="0" group="1"/>
                   <site name="flange" pos="0 0 0"/>
 
                   <body name="tool0" pos="0 0 0">

@@ -21,7 +21,10 @@ def as_transform(target: pin.SE3 | npt.ArrayLike, what: str = "target") -> pin.S
     """A pin.SE3 from an SE3 or a 4×4 homogeneous matrix."""
     if isinstance(target, pin.SE3):
         return target.copy()
-    matrix = np.asarray(target, dtype=np.float64)
+    try:
+        matrix = np.asarray(target, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(f"{what}: expected a pin.SE3 or a 4×4 matrix, got {target!r}") from exc
     if matrix.shape != (4, 4):
         raise ShapeError(f"{what}: expected a pin.SE3 or a 4×4 matrix, got shape {matrix.shape}")
     if not np.all(np.isfinite(matrix)):

@@ -1,0 +1,131 @@
+"""The ``wbcf`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from wbcf.errors import WbcfError
+
+
+def _demo(args: argparse.Namespace) -> int:
+    import pinocchio as pin
+
+    import wbcf
+    from wbcf.constraints import JointLimits, TorqueLimits
+    from wbcf.loop import run
+    from wbcf.plots import plot_run
+    from wbcf.tasks import PoseTask, PostureTask
+
+    start = {
+        "tx90": np.array([0.0, 0.4, 1.2, 0.0, 0.8, 0.0]),
+        "iiwa14": np.array([0.0, 0.5, 0.0, -1.2, 0.0, 0.8, 0.0]),
+    }
+    if args.robot not in start:
+        raise wbcf.ModelNotFound(args.robot, start, where="demo robots")
+    description = wbcf.Description(args.robot, scene="floor")
+    robot = wbcf.Robot(description)
+    plant = wbcf.MujocoPlant(description, control_dt=args.dt, physics_dt=min(0.001, args.dt))
+    q0 = start[args.robot]
+    plant.reset(q0)
+    robot.update(q0, np.zeros(robot.nv))
+    home = robot.transform("flange").copy()
+    # four corners of a 0.2 m square in a vertical plane, the tool tilted at each corner
+    corners = [np.array(c) for c in ([0, 0.1, 0.1], [0, -0.1, 0.1], [0, -0.1, -0.1], [0, 0.1, -0.1])]
+    tilts = [np.array(r) for r in ([0.2, 0, 0], [0, 0.2, 0], [-0.2, 0, 0], [0, -0.2, 0])]
+    waypoints = [pin.SE3(pin.exp3(tilt) @ home.rotation, home.translation + c) for c, tilt in zip(corners, tilts, strict=True)]
+    pose = PoseTask("flange", waypoints[0], kp=100.0, max_linear_speed=0.4, max_angular_speed=1.0)
+    stack = wbcf.Stack([JointLimits(), TorqueLimits()], pose, PostureTask(q0, kp=10.0))
+    controller = wbcf.Controller(robot, stack, args.solver, dt=args.dt)
+    hold = args.duration / len(waypoints)
+
+    def on_tick(k: int, t: float, ctrl: wbcf.Controller) -> None:
+        pose.set_target(waypoints[min(int(t / hold), len(waypoints) - 1)])
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    print(f"wbcf demo: {args.robot}, solver {args.solver}, {args.duration:g} s, dt {args.dt:g} s")
+    print(stack)
+    recorder = None
+    if args.video:
+        recorder = wbcf.VideoRecorder(plant, out / "demo.mp4", camera="overview")
+    try:
+        log = run(controller, plant, args.duration, on_tick=on_tick, progress=not args.quiet)
+    finally:
+        if recorder is not None:
+            recorder.close()
+    log_path = log.save(out / "log.npz")
+    plot_path = plot_run(log, robot, out / "demo.png", title=f"wbcf demo: {args.robot}, {args.solver}")
+    final = {name: values[-1] for name, values in log.errors.items()}
+    robot.update(log.q[-1], np.zeros(robot.nv))
+    reached = robot.transform("flange")
+    position_error = float(np.linalg.norm(reached.translation - waypoints[-1].translation))
+    angle_error = float(np.linalg.norm(pin.log3(waypoints[-1].rotation.T @ reached.rotation)))
+    summary = {
+        "robot": args.robot,
+        "solver": args.solver,
+        "final_errors": final,
+        "final_position_error_m": position_error,
+        "final_orientation_error_rad": angle_error,
+        "ticks": len(log.t),
+        "ticks_not_ok": int(len(log.ok) - sum(log.ok)),
+        "max_torque_ratio": float(np.max(np.abs(np.asarray(log.tau)) / robot.limits.tau_max)),
+        "files": [str(log_path), str(plot_path)] + ([str(out / "demo.mp4")] if args.video else []),
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    print(f"last waypoint: position error {position_error * 1e3:.3f} mm, orientation error {angle_error * 1e3:.3f} mrad")
+    print("wrote " + ", ".join(summary["files"]))
+    return 0
+
+
+def _list(args: argparse.Namespace) -> int:
+    import wbcf.constraints
+    import wbcf.tasks
+    from wbcf import models
+    from wbcf.controller import SOLVERS
+    from wbcf.solvers.qp import available_backends
+
+    print("robots:      ", ", ".join(models.available("robot")))
+    print("tools:       ", ", ".join(models.available("tool")))
+    print("scenes:      ", ", ".join(models.available("scene")))
+    print("tasks:       ", ", ".join(n for n in wbcf.tasks.__all__ if n.endswith("Task") and n not in ("Task", "FrameTask")))
+    print("constraints: ", ", ".join(n for n in wbcf.constraints.__all__ if not n.startswith("Constraint")))
+    print("solvers:     ", ", ".join(SOLVERS))
+    print("QP backends: ", ", ".join(available_backends()))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="wbcf", description="Prioritized whole-body control of robot manipulators.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    demo = sub.add_parser("demo", help="run a closed-loop demo in MuJoCo (headless) and write its plot")
+    demo.add_argument("--robot", default="tx90", help="tx90 or iiwa14 (default tx90)")
+    demo.add_argument("--solver", default="nullspace", choices=["nullspace", "hqp"])
+    demo.add_argument("--duration", type=float, default=6.0, help="simulated time [s]")
+    demo.add_argument("--dt", type=float, default=0.002, help="control period [s]")
+    demo.add_argument("--out", default="out/demo", help="output folder (log.npz, demo.png, summary.json)")
+    demo.add_argument("--video", action="store_true", help="also record demo.mp4 offscreen (needs EGL or OSMesa)")
+    demo.add_argument("--quiet", action="store_true", help="no progress bar")
+    demo.set_defaults(func=_demo)
+    lister = sub.add_parser("list", help="show the robots, tools, scenes, tasks, constraints and solvers")
+    lister.set_defaults(func=_list)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except WbcfError as error:
+        print(f"wbcf: error: {error}", file=sys.stderr)
+        return 2
+
+
+__all__ = ["build_parser", "main"]
+if __name__ == "__main__":
+    raise SystemExit(main())
