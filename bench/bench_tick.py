@@ -63,8 +63,8 @@ Q0: dict[str, Array] = {
     "tx90": np.array([0.1, 0.3, 1.2, 0.1, 0.8, 0.1]),
     "iiwa14": np.array([0.0, 0.5, 0.0, -1.2, 0.0, 0.8, 0.0]),
 }
-# Offset of the far target from the start pose: 0.197 m in the world frame, and 0.2 rad about z.
-OFFSET = np.array([0.12, -0.10, 0.12])
+# Offset of the far target from the start pose: 0.198 m in the world frame (sideways and down, well inside the reach), and 0.2 rad about z.
+OFFSET = np.array([0.0, 0.15, -0.13])
 ROTATION = 0.2
 
 
@@ -223,7 +223,14 @@ def floor_tick(sc: Scenario) -> tuple[Tick, Callable[[], float]]:
     data = model.createData()
     fid = model.getFrameId(FRAME)
     n = model.nv
-    kp, kd, w_posture, kp_posture, kd_posture, eps = 100.0, 20.0, 1e-3, 10.0, 2 * np.sqrt(10.0), 1e-10
+    kp, kd, w_posture, kp_posture, kd_posture, eps = (
+        100.0,
+        20.0,
+        1e-3,
+        10.0,
+        2 * np.sqrt(10.0),
+        1e-10,
+    )
     tau_max, v_max = robot.limits.tau_max, robot.limits.v_max
     eye = np.eye(n)
     qp = proxsuite.proxqp.dense.QP(n, 0, n, True)
@@ -257,7 +264,9 @@ def floor_tick(sc: Scenario) -> tuple[Tick, Callable[[], float]]:
         if first:
             qp.init(H, g, None, None, M, -tau_max - h, tau_max - h, lb, ub)
             qp.solve()
-            qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+            qp.settings.initial_guess = (
+                proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+            )
             state[2] = False
         else:
             qp.update(H, g, None, None, M, -tau_max - h, tau_max - h, lb, ub)
@@ -337,7 +346,9 @@ def run(ticks: int, warmup: int, with_pink: bool = True) -> dict[str, Any]:
                 baselines.append(summary(t))
             else:
                 row = summary(t)
-                row["ratio_to_pink"] = ratio(t.median, base["pink"].median if "pink" in base else None)
+                row["ratio_to_pink"] = ratio(
+                    t.median, base["pink"].median if "pink" in base else None
+                )
                 row["ratio_to_floor"] = ratio(t.median, base["floor"].median)
                 rows.append(row)
     return {"results": rows, "baselines": baselines}
@@ -402,7 +413,9 @@ def print_report(report: dict[str, Any]) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--ticks", type=int, default=2000, help="timed ticks per run (default 2000)")
+    parser.add_argument(
+        "--ticks", type=int, default=2000, help="timed ticks per run (default 2000)"
+    )
     parser.add_argument("--warmup", type=int, default=200, help="untimed ticks first (default 200)")
     parser.add_argument("--json", metavar="PATH", help="write every number (and raw samples) here")
     parser.add_argument("--no-pink", action="store_true", help="skip the Pink baseline")
@@ -419,7 +432,12 @@ def main(argv: list[str] | None = None) -> int:
     started = time.perf_counter()
     report: dict[str, Any] = {
         "machine": machine(),
-        "settings": {"ticks": args.ticks, "warmup": args.warmup, "dt": DT, "switch_ticks": SWITCH_TICKS},
+        "settings": {
+            "ticks": args.ticks,
+            "warmup": args.warmup,
+            "dt": DT,
+            "switch_ticks": SWITCH_TICKS,
+        },
     }
     report.update(run(args.ticks, args.warmup, with_pink))
     report["settings"]["wall_time_s"] = time.perf_counter() - started

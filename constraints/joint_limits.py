@@ -25,7 +25,8 @@ class JointLimits(Constraint):
 
     .. math::
 
-        \\frac{-v_{max} - \\dot q}{\\Delta t} \\le \\ddot q \\le \\frac{v_{max} - \\dot q}{\\Delta t},
+        \\frac{-v_{max} - \\dot q}{\\Delta t} \\le \\ddot q
+            \\le \\frac{v_{max} - \\dot q}{\\Delta t},
         \\qquad
         q + \\dot q \\Delta t + \\tfrac12 \\ddot q \\Delta t^2 \\in [q_{min}, q_{max}],
         \\qquad
@@ -64,10 +65,18 @@ class JointLimits(Constraint):
         name: str | None = None,
     ) -> None:
         super().__init__(name=name or "joint_limits")
-        self._given = {"q_min": q_min, "q_max": q_max, "v_max": v_max, "margin": margin, "a_max": a_max}
+        self._given = {
+            "q_min": q_min,
+            "q_max": q_max,
+            "v_max": v_max,
+            "margin": margin,
+            "a_max": a_max,
+        }
         self.gains = Gains(kp, kd, lock_speed)
         if not 0 < velocity_activation <= 1:
-            raise ConfigurationError(f"velocity_activation must be in (0, 1], got {velocity_activation}")
+            raise ConfigurationError(
+                f"velocity_activation must be in (0, 1], got {velocity_activation}"
+            )
         self.velocity_activation = velocity_activation
         if not buffer >= 0:
             raise ConfigurationError(f"buffer must be ≥ 0 [rad], got {buffer}")
@@ -129,7 +138,9 @@ class JointLimits(Constraint):
         refs, errors, signs = [], [], []
         for i in active:
             if over[i] or under[i]:
-                boundary = self.q_max[i] - self.margin[i] if over[i] else self.q_min[i] + self.margin[i]
+                boundary = (
+                    self.q_max[i] - self.margin[i] if over[i] else self.q_min[i] + self.margin[i]
+                )
                 error = np.array([boundary - q[i]])
                 refs.append(float(pd_reference(error, v[i : i + 1], self.gains)[0]))
                 errors.append(float(error[0]))

@@ -37,7 +37,9 @@ class TorqueLimits(Constraint):
         limit = np.broadcast_to(np.asarray(limit, dtype=np.float64), (robot.nv,)).copy()
         if np.any(limit <= 0):
             raise ConfigurationError(f"{self.name}: tau_max must be > 0")
-        self.tau_max = self.scale * as_vector(np.where(np.isfinite(limit), limit, 1e12), robot.nv, "tau_max")
+        self.tau_max = self.scale * as_vector(
+            np.where(np.isfinite(limit), limit, 1e12), robot.nv, "tau_max"
+        )
 
     def compute(self, robot: Robot, dt: float) -> ConstraintTerms:
         if self.tau_max is None:

@@ -82,10 +82,12 @@ class FrameTask(Task):
     ) -> None:
         self.frame = frame
         axes = tuple(self.default_axes if axes is None else axes)
-        unknown = [a for a in axes if a not in AXES]
+        allowed = self.default_axes
+        unknown = [a for a in axes if a not in allowed]
         if unknown or not axes or len(set(axes)) != len(axes):
             raise ConfigurationError(
-                f"axes {list(axes)!r}: each must be one of {list(AXES)}, once, at least one"
+                f"{type(self).__name__} axes {list(axes)!r}: each must be one of "
+                f"{list(allowed)}, once, at least one"
             )
         self.axes = tuple(a for a in AXES if a in axes)
         self._rows = np.array([AXES.index(a) for a in self.axes])
@@ -96,7 +98,7 @@ class FrameTask(Task):
         self.angular_gains = Gains(kp, kd, max_angular_speed)
         super().__init__(name=name, weight=weight)
         self._weights = weights(weight, len(self.axes), f"task {self.name!r}")
-        self.target: pin.SE3 | None = None if target is None else as_transform(target)
+        self.target: pin.SE3 | None = None if target is None else self._as_target(target)
         self.target_velocity: Array | None = None
         self.target_acceleration: Array | None = None
         self._fid: int | None = None
@@ -105,10 +107,14 @@ class FrameTask(Task):
     def default_name(self) -> str:
         return f"{self.kind}:{self.frame}"
 
+    def _as_target(self, target: pin.SE3 | npt.ArrayLike) -> pin.SE3:
+        """The target placement from what a user gives (subclasses accept more forms)."""
+        return as_transform(target, f"task {self.name!r} target")
+
     # ------------------------------------------------------------------ targets
     def set_target(self, target: pin.SE3 | npt.ArrayLike) -> None:
         """Target placement of the frame in the world frame (pin.SE3 or 4×4)."""
-        self.target = as_transform(target, f"task {self.name!r} target")
+        self.target = self._as_target(target)
 
     def set_target_position(self, position: npt.ArrayLike) -> None:
         """Target position of the frame origin in the world frame [m] (rotation kept)."""
@@ -126,7 +132,9 @@ class FrameTask(Task):
         """Feed-forward velocity [m/s; rad/s] and acceleration [m/s²; rad/s²] of the target,
         world-aligned, 6-vectors (linear first), for trajectory tracking; None clears."""
         self.target_velocity = (
-            None if velocity is None else as_vector(velocity, 6, f"task {self.name!r} target velocity")
+            None
+            if velocity is None
+            else as_vector(velocity, 6, f"task {self.name!r} target velocity")
         )
         self.target_acceleration = (
             None
@@ -183,7 +191,10 @@ class FrameTask(Task):
         fv = None if feed_v is None else feed_v[rows]
         fa = None if feed_a is None else feed_a[rows]
         acc_ref = np.empty(len(rows))
-        for group, gains in ((self._linear, self.linear_gains), (self._angular, self.angular_gains)):
+        for group, gains in (
+            (self._linear, self.linear_gains),
+            (self._angular, self.angular_gains),
+        ):
             if group.size:
                 acc_ref[group] = pd_reference(
                     error[group],

@@ -67,7 +67,9 @@ class JointTask(Task):
     def set_target_velocity(self, velocity: npt.ArrayLike | None) -> None:
         """Feed-forward joint velocities [rad/s], or None."""
         self.target_velocity = (
-            None if velocity is None else as_vector(velocity, len(self.joints), f"task {self.name!r} velocity")
+            None
+            if velocity is None
+            else as_vector(velocity, len(self.joints), f"task {self.name!r} velocity")
         )
 
     def compute(self, robot: Robot) -> TaskTerms:

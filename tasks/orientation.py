@@ -6,34 +6,28 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from wbcf.errors import ConfigurationError
 from wbcf.tasks.frame import ANGULAR_AXES, FrameTask
 
 
 class OrientationTask(FrameTask):
-    """Orientation of a frame in the world frame: the angular axes of a FrameTask."""
+    """Orientation of a frame in the world frame: the angular axes of a FrameTask.
+
+    The target may be a 3×3 rotation matrix (frame to world), a pin.SE3 or a 4×4.
+    """
 
     kind = "orientation"
     default_axes = ANGULAR_AXES
 
-    def __init__(self, frame: str, target: npt.ArrayLike | pin.SE3 | None = None, **kwargs: object) -> None:
-        axes = kwargs.pop("axes", None)
-        if axes is not None and any(a not in ANGULAR_AXES for a in axes):  # type: ignore[union-attr]
-            raise ConfigurationError(f"OrientationTask axes must be among {list(ANGULAR_AXES)}, got {axes}")
-        rotation_target = None
-        if target is not None and not isinstance(target, pin.SE3) and np.asarray(target).shape == (3, 3):
-            rotation_target, target = target, None
-        super().__init__(frame, target, axes=axes, **kwargs)  # type: ignore[arg-type]
-        if rotation_target is not None:
+    def _as_target(self, target: pin.SE3 | npt.ArrayLike) -> pin.SE3:
+        if not isinstance(target, pin.SE3) and np.shape(target) == (3, 3):
             matrix = np.eye(4)
-            matrix[:3, :3] = rotation_target
-            self.set_target(matrix)
+            matrix[:3, :3] = np.asarray(target, dtype=np.float64)
+            target = matrix
+        return super()._as_target(target)
 
     def set_target_rotation(self, rotation: npt.ArrayLike) -> None:
         """Target rotation (frame to world) of the frame."""
-        matrix = np.eye(4)
-        matrix[:3, :3] = np.asarray(rotation, dtype=np.float64)
-        self.set_target(matrix)
+        self.set_target(rotation)
 
 
 __all__ = ["OrientationTask"]

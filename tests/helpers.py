@@ -10,7 +10,9 @@ import wbcf
 Array = npt.NDArray[np.float64]
 
 
-def random_state(robot: wbcf.Robot, rng: np.random.Generator, shrink: float = 0.8) -> tuple[Array, Array]:
+def random_state(
+    robot: wbcf.Robot, rng: np.random.Generator, shrink: float = 0.8
+) -> tuple[Array, Array]:
     """A configuration inside the joint ranges (shrunk toward the middle) and a velocity."""
     lo, hi = robot.limits.q_min, robot.limits.q_max
     lo = np.where(np.isfinite(lo), lo, -np.pi)

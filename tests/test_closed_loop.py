@@ -18,7 +18,9 @@ START = {
 }
 
 
-def setup(robot_name: str, solver: str, levels_of: callable) -> tuple[wbcf.Controller, wbcf.MujocoPlant, wbcf.Robot]:
+def setup(
+    robot_name: str, solver: str, levels_of: callable
+) -> tuple[wbcf.Controller, wbcf.MujocoPlant, wbcf.Robot]:
     description = wbcf.Description(robot_name)
     robot = wbcf.Robot(description)
     plant = wbcf.MujocoPlant(description, control_dt=DT, physics_dt=0.001)
@@ -32,14 +34,18 @@ def setup(robot_name: str, solver: str, levels_of: callable) -> tuple[wbcf.Contr
 def flange_errors(robot: wbcf.Robot, q: np.ndarray, target: pin.SE3) -> tuple[float, float]:
     robot.update(q, np.zeros(robot.nv))
     T = robot.transform("flange")
-    return float(np.linalg.norm(T.translation - target.translation)), float(np.linalg.norm(pin.log3(target.rotation.T @ T.rotation)))
+    return float(np.linalg.norm(T.translation - target.translation)), float(
+        np.linalg.norm(pin.log3(target.rotation.T @ T.rotation))
+    )
 
 
 def assert_torques_within_limits(log: wbcf.loop.Log, robot: wbcf.Robot) -> None:
     tau = np.abs(np.asarray(log.tau_applied))
     assert np.all(tau <= robot.limits.tau_max + 1e-9)
     commanded = np.abs(np.asarray(log.tau))
-    assert np.all(commanded <= robot.limits.tau_max * (1 + 1e-9)), "a command exceeded the torque limits"
+    assert np.all(commanded <= robot.limits.tau_max * (1 + 1e-9)), (
+        "a command exceeded the torque limits"
+    )
 
 
 @pytest.mark.parametrize("solver", ["nullspace", "hqp"])
@@ -49,8 +55,13 @@ def test_pose_target_reached_within_3_s(robot_name: str, solver: str) -> None:
 
     def levels(robot: wbcf.Robot, q0: np.ndarray) -> list:
         T = robot.transform("flange")
-        targets["flange"] = pin.SE3(pin.rpy.rpyToMatrix(0.2, -0.1, 0.3) @ T.rotation, T.translation + np.array([-0.1, 0.15, 0.05]))
-        pose = PoseTask("flange", targets["flange"], kp=100.0, max_linear_speed=0.5, max_angular_speed=1.0)
+        targets["flange"] = pin.SE3(
+            pin.rpy.rpyToMatrix(0.2, -0.1, 0.3) @ T.rotation,
+            T.translation + np.array([-0.1, 0.15, 0.05]),
+        )
+        pose = PoseTask(
+            "flange", targets["flange"], kp=100.0, max_linear_speed=0.5, max_angular_speed=1.0
+        )
         return [[JointLimits(), TorqueLimits()], pose, PostureTask(q0, kp=10.0)]
 
     controller, plant, robot = setup(robot_name, solver, levels)
@@ -99,7 +110,10 @@ def test_joint_limit_is_never_crossed_while_the_others_go_on(robot_name: str, so
         target[others[0]] = q0[others[0]] + 0.5
         target[others[1]] = q0[others[1]] - 0.3
         goal["q"] = target
-        return [[JointLimits(), TorqueLimits()], JointTask(dict(zip(robot.joint_names, target, strict=True)), kp=60.0, v_max=1.2)]
+        return [
+            [JointLimits(), TorqueLimits()],
+            JointTask(dict(zip(robot.joint_names, target, strict=True)), kp=60.0, v_max=1.2),
+        ]
 
     controller, plant, robot = setup(robot_name, solver, levels)
     log = run(controller, plant, 4.0)

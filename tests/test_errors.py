@@ -8,7 +8,14 @@ import pytest
 
 import wbcf
 from wbcf.constraints import JointLimits, TorqueLimits
-from wbcf.errors import ConfigurationError, FrameNotFound, JointNotFound, NonFiniteError, ShapeError, SolverNotFound
+from wbcf.errors import (
+    ConfigurationError,
+    FrameNotFound,
+    JointNotFound,
+    NonFiniteError,
+    ShapeError,
+    SolverNotFound,
+)
 from wbcf.tasks import JointTask, PoseTask, PositionTask, PostureTask
 
 

@@ -24,7 +24,9 @@ def achieved(terms: list, qdd: np.ndarray) -> np.ndarray:
     return np.concatenate([t.J @ qdd + t.drift for t in terms])
 
 
-def random_target(robot: wbcf.Robot, frame: str, rng: np.random.Generator, reach: float = 0.15) -> pin.SE3:
+def random_target(
+    robot: wbcf.Robot, frame: str, rng: np.random.Generator, reach: float = 0.15
+) -> pin.SE3:
     T = robot.transform(frame)
     R = pin.exp3(rng.normal(scale=0.4, size=3)) @ T.rotation
     return pin.SE3(R, T.translation + rng.uniform(-reach, reach, 3))
@@ -33,10 +35,18 @@ def random_target(robot: wbcf.Robot, frame: str, rng: np.random.Generator, reach
 def conflicting_levels(robot: wbcf.Robot, rng: np.random.Generator) -> list[list]:
     """Three levels that fight: the lower ones pull against the higher ones."""
     if robot.nq == 6:
-        level1 = [PoseTask("flange", random_target(robot, "flange", rng), axes=("x", "y", "z", "rz"))]
-        level2 = [PositionTask("wrist_center", random_target(robot, "wrist_center", rng)), OrientationTask("flange", random_target(robot, "flange", rng), weight=0.3)]
+        level1 = [
+            PoseTask("flange", random_target(robot, "flange", rng), axes=("x", "y", "z", "rz"))
+        ]
+        level2 = [
+            PositionTask("wrist_center", random_target(robot, "wrist_center", rng)),
+            OrientationTask("flange", random_target(robot, "flange", rng), weight=0.3),
+        ]
     else:
-        level1 = [PositionTask("flange", random_target(robot, "flange", rng)), PositionTask("elbow", random_target(robot, "elbow", rng), weight=0.5)]
+        level1 = [
+            PositionTask("flange", random_target(robot, "flange", rng)),
+            PositionTask("elbow", random_target(robot, "elbow", rng), weight=0.5),
+        ]
         level2 = [OrientationTask("flange", random_target(robot, "flange", rng))]
     q_ref = random_state(robot, rng)[0]
     return [level1, level2, [PostureTask(q_ref)]]
@@ -79,7 +89,9 @@ def test_strict_priority(robot_name: str, solver_name: str, rng: np.random.Gener
 
 @pytest.mark.parametrize("robot_name", ["tx90", "iiwa14"])
 @pytest.mark.parametrize("backend", BACKENDS)
-def test_solvers_agree_when_every_level_is_achievable(robot_name: str, backend: str, rng: np.random.Generator) -> None:
+def test_solvers_agree_when_every_level_is_achievable(
+    robot_name: str, backend: str, rng: np.random.Generator
+) -> None:
     robot = wbcf.Robot(robot_name)
     ns, hqp = wbcf.NullspaceSolver(), wbcf.HQPSolver(backend=backend)
     worst, compared = 0.0, 0
@@ -116,7 +128,9 @@ def _null_basis(J: np.ndarray) -> np.ndarray:
 
 
 @pytest.mark.parametrize("robot_name", ["tx90", "iiwa14"])
-def test_each_solver_is_the_optimum_of_its_own_metric(robot_name: str, rng: np.random.Generator) -> None:
+def test_each_solver_is_the_optimum_of_its_own_metric(
+    robot_name: str, rng: np.random.Generator
+) -> None:
     """Partly achievable levels: each level's result is the optimum of the solver's metric.
 
     Computed independently: an explicit basis Z of what the higher levels leave free, and a
@@ -146,15 +160,21 @@ def test_each_solver_is_the_optimum_of_its_own_metric(robot_name: str, rng: np.r
                 # least squares over x + Z u in the level's metric, least M-norm change Z u
                 A = (J @ Z) * s[:, None]
                 Lm = np.linalg.cholesky(Z.T @ M @ Z)
-                u = np.linalg.solve(Lm.T, np.linalg.lstsq(A @ np.linalg.inv(Lm.T), s * (r - J @ x), rcond=1e-9)[0])
+                u = np.linalg.solve(
+                    Lm.T, np.linalg.lstsq(A @ np.linalg.inv(Lm.T), s * (r - J @ x), rcond=1e-9)[0]
+                )
                 x = x + Z @ u
                 residual_expected = np.linalg.norm(s * (J @ x - r))
                 residual = np.linalg.norm(s * (J @ qdd - r))
-                assert residual <= residual_expected * (1 + 1e-5) + 1e-6 * (1 + np.linalg.norm(s * r))
+                assert residual <= residual_expected * (1 + 1e-5) + 1e-6 * (
+                    1 + np.linalg.norm(s * r)
+                )
                 kept = np.vstack((kept, J))
             Z = _null_basis(kept)
             if ns:
-                np.testing.assert_allclose(qdd, x, rtol=1e-5, atol=1e-5 * max(1.0, np.linalg.norm(x)))
+                np.testing.assert_allclose(
+                    qdd, x, rtol=1e-5, atol=1e-5 * max(1.0, np.linalg.norm(x))
+                )
             else:
                 # least torque in the M⁻¹ metric over what the levels leave free: Zᵀ τ = 0
                 tau = M @ qdd + h
@@ -167,7 +187,10 @@ def test_hqp_keeps_acceleration_bounds_and_torque_limits(rng: np.random.Generato
     for _ in range(50):
         q, v = random_state(robot, rng, shrink=0.98)
         robot.update(q, v)
-        stack = wbcf.Stack([limits, torques], PoseTask("flange", random_target(robot, "flange", rng, reach=0.5), kp=2000.0))
+        stack = wbcf.Stack(
+            [limits, torques],
+            PoseTask("flange", random_target(robot, "flange", rng, reach=0.5), kp=2000.0),
+        )
         cmd = wbcf.HQPSolver().solve(stack, robot, DT)
         if cmd.status.fallback is not None:
             continue
@@ -176,7 +199,9 @@ def test_hqp_keeps_acceleration_bounds_and_torque_limits(rng: np.random.Generato
         assert np.all(np.abs(cmd.tau) <= torques.tau_max + 1e-6)
 
 
-def test_joint_limit_bounds_are_never_empty_and_never_violated_next_step(rng: np.random.Generator) -> None:
+def test_joint_limit_bounds_are_never_empty_and_never_violated_next_step(
+    rng: np.random.Generator,
+) -> None:
     robot = wbcf.Robot("tx90")
     limits = JointLimits()
     limits.bind(robot)
@@ -189,7 +214,11 @@ def test_joint_limit_bounds_are_never_empty_and_never_violated_next_step(rng: np
         for qdd in (lo, hi):
             v_next = v + qdd * DT
             q_next = q + v * DT + 0.5 * qdd * DT**2
-            ok = (q_next <= limits.q_max + 1e-9) & (q_next >= limits.q_min - 1e-9) & (np.abs(v_next) <= limits.v_max + 1e-9)
+            ok = (
+                (q_next <= limits.q_max + 1e-9)
+                & (q_next >= limits.q_min - 1e-9)
+                & (np.abs(v_next) <= limits.v_max + 1e-9)
+            )
             assert np.all(ok[inside])
 
 
@@ -199,7 +228,9 @@ def test_infeasible_level_falls_back_to_the_levels_above() -> None:
     robot.update(q, np.zeros(6))
     T = robot.transform("flange")
     # level 2 has torque bounds that gravity alone violates: it cannot be solved
-    stack = wbcf.Stack(PositionTask("flange", T.translation), [TorqueLimits(tau_max=1e-3), PostureTask(q)])
+    stack = wbcf.Stack(
+        PositionTask("flange", T.translation), [TorqueLimits(tau_max=1e-3), PostureTask(q)]
+    )
     cmd = wbcf.HQPSolver().solve(stack, robot, DT)
     assert cmd.status.fallback == 2 and not cmd.status.ok
     assert not cmd.status.levels[-1].solved

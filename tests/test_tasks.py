@@ -17,7 +17,9 @@ from .helpers import random_state
 EPS = 1e-6
 
 
-def _frame_measure(robot: wbcf.Robot, frame: str, R_axes: np.ndarray | None) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+def _frame_measure(
+    robot: wbcf.Robot, frame: str, R_axes: np.ndarray | None
+) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
     """Central difference of a frame's placement between two configurations, on SE(3).
 
     Returns the world-aligned displacement [Δp; log3(R_b R_aᵀ)], rotated into fixed axes R_axes.
@@ -48,7 +50,9 @@ FRAME_TASKS = [
 
 @pytest.mark.parametrize("robot_name", ["tx90", "iiwa14"])
 @pytest.mark.parametrize("make", FRAME_TASKS)
-def test_frame_task_jacobian_and_drift_match_finite_differences(robot_name: str, make: Callable[[], PoseTask], rng: np.random.Generator) -> None:
+def test_frame_task_jacobian_and_drift_match_finite_differences(
+    robot_name: str, make: Callable[[], PoseTask], rng: np.random.Generator
+) -> None:
     robot = wbcf.Robot(robot_name)
     task = make()
     task.bind(robot)
@@ -64,22 +68,29 @@ def test_frame_task_jacobian_and_drift_match_finite_differences(robot_name: str,
         np.testing.assert_allclose(velocity, J @ v, atol=1e-12)
         measure = _frame_measure(robot, task.frame, R_axes)
         delta = rng.normal(size=robot.nv)
-        fd = measure(pin.integrate(robot.model, q, -EPS * delta), pin.integrate(robot.model, q, EPS * delta)) / (2 * EPS)
+        fd = measure(
+            pin.integrate(robot.model, q, -EPS * delta), pin.integrate(robot.model, q, EPS * delta)
+        ) / (2 * EPS)
         np.testing.assert_allclose(J @ delta, fd[rows], atol=1e-7)
+
         # drift: d/dt (J(q(t)) v) at q̈ = 0, J with the axes held fixed
-        def Jv(qq: np.ndarray) -> np.ndarray:
+        def Jv(qq: np.ndarray, v: np.ndarray = v, R_axes: np.ndarray | None = R_axes) -> np.ndarray:
             robot.update(qq, v)
             Jw = robot.jacobian(task.frame)
             if R_axes is not None:
                 Jw = np.vstack((R_axes.T @ Jw[:3], R_axes.T @ Jw[3:]))
             return Jw[rows] @ v
 
-        fd_drift = (Jv(pin.integrate(robot.model, q, EPS * v)) - Jv(pin.integrate(robot.model, q, -EPS * v))) / (2 * EPS)
+        fd_drift = (
+            Jv(pin.integrate(robot.model, q, EPS * v)) - Jv(pin.integrate(robot.model, q, -EPS * v))
+        ) / (2 * EPS)
         np.testing.assert_allclose(drift, fd_drift, atol=1e-6)
 
 
 @pytest.mark.parametrize("robot_name", ["tx90", "iiwa14"])
-def test_joint_tasks_jacobian_match_finite_differences(robot_name: str, rng: np.random.Generator) -> None:
+def test_joint_tasks_jacobian_match_finite_differences(
+    robot_name: str, rng: np.random.Generator
+) -> None:
     robot = wbcf.Robot(robot_name)
     names = robot.joint_names
     for task in (PostureTask(), JointTask({names[1]: 0.2, names[3]: -0.4})):
@@ -89,7 +100,10 @@ def test_joint_tasks_jacobian_match_finite_differences(robot_name: str, rng: np.
             robot.update(q, v)
             terms = task.compute(robot)
             delta = rng.normal(size=robot.nv)
-            qa, qb = pin.integrate(robot.model, q, -EPS * delta), pin.integrate(robot.model, q, EPS * delta)
+            qa, qb = (
+                pin.integrate(robot.model, q, -EPS * delta),
+                pin.integrate(robot.model, q, EPS * delta),
+            )
             robot.update(qb, v)
             eb = task.compute(robot).error
             robot.update(qa, v)
@@ -121,10 +135,15 @@ def test_pd_reference_saturates_the_approach_speed() -> None:
     np.testing.assert_allclose(pd_reference(error, np.array([0.1, 0, 0]), gains), 0.0, atol=1e-12)
     # inside the saturation it is the plain PD law
     small = np.array([1e-3, 0.0, 0.0])
-    np.testing.assert_allclose(pd_reference(small, np.array([0.01, 0, 0]), gains), 100 * small - 20 * np.array([0.01, 0, 0]))
+    np.testing.assert_allclose(
+        pd_reference(small, np.array([0.01, 0, 0]), gains),
+        100 * small - 20 * np.array([0.01, 0, 0]),
+    )
 
 
-@pytest.mark.parametrize("make", [lambda: PoseTask("flange", kp=50.0), lambda: PostureTask(kp=50.0)])
+@pytest.mark.parametrize(
+    "make", [lambda: PoseTask("flange", kp=50.0), lambda: PostureTask(kp=50.0)]
+)
 def test_task_alone_converges(make: Callable[[], PoseTask]) -> None:
     """Integrating the task's own reference (J q̈ = ẍ* − J̇q̇ solved exactly) drives its error to 0."""
     robot = wbcf.Robot("iiwa14")
@@ -134,7 +153,12 @@ def test_task_alone_converges(make: Callable[[], PoseTask]) -> None:
     task.bind(robot)
     if isinstance(task, PoseTask):
         T = robot.transform("flange")
-        task.set_target(pin.SE3(pin.rpy.rpyToMatrix(0.1, 0.1, -0.1) @ T.rotation, T.translation + [0.05, -0.05, 0.03]))
+        task.set_target(
+            pin.SE3(
+                pin.rpy.rpyToMatrix(0.1, 0.1, -0.1) @ T.rotation,
+                T.translation + np.array([0.05, -0.05, 0.03]),
+            )
+        )
     else:
         task.set_target(q + 0.2)
     dt, norms = 0.002, []

@@ -36,9 +36,14 @@ def _demo(args: argparse.Namespace) -> int:
     robot.update(q0, np.zeros(robot.nv))
     home = robot.transform("flange").copy()
     # four corners of a 0.2 m square in a vertical plane, the tool tilted at each corner
-    corners = [np.array(c) for c in ([0, 0.1, 0.1], [0, -0.1, 0.1], [0, -0.1, -0.1], [0, 0.1, -0.1])]
+    corners = [
+        np.array(c) for c in ([0, 0.1, 0.1], [0, -0.1, 0.1], [0, -0.1, -0.1], [0, 0.1, -0.1])
+    ]
     tilts = [np.array(r) for r in ([0.2, 0, 0], [0, 0.2, 0], [-0.2, 0, 0], [0, -0.2, 0])]
-    waypoints = [pin.SE3(pin.exp3(tilt) @ home.rotation, home.translation + c) for c, tilt in zip(corners, tilts, strict=True)]
+    waypoints = [
+        pin.SE3(pin.exp3(tilt) @ home.rotation, home.translation + c)
+        for c, tilt in zip(corners, tilts, strict=True)
+    ]
     pose = PoseTask("flange", waypoints[0], kp=100.0, max_linear_speed=0.4, max_angular_speed=1.0)
     stack = wbcf.Stack([JointLimits(), TorqueLimits()], pose, PostureTask(q0, kp=10.0))
     controller = wbcf.Controller(robot, stack, args.solver, dt=args.dt)
@@ -60,7 +65,9 @@ def _demo(args: argparse.Namespace) -> int:
         if recorder is not None:
             recorder.close()
     log_path = log.save(out / "log.npz")
-    plot_path = plot_run(log, robot, out / "demo.png", title=f"wbcf demo: {args.robot}, {args.solver}")
+    plot_path = plot_run(
+        log, robot, out / "demo.png", title=f"wbcf demo: {args.robot}, {args.solver}"
+    )
     final = {name: values[-1] for name, values in log.errors.items()}
     robot.update(log.q[-1], np.zeros(robot.nv))
     reached = robot.transform("flange")
@@ -78,7 +85,10 @@ def _demo(args: argparse.Namespace) -> int:
         "files": [str(log_path), str(plot_path)] + ([str(out / "demo.mp4")] if args.video else []),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    print(f"last waypoint: position error {position_error * 1e3:.3f} mm, orientation error {angle_error * 1e3:.3f} mrad")
+    print(
+        f"last waypoint: position error {position_error * 1e3:.3f} mm, "
+        f"orientation error {angle_error * 1e3:.3f} mrad"
+    )
     print("wrote " + ", ".join(summary["files"]))
     return 0
 
@@ -93,26 +103,44 @@ def _list(args: argparse.Namespace) -> int:
     print("robots:      ", ", ".join(models.available("robot")))
     print("tools:       ", ", ".join(models.available("tool")))
     print("scenes:      ", ", ".join(models.available("scene")))
-    print("tasks:       ", ", ".join(n for n in wbcf.tasks.__all__ if n.endswith("Task") and n not in ("Task", "FrameTask")))
-    print("constraints: ", ", ".join(n for n in wbcf.constraints.__all__ if not n.startswith("Constraint")))
+    print(
+        "tasks:       ",
+        ", ".join(
+            n for n in wbcf.tasks.__all__ if n.endswith("Task") and n not in ("Task", "FrameTask")
+        ),
+    )
+    print(
+        "constraints: ",
+        ", ".join(n for n in wbcf.constraints.__all__ if not n.startswith("Constraint")),
+    )
     print("solvers:     ", ", ".join(SOLVERS))
     print("QP backends: ", ", ".join(available_backends()))
     return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="wbcf", description="Prioritized whole-body control of robot manipulators.")
+    parser = argparse.ArgumentParser(
+        prog="wbcf", description="Prioritized whole-body control of robot manipulators."
+    )
     sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help="run a closed-loop demo in MuJoCo (headless) and write its plot")
+    demo = sub.add_parser(
+        "demo", help="run a closed-loop demo in MuJoCo (headless) and write its plot"
+    )
     demo.add_argument("--robot", default="tx90", help="tx90 or iiwa14 (default tx90)")
     demo.add_argument("--solver", default="nullspace", choices=["nullspace", "hqp"])
     demo.add_argument("--duration", type=float, default=6.0, help="simulated time [s]")
     demo.add_argument("--dt", type=float, default=0.002, help="control period [s]")
-    demo.add_argument("--out", default="out/demo", help="output folder (log.npz, demo.png, summary.json)")
-    demo.add_argument("--video", action="store_true", help="also record demo.mp4 offscreen (needs EGL or OSMesa)")
+    demo.add_argument(
+        "--out", default="out/demo", help="output folder (log.npz, demo.png, summary.json)"
+    )
+    demo.add_argument(
+        "--video", action="store_true", help="also record demo.mp4 offscreen (needs EGL or OSMesa)"
+    )
     demo.add_argument("--quiet", action="store_true", help="no progress bar")
     demo.set_defaults(func=_demo)
-    lister = sub.add_parser("list", help="show the robots, tools, scenes, tasks, constraints and solvers")
+    lister = sub.add_parser(
+        "list", help="show the robots, tools, scenes, tasks, constraints and solvers"
+    )
     lister.set_defaults(func=_list)
     return parser
 

@@ -38,7 +38,9 @@ class Controller:
         dt: control period [s].
     """
 
-    def __init__(self, robot: Robot, stack: Stack, solver: Solver | str = "nullspace", dt: float = 0.002) -> None:
+    def __init__(
+        self, robot: Robot, stack: Stack, solver: Solver | str = "nullspace", dt: float = 0.002
+    ) -> None:
         if not dt > 0:
             raise ConfigurationError(f"control period dt must be > 0 [s], got {dt}")
         self.robot = robot
@@ -53,7 +55,9 @@ class Controller:
         return self.solver.solve(self.stack, self.robot, self.dt)
 
     def __repr__(self) -> str:
-        return f"Controller({self.robot!r}, solver={self.solver.name!r}, dt={self.dt})\n{self.stack!r}"
+        return (
+            f"Controller({self.robot!r}, solver={self.solver.name!r}, dt={self.dt})\n{self.stack!r}"
+        )
 
 
 __all__ = ["SOLVERS", "Controller", "make_solver"]

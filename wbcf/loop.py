@@ -44,7 +44,9 @@ class Log:
     ok: list[bool] = field(default_factory=list)
     messages: list[tuple[int, str]] = field(default_factory=list)
 
-    def append(self, t: float, q: Array, v: Array, command: Command, applied: Array, wrench: Array | None) -> None:
+    def append(
+        self, t: float, q: Array, v: Array, command: Command, applied: Array, wrench: Array | None
+    ) -> None:
         self.t.append(t)
         self.q.append(q)
         self.v.append(v)
@@ -78,7 +80,11 @@ class Log:
         """Write the log as a ``.npz`` file (``numpy.load`` reads it)."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        np.savez_compressed(path, joint_names=np.asarray(self.joint_names), **self.arrays())
+        arrays: dict[str, np.ndarray] = {
+            "joint_names": np.asarray(self.joint_names),
+            **self.arrays(),
+        }
+        np.savez_compressed(path, **arrays)  # type: ignore[arg-type]
         return path
 
 
@@ -103,9 +109,10 @@ def run(
     """
     if abs(controller.dt - plant.control_dt) > 1e-12:
         raise ConfigurationError(
-            f"controller dt={controller.dt} s differs from the plant's control period {plant.control_dt} s"
+            f"controller dt={controller.dt} s differs from the plant's control period "
+            f"{plant.control_dt} s"
         )
-    ticks = int(round(duration / plant.control_dt))
+    ticks = round(duration / plant.control_dt)
     log = Log(joint_names=list(plant.joint_names))
     has_wrench = plant.has_wrench_sensor
     bar = None

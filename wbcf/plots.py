@@ -8,14 +8,16 @@ import matplotlib
 
 matplotlib.use("Agg")  # headless: files only
 
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from wbcf.loop import Log  # noqa: E402
-from wbcf.robot import Robot  # noqa: E402
+from wbcf.loop import Log
+from wbcf.robot import Robot
 
 
-def plot_run(log: Log, robot: Robot, path: str | Path, frame: str = "flange", title: str = "") -> Path:
+def plot_run(
+    log: Log, robot: Robot, path: str | Path, frame: str = "flange", title: str = ""
+) -> Path:
     """Write a PNG summary of a run.
 
     Panels: ‖error‖ of every task (log scale) against time; each joint's position as a fraction
@@ -34,7 +36,9 @@ def plot_run(log: Log, robot: Robot, path: str | Path, frame: str = "flange", ti
     ax_err.legend(fontsize=8, loc="upper right")
     ax_err.grid(True, which="both", alpha=0.3)
     ax_q = fig.add_subplot(grid[1, 0], sharex=ax_err)
-    span = np.where(np.isfinite(limits.q_max - limits.q_min), limits.q_max - limits.q_min, 2 * np.pi)
+    span = np.where(
+        np.isfinite(limits.q_max - limits.q_min), limits.q_max - limits.q_min, 2 * np.pi
+    )
     low = np.where(np.isfinite(limits.q_min), limits.q_min, -np.pi)
     for j, name in enumerate(log.joint_names):
         ax_q.plot(t, (q[:, j] - low[j]) / span[j], label=name)

@@ -31,7 +31,9 @@ def as_vector(value: npt.ArrayLike, size: int, what: str) -> Array:
     if array.shape != (size,):
         raise ShapeError(f"{what}: expected shape ({size},), got shape {array.shape}")
     if not np.all(np.isfinite(array)):
-        raise NonFiniteError(f"{what}: non-finite values at indices {np.flatnonzero(~np.isfinite(array)).tolist()}")
+        raise NonFiniteError(
+            f"{what}: non-finite values at indices {np.flatnonzero(~np.isfinite(array)).tolist()}"
+        )
     return array
 
 
@@ -94,7 +96,9 @@ class Robot:
     def frame_id(self, name: str) -> int:
         """pinocchio id of a frame; raises FrameNotFound listing the valid names."""
         if not isinstance(name, str) or not self.model.existFrame(name):
-            raise FrameNotFound(str(name), self._frame_names, where=f"robot {self.description.name!r}")
+            raise FrameNotFound(
+                str(name), self._frame_names, where=f"robot {self.description.name!r}"
+            )
         return int(self.model.getFrameId(name))
 
     def joint_index(self, name: str) -> int:
@@ -102,7 +106,9 @@ class Robot:
         try:
             return self.joint_names.index(name)
         except ValueError:
-            raise JointNotFound(str(name), self.joint_names, where=f"robot {self.description.name!r}") from None
+            raise JointNotFound(
+                str(name), self.joint_names, where=f"robot {self.description.name!r}"
+            ) from None
 
     # ------------------------------------------------------------------ per tick
     def update(self, q: npt.ArrayLike, v: npt.ArrayLike) -> None:

@@ -58,12 +58,15 @@ class Stack:
     def __init__(self, *levels: Entry | Sequence[Entry]) -> None:
         if not levels:
             raise ConfigurationError("a stack needs at least one level")
-        self.levels = [Level([lv] if isinstance(lv, Task | Constraint) else list(lv)) for lv in levels]
+        self.levels = [
+            Level([lv] if isinstance(lv, Task | Constraint) else list(lv)) for lv in levels
+        ]
         names = [e.name for lv in self.levels for e in lv]
         duplicates = sorted({n for n in names if names.count(n) > 1})
         if duplicates:
             raise ConfigurationError(
-                f"names in a stack must be unique; repeated: {duplicates} (pass name=... to tell them apart)"
+                f"names in a stack must be unique; repeated: {duplicates} "
+                "(pass name=... to tell them apart)"
             )
         self._robot: Robot | None = None
 
@@ -106,7 +109,10 @@ class Stack:
     def __repr__(self) -> str:
         lines = [f"Stack({len(self.levels)} levels, highest first)"]
         for i, level in enumerate(self.levels, 1):
-            parts = [e.describe() + (f" w={e.weight}" if isinstance(e, Task) and e.weight != 1.0 else "") for e in level]
+            parts = [
+                e.describe() + (f" w={e.weight}" if isinstance(e, Task) and e.weight != 1.0 else "")
+                for e in level
+            ]
             lines.append(f"  {i}. " + ", ".join(parts))
         return "\n".join(lines)
 

@@ -5,4 +5,11 @@ from wbcf.solvers.hqp import HQPSolver
 from wbcf.solvers.nullspace import NullspaceSolver
 from wbcf.solvers.qp import available_backends
 
-__all__ = ["Command", "HQPSolver", "LevelStatus", "NullspaceSolver", "SolveStatus", "available_backends"]
+__all__ = [
+    "Command",
+    "HQPSolver",
+    "LevelStatus",
+    "NullspaceSolver",
+    "SolveStatus",
+    "available_backends",
+]

@@ -108,4 +108,12 @@ def torque_bounds(levels: Sequence[LevelTerms], n: int) -> tuple[Array, Array] |
     return (lower, upper) if found else None
 
 
-__all__ = ["Command", "LevelStatus", "SolveStatus", "level_residual", "stack_rows", "task_errors", "torque_bounds"]
+__all__ = [
+    "Command",
+    "LevelStatus",
+    "SolveStatus",
+    "level_residual",
+    "stack_rows",
+    "task_errors",
+    "torque_bounds",
+]

@@ -33,7 +33,9 @@ class _Inequalities:
 
     @classmethod
     def empty(cls, n: int) -> _Inequalities:
-        return cls(np.zeros((0, n)), np.zeros(0), np.zeros(0), np.full(n, -np.inf), np.full(n, np.inf))
+        return cls(
+            np.zeros((0, n)), np.zeros(0), np.zeros(0), np.full(n, -np.inf), np.full(n, np.inf)
+        )
 
     def add_rows(self, C: Array, l: Array, u: Array) -> None:
         self.C = np.vstack((self.C, C))
@@ -66,7 +68,8 @@ class HQPSolver:
 
     .. math::
 
-        \\min_{\\ddot q} \\lVert \\sqrt{W_k}(J_k \\ddot q + \\dot J_k \\dot q - \\ddot x^*_k) \\rVert^2
+        \\min_{\\ddot q}
+            \\lVert \\sqrt{W_k}(J_k \\ddot q + \\dot J_k \\dot q - \\ddot x^*_k) \\rVert^2
             + \\epsilon \\lVert \\ddot q + M^{-1} h \\rVert_M^2
         \\quad \\text{s.t.} \\quad J_j \\ddot q = J_j \\ddot q^*_{k-1} \\; (j < k),
         \\quad \\text{every inequality of the levels} \\le k
@@ -167,12 +170,16 @@ class HQPSolver:
             s = np.sqrt(w)
             J, r = J * s[:, None], r * s
             A, b = self._kept(kept, qdd, n)
-            problem = QPProblem(H=J.T @ J + eps * M, g=eps * h - J.T @ r, A=A, b=b, **ineq.as_dict())
+            problem = QPProblem(
+                H=J.T @ J + eps * M, g=eps * h - J.T @ r, A=A, b=b, **ineq.as_dict()
+            )
             x, note = self._solve(k, problem)
             if x is None:
                 fallback = k + 1
                 message = f"level {k + 1} not solved ({note}); command of the levels above"
-                statuses.append(LevelStatus(index=k + 1, solved=False, residual=float("nan"), message=note))
+                statuses.append(
+                    LevelStatus(index=k + 1, solved=False, residual=float("nan"), message=note)
+                )
                 break
             qdd = x
             kept.append(J)
@@ -202,7 +209,9 @@ class HQPSolver:
             )
             for st in statuses
         ]
-        status = SolveStatus(ok=fallback is None, levels=tuple(statuses), fallback=fallback, message=message)
+        status = SolveStatus(
+            ok=fallback is None, levels=tuple(statuses), fallback=fallback, message=message
+        )
         return Command(tau=tau, qdd=qdd, status=status, errors=task_errors(levels))
 
     @staticmethod

@@ -86,13 +86,12 @@ class ProxQPBackend:
     def solve(self, p: QPProblem) -> tuple[Array | None, str]:
         A_eq, b_eq = independent_rows(p.A, p.b)
         n, n_eq, n_in = p.H.shape[0], A_eq.shape[0], p.C.shape[0]
-        l, u = np.maximum(p.l, -_BIG), np.minimum(p.u, _BIG)
         lb, ub = np.maximum(p.lb, -_BIG), np.minimum(p.ub, _BIG)
         # proxsuite wants None, not a 0-row array, for an empty block
         A, b = (A_eq, b_eq) if n_eq else (None, None)
-        C = p.C if n_in else None
-        if not n_in:
-            l = u = None
+        C, l, u = (
+            (p.C, np.maximum(p.l, -_BIG), np.minimum(p.u, _BIG)) if n_in else (None, None, None)
+        )
         args = (p.H, p.g, A, b, C, l, u, lb, ub)
         solved = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
         if self._qp is not None and self._dims == (n, n_eq, n_in):
@@ -113,7 +112,9 @@ class ProxQPBackend:
             and info.pri_res <= 10 * self.eps_abs
             and info.dua_res <= self.approximate_dual * (1.0 + float(np.linalg.norm(p.g)))
         ):
-            return np.array(self._qp.results.x), f"ok (approximate: dual residual {info.dua_res:.1e})"
+            return np.array(
+                self._qp.results.x
+            ), f"ok (approximate: dual residual {info.dua_res:.1e})"
         return None, f"proxqp: {info.status.name}"
 
     def _setup(self, n: int, n_eq: int, n_in: int, args: tuple) -> proxsuite.proxqp.dense.QP:
