@@ -45,12 +45,13 @@ class NullspaceSolver:
     metric independent of the rows' units), and among those the smallest change in the
     inertia norm :math:`\\lVert \\Delta \\rVert_M^2 = \\Delta^T M \\Delta`. Without any task the
     robot accelerates freely (τ = 0, Gauss's principle), so a stack whose levels leave
-    directions free should end with a posture level. Where :math:`J_{p(i)}` loses rank (a
-    higher level took directions away, or a singularity), singular values of the row-scaled, whitened
-    :math:`J_{p(i)}` below ``rcond`` · √max w count as zero (rank-revealing) and the inverse is
-    damped by μ = ``damping`` · √max w, σ / (σ² + μ²); the projector :math:`N_{p(i+1)}` takes
-    away every direction of nonzero σ, damped or not, so lower levels never act in the
-    directions of higher ones.
+    directions free should end with a posture level.
+
+    Where :math:`J_{p(i)}` loses rank (a higher level took directions away, or a singularity),
+    singular values of the row-scaled, whitened :math:`J_{p(i)}` below ``rcond`` · √max w
+    count as zero (rank-revealing) and the inverse is damped by μ = ``damping`` · √max w,
+    σ / (σ² + μ²); the projector :math:`N_{p(i+1)}` takes away every direction of nonzero σ,
+    damped or not, so lower levels never act in the directions of higher ones.
 
     Constraints: their active rows (``ConstraintTerms.locks``) form a level just above the
     tasks of their own level. Unilateral rows are released when the stack without locks would
