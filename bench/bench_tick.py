@@ -63,7 +63,9 @@ Q0: dict[str, Array] = {
     "tx90": np.array([0.1, 0.3, 1.2, 0.1, 0.8, 0.1]),
     "iiwa14": np.array([0.0, 0.5, 0.0, -1.2, 0.0, 0.8, 0.0]),
 }
-# Offset of the far target from the start pose: 0.198 m in the world frame (sideways and down, well inside the reach), and 0.2 rad about z.
+# Offset of the far target from the start pose, in the world frame: 0.198 m sideways and down
+# (well inside the reach: an outward target stretches the arm into its elbow singularity),
+# and 0.2 rad about z.
 OFFSET = np.array([0.0, 0.15, -0.13])
 ROTATION = 0.2
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import abc
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -26,6 +27,10 @@ from wbcf.robot import Robot
 from wbcf.tasks.task import TaskTerms
 
 Array = npt.NDArray[np.float64]
+
+#: What a solver reads of a constraint: the null-space solver its locks, the stacked QP its
+#: inequalities (torque bounds are given in both forms).
+Form = Literal["locks", "inequalities"]
 
 
 @dataclass(frozen=True)
@@ -58,8 +63,14 @@ class Constraint(abc.ABC):
         self.name = name or type(self).__name__
 
     @abc.abstractmethod
-    def compute(self, robot: Robot, dt: float) -> ConstraintTerms:
-        """The constraint's terms at the robot's current state; ``dt`` is the control period [s]."""
+    def compute(self, robot: Robot, dt: float, form: Form = "inequalities") -> ConstraintTerms:
+        """The constraint's terms at the robot's current state.
+
+        Args:
+            robot: the robot, updated for this tick.
+            dt: the control period [s].
+            form: what the solver reads ("locks" or "inequalities"); the other may be left out.
+        """
 
     def bind(self, robot: Robot) -> None:  # noqa: B027 - optional hook
         """Resolve names and limits against a robot (once, when a stack meets a robot)."""
@@ -71,4 +82,4 @@ class Constraint(abc.ABC):
         return self.describe()
 
 
-__all__ = ["Constraint", "ConstraintTerms"]
+__all__ = ["Constraint", "ConstraintTerms", "Form"]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from wbcf.constraints.constraint import Array, Constraint, ConstraintTerms
+from wbcf.constraints.constraint import Array, Constraint, ConstraintTerms, Form
 from wbcf.errors import ConfigurationError
 from wbcf.robot import Robot, as_vector
 from wbcf.tasks.task import Gains, TaskTerms, pd_reference
@@ -162,13 +162,13 @@ class JointLimits(Constraint):
             unilateral=np.array(signs),
         )
 
-    def compute(self, robot: Robot, dt: float) -> ConstraintTerms:
+    def compute(self, robot: Robot, dt: float, form: Form = "inequalities") -> ConstraintTerms:
         if not self._bound:
             self.bind(robot)
+        if form == "locks":
+            return ConstraintTerms(name=self.name, locks=self._locks(robot.q, robot.v))
         lower, upper = self.acceleration_bounds(robot.q, robot.v, dt)
-        return ConstraintTerms(
-            name=self.name, locks=self._locks(robot.q, robot.v), acc_lower=lower, acc_upper=upper
-        )
+        return ConstraintTerms(name=self.name, acc_lower=lower, acc_upper=upper)
 
 
 __all__ = ["JointLimits"]

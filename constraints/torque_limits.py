@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from wbcf.constraints.constraint import Constraint, ConstraintTerms
+from wbcf.constraints.constraint import Constraint, ConstraintTerms, Form
 from wbcf.errors import ConfigurationError
 from wbcf.robot import Robot, as_vector
 
@@ -41,7 +41,7 @@ class TorqueLimits(Constraint):
             np.where(np.isfinite(limit), limit, 1e12), robot.nv, "tau_max"
         )
 
-    def compute(self, robot: Robot, dt: float) -> ConstraintTerms:
+    def compute(self, robot: Robot, dt: float, form: Form = "inequalities") -> ConstraintTerms:
         if self.tau_max is None:
             self.bind(robot)
         assert self.tau_max is not None

@@ -11,6 +11,7 @@ import pinocchio as pin
 
 from wbcf.description import Description, JointLimits
 from wbcf.errors import FrameNotFound, JointNotFound, NonFiniteError, ShapeError, WbcfError
+from wbcf.linalg import cholesky_lower, inverse_lower
 
 Array = npt.NDArray[np.float64]
 
@@ -24,6 +25,13 @@ def _symmetric_from_upper(upper: Array, mask: npt.NDArray[np.bool_]) -> Array:
 
 def as_vector(value: npt.ArrayLike, size: int, what: str) -> Array:
     """A finite float vector of the given size, or a ShapeError / NonFiniteError naming it."""
+    if (
+        type(value) is np.ndarray
+        and value.shape == (size,)
+        and value.dtype == np.float64
+        and np.isfinite(value).all()
+    ):
+        return value  # the common case in the control loop, checked cheaply
     try:
         array = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -80,8 +88,9 @@ class Robot:
         self.q = pin.neutral(self.model)
         self.v = np.zeros(self.nv)
         self.M: Array = np.eye(self.nv)
-        self.M_inv: Array = np.eye(self.nv)
         self.h: Array = np.zeros(self.nv)
+        self._M_inv: Array | None = None
+        self._whitening: Array | None = None
         self._jacobians: dict[int, Array] = {}
         self._drifts: dict[int, Array] = {}
         self.tick = 0
@@ -124,14 +133,29 @@ class Robot:
         pin.computeAllTerms(model, data, q, v)
         pin.forwardKinematics(model, data, q, v, self._zero)  # data.a: accelerations at q̈ = 0
         pin.updateFramePlacements(model, data)
-        pin.computeMinverse(model, data, q)
         self.q, self.v = q, v
         self.M = _symmetric_from_upper(data.M, self._upper)
-        self.M_inv = _symmetric_from_upper(data.Minv, self._upper)
         self.h = data.nle.copy()
+        self._M_inv = None
+        self._whitening = None
         self._jacobians.clear()
         self._drifts.clear()
         self.tick += 1
+
+    @property
+    def M_inv(self) -> Array:
+        """M⁻¹, computed on first use in the tick."""
+        if self._M_inv is None:
+            pin.computeMinverse(self.model, self.data, self.q)
+            self._M_inv = _symmetric_from_upper(self.data.Minv, self._upper)
+        return self._M_inv
+
+    @property
+    def whitening(self) -> Array:
+        """L⁻ᵀ with M = L Lᵀ (Cholesky): q̈ = L⁻ᵀ y makes ‖q̈‖_M = ‖y‖. Computed once per tick."""
+        if self._whitening is None:
+            self._whitening = inverse_lower(cholesky_lower(self.M)).T
+        return self._whitening
 
     def transform(self, frame: str | int) -> pin.SE3:
         """Placement of a frame in the world frame (maps frame coordinates to world)."""

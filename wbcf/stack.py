@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
-from wbcf.constraints.constraint import Constraint, ConstraintTerms
+from wbcf.constraints.constraint import Constraint, ConstraintTerms, Form
 from wbcf.errors import ConfigurationError, NotFoundError
 from wbcf.robot import Robot
 from wbcf.tasks.task import Task, TaskTerms
@@ -95,13 +95,19 @@ class Stack:
                 entry.bind(robot)
         self._robot = robot
 
-    def evaluate(self, robot: Robot, dt: float) -> list[LevelTerms]:
-        """Every level's terms at the robot's current state; dt: control period [s]."""
+    def evaluate(self, robot: Robot, dt: float, form: Form = "inequalities") -> list[LevelTerms]:
+        """Every level's terms at the robot's current state.
+
+        Args:
+            robot: the robot, updated for this tick.
+            dt: control period [s].
+            form: what the solver reads of the constraints ("locks" or "inequalities").
+        """
         self.bind(robot)
         return [
             LevelTerms(
                 tasks=tuple(t.compute(robot) for t in level.tasks),
-                constraints=tuple(c.compute(robot, dt) for c in level.constraints),
+                constraints=tuple(c.compute(robot, dt, form) for c in level.constraints),
             )
             for level in self.levels
         ]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -22,13 +23,11 @@ class LevelStatus:
         index: level number, 1 = highest.
         solved: False when the level could not be solved (the command then comes from the
             levels above it).
-        residual: ‖J q̈ + J̇ q̇ − ẍ*‖ of the level's tasks with the final command.
         message: the solver's word on it ("ok", "infeasible", ...).
     """
 
     index: int
     solved: bool
-    residual: float
     message: str = "ok"
 
 
@@ -68,6 +67,13 @@ class Command:
     qdd: Array
     status: SolveStatus
     errors: dict[str, float] = field(default_factory=dict)
+    terms: tuple[LevelTerms, ...] = ()
+
+    def residuals(self) -> dict[int, float]:
+        """‖J q̈ + J̇ q̇ − ẍ*‖ of each level with tasks (1 = highest) under this command."""
+        return {
+            i: level_residual(lt.tasks, self.qdd) for i, lt in enumerate(self.terms, 1) if lt.tasks
+        }
 
 
 def stack_rows(tasks: Sequence[TaskTerms]) -> tuple[Array, Array, Array]:
@@ -90,7 +96,8 @@ def level_residual(tasks: Sequence[TaskTerms], qdd: Array) -> float:
 
 
 def task_errors(levels: Sequence[LevelTerms]) -> dict[str, float]:
-    return {t.name: float(np.linalg.norm(t.error)) for lt in levels for t in lt.tasks}
+    """‖x_d ⊖ x‖ of every task, by name."""
+    return {t.name: math.sqrt(float(t.error @ t.error)) for lt in levels for t in lt.tasks}
 
 
 def torque_bounds(levels: Sequence[LevelTerms], n: int) -> tuple[Array, Array] | None:

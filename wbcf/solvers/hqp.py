@@ -6,13 +6,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from wbcf.linalg import RowSpace
 from wbcf.robot import Robot
 from wbcf.solvers.command import (
     Array,
     Command,
     LevelStatus,
     SolveStatus,
-    level_residual,
     stack_rows,
     task_errors,
     torque_bounds,
@@ -75,7 +75,9 @@ class HQPSolver:
         \\quad \\text{every inequality of the levels} \\le k
 
     where q̈*_{k−1} is the solution of the level above, so each level keeps what the higher ones
-    achieved (their optimum, residual included). After the last level, a final QP picks, among
+    achieved (their optimum, residual included); the kept rows are passed as an orthonormal
+    basis of their span, and a level that the ones above left no freedom is not solved. After
+    the last level, a final QP picks, among
     the accelerations that keep every level, the one of least torque in the inverse-inertia
     metric, :math:`\\lVert \\tau \\rVert_{M^{-1}}^2 = \\lVert \\ddot q + M^{-1}h \\rVert_M^2`.
 
@@ -149,11 +151,11 @@ class HQPSolver:
             robot: the robot, updated for this tick.
             dt: control period [s] (read by constraints).
         """
-        levels = stack.evaluate(robot, dt)
+        levels = stack.evaluate(robot, dt, "inequalities")
         n = robot.nv
         M, h = robot.M, robot.h
         eps = self.regularization
-        kept: list[Array] = []
+        kept = RowSpace(n)  # orthonormal rows spanning the task directions of the levels above
         qdd: Array | None = None
         statuses: list[LevelStatus] = []
         fallback: int | None = None
@@ -166,10 +168,13 @@ class HQPSolver:
             ineq.intersect(self._level_inequalities(robot, lt))
             if not lt.tasks:
                 continue
+            if kept.full:  # the levels above left no freedom: this one keeps their command
+                statuses.append(LevelStatus(k + 1, True, "ok (no freedom left)"))
+                continue
             J, r, w = stack_rows(lt.tasks)
             s = np.sqrt(w)
             J, r = J * s[:, None], r * s
-            A, b = self._kept(kept, qdd, n)
+            A, b = self._kept(kept, qdd)
             problem = QPProblem(
                 H=J.T @ J + eps * M, g=eps * h - J.T @ r, A=A, b=b, **ineq.as_dict()
             )
@@ -177,13 +182,11 @@ class HQPSolver:
             if x is None:
                 fallback = k + 1
                 message = f"level {k + 1} not solved ({note}); command of the levels above"
-                statuses.append(
-                    LevelStatus(index=k + 1, solved=False, residual=float("nan"), message=note)
-                )
+                statuses.append(LevelStatus(index=k + 1, solved=False, message=note))
                 break
             qdd = x
-            kept.append(J)
-            statuses.append(LevelStatus(index=k + 1, solved=True, residual=0.0, message=note))
+            kept.take(J, 1e-9 * float(np.abs(J).max(initial=0.0)))
+            statuses.append(LevelStatus(index=k + 1, solved=True, message=note))
         # Final level: least torque in the M⁻¹ metric among the commands keeping every level.
         if fallback is not None:
             ineq = _Inequalities.empty(n)
@@ -191,8 +194,10 @@ class HQPSolver:
                 ineq.intersect(self._level_inequalities(robot, lt))
         if qdd is not None:
             ineq.widen_to(qdd)
-        A, b = self._kept(kept, qdd, n)
-        x, note = self._solve(-1, QPProblem(H=M, g=h, A=A, b=b, **ineq.as_dict()))
+        x, note = None, "no freedom left"
+        if not kept.full or qdd is None:
+            A, b = self._kept(kept, qdd)
+            x, note = self._solve(-1, QPProblem(H=M, g=h, A=A, b=b, **ineq.as_dict()))
         if x is not None:
             qdd = x
         elif qdd is None:
@@ -200,37 +205,28 @@ class HQPSolver:
             fallback = fallback or 1
             message = f"no level solved ({note}); holding against gravity"
         tau = M @ qdd + h
-        statuses = [
-            LevelStatus(
-                st.index,
-                st.solved,
-                level_residual(levels[st.index - 1].tasks, qdd) if st.solved else st.residual,
-                st.message,
-            )
-            for st in statuses
-        ]
         status = SolveStatus(
             ok=fallback is None, levels=tuple(statuses), fallback=fallback, message=message
         )
-        return Command(tau=tau, qdd=qdd, status=status, errors=task_errors(levels))
+        return Command(tau, qdd, status, task_errors(levels), tuple(levels))
 
     @staticmethod
-    def _kept(kept: list[Array], qdd: Array | None, n: int) -> tuple[Array, Array]:
-        """Equalities J_j q̈ = J_j q̈* that keep what the levels above achieved."""
-        if not kept or qdd is None:
-            return np.zeros((0, n)), np.zeros(0)
-        A = np.vstack(kept)
-        return A, A @ qdd
+    def _kept(kept: RowSpace, qdd: Array | None) -> tuple[Array, Array]:
+        """Equalities B q̈ = B q̈* that keep what the levels above achieved (B orthonormal)."""
+        if qdd is None:
+            return kept.basis[:0], np.zeros(0)
+        return kept.basis, kept.basis @ qdd
 
     def _solve(self, key: int, problem: QPProblem) -> tuple[Array | None, str]:
         self.last_problem = problem
         x, note = self._backend(key).solve(problem)
         if x is None:
             return None, note
-        if not np.all(np.isfinite(x)):
+        if not np.isfinite(x).all():
             return None, f"{self.backend}: non-finite solution"
         violation = problem.violation(x)
-        if violation > self.tolerance * (1.0 + float(np.max(np.abs(problem.b), initial=0.0))):
+        scale = float(np.abs(problem.b).max()) if problem.b.shape[0] else 0.0
+        if violation > self.tolerance * (1.0 + scale):
             return None, f"{self.backend}: constraints violated by {violation:.2e}"
         return x, note
 

@@ -2,17 +2,18 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
 
+from wbcf.linalg import RowSpace
 from wbcf.robot import Robot
 from wbcf.solvers.command import (
     Array,
     Command,
     LevelStatus,
     SolveStatus,
-    level_residual,
     stack_rows,
     task_errors,
     torque_bounds,
@@ -83,10 +84,9 @@ class NullspaceSolver:
         M \\ddot q + h`.
         """
         M, h = robot.M, robot.h
-        L = np.linalg.cholesky(M)
-        Lit = np.linalg.inv(L).T  # L⁻ᵀ: q̈ = L⁻ᵀ y
-        qdd = -(robot.M_inv @ h)  # free acceleration: τ = 0
-        used: Array | None = None  # orthonormal rows: directions (in y) taken by higher levels
+        Lit = robot.whitening  # L⁻ᵀ: q̈ = L⁻ᵀ y
+        qdd = -(Lit @ (Lit.T @ h))  # free acceleration: τ = 0, M⁻¹ = L⁻ᵀ L⁻¹
+        taken = RowSpace(robot.nv)  # directions (in y) taken by the levels above
         for group in groups:
             J, r, w = stack_rows(group)
             force = None
@@ -95,23 +95,21 @@ class NullspaceSolver:
             Jt = J @ Lit  # J̃ = J L⁻ᵀ
             # Row scaling c = √(w / D), D = diag(J M⁻¹ Jᵀ) = row norms² of J̃ before projection:
             # the metric of the level's residual, and thresholds independent of the rows' units.
-            D = np.einsum("ij,ij->i", Jt, Jt)
-            c = np.sqrt(w / np.where(D > 0, D, 1.0))
+            D = (Jt * Jt).sum(axis=1)
+            D[D <= 0.0] = 1.0
+            c = np.sqrt(w / D)
             Jt *= c[:, None]
-            Jp = Jt if used is None else Jt - (Jt @ used.T) @ used  # J̃ P
-            U, S, Vt = np.linalg.svd(Jp, full_matrices=False)
-            scale = float(np.sqrt(np.max(w)))
-            rank = S > self.rcond * scale
-            if not rank.any():
-                continue
-            U, S, Vt = U[:, rank], S[rank], Vt[rank]
-            mu = self.damping * scale
+            scale = math.sqrt(float(w.max()))
             e = c * (r - J @ qdd)  # F_p = Λ_p (ẍ* − J̇q̇ + J M⁻¹(h − Σ τ_j)), scaled rows
+            Jp = taken.project(Jt) if force is not None else None  # J̃ P, for the force term
+            U, S, Vt = taken.take(Jt, self.rcond * scale)  # SVD of J̃ P
+            if not S.shape[0]:
+                continue
+            mu = self.damping * scale
             dy = Vt.T @ ((S / (S * S + mu * mu)) * (U.T @ e))
-            if force is not None:  # Ω_f f*: Δq̈ = M⁻¹ J_pᵀ Ω_f f*
+            if force is not None and Jp is not None:  # Ω_f f*: Δq̈ = M⁻¹ J_pᵀ Ω_f f*
                 dy = dy + Jp.T @ (force / c)
             qdd = qdd + Lit @ dy
-            used = Vt if used is None else np.vstack((used, Vt))
         return M @ qdd + h, qdd
 
     @staticmethod
@@ -161,7 +159,7 @@ class NullspaceSolver:
             robot: the robot, updated for this tick.
             dt: control period [s] (read by constraints).
         """
-        levels = stack.evaluate(robot, dt)
+        levels = stack.evaluate(robot, dt, "locks")
         task_groups = [lt.tasks for lt in levels if lt.tasks]
         locks = [c.locks for lt in levels for c in lt.constraints if c.locks is not None]
         if locks:
@@ -184,16 +182,12 @@ class NullspaceSolver:
         saturated = False
         bounds = torque_bounds(levels, robot.nv)
         if bounds is not None:
-            clipped = np.clip(tau, bounds[0], bounds[1])
-            if not np.array_equal(clipped, tau):
+            clipped = np.minimum(np.maximum(tau, bounds[0]), bounds[1])
+            if (clipped != tau).any():
                 saturated = True
                 tau = clipped
                 qdd = robot.M_inv @ (tau - robot.h)
-        statuses = tuple(
-            LevelStatus(index=i, solved=True, residual=level_residual(lt.tasks, qdd))
-            for i, lt in enumerate(levels, 1)
-            if lt.tasks
-        )
+        statuses = tuple(LevelStatus(i, True) for i, lt in enumerate(levels, 1) if lt.tasks)
         status = SolveStatus(
             ok=not saturated,
             levels=statuses,
@@ -201,7 +195,7 @@ class NullspaceSolver:
             locks=tuple(active),
             message="torque saturated" if saturated else "ok",
         )
-        return Command(tau=tau, qdd=qdd, status=status, errors=task_errors(levels))
+        return Command(tau, qdd, status, task_errors(levels), tuple(levels))
 
 
 __all__ = ["NullspaceSolver"]

@@ -9,7 +9,8 @@ quadprog, osqp, ... when installed). Every backend solves
     \\min_x \\tfrac12 x^T H x + g^T x \\quad \\text{s.t.} \\quad A x = b, \\;
     l \\le C x \\le u, \\; l_{box} \\le x \\le u_{box}
 
-and never raises: it returns the solution or None with a message.
+and never raises: it returns the solution or None with a message. The equality rows must be
+linearly independent (the stacked QP passes an orthonormal basis).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from wbcf.errors import SolverNotFound
 Array = npt.NDArray[np.float64]
 
 _BIG = 1e20  # proxsuite's stand-in for an infinite bound
+_SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
 
 
 @dataclass
@@ -44,13 +46,12 @@ class QPProblem:
 
     def violation(self, x: Array) -> float:
         """Largest violation of the constraints by x."""
-        worst = 0.0
+        worst = max(float((self.lb - x).max()), float((x - self.ub).max()), 0.0)
         if self.A.shape[0]:
-            worst = max(worst, float(np.max(np.abs(self.A @ x - self.b))))
+            worst = max(worst, float(np.abs(self.A @ x - self.b).max()))
         if self.C.shape[0]:
             Cx = self.C @ x
-            worst = max(worst, float(np.max(self.l - Cx)), float(np.max(Cx - self.u)))
-        worst = max(worst, float(np.max(self.lb - x)), float(np.max(x - self.ub)))
+            worst = max(worst, float((self.l - Cx).max()), float((Cx - self.u).max()))
         return worst
 
 
@@ -84,16 +85,15 @@ class ProxQPBackend:
         self._dims: tuple[int, int, int] = (-1, -1, -1)
 
     def solve(self, p: QPProblem) -> tuple[Array | None, str]:
-        A_eq, b_eq = independent_rows(p.A, p.b)
-        n, n_eq, n_in = p.H.shape[0], A_eq.shape[0], p.C.shape[0]
+        n, n_eq, n_in = p.H.shape[0], p.A.shape[0], p.C.shape[0]
         lb, ub = np.maximum(p.lb, -_BIG), np.minimum(p.ub, _BIG)
         # proxsuite wants None, not a 0-row array, for an empty block
-        A, b = (A_eq, b_eq) if n_eq else (None, None)
+        A, b = (p.A, p.b) if n_eq else (None, None)
         C, l, u = (
             (p.C, np.maximum(p.l, -_BIG), np.minimum(p.u, _BIG)) if n_in else (None, None, None)
         )
         args = (p.H, p.g, A, b, C, l, u, lb, ub)
-        solved = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+        solved = _SOLVED
         if self._qp is not None and self._dims == (n, n_eq, n_in):
             self._qp.update(*args, update_preconditioner=False)
             self._qp.solve()
@@ -140,7 +140,7 @@ class QpsolversBackend:
         finite_u, finite_l = np.isfinite(p.u), np.isfinite(p.l)
         G = np.vstack((p.C[finite_u], -p.C[finite_l]))
         h = np.concatenate((p.u[finite_u], -p.l[finite_l]))
-        A, b = independent_rows(p.A, p.b)
+        A, b = p.A, p.b
         try:
             x = qpsolvers.solve_qp(
                 p.H,
@@ -158,20 +158,6 @@ class QpsolversBackend:
         if x is None:
             return None, f"{self.name}: no solution"
         return np.asarray(x, dtype=np.float64), "ok"
-
-
-def independent_rows(A: Array, b: Array, rcond: float = 1e-9) -> tuple[Array, Array]:
-    """An equivalent set of orthonormal, linearly independent equality rows.
-
-    The levels above a QP level are kept as equalities J_j q̈ = J_j q̈*; their rows overlap
-    when levels share directions, and a redundant, slightly inconsistent set makes solvers
-    report infeasibility.
-    """
-    if A.shape[0] == 0:
-        return A, b
-    U, S, Vt = np.linalg.svd(A, full_matrices=False)
-    keep = S > rcond * S[0]
-    return Vt[keep], (U[:, keep].T @ b) / S[keep]
 
 
 def make_backend(name: str) -> ProxQPBackend | QpsolversBackend:

@@ -1,0 +1,81 @@
+"""Small dense linear algebra for the control tick, through LAPACK directly.
+
+numpy.linalg wraps every call in checks and error-state handling that cost several µs for a
+6×6 matrix; SciPy's thin LAPACK bindings do the same work in a fraction of that. Each function
+checks LAPACK's ``info`` and raises :class:`numpy.linalg.LinAlgError` as numpy would.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+from scipy.linalg import lapack
+
+Array = npt.NDArray[np.float64]
+
+
+def cholesky_lower(A: Array) -> Array:
+    """L lower triangular with A = L Lᵀ (A symmetric positive definite)."""
+    L, info = lapack.dpotrf(A, lower=1, clean=1)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"matrix not positive definite (LAPACK dpotrf info={info})")
+    return L
+
+
+def inverse_lower(L: Array) -> Array:
+    """L⁻¹ of a lower-triangular, non-singular L."""
+    inverse, info = lapack.dtrtri(L, lower=1)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"singular triangular matrix (LAPACK dtrtri info={info})")
+    return inverse
+
+
+def thin_svd(A: Array) -> tuple[Array, Array, Array]:
+    """U, S, Vᵀ with A = U diag(S) Vᵀ, S descending (k = min(m, n) columns / rows)."""
+    U, S, Vt, info = lapack.dgesdd(A, full_matrices=0)
+    if info != 0:  # dgesdd did not converge: numpy's (slower, other algorithm) as a fallback
+        return np.linalg.svd(A, full_matrices=False)  # type: ignore[return-value]
+    return U, S, Vt
+
+
+class RowSpace:
+    """An orthonormal basis (as rows) of the directions that higher priority levels took.
+
+    Both solvers keep one: the null-space solver in inertia-whitened coordinates, the stacked
+    QP in joint accelerations. :meth:`take` projects a level's rows onto what is still free and
+    adds the new directions, so that the basis stays orthonormal to machine precision.
+    """
+
+    def __init__(self, n: int) -> None:
+        self.basis: Array = np.zeros((0, n))
+
+    @property
+    def rank(self) -> int:
+        return int(self.basis.shape[0])
+
+    @property
+    def full(self) -> bool:
+        """Whether no direction is left free."""
+        return self.basis.shape[0] == self.basis.shape[1]
+
+    def project(self, A: Array) -> Array:
+        """A P: the rows of A restricted to the free directions (P = I − BᵀB)."""
+        if not self.basis.shape[0]:
+            return A
+        return A - (A @ self.basis.T) @ self.basis
+
+    def take(self, A: Array, tol: float) -> tuple[Array, Array, Array]:
+        """SVD of A P keeping singular values above ``tol``; their directions become taken.
+
+        Returns U, S, Vᵀ of the kept part (possibly empty).
+        """
+        U, S, Vt = thin_svd(self.project(A))
+        keep = S > tol
+        if not keep.all():
+            U, S, Vt = U[:, keep], S[keep], Vt[keep]
+        if S.shape[0]:
+            self.basis = Vt if not self.basis.shape[0] else np.vstack((self.basis, Vt))
+        return U, S, Vt
+
+
+__all__ = ["RowSpace", "cholesky_lower", "inverse_lower", "thin_svd"]
