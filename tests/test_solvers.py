@@ -11,7 +11,7 @@ import wbcf
 from wbcf.constraints import JointLimits, TorqueLimits
 from wbcf.solvers.command import stack_rows
 from wbcf.solvers.qp import available_backends
-from wbcf.tasks import JointTask, OrientationTask, PoseTask, PositionTask, PostureTask
+from wbcf.tasks import JointTask, OrientationTask, PoseTask, PositionTask, PostureTask, TaskTerms
 
 from .helpers import random_state, relative_error
 
@@ -237,3 +237,52 @@ def test_infeasible_level_falls_back_to_the_levels_above() -> None:
     assert "level 2" in cmd.status.message
     t = stack["position:flange"].compute(robot)
     np.testing.assert_allclose(t.J @ cmd.qdd + t.drift, t.acc_ref, atol=1e-6)
+
+
+def test_every_installed_backend_solves_a_stack(rng: np.random.Generator) -> None:
+    """osqp too: a first-order method, so compared at its own (looser) accuracy."""
+    robot = wbcf.Robot("iiwa14")
+    for _ in range(5):
+        q, v = random_state(robot, rng)
+        robot.update(q, v)
+        levels = [
+            [PositionTask("flange", random_target(robot, "flange", rng))],
+            [OrientationTask("flange", random_target(robot, "flange", rng))],
+            [PostureTask(q)],
+        ]
+        stack = wbcf.Stack(*levels)
+        reference = wbcf.HQPSolver().solve(stack, robot, DT)
+        for backend in available_backends():
+            cmd = wbcf.HQPSolver(backend=backend).solve(stack, robot, DT)
+            assert cmd.status.ok, (backend, cmd.status.message)
+            tolerance = 1e-2 if backend == "osqp" else 1e-5
+            assert relative_error(cmd.tau, reference.tau) < tolerance, backend
+
+
+def test_hybrid_force_term_is_applied_through_the_projected_jacobian() -> None:
+    """(8.9) with Ω_f = I on a level: the level adds J_pᵀ f* on top of holding ẍ = 0."""
+    robot = wbcf.Robot("tx90")
+    q = np.array([0.1, 0.5, 1.1, 0.2, 0.6, -0.2])
+    robot.update(q, np.zeros(6))
+    position = PositionTask("flange", robot.position("flange"))
+    terms = position.compute(robot)
+    f_star = np.array([0.0, 0.0, -10.0])
+    forced = TaskTerms(
+        name="press",
+        J=terms.J,
+        drift=terms.drift,
+        acc_ref=terms.acc_ref,
+        error=terms.error,
+        velocity=terms.velocity,
+        weight=terms.weight,
+        force_selection=np.eye(3),
+        force_ref=f_star,
+    )
+    tau, qdd = wbcf.NullspaceSolver().hierarchy(robot, [[forced]])
+    tau_hold, qdd_hold = wbcf.NullspaceSolver().hierarchy(robot, [[terms]])
+    # at rest on target ẍ* = 0: holding costs the same torque; the force adds Jᵀ f*
+    np.testing.assert_allclose(tau - tau_hold, terms.J.T @ f_star, atol=1e-9)
+    # and accelerates the task as the force alone would: J M⁻¹ Jᵀ f*
+    np.testing.assert_allclose(
+        terms.J @ (qdd - qdd_hold), terms.J @ robot.M_inv @ terms.J.T @ f_star, atol=1e-9
+    )

@@ -78,4 +78,40 @@ class RowSpace:
         return U, S, Vt
 
 
-__all__ = ["RowSpace", "cholesky_lower", "inverse_lower", "thin_svd"]
+def whitened_rows(J: Array, w: Array, whitening: Array) -> tuple[Array, Array, Array]:
+    """A level's rows in inertia-whitened coordinates, scaled to their metric.
+
+    With L⁻ᵀ = ``whitening`` (M = L Lᵀ, q̈ = L⁻ᵀ y), the rows J̃ = J L⁻ᵀ are scaled by
+    c = √(w / D), D = diag(J M⁻¹ Jᵀ) = row norms² of J̃: each row then has norm √w, whatever
+    its units, so singular values and thresholds mean the same for every task.
+
+    Returns (c J̃, c, D).
+    """
+    Jt = J @ whitening
+    D = (Jt * Jt).sum(axis=1)
+    D[D <= 0.0] = 1.0
+    c = np.sqrt(w / D)
+    Jt *= c[:, None]
+    return Jt, c, D
+
+
+def singular_damping(S: Array, threshold: float, mu_max: float) -> Array:
+    """μ² per singular value: 0 above ``threshold``, rising smoothly to ``mu_max``² at σ = 0.
+
+    .. math:: \\mu^2(\\sigma) = \\mu_{max}^2 \\max(0, 1 - (\\sigma / \\epsilon)^2)
+
+    (adaptive damped least squares): well-conditioned directions are inverted exactly, the
+    gain σ / (σ² + μ²) of near-singular ones stays bounded.
+    """
+    ratio = S / threshold
+    return mu_max * mu_max * np.maximum(0.0, 1.0 - ratio * ratio)
+
+
+__all__ = [
+    "RowSpace",
+    "cholesky_lower",
+    "inverse_lower",
+    "singular_damping",
+    "thin_svd",
+    "whitened_rows",
+]

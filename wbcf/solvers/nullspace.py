@@ -7,7 +7,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from wbcf.linalg import RowSpace
+from wbcf.linalg import RowSpace, singular_damping, whitened_rows
 from wbcf.robot import Robot
 from wbcf.solvers.command import (
     Array,
@@ -50,9 +50,12 @@ class NullspaceSolver:
 
     Where :math:`J_{p(i)}` loses rank (a higher level took directions away, or a singularity),
     singular values of the row-scaled, whitened :math:`J_{p(i)}` below ``rcond`` · √max w
-    count as zero (rank-revealing) and the inverse is damped by μ = ``damping`` · √max w,
-    σ / (σ² + μ²); the projector :math:`N_{p(i+1)}` takes away every direction of nonzero σ,
-    damped or not, so lower levels never act in the directions of higher ones.
+    count as zero (rank-revealing); those below ``singular_threshold`` · √max w are inverted
+    with adaptive damping, σ / (σ² + μ²(σ)), μ rising to ``damping`` · √max w at σ = 0
+    (:func:`~wbcf.linalg.singular_damping`), so a target out of reach does not ask for
+    unbounded accelerations, while well-conditioned levels are inverted exactly. The projector
+    :math:`N_{p(i+1)}` takes away every direction of nonzero σ, damped or not, so lower levels
+    never act in the directions of higher ones.
 
     Constraints: their active rows (``ConstraintTerms.locks``) form a level just above the
     tasks of their own level. Unilateral rows are released when the stack without locks would
@@ -61,14 +64,18 @@ class NullspaceSolver:
 
     Args:
         rcond: relative singular-value threshold of the rank-revealing inverse.
-        damping: relative damping of the damped inverse (acts near singularities only).
+        damping: largest damping μ of the inverse, reached at σ = 0.
+        singular_threshold: singular value below which the inverse is damped.
     """
 
     name = "nullspace"
 
-    def __init__(self, rcond: float = 1e-10, damping: float = 1e-6) -> None:
+    def __init__(
+        self, rcond: float = 1e-10, damping: float = 1e-3, singular_threshold: float = 1e-3
+    ) -> None:
         self.rcond = rcond
         self.damping = damping
+        self.singular_threshold = singular_threshold
 
     def hierarchy(self, robot: Robot, groups: Sequence[Sequence[TaskTerms]]) -> tuple[Array, Array]:
         """τ and q̈ of the projection hierarchy over ordered groups of task terms.
@@ -92,21 +99,16 @@ class NullspaceSolver:
             force = None
             if any(t.force_selection is not None for t in group):
                 r, force = self._hybrid(group)
-            Jt = J @ Lit  # J̃ = J L⁻ᵀ
-            # Row scaling c = √(w / D), D = diag(J M⁻¹ Jᵀ) = row norms² of J̃ before projection:
-            # the metric of the level's residual, and thresholds independent of the rows' units.
-            D = (Jt * Jt).sum(axis=1)
-            D[D <= 0.0] = 1.0
-            c = np.sqrt(w / D)
-            Jt *= c[:, None]
+            # c J L⁻ᵀ, c = √(w / D), D = diag(J M⁻¹ Jᵀ): the metric of the level's residual
+            Jt, c, _ = whitened_rows(J, w, Lit)
             scale = math.sqrt(float(w.max()))
             e = c * (r - J @ qdd)  # F_p = Λ_p (ẍ* − J̇q̇ + J M⁻¹(h − Σ τ_j)), scaled rows
             Jp = taken.project(Jt) if force is not None else None  # J̃ P, for the force term
             U, S, Vt = taken.take(Jt, self.rcond * scale)  # SVD of J̃ P
             if not S.shape[0]:
                 continue
-            mu = self.damping * scale
-            dy = Vt.T @ ((S / (S * S + mu * mu)) * (U.T @ e))
+            mu2 = singular_damping(S, self.singular_threshold * scale, self.damping * scale)
+            dy = Vt.T @ ((S / (S * S + mu2)) * (U.T @ e))
             if force is not None and Jp is not None:  # Ω_f f*: Δq̈ = M⁻¹ J_pᵀ Ω_f f*
                 dy = dy + Jp.T @ (force / c)
             qdd = qdd + Lit @ dy

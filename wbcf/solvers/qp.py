@@ -21,6 +21,7 @@ import numpy as np
 import numpy.typing as npt
 import proxsuite
 import qpsolvers
+import scipy.sparse
 
 from wbcf.errors import SolverNotFound
 
@@ -130,28 +131,38 @@ class ProxQPBackend:
         return qp
 
 
+#: Options that make a backend accurate enough for strict priorities (others: its defaults).
+BACKEND_OPTIONS: dict[str, dict[str, object]] = {
+    "osqp": {"eps_abs": 1e-8, "eps_rel": 1e-8, "max_iter": 100_000, "polishing": True},
+}
+
+
 class QpsolversBackend:
     """Any qpsolvers backend (one-shot: the solver is set up at every call)."""
 
     def __init__(self, name: str) -> None:
         self.name = name
+        self.options = dict(BACKEND_OPTIONS.get(name, {}))
+        self.sparse = name in qpsolvers.sparse_solvers and name not in qpsolvers.dense_solvers
 
     def solve(self, p: QPProblem) -> tuple[Array | None, str]:
         finite_u, finite_l = np.isfinite(p.u), np.isfinite(p.l)
         G = np.vstack((p.C[finite_u], -p.C[finite_l]))
         h = np.concatenate((p.u[finite_u], -p.l[finite_l]))
         A, b = p.A, p.b
+        matrix = scipy.sparse.csc_matrix if self.sparse else np.asarray
         try:
             x = qpsolvers.solve_qp(
-                p.H,
+                matrix(p.H),
                 p.g,
-                G if G.shape[0] else None,
+                matrix(G) if G.shape[0] else None,
                 h if h.shape[0] else None,
-                A if A.shape[0] else None,
+                matrix(A) if A.shape[0] else None,
                 b if b.shape[0] else None,
                 lb=np.maximum(p.lb, -_BIG),
                 ub=np.minimum(p.ub, _BIG),
                 solver=self.name,
+                **self.options,
             )
         except Exception as exc:  # a backend's own failure is reported, never raised
             return None, f"{self.name}: {type(exc).__name__}: {exc}"
