@@ -106,35 +106,41 @@ class JointLimits(Constraint):
         self.a_max = self._vector("a_max", 0.3 * tau_max / np.maximum(M0, 1e-6), n)
         if np.any(self.a_max <= 0):
             raise ConfigurationError(f"{self.name}: a_max must be > 0")
+        self._two_a_max = 2.0 * self.a_max
+        self._q_max_in = self.q_max - self.buffer
+        self._q_min_in = self.q_min + self.buffer
+        self._zone_hi = self.q_max - self.margin
+        self._zone_lo = self.q_min + self.margin
+        self._fast = self.velocity_activation * self.v_max
         self._eye = np.eye(n)
         self._bound = True
 
     # ------------------------------------------------------------------ QP bounds
     def acceleration_bounds(self, q: Array, v: Array, dt: float) -> tuple[Array, Array]:
         """Bounds on q̈ over one control period dt [s] (see the class docstring)."""
-        lo_v = (-self.v_max - v) / dt
-        hi_v = (self.v_max - v) / dt
+        inv_dt = 1.0 / dt
+        lo_v = (-self.v_max - v) * inv_dt
+        hi_v = (self.v_max - v) * inv_dt
         q_next = q + v * dt
-        q_max, q_min = self.q_max - self.buffer, self.q_min + self.buffer
-        hi_p = 2.0 * (q_max - q_next) / dt**2
-        lo_p = 2.0 * (q_min - q_next) / dt**2
-        brake_hi = np.sqrt(2.0 * self.a_max * np.maximum(q_max - q_next, 0.0))
-        brake_lo = np.sqrt(2.0 * self.a_max * np.maximum(q_next - q_min, 0.0))
-        hi_b = (brake_hi - v) / dt
-        lo_b = (-brake_lo - v) / dt
-        upper = np.clip(np.minimum(hi_p, hi_b), lo_v, hi_v)
-        lower = np.clip(np.maximum(lo_p, lo_b), lo_v, hi_v)
-        lower = np.minimum(lower, upper)
-        return lower, upper
+        room_hi = self._q_max_in - q_next  # distance left to each limit after the step
+        room_lo = q_next - self._q_min_in
+        hi_p = (2.0 * inv_dt * inv_dt) * room_hi
+        lo_p = (-2.0 * inv_dt * inv_dt) * room_lo
+        hi_b = (np.sqrt(self._two_a_max * np.maximum(room_hi, 0.0)) - v) * inv_dt
+        lo_b = (-np.sqrt(self._two_a_max * np.maximum(room_lo, 0.0)) - v) * inv_dt
+        upper = np.minimum(np.maximum(np.minimum(hi_p, hi_b), lo_v), hi_v)
+        lower = np.minimum(np.maximum(np.maximum(lo_p, lo_b), lo_v), hi_v)
+        return np.minimum(lower, upper), upper
 
     # ------------------------------------------------------------------ null-space locks
     def _locks(self, q: Array, v: Array) -> TaskTerms | None:
-        over = q > self.q_max - self.margin
-        under = q < self.q_min + self.margin
-        fast = (np.abs(v) > self.velocity_activation * self.v_max) & ~over & ~under
-        active = np.flatnonzero(over | under | fast)
-        if active.size == 0:
+        over = q > self._zone_hi
+        under = q < self._zone_lo
+        fast = np.abs(v) > self._fast
+        if not (over.any() or under.any() or fast.any()):
             return None
+        fast &= ~(over | under)
+        active = np.flatnonzero(over | under | fast)
         refs, errors, signs = [], [], []
         for i in active:
             if over[i] or under[i]:

@@ -93,6 +93,7 @@ class FrameTask(Task):
         self._rows = np.array([AXES.index(a) for a in self.axes])
         self._linear = np.array([i for i, r in enumerate(self._rows) if r < 3], dtype=int)
         self._angular = np.array([i for i, r in enumerate(self._rows) if r >= 3], dtype=int)
+        self._all_world = self.axes == AXES and axes_frame == "world"
         self.axes_frame = axes_frame
         self.linear_gains = Gains(kp, kd, max_linear_speed)
         self.angular_gains = Gains(kp, kd, max_angular_speed)
@@ -172,6 +173,10 @@ class FrameTask(Task):
         error = np.empty(6)
         error[:3] = target.translation - current.translation
         error[3:] = pin.log3(target.rotation @ current.rotation.T)
+        if self._all_world:  # the common case: no rotation of the axes, no selection
+            return self._terms(
+                J, drift, error, self.target_velocity, self.target_acceleration, robot
+            )
         feed_v, feed_a = self.target_velocity, self.target_acceleration
         R = self._axes_rotation(robot, current, target)
         if R is not None:
@@ -184,13 +189,27 @@ class FrameTask(Task):
             if feed_a is not None:
                 feed_a = np.concatenate((RT @ feed_a[:3], RT @ feed_a[3:]))
         rows = self._rows
-        J = J[rows]
-        drift = drift[rows]
-        error = error[rows]
+        return self._terms(
+            J[rows],
+            drift[rows],
+            error[rows],
+            None if feed_v is None else feed_v[rows],
+            None if feed_a is None else feed_a[rows],
+            robot,
+        )
+
+    def _terms(
+        self,
+        J: Array,
+        drift: Array,
+        error: Array,
+        fv: Array | None,
+        fa: Array | None,
+        robot: Robot,
+    ) -> TaskTerms:
+        """Terms from the selected rows: velocity, and the PD reference per unit group."""
         velocity = J @ robot.v
-        fv = None if feed_v is None else feed_v[rows]
-        fa = None if feed_a is None else feed_a[rows]
-        acc_ref = np.empty(len(rows))
+        acc_ref = np.empty(error.shape[0])
         for group, gains in (
             (self._linear, self.linear_gains),
             (self._angular, self.angular_gains),

@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from wbcf.constraints.constraint import ConstraintTerms
 from wbcf.linalg import RowSpace
 from wbcf.robot import Robot
 from wbcf.solvers.command import (
@@ -21,32 +20,40 @@ from wbcf.solvers.qp import ProxQPBackend, QPProblem, QpsolversBackend, make_bac
 from wbcf.stack import LevelTerms, Stack
 
 
-@dataclass
 class _Inequalities:
     """Accumulated inequalities on q̈: l ≤ C q̈ ≤ u and lb ≤ q̈ ≤ ub."""
 
-    C: Array
-    l: Array
-    u: Array
-    lb: Array
-    ub: Array
-
-    @classmethod
-    def empty(cls, n: int) -> _Inequalities:
-        return cls(
-            np.zeros((0, n)), np.zeros(0), np.zeros(0), np.full(n, -np.inf), np.full(n, np.inf)
-        )
+    def __init__(self, n: int) -> None:
+        self.n = n
+        self.lb: Array = np.full(n, -np.inf)
+        self.ub: Array = np.full(n, np.inf)
+        self.C: Array = np.zeros((0, n))
+        self.l: Array = np.zeros(0)
+        self.u: Array = np.zeros(0)
 
     def add_rows(self, C: Array, l: Array, u: Array) -> None:
-        self.C = np.vstack((self.C, C))
-        self.l = np.concatenate((self.l, l))
-        self.u = np.concatenate((self.u, u))
+        if self.C.shape[0]:
+            C, l, u = (
+                np.vstack((self.C, C)),
+                np.concatenate((self.l, l)),
+                np.concatenate((self.u, u)),
+            )
+        self.C, self.l, self.u = C, l, u
 
-    def intersect(self, other: _Inequalities) -> None:
-        self.lb = np.maximum(self.lb, other.lb)
-        self.ub = np.minimum(self.ub, other.ub)
-        if other.C.shape[0]:
-            self.add_rows(other.C, other.l, other.u)
+    def add(self, robot: Robot, constraints: tuple[ConstraintTerms, ...]) -> None:
+        """Intersect with the inequalities of constraints, all written on q̈."""
+        for c in constraints:
+            if c.acc_lower is not None:
+                self.lb = np.maximum(self.lb, c.acc_lower)
+            if c.acc_upper is not None:
+                self.ub = np.minimum(self.ub, c.acc_upper)
+            if c.C is not None:
+                assert c.lower is not None and c.upper is not None
+                self.add_rows(c.C, c.lower, c.upper)
+            if c.tau_lower is not None or c.tau_upper is not None:
+                lo = -np.inf if c.tau_lower is None else c.tau_lower
+                hi = np.inf if c.tau_upper is None else c.tau_upper
+                self.add_rows(robot.M, lo - robot.h, hi - robot.h)
 
     def widen_to(self, x: Array) -> None:
         """Widen the bounds just enough that x satisfies them (x is the solution above)."""
@@ -124,25 +131,6 @@ class HQPSolver:
             backend = self._backends[key] = make_backend(self.backend)
         return backend
 
-    @staticmethod
-    def _level_inequalities(robot: Robot, lt: LevelTerms) -> _Inequalities:
-        """The inequalities of one level's constraints, all written on q̈."""
-        n = robot.nv
-        ineq = _Inequalities.empty(n)
-        for c in lt.constraints:
-            if c.acc_lower is not None:
-                ineq.lb = np.maximum(ineq.lb, c.acc_lower)
-            if c.acc_upper is not None:
-                ineq.ub = np.minimum(ineq.ub, c.acc_upper)
-            if c.C is not None:
-                assert c.lower is not None and c.upper is not None
-                ineq.add_rows(c.C, c.lower, c.upper)
-            if c.tau_lower is not None or c.tau_upper is not None:
-                lo = np.full(n, -np.inf) if c.tau_lower is None else c.tau_lower
-                hi = np.full(n, np.inf) if c.tau_upper is None else c.tau_upper
-                ineq.add_rows(robot.M, lo - robot.h, hi - robot.h)
-        return ineq
-
     def solve(self, stack: Stack, robot: Robot, dt: float) -> Command:
         """The command for the robot's current state (after ``robot.update``).
 
@@ -160,12 +148,13 @@ class HQPSolver:
         statuses: list[LevelStatus] = []
         fallback: int | None = None
         message = "ok"
-        ineq = _Inequalities.empty(n)
+        ineq = _Inequalities(n)
         for k, lt in enumerate(levels):
             if qdd is not None:
                 # what the levels above achieved stays feasible below, even on a bound's edge
                 ineq.widen_to(qdd)
-            ineq.intersect(self._level_inequalities(robot, lt))
+            if lt.constraints:
+                ineq.add(robot, lt.constraints)
             if not lt.tasks:
                 continue
             if kept.full:  # the levels above left no freedom: this one keeps their command
@@ -189,9 +178,9 @@ class HQPSolver:
             statuses.append(LevelStatus(index=k + 1, solved=True, message=note))
         # Final level: least torque in the M⁻¹ metric among the commands keeping every level.
         if fallback is not None:
-            ineq = _Inequalities.empty(n)
+            ineq = _Inequalities(n)
             for lt in levels[: fallback - 1]:
-                ineq.intersect(self._level_inequalities(robot, lt))
+                ineq.add(robot, lt.constraints)
         if qdd is not None:
             ineq.widen_to(qdd)
         x, note = None, "no freedom left"

@@ -95,6 +95,8 @@ class NullspaceSolver:
         qdd = -(Lit @ (Lit.T @ h))  # free acceleration: τ = 0, M⁻¹ = L⁻ᵀ L⁻¹
         taken = RowSpace(robot.nv)  # directions (in y) taken by the levels above
         for group in groups:
+            if taken.full:  # the levels above left no freedom
+                break
             J, r, w = stack_rows(group)
             force = None
             if any(t.force_selection is not None for t in group):
