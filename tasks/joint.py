@@ -1,4 +1,4 @@
-"""Joint-space tasks: drive some joints to target positions."""
+"""Joint-space tasks: drive some joints (or all of them) to target positions."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import numpy.typing as npt
 
-from wbcf.errors import ConfigurationError
+from wbcf.errors import ConfigurationError, WbcfError
 from wbcf.robot import Robot, as_vector
 from wbcf.tasks.task import Array, Gains, Task, TaskTerms, pd_reference, weights
 
@@ -19,17 +19,18 @@ class JointTask(Task):
     q_d − q [rad or m].
 
     Args:
-        targets: ``{joint name: target}``, or a sequence of joint names (targets then held at
-            the first computed state, or set later with :meth:`set_target`).
+        targets: ``{joint name: target}``; a sequence of joint names (targets then held at the
+            first computed state, or set later with :meth:`set_target`); or None for every
+            joint of the robot, in its order.
         kp: stiffness [1/s²]; kd: damping [1/s] (default 2√kp).
         v_max: saturation of the approach speed, applied to the vector of joints [rad/s].
-        weight: weight inside its level (scalar or per joint).
+        weight: weight inside its level (scalar, or one per joint once the joints are known).
         name: unique name in a stack (default ``"joints:<names>"``).
     """
 
     def __init__(
         self,
-        targets: Mapping[str, float] | Sequence[str],
+        targets: Mapping[str, float] | Sequence[str] | None,
         *,
         kp: float = 100.0,
         kd: float | None = None,
@@ -37,46 +38,57 @@ class JointTask(Task):
         weight: float | Sequence[float] = 1.0,
         name: str | None = None,
     ) -> None:
+        self.joints: list[str] | None = None if targets is None else list(targets)
+        self.target: Array | None = None
         if isinstance(targets, Mapping):
-            self.joints = list(targets)
-            initial: Array | None = np.array([float(targets[j]) for j in self.joints])
-        else:
-            self.joints = list(targets)
-            initial = None
-        if not self.joints:
-            raise ConfigurationError("JointTask needs at least one joint")
+            self.target = np.array([float(targets[j]) for j in targets])
+        if self.joints is not None and not self.joints:
+            raise ConfigurationError("JointTask needs at least one joint (or None for all)")
         self.gains = Gains(kp, kd, v_max)
         super().__init__(name=name, weight=weight)
-        self._weights = weights(weight, len(self.joints), f"task {self.name!r}")
-        self.target: Array | None = initial
         self.target_velocity: Array | None = None
-        self._indices: np.ndarray | None = None
+        self._weights: Array | None = None
+        self._indices: npt.NDArray[np.intp] | None = None
         self._J: Array | None = None
+        if self.joints is not None:
+            self._weights = weights(weight, len(self.joints), f"task {self.name!r}")
 
     def default_name(self) -> str:
-        return "joints:" + ",".join(self.joints)
+        return "joints:" + (",".join(self.joints) if self.joints is not None else "all")
+
+    @property
+    def size(self) -> int:
+        """Number of controlled joints (known once bound when all joints are meant)."""
+        if self.joints is None:
+            raise WbcfError(f"task {self.name!r} controls every joint: bind it to a robot first")
+        return len(self.joints)
 
     def bind(self, robot: Robot) -> None:
-        self._indices = np.array([robot.joint_index(j) for j in self.joints], dtype=int)
+        if self.joints is None:
+            self.joints = list(robot.joint_names)
+        self._weights = weights(self.weight, len(self.joints), f"task {self.name!r}")
+        self._indices = np.array([robot.joint_index(j) for j in self.joints], dtype=np.intp)
         self._J = np.eye(robot.nv)[self._indices]
+        if self.target is not None:
+            self.set_target(self.target)  # checks a target given before the joints were known
 
     def set_target(self, target: npt.ArrayLike) -> None:
-        """Target positions of the task's joints, in the order given at construction."""
-        self.target = as_vector(target, len(self.joints), f"task {self.name!r} target")
+        """Target positions of the task's joints [rad or m], in the task's joint order."""
+        self.target = as_vector(target, self.size, f"task {self.name!r} target")
 
     def set_target_velocity(self, velocity: npt.ArrayLike | None) -> None:
         """Feed-forward joint velocities [rad/s], or None."""
         self.target_velocity = (
             None
             if velocity is None
-            else as_vector(velocity, len(self.joints), f"task {self.name!r} velocity")
+            else as_vector(velocity, self.size, f"task {self.name!r} velocity")
         )
 
     def compute(self, robot: Robot) -> TaskTerms:
         if self._indices is None:
             self.bind(robot)
-        idx = self._indices
-        assert idx is not None and self._J is not None
+        idx, J, w = self._indices, self._J, self._weights
+        assert idx is not None and J is not None and w is not None
         q = robot.q[idx]
         if self.target is None:
             self.target = q.copy()
@@ -84,12 +96,12 @@ class JointTask(Task):
         velocity = robot.v[idx]
         return TaskTerms(
             name=self.name,
-            J=self._J,
+            J=J,
             drift=np.zeros(idx.size),
             acc_ref=pd_reference(error, velocity, self.gains, self.target_velocity),
             error=error,
             velocity=velocity,
-            weight=self._weights,
+            weight=w,
         )
 
     def describe(self) -> str:

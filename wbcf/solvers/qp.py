@@ -15,7 +15,9 @@ linearly independent (the stacked QP passes an orthonormal basis).
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -152,23 +154,33 @@ class QpsolversBackend:
         A, b = p.A, p.b
         matrix = scipy.sparse.csc_matrix if self.sparse else np.asarray
         try:
-            x = qpsolvers.solve_qp(
-                matrix(p.H),
-                p.g,
-                matrix(G) if G.shape[0] else None,
-                h if h.shape[0] else None,
-                matrix(A) if A.shape[0] else None,
-                b if b.shape[0] else None,
-                lb=np.maximum(p.lb, -_BIG),
-                ub=np.minimum(p.ub, _BIG),
-                solver=self.name,
-                **self.options,
-            )
+            with warnings.catch_warnings():
+                # osqp's notice about its future raise_error default, from inside qpsolvers
+                warnings.filterwarnings(
+                    "ignore", "The default value of raise_error", PendingDeprecationWarning
+                )
+                x = self._solve_qp(p, matrix, G, h, A, b)
         except Exception as exc:  # a backend's own failure is reported, never raised
             return None, f"{self.name}: {type(exc).__name__}: {exc}"
         if x is None:
             return None, f"{self.name}: no solution"
         return np.asarray(x, dtype=np.float64), "ok"
+
+    def _solve_qp(
+        self, p: QPProblem, matrix: Any, G: Array, h: Array, A: Array, b: Array
+    ) -> Array | None:
+        return qpsolvers.solve_qp(
+            matrix(p.H),
+            p.g,
+            matrix(G) if G.shape[0] else None,
+            h if h.shape[0] else None,
+            matrix(A) if A.shape[0] else None,
+            b if b.shape[0] else None,
+            lb=np.maximum(p.lb, -_BIG),
+            ub=np.minimum(p.ub, _BIG),
+            solver=self.name,
+            **self.options,
+        )
 
 
 def make_backend(name: str) -> ProxQPBackend | QpsolversBackend:
