@@ -134,7 +134,7 @@ class ProxQPBackend:
 
 
 #: Options that make a backend accurate enough for strict priorities (others: its defaults).
-BACKEND_OPTIONS: dict[str, dict[str, object]] = {
+BACKEND_OPTIONS: dict[str, dict[str, Any]] = {
     "osqp": {"eps_abs": 1e-8, "eps_rel": 1e-8, "max_iter": 100_000, "polishing": True},
 }
 
