@@ -1,5 +1,6 @@
 """Operational tasks: each computes its error, Jacobian, drift and reference (``TaskTerms``)."""
 
+from wbcf.tasks.contact_force import ContactForceTask
 from wbcf.tasks.frame import AXES, FrameTask
 from wbcf.tasks.joint import JointTask
 from wbcf.tasks.orientation import OrientationTask
@@ -10,6 +11,7 @@ from wbcf.tasks.task import Gains, Task, TaskTerms, pd_reference
 
 __all__ = [
     "AXES",
+    "ContactForceTask",
     "FrameTask",
     "Gains",
     "JointTask",

@@ -45,7 +45,8 @@ class FrameTask(Task):
         e = \\begin{bmatrix} p_d - p \\\\ \\log_3(R_d R^T) \\end{bmatrix}
 
     and its Jacobian the world-aligned frame Jacobian (ė = −J q̇ at e = 0). With
-    ``axes_frame`` other than ``"world"``, error, Jacobian and drift are expressed in the
+    ``axes_frame`` other than ``"world"`` (or a fixed 3×3 rotation, axes to world), error,
+    Jacobian and drift are expressed in the
     instantaneous axes of that frame (``"local"``: the controlled frame itself, ``"target"``:
     the target frame, or any frame name) before the rows in ``axes`` are kept: the task then
     regulates the world acceleration projected on those axes, Ω = R S Rᵀ (8.32).
@@ -55,7 +56,8 @@ class FrameTask(Task):
         target: target placement of the frame in the world frame (pin.SE3 or 4×4); None holds
             the placement the frame has the first time the task is computed.
         axes: controlled axes, a subset of ``("x", "y", "z", "rx", "ry", "rz")``.
-        axes_frame: frame whose axes the selection refers to.
+        axes_frame: frame whose axes the selection refers to: "world", "local", "target", a
+            frame name, or a fixed rotation matrix (3×3, axes to world).
         kp: stiffness [1/s²]; kd: damping [1/s] (default 2√kp).
         max_linear_speed: saturation of the approach speed [m/s] (8.17), or None.
         max_angular_speed: saturation of the approach rate [rad/s], or None.
@@ -72,7 +74,7 @@ class FrameTask(Task):
         target: pin.SE3 | npt.ArrayLike | None = None,
         *,
         axes: Sequence[str] | None = None,
-        axes_frame: str = "world",
+        axes_frame: str | npt.ArrayLike = "world",
         kp: float = 100.0,
         kd: float | None = None,
         max_linear_speed: float | None = None,
@@ -93,6 +95,18 @@ class FrameTask(Task):
         self._rows = np.array([AXES.index(a) for a in self.axes])
         self._linear = np.array([i for i, r in enumerate(self._rows) if r < 3], dtype=int)
         self._angular = np.array([i for i, r in enumerate(self._rows) if r >= 3], dtype=int)
+        self._axes_fixed: Array | None = None
+        if not isinstance(axes_frame, str):
+            self._axes_fixed = as_transform(
+                np.block(
+                    [
+                        [np.asarray(axes_frame, dtype=np.float64), np.zeros((3, 1))],
+                        [np.zeros((1, 3)), np.ones((1, 1))],
+                    ]
+                ),
+                "axes_frame",
+            ).rotation.copy()
+            axes_frame = "fixed"
         self._all_world = self.axes == AXES and axes_frame == "world"
         self.axes_frame = axes_frame
         self.linear_gains = Gains(kp, kd, max_linear_speed)
@@ -146,12 +160,14 @@ class FrameTask(Task):
     # ------------------------------------------------------------------ terms
     def bind(self, robot: Robot) -> None:
         self._fid = robot.frame_id(self.frame)
-        if self.axes_frame not in ("world", "local", "target"):
+        if self.axes_frame not in ("world", "local", "target", "fixed"):
             self._axes_fid = robot.frame_id(self.axes_frame)
 
     def _axes_rotation(self, robot: Robot, current: pin.SE3, target: pin.SE3) -> Array | None:
         if self.axes_frame == "world":
             return None
+        if self._axes_fixed is not None:
+            return self._axes_fixed
         if self.axes_frame == "local":
             return np.asarray(current.rotation)
         if self.axes_frame == "target":

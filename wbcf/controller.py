@@ -49,9 +49,12 @@ class Controller:
         self.dt = float(dt)
         stack.bind(robot)
 
-    def step(self, q: npt.ArrayLike, v: npt.ArrayLike) -> Command:
-        """The command for joint positions q [rad] and velocities v [rad/s]."""
-        self.robot.update(q, v)
+    def step(
+        self, q: npt.ArrayLike, v: npt.ArrayLike, wrench: npt.ArrayLike | None = None
+    ) -> Command:
+        """The command for joint positions q [rad], velocities v [rad/s] and, for force
+        tasks, the wrist wrench (see :meth:`wbcf.Robot.update`)."""
+        self.robot.update(q, v, wrench)
         return self.solver.solve(self.stack, self.robot, self.dt)
 
     def __repr__(self) -> str:

@@ -27,8 +27,9 @@ class Log:
 
     Attributes:
         t: time [s]; q, v: joint state [rad, rad/s]; tau: commanded torques [N·m];
-        tau_applied: torques the plant applied [N·m]; wrench: wrist wrench [N; N·m] (the
-        wrench the tool applies to the flange, in the sensor frame); errors: ‖task error‖ by
+        tau_applied: torques the plant applied [N·m]; wrench: wrist wrench [N; N·m] (what the
+        environment applies to the tool, its weight compensated, in the sensor frame, as the
+        controller read it); errors: ‖task error‖ by
         task name; ok: whether the solver's status was ok; messages: the solver's message
         whenever it changed, with the tick.
     """
@@ -124,8 +125,8 @@ def run(
     for k in range(ticks):
         if on_tick is not None:
             on_tick(k, state.t, controller)
-        command = controller.step(state.q, state.v)
-        wrench = plant.wrench() if has_wrench else None
+        wrench = plant.wrench(gravity_compensated=True) if has_wrench else None
+        command = controller.step(state.q, state.v, wrench)
         before = state
         state = plant.step(command.tau)
         log.append(before.t, before.q, before.v, command, plant.tau_applied, wrench)

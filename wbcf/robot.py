@@ -93,6 +93,8 @@ class Robot:
         self._whitening: Array | None = None
         self._jacobians: dict[int, Array] = {}
         self._drifts: dict[int, Array] = {}
+        self.sensor_frame = "ft_sensor"
+        self.wrench: Array | None = None
         self.tick = 0
         self.update(self.q, self.v)
 
@@ -120,15 +122,22 @@ class Robot:
             ) from None
 
     # ------------------------------------------------------------------ per tick
-    def update(self, q: npt.ArrayLike, v: npt.ArrayLike) -> None:
+    def update(
+        self, q: npt.ArrayLike, v: npt.ArrayLike, wrench: npt.ArrayLike | None = None
+    ) -> None:
         """Compute, once for this tick, everything the tasks and solvers read.
 
         Args:
             q: joint positions [rad or m], shape (nq,).
             v: joint velocities [rad/s or m/s], shape (nv,).
+            wrench: the wrist sensor's reading, if any: the wrench [N; N·m] the environment
+                applies to the tool, with the tool's weight compensated, expressed in the
+                sensor frame :attr:`sensor_frame` (what ``MujocoPlant.wrench(
+                gravity_compensated=True)`` returns).
         """
         q = as_vector(q, self.nq, "joint positions q")
         v = as_vector(v, self.nv, "joint velocities v")
+        self.wrench = None if wrench is None else as_vector(wrench, 6, "wrench")
         model, data = self.model, self.data
         pin.computeAllTerms(model, data, q, v)
         pin.forwardKinematics(model, data, q, v, self._zero)  # data.a: accelerations at q̈ = 0

@@ -86,6 +86,17 @@ def stack_rows(tasks: Sequence[TaskTerms]) -> tuple[Array, Array, Array]:
     return J, r, np.concatenate([t.weight for t in tasks])
 
 
+def force_feedforward(levels: Sequence[LevelTerms], n: int) -> Array | None:
+    """Σ Jᵀ Ω_f f* over every task with a force part (None when there is none) [N·m]."""
+    total = None
+    for lt in levels:
+        for t in lt.tasks:
+            if t.force_selection is not None and t.force_ref is not None:
+                tau = t.J.T @ (t.force_selection @ t.force_ref)
+                total = tau if total is None else total + tau
+    return total
+
+
 def level_residual(tasks: Sequence[TaskTerms], qdd: Array) -> float:
     """‖J q̈ + J̇ q̇ − ẍ*‖ over the tasks of a level (unweighted)."""
     total = 0.0
@@ -119,6 +130,7 @@ __all__ = [
     "Command",
     "LevelStatus",
     "SolveStatus",
+    "force_feedforward",
     "level_residual",
     "stack_rows",
     "task_errors",

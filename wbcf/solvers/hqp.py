@@ -12,6 +12,7 @@ from wbcf.solvers.command import (
     Command,
     LevelStatus,
     SolveStatus,
+    force_feedforward,
     stack_rows,
     task_errors,
     torque_bounds,
@@ -40,8 +41,8 @@ class _Inequalities:
             )
         self.C, self.l, self.u = C, l, u
 
-    def add(self, robot: Robot, constraints: tuple[ConstraintTerms, ...]) -> None:
-        """Intersect with the inequalities of constraints, all written on q̈."""
+    def add(self, robot: Robot, h: Array, constraints: tuple[ConstraintTerms, ...]) -> None:
+        """Intersect with the inequalities of constraints, all written on q̈ (τ = M q̈ + h)."""
         for c in constraints:
             if c.acc_lower is not None:
                 self.lb = np.maximum(self.lb, c.acc_lower)
@@ -53,7 +54,7 @@ class _Inequalities:
             if c.tau_lower is not None or c.tau_upper is not None:
                 lo = -np.inf if c.tau_lower is None else c.tau_lower
                 hi = np.inf if c.tau_upper is None else c.tau_upper
-                self.add_rows(robot.M, lo - robot.h, hi - robot.h)
+                self.add_rows(robot.M, lo - h, hi - h)
 
     def widen_to(self, x: Array) -> None:
         """Widen the bounds just enough that x satisfies them (x is the solution above)."""
@@ -93,6 +94,12 @@ class HQPSolver:
     **torque in the M⁻¹ metric** over the whole command, where the null-space solver takes the
     least inertia-weighted change level by level. The two coincide when every level is fully
     achieved and no inequality is active (the Gauss-principle solution).
+
+    Hybrid force/motion (8.9): a task's force-controlled rows stay in its level as motion rows
+    (their reference is the task's, e.g. a damping) and their force :math:`J^T \\Omega_f f^*` is
+    added to the command, τ = M q̈ + h + Σ Jᵀ Ω_f f*: the contact is expected to balance it.
+    Unlike the null-space solver's :math:`J_{p}^T \\Omega_f f^*`, it is not projected, so a force
+    task belongs at (or near) the top of the operational levels.
 
     Inequalities (all written on q̈): acceleration bounds and rows from constraints, and torque
     bounds as τ_min − h ≤ M q̈ ≤ τ_max − h. Those of the levels above are widened just enough
@@ -142,6 +149,9 @@ class HQPSolver:
         levels = stack.evaluate(robot, dt, "inequalities")
         n = robot.nv
         M, h = robot.M, robot.h
+        force = force_feedforward(levels, n)
+        if force is not None:  # hybrid force/motion: τ = M q̈ + h + Σ Jᵀ Ω_f f*
+            h = h + force
         eps = self.regularization
         kept = RowSpace(n)  # orthonormal rows spanning the task directions of the levels above
         qdd: Array | None = None
@@ -154,7 +164,7 @@ class HQPSolver:
                 # what the levels above achieved stays feasible below, even on a bound's edge
                 ineq.widen_to(qdd)
             if lt.constraints:
-                ineq.add(robot, lt.constraints)
+                ineq.add(robot, h, lt.constraints)
             if not lt.tasks:
                 continue
             if kept.full:  # the levels above left no freedom: this one keeps their command
@@ -180,7 +190,7 @@ class HQPSolver:
         if fallback is not None:
             ineq = _Inequalities(n)
             for lt in levels[: fallback - 1]:
-                ineq.add(robot, lt.constraints)
+                ineq.add(robot, h, lt.constraints)
         if qdd is not None:
             ineq.widen_to(qdd)
         x, note = None, "no freedom left"

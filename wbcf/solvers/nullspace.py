@@ -118,18 +118,18 @@ class NullspaceSolver:
 
     @staticmethod
     def _hybrid(group: Sequence[TaskTerms]) -> tuple[Array, Array]:
-        """Motion right-hand side Ω_m ẍ* − J̇q̇ and force term Ω_f f* of a level (8.9)."""
+        """Motion right-hand side ẍ* − J̇q̇ and force term Ω_f f* of a level (8.9).
+
+        The reference of a force-controlled row is the task's own: 0 gives the Ω_m ẍ* of
+        (8.9); ContactForceTask puts a damping there (see its docstring).
+        """
         motion, force = [], []
         for t in group:
-            if t.force_selection is None:
-                motion.append(t.acc_ref - t.drift)
+            motion.append(t.acc_ref - t.drift)
+            if t.force_selection is None or t.force_ref is None:
                 force.append(np.zeros(t.dim))
             else:
-                omega_f = t.force_selection
-                omega_m = np.eye(t.dim) - omega_f
-                motion.append(omega_m @ t.acc_ref - t.drift)
-                f_ref = np.zeros(t.dim) if t.force_ref is None else t.force_ref
-                force.append(omega_f @ f_ref)
+                force.append(t.force_selection @ t.force_ref)
         return np.concatenate(motion), np.concatenate(force)
 
     @staticmethod

@@ -1,0 +1,165 @@
+"""Hybrid force/motion: regulate the contact force along some axes, the pose along the others."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from wbcf.errors import ConfigurationError
+from wbcf.robot import Robot, as_vector
+from wbcf.tasks.frame import LINEAR_AXES, FrameTask
+from wbcf.tasks.task import Array, TaskTerms
+
+
+class ContactForceTask(FrameTask):
+    """Hybrid force/motion control of a contact frame in a task frame (8.9, 8.31-8.34).
+
+    The rows are the frame's 6 axes expressed in the task frame (rotation ``task_rotation``,
+    task axes to world). The axes in ``force_axes`` are force controlled, the others follow
+    the pose target: with :math:`\\Omega_f` the selection of the force axes and
+    :math:`\\Omega_m = I - \\Omega_f`, the solvers apply
+
+    .. math::
+
+        F = \\Omega_f f^* + \\Lambda \\{\\Omega_m \\ddot x^* - \\dot J \\dot q + \\dots\\}, \\qquad
+        f^* = F_{des} + k_p e + k_i \\int e \\, dt, \\quad e = F_{des} - F
+
+    (8.34 is the P case), F being the force the robot applies to the environment along the
+    force axes, measured by the wrist sensor (``robot.wrench``, the environment's push on the
+    tool: F = −R_taskᵀ R_sensor f_sensor). Along the force axes the motion reference is a pure
+    damping, ẍ* = −``force_damping`` ẋ, so the tool approaches a surface at bounded speed
+    and does not bounce off it.
+
+    Args:
+        frame: the contact frame (e.g. the tool tip "tool/tip").
+        target: pose target of the frame in the world frame (for the motion axes); None holds
+            the first computed pose.
+        task_rotation: rotation matrix of the task frame (its axes to world), e.g. a surface
+            frame whose z is the surface normal.
+        force_axes: force-controlled axes among ("x", "y", "z") of the task frame.
+        force: desired force the robot applies on the environment along ``force_axes``,
+            in task-frame coordinates [N].
+        kp_force: proportional gain on the force error [-]; ki_force: integral gain [1/s].
+        force_damping: damping of the velocity along the force axes [1/s].
+        integral_limit: bound on the integral term k_i ∫e [N] (anti-windup).
+        dt: control period, for the integral [s].
+        kp, kd, max_linear_speed, max_angular_speed, weight, name: as for FrameTask.
+    """
+
+    kind = "contact"
+
+    def __init__(
+        self,
+        frame: str,
+        target: pin.SE3 | npt.ArrayLike | None = None,
+        *,
+        task_rotation: npt.ArrayLike | None = None,
+        force_axes: Sequence[str] = ("z",),
+        force: npt.ArrayLike = (10.0,),
+        kp_force: float = 0.5,
+        ki_force: float = 20.0,
+        force_damping: float = 20.0,
+        integral_limit: float = 20.0,
+        dt: float = 0.002,
+        kp: float = 100.0,
+        kd: float | None = None,
+        max_linear_speed: float | None = None,
+        max_angular_speed: float | None = None,
+        weight: float | Sequence[float] = 1.0,
+        name: str | None = None,
+    ) -> None:
+        rotation = np.eye(3) if task_rotation is None else task_rotation
+        super().__init__(
+            frame,
+            target,
+            axes_frame=rotation,
+            kp=kp,
+            kd=kd,
+            max_linear_speed=max_linear_speed,
+            max_angular_speed=max_angular_speed,
+            weight=weight,
+            name=name,
+        )
+        force_axes = tuple(force_axes)
+        if (
+            not force_axes
+            or any(a not in LINEAR_AXES for a in force_axes)
+            or len(set(force_axes)) != len(force_axes)
+        ):
+            raise ConfigurationError(
+                f"task {self.name!r}: force_axes {list(force_axes)} must be distinct axes "
+                f"among {list(LINEAR_AXES)}"
+            )
+        for key, value in (
+            ("kp_force", kp_force),
+            ("ki_force", ki_force),
+            ("force_damping", force_damping),
+            ("integral_limit", integral_limit),
+        ):
+            if not (np.isfinite(value) and value >= 0):
+                raise ConfigurationError(
+                    f"task {self.name!r}: {key} must be a finite number ≥ 0, got {value}"
+                )
+        if not dt > 0:
+            raise ConfigurationError(f"task {self.name!r}: dt must be > 0 [s], got {dt}")
+        self.force_axes = force_axes
+        self._force_rows = np.array([LINEAR_AXES.index(a) for a in force_axes])
+        self.force_selection = np.zeros((6, 6))
+        self.force_selection[self._force_rows, self._force_rows] = 1.0
+        self.desired_force = as_vector(
+            np.atleast_1d(np.asarray(force, dtype=np.float64)),
+            len(force_axes),
+            f"task {self.name!r} force",
+        )
+        self.kp_force, self.ki_force = kp_force, ki_force
+        self.force_damping = force_damping
+        self.integral_limit = integral_limit
+        self.dt = dt
+        self.integral = np.zeros(len(force_axes))
+        self.measured_force = np.zeros(len(force_axes))
+        self.force_reference = self.desired_force.copy()
+
+    def set_force(self, force: npt.ArrayLike) -> None:
+        """Desired force along the force axes, task-frame coordinates [N]."""
+        self.desired_force = as_vector(
+            np.atleast_1d(np.asarray(force, dtype=np.float64)),
+            len(self.force_axes),
+            f"task {self.name!r} force",
+        )
+
+    def applied_force(self, robot: Robot) -> Array:
+        """Force the robot applies on the environment along the force axes [N] (0 without a
+        sensor reading)."""
+        if robot.wrench is None:
+            return np.zeros(len(self.force_axes))
+        assert self._axes_fixed is not None
+        R_sensor = robot.rotation(robot.sensor_frame)
+        on_tool_world = R_sensor @ robot.wrench[:3]
+        return -(self._axes_fixed.T @ on_tool_world)[self._force_rows]
+
+    def compute(self, robot: Robot) -> TaskTerms:
+        terms = super().compute(robot)
+        measured = self.applied_force(robot)
+        error = self.desired_force - measured
+        self.integral = np.clip(
+            self.integral + self.ki_force * error * self.dt,
+            -self.integral_limit,
+            self.integral_limit,
+        )
+        f_star = self.desired_force + self.kp_force * error + self.integral
+        self.measured_force, self.force_reference = measured, f_star
+        rows = self._force_rows
+        acc_ref = terms.acc_ref.copy()
+        acc_ref[rows] = -self.force_damping * terms.velocity[rows]
+        force_ref = np.zeros(6)
+        force_ref[rows] = f_star
+        return dataclasses.replace(
+            terms, acc_ref=acc_ref, force_selection=self.force_selection, force_ref=force_ref
+        )
+
+
+__all__ = ["ContactForceTask"]

@@ -1,0 +1,73 @@
+"""Hybrid force/motion in MuJoCo: pressing a table with 10 N, both solvers."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+import wbcf
+from wbcf.constraints import JointLimits, TorqueLimits
+from wbcf.errors import ConfigurationError
+from wbcf.loop import run
+from wbcf.tasks import ContactForceTask, PostureTask
+
+DT = 0.002
+Q0 = np.array([0.0, 0.5, 1.5, 0.0, np.pi - 2.0, 0.0])  # probe pointing down, 4 mm above the top
+
+
+def contact_force_on_table(plant: wbcf.MujocoPlant) -> float:
+    """Normal force of every contact on the table top, from MuJoCo's contact solver [N]."""
+    m, d = plant.model, plant.data
+    table = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "table_top")
+    total = 0.0
+    wrench = np.zeros(6)
+    for i, c in enumerate(d.contact[: d.ncon]):
+        if table in (c.geom1, c.geom2):
+            mujoco.mj_contactForce(m, d, i, wrench)
+            total += wrench[0]
+    return total
+
+
+@pytest.mark.parametrize("solver", ["nullspace", "hqp"])
+def test_pressing_a_table_with_10_newtons(solver: str) -> None:
+    description = wbcf.Description("tx90", tool="probe", scene="table")
+    robot = wbcf.Robot(description)
+    plant = wbcf.MujocoPlant(description, control_dt=DT, physics_dt=0.001)
+    plant.reset(Q0)
+    robot.update(Q0, np.zeros(6))
+    start = robot.transform("tool/tip").copy()
+    # task frame = world (the table's normal is +z); the robot pushes down: −10 N along z
+    press = ContactForceTask("tool/tip", start, force_axes=("z",), force=(-10.0,), dt=DT)
+    stack = wbcf.Stack([JointLimits(), TorqueLimits()], press, PostureTask(Q0))
+    log = run(wbcf.Controller(robot, stack, solver, dt=DT), plant, 3.0)
+
+    # the force the robot applies along z, from the wrist sensor (its tool weight compensated)
+    applied = []
+    for q, w in zip(log.q, log.wrench, strict=True):
+        robot.update(q, np.zeros(6))
+        applied.append(-(robot.rotation("ft_sensor") @ w[:3])[2])
+    force, t = np.asarray(applied), np.asarray(log.t)
+    touch = t[np.argmax(force < -1.0)]
+    assert 0.0 < touch < 0.5, f"contact at {touch:.3f} s"
+    settled = t > touch + 0.5
+    error = force[settled] + 10.0
+    rms, peak = float(np.sqrt(np.mean(error**2))), float(np.abs(error).max())
+    assert rms < 0.3, f"force RMS error {rms:.3f} N"
+    assert peak < 1.0, f"force peak error {peak:.3f} N"
+    # independent check: MuJoCo's own contact force on the table at the end
+    assert contact_force_on_table(plant) == pytest.approx(10.0, abs=0.2)
+    # the motion axes held the tip in place on the surface
+    robot.update(plant.state().q, np.zeros(6))
+    drift = robot.position("tool/tip")[:2] - start.translation[:2]
+    assert np.linalg.norm(drift) < 1e-3
+    assert all(log.ok), log.messages
+
+
+def test_contact_force_task_checks_its_parameters() -> None:
+    with pytest.raises(ConfigurationError, match="force_axes"):
+        ContactForceTask("tool/tip", force_axes=("w",))
+    with pytest.raises(ConfigurationError, match="ki_force"):
+        ContactForceTask("tool/tip", ki_force=-1.0)
+    with pytest.raises(wbcf.ShapeError):
+        ContactForceTask("tool/tip", force_axes=("z",), force=(1.0, 2.0))
