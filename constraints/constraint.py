@@ -29,8 +29,9 @@ from wbcf.tasks.task import TaskTerms
 Array = npt.NDArray[np.float64]
 
 #: What a solver reads of a constraint: the null-space solver its locks, the stacked QP its
-#: inequalities (torque bounds are given in both forms).
-Form = Literal["locks", "inequalities"]
+#: inequalities, the potential-field composition its artificial forces (torque bounds are
+#: given in every form).
+Form = Literal["locks", "inequalities", "potentials"]
 
 
 @dataclass(frozen=True)
@@ -43,6 +44,8 @@ class ConstraintTerms:
         acc_lower, acc_upper: bounds on q̈ [rad/s²], shape (nv,), ±inf where free.
         C, lower, upper: general inequalities lower ≤ C q̈ ≤ upper, C of shape (m, nv).
         tau_lower, tau_upper: bounds on τ [N·m], shape (nv,).
+        potential_J, potential_force: potential-field mode (§7.1): the artificial forces F
+            [N or N·m] and their Jacobian J (m × nv), adding Jᵀ F to the torque.
     """
 
     name: str
@@ -54,6 +57,8 @@ class ConstraintTerms:
     upper: Array | None = None
     tau_lower: Array | None = None
     tau_upper: Array | None = None
+    potential_J: Array | None = None
+    potential_force: Array | None = None
 
 
 class Constraint(abc.ABC):

@@ -168,11 +168,31 @@ class JointLimits(Constraint):
             unilateral=np.array(signs),
         )
 
+    def _potential(self, q: Array, v: Array, tau_max: Array) -> tuple[Array, Array]:
+        """Repelling joint torques inside the activation zone (7.3-7.5).
+
+        F_i = −s K_i (e^{α δ_i} − 1) − B_i q̇_i for a joint δ_i inside the zone of its limit
+        (s = +1 at the upper limit), with K_i = 0.1 τ_max,i [N·m], α = 3 / margin_i [1/rad]
+        and B_i = 0.05 τ_max,i [N·m·s/rad]; 0 elsewhere.
+        """
+        depth_hi = q - self._zone_hi
+        depth_lo = self._zone_lo - q
+        finite = np.where(np.isfinite(tau_max), tau_max, 100.0)
+        alpha = 3.0 / np.maximum(self.margin, 1e-6)
+        push = np.where(depth_hi > 0, -np.expm1(alpha * np.maximum(depth_hi, 0.0)), 0.0)
+        push += np.where(depth_lo > 0, np.expm1(alpha * np.maximum(depth_lo, 0.0)), 0.0)
+        active = (depth_hi > 0) | (depth_lo > 0)
+        F = np.where(active, 0.1 * finite * push - 0.05 * finite * v, 0.0)
+        return self._eye, F
+
     def compute(self, robot: Robot, dt: float, form: Form = "inequalities") -> ConstraintTerms:
         if not self._bound:
             self.bind(robot)
         if form == "locks":
             return ConstraintTerms(name=self.name, locks=self._locks(robot.q, robot.v))
+        if form == "potentials":
+            J, F = self._potential(robot.q, robot.v, robot.limits.tau_max)
+            return ConstraintTerms(name=self.name, potential_J=J, potential_force=F)
         lower, upper = self.acceleration_bounds(robot.q, robot.v, dt)
         return ConstraintTerms(name=self.name, acc_lower=lower, acc_upper=upper)
 

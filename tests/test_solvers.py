@@ -286,3 +286,21 @@ def test_hybrid_force_term_is_applied_through_the_projected_jacobian() -> None:
     np.testing.assert_allclose(
         terms.J @ (qdd - qdd_hold), terms.J @ robot.M_inv @ terms.J.T @ f_star, atol=1e-9
     )
+
+
+def test_potential_field_composition_adds_constraint_forces_to_the_task_torque() -> None:
+    robot = wbcf.Robot("tx90")
+    limits = JointLimits()
+    limits.bind(robot)
+    q = np.array([0.0, 0.4, 1.2, 0.0, limits.q_max[4] - 0.02, 0.0])  # joint 5 inside its zone
+    v = np.zeros(6)
+    robot.update(q, v)
+    target = random_target(robot, "flange", np.random.default_rng(3))
+    tasks = [PoseTask("flange", target), PostureTask(q)]
+    free = wbcf.PotentialFieldSolver().solve(wbcf.Stack(*tasks), robot, DT)
+    ns = wbcf.NullspaceSolver().solve(wbcf.Stack(*tasks), robot, DT)
+    np.testing.assert_allclose(free.tau, ns.tau, rtol=1e-12)  # no constraint: the task torque
+    pushed = wbcf.PotentialFieldSolver().solve(wbcf.Stack(limits, *tasks), robot, DT)
+    extra = pushed.tau - free.tau
+    assert extra[4] < 0.0  # pushes joint 5 back from its upper limit
+    np.testing.assert_allclose(np.delete(extra, 4), 0.0, atol=1e-12)

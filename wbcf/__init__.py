@@ -20,7 +20,7 @@ from wbcf.errors import (
 )
 from wbcf.robot import Robot
 from wbcf.sim import MujocoPlant, PlantState, VideoRecorder
-from wbcf.solvers import Command, HQPSolver, NullspaceSolver, SolveStatus
+from wbcf.solvers import Command, HQPSolver, NullspaceSolver, PotentialFieldSolver, SolveStatus
 from wbcf.stack import Stack
 
 __version__ = "0.1.0"
@@ -39,6 +39,7 @@ __all__ = [
     "NonFiniteError",
     "NullspaceSolver",
     "PlantState",
+    "PotentialFieldSolver",
     "Robot",
     "ShapeError",
     "SolveStatus",

@@ -127,7 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
         "demo", help="run a closed-loop demo in MuJoCo (headless) and write its plot"
     )
     demo.add_argument("--robot", default="tx90", help="tx90 or iiwa14 (default tx90)")
-    demo.add_argument("--solver", default="nullspace", choices=["nullspace", "hqp"])
+    demo.add_argument("--solver", default="nullspace", choices=["nullspace", "hqp", "potential"])
     demo.add_argument("--duration", type=float, default=6.0, help="simulated time [s]")
     demo.add_argument("--dt", type=float, default=0.002, help="control period [s]")
     demo.add_argument(

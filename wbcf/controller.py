@@ -11,18 +11,20 @@ from wbcf.robot import Robot
 from wbcf.solvers.command import Command
 from wbcf.solvers.hqp import HQPSolver
 from wbcf.solvers.nullspace import NullspaceSolver
+from wbcf.solvers.potential import PotentialFieldSolver
 from wbcf.stack import Stack
 
-Solver = NullspaceSolver | HQPSolver
+Solver = NullspaceSolver | HQPSolver | PotentialFieldSolver
 
-SOLVERS: dict[str, type[NullspaceSolver] | type[HQPSolver]] = {
+SOLVERS: dict[str, type[NullspaceSolver] | type[HQPSolver] | type[PotentialFieldSolver]] = {
     "nullspace": NullspaceSolver,
     "hqp": HQPSolver,
+    "potential": PotentialFieldSolver,
 }
 
 
 def make_solver(name: str, **options: Any) -> Solver:
-    """A solver by name ("nullspace" or "hqp"); raises SolverNotFound listing them."""
+    """A solver by name ("nullspace", "hqp" or "potential"); raises SolverNotFound listing them."""
     if name not in SOLVERS:
         raise SolverNotFound(name, SOLVERS, where="wbcf solvers")
     return SOLVERS[name](**options)

@@ -3,6 +3,7 @@
 from wbcf.solvers.command import Command, LevelStatus, SolveStatus
 from wbcf.solvers.hqp import HQPSolver
 from wbcf.solvers.nullspace import NullspaceSolver
+from wbcf.solvers.potential import PotentialFieldSolver
 from wbcf.solvers.qp import available_backends
 
 __all__ = [
@@ -10,6 +11,7 @@ __all__ = [
     "HQPSolver",
     "LevelStatus",
     "NullspaceSolver",
+    "PotentialFieldSolver",
     "SolveStatus",
     "available_backends",
 ]
