@@ -46,6 +46,8 @@ class ContactForceTask(FrameTask):
         kp_force: proportional gain on the force error [-]; ki_force: integral gain [1/s].
         force_damping: damping of the velocity along the force axes [1/s].
         integral_limit: bound on the integral term k_i ∫e [N] (anti-windup).
+        contact_threshold: the integral runs only while the measured force along an axis
+            exceeds this [N] (no wind-up while approaching a surface).
         dt: control period, for the integral [s].
         kp, kd, max_linear_speed, max_angular_speed, weight, name: as for FrameTask.
     """
@@ -62,8 +64,9 @@ class ContactForceTask(FrameTask):
         force: npt.ArrayLike = (10.0,),
         kp_force: float = 0.5,
         ki_force: float = 20.0,
-        force_damping: float = 20.0,
+        force_damping: float = 60.0,
         integral_limit: float = 20.0,
+        contact_threshold: float = 0.5,
         dt: float = 0.002,
         kp: float = 100.0,
         kd: float | None = None,
@@ -118,6 +121,7 @@ class ContactForceTask(FrameTask):
         self.kp_force, self.ki_force = kp_force, ki_force
         self.force_damping = force_damping
         self.integral_limit = integral_limit
+        self.contact_threshold = contact_threshold
         self.dt = dt
         self.integral = np.zeros(len(force_axes))
         self.measured_force = np.zeros(len(force_axes))
@@ -145,8 +149,10 @@ class ContactForceTask(FrameTask):
         terms = super().compute(robot)
         measured = self.applied_force(robot)
         error = self.desired_force - measured
+        # integrate only in contact (anti-windup: no build-up while approaching a surface)
+        touching = np.abs(measured) > self.contact_threshold
         self.integral = np.clip(
-            self.integral + self.ki_force * error * self.dt,
+            self.integral + np.where(touching, self.ki_force * error * self.dt, 0.0),
             -self.integral_limit,
             self.integral_limit,
         )

@@ -7,10 +7,14 @@ import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from wbcf.errors import WbcfError
+
+if TYPE_CHECKING:
+    from wbcf.graph.model import TaskGraph
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -118,6 +122,52 @@ def _list(args: argparse.Namespace) -> int:
     return 0
 
 
+def _load(args: argparse.Namespace) -> TaskGraph:
+    from wbcf.graph.loader import load_graph
+
+    return load_graph(args.file, sets=getattr(args, "set", None) or [])
+
+
+def _run(args: argparse.Namespace) -> int:
+    from wbcf.graph.runner import GraphRunner
+    from wbcf.plots import plot_graph_run
+
+    graph = _load(args)
+    runner = GraphRunner(graph, solver=args.solver)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    result = runner.run(progress=not args.quiet, video=args.video, render=args.viewer)
+    files = result.save(out)
+    frame = args.frame or next(
+        (f for f in ("tool/tip", "flange") if f in runner.robot.frame_names), "flange"
+    )
+    files.append(plot_graph_run(result, runner.robot, out / "run.png", frame))
+    print(f"{graph.name}: {result.outcome} after {result.duration:.2f} s ({result.reason})")
+    for visit in result.visits:
+        print(f"  {visit.name:<16} {visit.start:8.3f} → {visit.end:8.3f} s  {visit.exit}")
+    for key, value in result.store.items():
+        print(f"  stored {key} = {np.round(value, 6)}")
+    print("wrote " + ", ".join(str(f) for f in files) + (f", {args.video}" if args.video else ""))
+    return 0 if result.outcome == "success" else 1
+
+
+def _validate(args: argparse.Namespace) -> int:
+    graph = _load(args)
+    count = sum(len(p.transitions) for p in graph.phases.values())
+    print(
+        f"{args.file}: ok — {len(graph.phases)} phases, {count} transitions, start {graph.start!r}"
+    )
+    return 0
+
+
+def _graph(args: argparse.Namespace) -> int:
+    from wbcf.graph.export import to_dot, to_mermaid
+
+    graph = _load(args)
+    print(to_dot(graph) if args.format == "dot" else to_mermaid(graph))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="wbcf", description="Prioritized whole-body control of robot manipulators."
@@ -142,6 +192,28 @@ def build_parser() -> argparse.ArgumentParser:
         "list", help="show the robots, tools, scenes, tasks, constraints and solvers"
     )
     lister.set_defaults(func=_list)
+    runner = sub.add_parser("run", help="run a task-graph file in MuJoCo")
+    runner.add_argument("file")
+    runner.add_argument("--solver", choices=["nullspace", "hqp", "potential"], default=None)
+    runner.add_argument(
+        "--set", action="append", metavar="KEY.PATH=VALUE", help="override a value of the file"
+    )
+    runner.add_argument("--viewer", action="store_true", help="MuJoCo's viewer (needs a display)")
+    runner.add_argument("--video", default=None, help="record an mp4 offscreen")
+    runner.add_argument(
+        "--out", default="out/run", help="folder for log.npz, summary.json, run.png"
+    )
+    runner.add_argument("--frame", default=None, help="frame whose path is plotted (tool/tip)")
+    runner.add_argument("--quiet", action="store_true", help="no progress bar")
+    runner.set_defaults(func=_run)
+    validator = sub.add_parser("validate", help="check a task-graph file without running it")
+    validator.add_argument("file")
+    validator.add_argument("--set", action="append", metavar="KEY.PATH=VALUE")
+    validator.set_defaults(func=_validate)
+    grapher = sub.add_parser("graph", help="export a task graph as Mermaid or DOT")
+    grapher.add_argument("file")
+    grapher.add_argument("--format", choices=["mermaid", "dot"], default="mermaid")
+    grapher.set_defaults(func=_graph)
     return parser
 
 

@@ -15,6 +15,16 @@ from wbcf.loop import Log
 from wbcf.robot import Robot
 
 
+def _equal_axes(ax: object, p: np.ndarray) -> None:
+    """Same scale on x, y and z (a cube around the points, at least 2 cm wide)."""
+    center = (p.max(axis=0) + p.min(axis=0)) / 2
+    half = max(float(np.max(p.max(axis=0) - p.min(axis=0))) / 2, 0.01) * 1.1
+    ax.set_xlim(center[0] - half, center[0] + half)  # type: ignore[attr-defined]
+    ax.set_ylim(center[1] - half, center[1] + half)  # type: ignore[attr-defined]
+    ax.set_zlim(center[2] - half, center[2] + half)  # type: ignore[attr-defined]
+    ax.set_box_aspect((1, 1, 1))  # type: ignore[attr-defined]
+
+
 def plot_run(
     log: Log, robot: Robot, path: str | Path, frame: str = "flange", title: str = ""
 ) -> Path:
@@ -63,12 +73,7 @@ def plot_run(
     ax_path.plot(p[:, 0], p[:, 1], p[:, 2], lw=2)
     ax_path.scatter(*p[0], color="g", label="start")
     ax_path.scatter(*p[-1], color="r", label="end")
-    center = (p.max(axis=0) + p.min(axis=0)) / 2
-    half = max(float(np.max(p.max(axis=0) - p.min(axis=0))) / 2, 0.01) * 1.1
-    ax_path.set_xlim(center[0] - half, center[0] + half)
-    ax_path.set_ylim(center[1] - half, center[1] + half)
-    ax_path.set_zlim(center[2] - half, center[2] + half)
-    ax_path.set_box_aspect((1, 1, 1))
+    _equal_axes(ax_path, p)
     ax_path.set_xlabel("x [m]")
     ax_path.set_ylabel("y [m]")
     ax_path.set_zlabel("z [m]")
@@ -83,4 +88,77 @@ def plot_run(
     return path
 
 
-__all__ = ["plot_run"]
+def plot_graph_run(result: object, robot: Robot, path: str | Path, frame: str) -> Path:
+    """PNG of a task-graph run: the applied force against time with the phases marked, the
+    task errors, and the path of ``frame`` in 3-D coloured by phase."""
+    from wbcf.graph.runner import RunResult
+
+    assert isinstance(result, RunResult)
+    log = result.log
+    t = np.asarray(log.t)
+    q = np.asarray(log.q)
+    phases = np.asarray(result.phase_index)
+    fig = plt.figure(figsize=(13, 8.5), constrained_layout=True)
+    grid = fig.add_gridspec(2, 2, width_ratios=(1.5, 1.0))
+    ax_f = fig.add_subplot(grid[0, 0])
+    colors = plt.get_cmap("tab10")
+    if log.wrench:
+        applied = []
+        for qk, wk in zip(log.q, log.wrench, strict=True):
+            robot.update(qk, np.zeros(robot.nv))
+            applied.append(-(robot.rotation(robot.sensor_frame) @ np.asarray(wk)[:3]))
+        force = np.asarray(applied)
+        ax_f.plot(t, -force[:, 2], color="k", label="pushing down (−z) [N]")
+        ax_f.plot(
+            t, np.linalg.norm(force[:, :2], axis=1), color="0.5", lw=1, label="sideways |xy| [N]"
+        )
+    for i, visit in enumerate(result.visits):
+        ax_f.axvspan(visit.start, visit.end, color=colors(i % 10), alpha=0.12)
+        ax_f.text(
+            (visit.start + visit.end) / 2,
+            1.0,
+            visit.name,
+            transform=ax_f.get_xaxis_transform(),
+            ha="center",
+            va="bottom",
+            fontsize=8,
+        )
+    ax_f.set_ylabel("force applied by the tool [N]")
+    ax_f.legend(fontsize=8, loc="upper left")
+    ax_f.grid(True, alpha=0.3)
+    ax_e = fig.add_subplot(grid[1, 0], sharex=ax_f)
+    for name, values in log.errors.items():
+        ax_e.semilogy(t[: len(values)], np.maximum(values, 1e-9), label=name)
+    ax_e.set_ylabel("‖task error‖ [m, rad]")
+    ax_e.set_xlabel("time [s]")
+    ax_e.legend(fontsize=8)
+    ax_e.grid(True, which="both", alpha=0.3)
+    ax_p = fig.add_subplot(grid[:, 1], projection="3d")
+    step = max(1, len(q) // 600)
+    points, owner = [], []
+    for k in range(0, len(q), step):
+        robot.update(q[k], np.zeros(robot.nv))
+        points.append(robot.position(frame))
+        owner.append(phases[k] if k < len(phases) else phases[-1])
+    p = np.asarray(points)
+    owner_arr = np.asarray(owner)
+    for i, visit in enumerate(result.visits):
+        mask = owner_arr == i
+        if mask.any():
+            ax_p.plot(
+                p[mask, 0], p[mask, 1], p[mask, 2], color=colors(i % 10), lw=2, label=visit.name
+            )
+    _equal_axes(ax_p, p)
+    ax_p.set_title(f"path of {frame!r} (world frame) — outcome: {result.outcome}")
+    ax_p.set_xlabel("x [m]")
+    ax_p.set_ylabel("y [m]")
+    ax_p.set_zlabel("z [m]")
+    ax_p.legend(fontsize=8)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+__all__ = ["plot_graph_run", "plot_run"]

@@ -1,0 +1,401 @@
+"""From a task-graph file to a :class:`~wbcf.graph.model.TaskGraph`, checking everything first.
+
+Every problem is reported with the file, line, column and field, and what was expected:
+unknown types (with the known ones), missing parameters, values out of range or in the wrong
+unit, undefined or unreachable phases, unknown frames (with the robot's), values referenced
+but never stored. Nothing runs before the whole file is known to be right.
+"""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from wbcf import models
+from wbcf.description import Description
+from wbcf.errors import WbcfError
+from wbcf.graph.model import OUTCOMES, Condition, Context, Phase, TaskGraph, Transition
+from wbcf.graph.schema import EntryType, Param, Ref, TargetSpec, parse
+from wbcf.graph.source import Path_, Problem, Source, TaskGraphError, load, loads
+from wbcf.graph.types import REGISTRY, PathSpec
+
+SOLVER_NAMES = ("nullspace", "hqp", "potential")
+
+TOP = EntryType(
+    "graph",
+    "graph",
+    (
+        Param("name", "text", default="task graph"),
+        Param("robot", "text"),
+        Param("tool", "text", default=None),
+        Param("scene", "text", default=None),
+        Param("solver", "text", default="hqp", choices=SOLVER_NAMES),
+        Param("control_dt", dimension="time", default=0.002, low=1e-4, high=0.1),
+        Param("physics_dt", dimension="time", default=0.001, low=1e-5, high=0.01),
+        Param("max_duration", dimension="time", default=60.0, low=0.0, high=1e5),
+        Param("q0", "vector", "angle"),
+        Param("start", "text"),
+        Param("phases", "mapping"),
+        Param("defaults", "mapping", default=None, doc="a place for YAML anchors"),
+    ),
+    build=lambda **kw: kw,
+)
+PHASE = EntryType(
+    "phase",
+    "phase",
+    (
+        Param("stack", "list"),
+        Param("transitions", "list", default=None),
+        Param("max_visits", "int", default=None, low=1),
+        Param("solver", "text", default=None, choices=SOLVER_NAMES),
+    ),
+    build=lambda **kw: kw,
+)
+
+
+def apply_sets(data: Any, sets: list[str]) -> None:
+    """Apply ``key.path=value`` overrides (``phases.search.stack[1].force=-6``) in place."""
+    for item in sets:
+        if "=" not in item:
+            raise WbcfError(f"--set {item!r}: expected key.path=value")
+        key, _, text = item.partition("=")
+        value = yaml.safe_load(text)
+        parts: list[str | int] = []
+        for token in key.replace("]", "").split("."):
+            name, *indices = token.split("[")
+            if name:
+                parts.append(name)
+            parts.extend(int(i) for i in indices)
+        node = data
+        for part in parts[:-1]:
+            try:
+                node = node[part]
+            except (KeyError, IndexError, TypeError):
+                raise WbcfError(f"--set {item!r}: no {part!r} in the file") from None
+        node[parts[-1]] = value
+
+
+class _Checker:
+    def __init__(self, source: Source, frames: list[str] | None, joints: list[str] | None) -> None:
+        self.source = source
+        self.problems: list[Problem] = []
+        self.frames = frames
+        self.joints = joints
+        self.stored: set[str] = set()
+        self.referenced: list[Ref] = []
+
+    def note_refs(self, value: Any) -> None:
+        if isinstance(value, Ref):
+            self.referenced.append(value)
+        elif isinstance(value, list):
+            for v in value:
+                self.note_refs(v)
+        elif isinstance(value, TargetSpec):
+            for v in (value.position, value.rpy, value.offset):
+                self.note_refs(v)
+        elif isinstance(value, dict):
+            for v in value.values():
+                self.note_refs(v)
+
+    def frame(self, name: Any, path: Path_) -> None:
+        if self.frames is not None and isinstance(name, str) and name not in self.frames:
+            self.problems.append(
+                self.source.problem(
+                    path, f"frame {name!r} not in the robot; frames are: {self.frames}"
+                )
+            )
+
+    def entry(
+        self, raw: Any, kinds: tuple[str, ...], path: Path_
+    ) -> tuple[EntryType, dict[str, Any]] | None:
+        if not isinstance(raw, dict) or "type" not in raw:
+            known = {k: REGISTRY.names(k) for k in kinds}
+            self.problems.append(
+                self.source.problem(path, f"expected a mapping with a 'type'; types are: {known}")
+            )
+            return None
+        entry = next(
+            (e for k in kinds if (e := REGISTRY.get(k, str(raw["type"]))) is not None), None
+        )
+        if entry is None:
+            known = {k: REGISTRY.names(k) for k in kinds}
+            self.problems.append(
+                self.source.problem(
+                    (*path, "type"), f"unknown type {raw['type']!r}; known: {known}"
+                )
+            )
+            return None
+        params = parse(entry, raw, path, self.source, self.problems)
+        if "name" in raw and not isinstance(raw["name"], str):
+            self.problems.append(self.source.problem((*path, "name"), "a name is a text"))
+        if "frame" in params:
+            self.frame(params["frame"], (*path, "frame"))
+        if params.get("path") is not None:
+            params["path"] = self.path_spec(params["path"], (*path, "path"))
+        self.note_refs(params)
+        return entry, params
+
+    def path_spec(self, raw: Any, path: Path_) -> PathSpec | None:
+        checked = self.entry(raw, ("path",), path)
+        return None if checked is None else PathSpec(*checked)
+
+
+def build(
+    source: Source, frames: list[str] | None = None, joints: list[str] | None = None
+) -> TaskGraph:
+    """The TaskGraph of a loaded file; raises TaskGraphError listing every problem."""
+    chk = _Checker(source, frames, joints)
+    data = source.data
+    if not isinstance(data, dict):
+        raise TaskGraphError(
+            [source.problem((), "a task graph is a mapping (robot, q0, start, phases, ...)")]
+        )
+    top = parse(TOP, data, (), source, chk.problems, skip=())
+    phases_raw: dict[str, Any] = data["phases"] if isinstance(data.get("phases"), dict) else {}
+    if (
+        top.get("robot") is not None
+        and top["robot"] not in models.available("robot")
+        and not Path(str(top["robot"])).suffix
+    ):
+        chk.problems.append(
+            source.problem(
+                ("robot",), f"unknown robot {top['robot']!r}; robots: {models.available('robot')}"
+            )
+        )
+    for key, kind in (("tool", "tool"), ("scene", "scene")):
+        value = top.get(key)
+        if (
+            isinstance(value, str)
+            and not value.lstrip().startswith("<")
+            and not Path(value).suffix
+            and value not in models.available(kind)
+        ):
+            chk.problems.append(
+                source.problem(
+                    (key,), f"unknown {kind} {value!r}; {kind}s: {models.available(kind)}"
+                )
+            )
+    graph_phases: list[Phase] = []
+    for name, raw_phase in phases_raw.items():
+        path = ("phases", name)
+        if name in OUTCOMES:
+            chk.problems.append(source.problem(path, f"{name!r} is an outcome, not a phase name"))
+            continue
+        if not isinstance(raw_phase, dict):
+            chk.problems.append(
+                source.problem(path, "a phase is a mapping with stack and transitions")
+            )
+            continue
+        params = parse(
+            PHASE, {k: v for k, v in raw_phase.items()}, path, source, chk.problems, skip=()
+        )
+        stack_raw = raw_phase.get("stack", [])
+        if not isinstance(stack_raw, list) or not stack_raw:
+            chk.problems.append(
+                source.problem((*path, "stack"), "a stack is a non-empty list of levels")
+            )
+            stack_raw = []
+        levels: list[list[tuple[EntryType, dict[str, Any], str | None]]] = []
+        for i, level in enumerate(stack_raw):
+            items = level if isinstance(level, list) else [level]
+            entries = []
+            for j, item in enumerate(items):
+                item_path = (
+                    (*path, "stack", i, j) if isinstance(level, list) else (*path, "stack", i)
+                )
+                checked = chk.entry(item, ("task", "constraint"), item_path)
+                if checked is not None:
+                    entries.append((*checked, item.get("name")))
+            levels.append(entries)
+        transitions: list[tuple[EntryType, dict[str, Any], str, dict[str, str]]] = []
+        for k, raw_tr in enumerate(raw_phase.get("transitions") or []):
+            tr_path = (*path, "transitions", k)
+            if not isinstance(raw_tr, dict) or "when" not in raw_tr or "to" not in raw_tr:
+                chk.problems.append(
+                    source.problem(
+                        tr_path,
+                        "a transition is {when: {<condition>: {...}}, to: <phase>, store: {...}}",
+                    )
+                )
+                continue
+            unknown = set(raw_tr) - {"when", "to", "store"}
+            if unknown:
+                chk.problems.append(
+                    source.problem(
+                        tr_path, f"unknown keys {sorted(unknown)}; a transition has when, to, store"
+                    )
+                )
+            when = raw_tr["when"]
+            if not isinstance(when, dict) or len(when) != 1:
+                chk.problems.append(
+                    source.problem(
+                        (*tr_path, "when"),
+                        "one condition, e.g. {timeout: {after: 5 s}}; conditions: "
+                        f"{REGISTRY.names('condition')}",
+                    )
+                )
+                continue
+            ((cond_name, cond_params),) = when.items()
+            checked = chk.entry(
+                {"type": cond_name, **(cond_params or {})},
+                ("condition",),
+                (*tr_path, "when", cond_name),
+            )
+            store = raw_tr.get("store") or {}
+            if not isinstance(store, dict):
+                chk.problems.append(
+                    source.problem(
+                        (*tr_path, "store"), "store is a mapping name: <frame>.x|y|z|xy|position"
+                    )
+                )
+                store = {}
+            for key, expression in store.items():
+                frame, _, part = str(expression).rpartition(".")
+                if part not in ("x", "y", "z", "xy", "position") or not frame:
+                    chk.problems.append(
+                        source.problem(
+                            (*tr_path, "store", key),
+                            f"{expression!r}: expected <frame>.x|y|z|xy|position",
+                        )
+                    )
+                else:
+                    chk.frame(frame, (*tr_path, "store", key))
+                chk.stored.add(str(key))
+            if checked is not None:
+                if "frame" in checked[1]:
+                    pass
+                transitions.append(
+                    (*checked, str(raw_tr["to"]), {str(k): str(v) for k, v in store.items()})
+                )
+        graph_phases.append(_make_phase(name, levels, transitions, params))
+    for ref in chk.referenced:
+        if ref.name not in chk.stored:
+            chk.problems.append(
+                source.problem(
+                    ref.path,
+                    f"${{{ref.name}}} is never stored; stored values: {sorted(chk.stored)}",
+                )
+            )
+    graph = None
+    if not chk.problems:
+        graph = TaskGraph(
+            robot=top["robot"],
+            tool=top["tool"],
+            scene=top["scene"],
+            solver=top["solver"],
+            control_dt=top["control_dt"],
+            physics_dt=top["physics_dt"],
+            max_duration=top["max_duration"],
+            q0=np.asarray(top["q0"], dtype=float),
+            start=top["start"],
+            name=top["name"],
+        )
+        for phase in graph_phases:
+            graph.add(phase)
+        for text in graph.check():
+            where: tuple[str, ...] = ("start",) if text.startswith("start") else ("phases",)
+            for name in graph.phases:
+                if f"phase {name!r}" in text:
+                    where = ("phases", name)
+                    break
+            chk.problems.append(source.problem(where, text))
+        if joints is not None and graph.q0.shape[0] != len(joints):
+            chk.problems.append(
+                source.problem(
+                    ("q0",),
+                    f"expected {len(joints)} joint positions for {top['robot']} ({joints}), "
+                    f"got {graph.q0.shape[0]}",
+                )
+            )
+    if chk.problems:
+        raise TaskGraphError(chk.problems)
+    assert graph is not None
+    return graph
+
+
+def _make_phase(name: str, levels: list, transitions: list, params: dict[str, Any]) -> Phase:
+    def stack(ctx: Context) -> list[list[Any]]:
+        built = []
+        for level in levels:
+            built.append(
+                [entry.build(ctx, **params, name=item_name) for entry, params, item_name in level]
+            )
+        return built
+
+    phase = Phase(
+        name=name, stack=stack, max_visits=params.get("max_visits"), solver=params.get("solver")
+    )
+    phase.transition_specs = transitions  # type: ignore[attr-defined]
+    for entry, cond_params, to, store in transitions:
+        phase.transitions.append(Transition(_LazyCondition(entry, cond_params), to, store))
+    return phase
+
+
+class _LazyCondition(Condition):
+    """A condition whose parameters may refer to stored values: built when its phase starts."""
+
+    def __init__(self, entry: EntryType, params: dict[str, Any]) -> None:
+        super().__init__(0.0)
+        self.entry, self.params = entry, params
+        self.condition: Condition | None = None
+
+    def start(self, ctx: Context) -> None:
+        self.condition = self.entry.build(ctx, **self.params)
+
+    def holds(self, ctx: Context) -> bool:
+        return self.condition is not None and self.condition.holds(ctx)
+
+    def check(self, ctx: Context) -> bool:
+        return self.condition is not None and self.condition.check(ctx)
+
+    def reset(self) -> None:
+        if self.condition is not None:
+            self.condition.reset()
+
+    def describe(self) -> str:
+        values = ", ".join(f"{k}={_show(v)}" for k, v in self.params.items())
+        return f"{self.entry.name}({values})"
+
+
+def _show(value: Any) -> str:
+    if isinstance(value, Ref):
+        return f"${{{value.name}}}"
+    if isinstance(value, float):
+        return f"{value:g}"
+    return str(value)
+
+
+def robot_names(robot: str, tool: str | None) -> tuple[list[str], list[str]]:
+    """Frames and joints of a robot (+ tool), for checking a file against them."""
+    description = Description(robot, tool=tool)
+    frames = [f.name for f in description.pin_model.frames if f.name != "universe"]
+    return frames, list(description.joint_names)
+
+
+def load_graph(
+    path: str | Path | None = None, text: str | None = None, sets: list[str] | None = None
+) -> TaskGraph:
+    """Read, check and build a task graph from a file (or a string); raises TaskGraphError."""
+    if text is None and path is None:
+        raise WbcfError("load_graph needs a path or a text")
+    source = loads(text, str(path or "<string>")) if text is not None else load(path)  # type: ignore[arg-type]
+    if sets:
+        source.data = copy.deepcopy(source.data)
+        apply_sets(source.data, sets)
+    frames = joints = None
+    data = source.data if isinstance(source.data, dict) else {}
+    robot, tool = data.get("robot"), data.get("tool")
+    if (
+        isinstance(robot, str)
+        and robot in models.available("robot")
+        and (tool is None or (isinstance(tool, str) and tool in models.available("tool")))
+    ):
+        frames, joints = robot_names(robot, tool)
+    return build(source, frames, joints)
+
+
+__all__ = ["apply_sets", "build", "load_graph", "robot_names"]

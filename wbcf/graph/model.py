@@ -1,0 +1,324 @@
+"""The task graph as Python objects: phases, their stacks, and transitions on conditions.
+
+Anything a task-graph file does, this API does too::
+
+    graph = TaskGraph(robot="tx90", tool="probe", scene="table", q0=q0, start="press")
+    graph.add(Phase(
+        "press",
+        stack=lambda ctx: [[JointLimits(), TorqueLimits()],
+                           ContactForceTask("tool/tip", ctx.pose("tool/tip"), force=(-10.0,))],
+        transitions=[Transition(ForceAbove(9.0, dwell=0.2), "success"),
+                     Transition(Timeout(5.0), "failure")],
+    ))
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from wbcf.errors import ConfigurationError
+from wbcf.graph.paths import Path
+from wbcf.robot import Robot
+
+Array = npt.NDArray[np.float64]
+
+#: The two outcomes that end a run.
+OUTCOMES = ("success", "failure")
+
+_AXES = {"x": 0, "y": 1, "z": 2}
+
+
+def signed_axis(axis: str) -> Array:
+    """A unit vector from 'x', 'y', 'z', '-x', '-y' or '-z'."""
+    sign = -1.0 if axis.startswith("-") else 1.0
+    name = axis.lstrip("+-")
+    if name not in _AXES:
+        raise ConfigurationError(f"axis {axis!r}: expected one of x, y, z, -x, -y, -z")
+    unit = np.zeros(3)
+    unit[_AXES[name]] = sign
+    return unit
+
+
+@dataclass
+class Context:
+    """What a phase sees: the robot (updated this tick), the time, the stored values.
+
+    Attributes:
+        robot: the controller's robot model, updated for the current tick.
+        dt: control period [s].
+        t: time since the run started [s]; phase_t: since the current phase started [s].
+        store: values stored by transitions, by name.
+        entry_poses: placements of frames when the phase started (filled on demand).
+        errors: ‖error‖ of each task of the last command, by name.
+        paths: (task, path, target at phase start) of the phase's moving targets.
+    """
+
+    robot: Robot
+    dt: float = 0.002
+    t: float = 0.0
+    phase_t: float = 0.0
+    store: dict[str, Any] = field(default_factory=dict)
+    entry_poses: dict[str, pin.SE3] = field(default_factory=dict)
+    errors: dict[str, float] = field(default_factory=dict)
+    paths: list[tuple[Any, Path, pin.SE3]] = field(default_factory=list)
+
+    def pose(self, frame: str) -> pin.SE3:
+        """The frame's placement in the world when the phase started."""
+        if frame not in self.entry_poses:
+            self.entry_poses[frame] = self.robot.transform(frame).copy()
+        return self.entry_poses[frame]
+
+    def applied_force(self) -> Array:
+        """Force the robot applies to the environment through its tool, world frame [N]
+        (zero without a sensor reading)."""
+        w = self.robot.wrench
+        if w is None:
+            return np.zeros(3)
+        return -(self.robot.rotation(self.robot.sensor_frame) @ w[:3])
+
+    def value(self, expression: str) -> Any:
+        """A frame's position or one of its coordinates now: ``"tool/tip.z"``, ``".xy"``,
+        ``".position"``."""
+        frame, _, part = expression.rpartition(".")
+        p = self.robot.position(frame)
+        if part == "position":
+            return p.copy()
+        if part == "xy":
+            return p[:2].copy()
+        if part in _AXES:
+            return float(p[_AXES[part]])
+        raise ConfigurationError(f"store {expression!r}: expected <frame>.x|y|z|xy|position")
+
+
+class Condition(abc.ABC):
+    """A condition of a transition; held for ``dwell`` seconds before it fires."""
+
+    def __init__(self, dwell: float = 0.0) -> None:
+        if dwell < 0:
+            raise ConfigurationError(f"dwell must be ≥ 0 [s], got {dwell}")
+        self.dwell = dwell
+        self._since: float | None = None
+
+    def reset(self) -> None:
+        self._since = None
+
+    @abc.abstractmethod
+    def holds(self, ctx: Context) -> bool:
+        """Whether the condition holds at this tick."""
+
+    def check(self, ctx: Context) -> bool:
+        """Whether it has held for its dwell time."""
+        if not self.holds(ctx):
+            self._since = None
+            return False
+        if self._since is None:
+            self._since = ctx.phase_t
+        return ctx.phase_t - self._since >= self.dwell - 1e-12
+
+    def describe(self) -> str:
+        return type(self).__name__
+
+
+class Timeout(Condition):
+    """The phase has lasted ``after`` seconds."""
+
+    def __init__(self, after: float) -> None:
+        super().__init__(0.0)
+        self.after = after
+
+    def holds(self, ctx: Context) -> bool:
+        return ctx.phase_t >= self.after
+
+    def describe(self) -> str:
+        return f"timeout {self.after:g} s"
+
+
+class ForceAbove(Condition):
+    """The force the robot applies along ``axis`` (world, e.g. '-z': pushing down) exceeds
+    ``value`` [N] for ``dwell`` [s]."""
+
+    def __init__(self, value: float, axis: str = "-z", dwell: float = 0.0) -> None:
+        super().__init__(dwell)
+        self.value, self.axis, self._unit = value, axis, signed_axis(axis)
+
+    def holds(self, ctx: Context) -> bool:
+        return float(ctx.applied_force() @ self._unit) > self.value
+
+    def describe(self) -> str:
+        return f"force along {self.axis} > {self.value:g} N for {self.dwell:g} s"
+
+
+class ForceBelow(ForceAbove):
+    """The force the robot applies along ``axis`` stays below ``value`` [N] for ``dwell``."""
+
+    def holds(self, ctx: Context) -> bool:
+        return float(ctx.applied_force() @ self._unit) < self.value
+
+    def describe(self) -> str:
+        return f"force along {self.axis} < {self.value:g} N for {self.dwell:g} s"
+
+
+class DropBelow(Condition):
+    """A frame's height (world z) is ``depth`` [m] below a reference height [m] (e.g. a
+    measured surface) for ``dwell`` [s]."""
+
+    def __init__(self, frame: str, reference: float, depth: float, dwell: float = 0.0) -> None:
+        super().__init__(dwell)
+        self.frame, self.reference, self.depth = frame, reference, depth
+
+    def holds(self, ctx: Context) -> bool:
+        return float(ctx.robot.position(self.frame)[2]) < self.reference - self.depth
+
+    def describe(self) -> str:
+        below = f"{self.depth * 1e3:g} mm below {self.reference:.4f} m"
+        return f"{self.frame} {below} for {self.dwell:g} s"
+
+
+class ErrorBelow(Condition):
+    """A task's ‖error‖ is below ``value`` (the task's units) for ``dwell`` [s]."""
+
+    def __init__(self, task: str, value: float, dwell: float = 0.0) -> None:
+        super().__init__(dwell)
+        self.task, self.value = task, value
+
+    def holds(self, ctx: Context) -> bool:
+        return ctx.errors.get(self.task, float("inf")) < self.value
+
+    def describe(self) -> str:
+        return f"error of {self.task} < {self.value:g} for {self.dwell:g} s"
+
+
+class PathDone(Condition):
+    """The phase's paths have all run to their end."""
+
+    def holds(self, ctx: Context) -> bool:
+        return bool(ctx.paths) and all(path.done(ctx.phase_t) for _, path, _ in ctx.paths)
+
+    def describe(self) -> str:
+        return "path done"
+
+
+@dataclass
+class Transition:
+    """Go to phase ``to`` (or an outcome, "success" / "failure") when ``condition`` fires,
+    storing ``store`` (name → ``"<frame>.x|y|z|xy|position"``) first."""
+
+    condition: Condition
+    to: str
+    store: Mapping[str, str] = field(default_factory=dict)
+
+
+StackBuilder = Callable[[Context], Sequence[Any]]
+
+
+@dataclass
+class Phase:
+    """One phase: its stack (levels, built when the phase starts) and its transitions.
+
+    Attributes:
+        name: the phase's name.
+        stack: a function of the :class:`Context` returning the levels (each a task,
+            constraint or list of them), called when the phase starts.
+        transitions: checked in order every tick; the first that fires wins.
+        max_visits: how often the phase may start (retries); one more is a failure.
+        solver: a solver name for this phase, or None for the graph's.
+    """
+
+    name: str
+    stack: StackBuilder
+    transitions: list[Transition] = field(default_factory=list)
+    max_visits: int | None = None
+    solver: str | None = None
+
+
+@dataclass
+class TaskGraph:
+    """A robot, tool and scene, a solver, and phases joined by transitions.
+
+    Attributes:
+        robot, tool, scene: as for :class:`wbcf.Description` (scene may be an MJCF string).
+        q0: initial joint positions [rad].
+        start: the first phase.
+        solver: "nullspace", "hqp" or "potential".
+        control_dt, physics_dt: control period and physics step [s].
+        max_duration: the run fails past this simulated time [s].
+        name: the graph's name.
+    """
+
+    robot: str
+    q0: Array
+    start: str
+    tool: str | None = None
+    scene: str | None = None
+    solver: str = "hqp"
+    control_dt: float = 0.002
+    physics_dt: float = 0.001
+    max_duration: float = 60.0
+    name: str = "task graph"
+    phases: dict[str, Phase] = field(default_factory=dict)
+
+    def add(self, phase: Phase) -> Phase:
+        if phase.name in self.phases or phase.name in OUTCOMES:
+            raise ConfigurationError(f"phase name {phase.name!r} is taken")
+        self.phases[phase.name] = phase
+        return phase
+
+    def check(self) -> list[str]:
+        """What is wrong with the graph's structure (undefined or unreachable phases)."""
+        problems = []
+        if self.start not in self.phases:
+            problems.append(
+                f"start phase {self.start!r} is not defined; phases: {sorted(self.phases)}"
+            )
+        for phase in self.phases.values():
+            for tr in phase.transitions:
+                if tr.to not in self.phases and tr.to not in OUTCOMES:
+                    problems.append(
+                        f"phase {phase.name!r} goes to undefined phase {tr.to!r}; "
+                        f"phases: {sorted(self.phases)} and outcomes {list(OUTCOMES)}"
+                    )
+        for name in sorted(set(self.phases) - self.reachable()):
+            problems.append(f"phase {name!r} is unreachable from {self.start!r}")
+        return problems
+
+    def reachable(self) -> set[str]:
+        seen, todo = set(), [self.start]
+        while todo:
+            name = todo.pop()
+            if name in seen or name not in self.phases:
+                continue
+            seen.add(name)
+            todo.extend(tr.to for tr in self.phases[name].transitions)
+        return seen
+
+    def edges(self) -> list[tuple[str, str, str]]:
+        """(from, to, condition) of every transition."""
+        return [
+            (p.name, tr.to, tr.condition.describe())
+            for p in self.phases.values()
+            for tr in p.transitions
+        ]
+
+
+__all__ = [
+    "OUTCOMES",
+    "Condition",
+    "Context",
+    "DropBelow",
+    "ErrorBelow",
+    "ForceAbove",
+    "ForceBelow",
+    "PathDone",
+    "Phase",
+    "TaskGraph",
+    "Timeout",
+    "Transition",
+    "signed_axis",
+]

@@ -1,0 +1,216 @@
+"""Running a task graph in MuJoCo: phases, transitions, stored values, a log of everything."""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from wbcf.controller import Controller, Solver, make_solver
+from wbcf.description import Description
+from wbcf.graph.model import OUTCOMES, Context, Phase, TaskGraph
+from wbcf.loop import Log
+from wbcf.robot import Robot
+from wbcf.sim import MujocoPlant, VideoRecorder
+from wbcf.stack import Stack
+
+
+@dataclass
+class PhaseVisit:
+    """One visit of a phase: its name and when it started and ended [s]."""
+
+    name: str
+    start: float
+    end: float = float("nan")
+    exit: str = ""
+
+
+@dataclass
+class RunResult:
+    """The outcome of a run and everything it recorded.
+
+    Attributes:
+        outcome: "success" or "failure".
+        reason: why the run ended (the transition, a timeout, retries exhausted).
+        visits: the phases in the order they ran.
+        store: the values stored by transitions.
+        log: every signal at every tick (see :class:`wbcf.loop.Log`).
+        phase_index: for each tick, the index in ``visits`` of the phase it belonged to.
+    """
+
+    outcome: str
+    reason: str
+    visits: list[PhaseVisit]
+    store: dict[str, Any]
+    log: Log
+    phase_index: list[int] = field(default_factory=list)
+    robot: Robot | None = None
+    plant: MujocoPlant | None = None
+
+    @property
+    def duration(self) -> float:
+        return self.log.t[-1] if self.log.t else 0.0
+
+    def time_in(self, phase: str) -> float:
+        """Total time spent in a phase [s]."""
+        return float(sum(v.end - v.start for v in self.visits if v.name == phase))
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "outcome": self.outcome,
+            "reason": self.reason,
+            "duration_s": self.duration,
+            "phases": [
+                {"name": v.name, "start_s": v.start, "end_s": v.end, "exit": v.exit}
+                for v in self.visits
+            ],
+            "store": {
+                k: (np.asarray(v).tolist() if not isinstance(v, float) else v)
+                for k, v in self.store.items()
+            },
+        }
+
+    def save(self, out: str | Path) -> list[Path]:
+        """Write log.npz (with the phase of every tick) and summary.json into a folder."""
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        arrays: dict[str, Any] = {
+            **self.log.arrays(),
+            "phase_index": np.asarray(self.phase_index),
+            "joint_names": np.asarray(self.log.joint_names),
+            "phase_names": np.asarray([v.name for v in self.visits]),
+        }
+        np.savez_compressed(out / "log.npz", **arrays)
+        (out / "summary.json").write_text(json.dumps(self.summary(), indent=2))
+        return [out / "log.npz", out / "summary.json"]
+
+
+class GraphRunner:
+    """Runs a :class:`TaskGraph` in MuJoCo.
+
+    Args:
+        graph: the task graph.
+        solver: a solver name overriding the graph's (and the phases').
+        scene: an MJCF string overriding the graph's scene (e.g. built per seed).
+    """
+
+    def __init__(
+        self, graph: TaskGraph, solver: str | None = None, scene: str | None = None
+    ) -> None:
+        self.graph = graph
+        self.solver_override = solver
+        self.description = Description(graph.robot, tool=graph.tool, scene=scene or graph.scene)
+        self.robot = Robot(self.description)
+        self.plant = MujocoPlant(
+            self.description, control_dt=graph.control_dt, physics_dt=graph.physics_dt
+        )
+        self._solvers: dict[str, Solver] = {}
+
+    def _solver(self, phase: Phase) -> Solver:
+        name = self.solver_override or phase.solver or self.graph.solver
+        if name not in self._solvers:
+            self._solvers[name] = make_solver(name)
+        return self._solvers[name]
+
+    def run(
+        self, progress: bool = False, video: str | Path | None = None, render: bool = False
+    ) -> RunResult:
+        """Run from the start phase until an outcome, or fail at the graph's max_duration."""
+        graph, robot, plant = self.graph, self.robot, self.plant
+        plant.reset(graph.q0)
+        if render:
+            plant.viewer()
+        recorder = VideoRecorder(plant, video) if video is not None else None
+        log = Log(joint_names=list(plant.joint_names))
+        ctx = Context(robot=robot, dt=graph.control_dt)
+        visits: list[PhaseVisit] = []
+        counts: dict[str, int] = {}
+        phase_index: list[int] = []
+        ticks = round(graph.max_duration / graph.control_dt)
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=ticks, unit="tick", file=sys.stderr, desc=graph.name)
+        state = plant.state()
+        has_wrench = plant.has_wrench_sensor
+        outcome, reason = "failure", f"no outcome within max_duration = {graph.max_duration:g} s"
+        phase: Phase | None = None
+        controller: Controller | None = None
+
+        def enter(
+            name: str, t: float, wrench: Any
+        ) -> tuple[Phase | None, Controller | None, str | None]:
+            counts[name] = counts.get(name, 0) + 1
+            target = graph.phases[name]
+            if target.max_visits is not None and counts[name] > target.max_visits:
+                return (
+                    None,
+                    None,
+                    f"phase {name!r} started more than max_visits = {target.max_visits} times",
+                )
+            robot.update(state.q, state.v, wrench)
+            ctx.phase_t, ctx.entry_poses, ctx.paths = 0.0, {}, []
+            stack = Stack(*target.stack(ctx))
+            for tr in target.transitions:
+                if hasattr(tr.condition, "start"):
+                    tr.condition.start(ctx)
+                tr.condition.reset()
+            visits.append(PhaseVisit(name, t))
+            return target, Controller(robot, stack, self._solver(target), dt=graph.control_dt), None
+
+        try:
+            wrench = plant.wrench(gravity_compensated=True) if has_wrench else None
+            phase, controller, failed = enter(graph.start, state.t, wrench)
+            if failed:
+                outcome, reason = "failure", failed
+            for k in range(ticks):
+                if phase is None or controller is None:
+                    break
+                t = state.t
+                ctx.t, ctx.phase_t = t, t - visits[-1].start
+                for task, path, start in ctx.paths:
+                    offset, velocity = path.sample(ctx.phase_t)
+                    target = start.copy()
+                    target.translation = start.translation + offset
+                    task.set_target(target)
+                    task.set_target_motion(np.concatenate((velocity, np.zeros(3))), None)
+                wrench = plant.wrench(gravity_compensated=True) if has_wrench else None
+                command = controller.step(state.q, state.v, wrench)
+                ctx.errors = command.errors
+                before = state
+                state = plant.step(command.tau)
+                log.append(before.t, before.q, before.v, command, plant.tau_applied, wrench)
+                phase_index.append(len(visits) - 1)
+                if bar is not None:
+                    bar.update(1)
+                    if k % 100 == 0:
+                        bar.set_postfix_str(phase.name)
+                for tr in phase.transitions:
+                    if tr.condition.check(ctx):
+                        for key, expression in tr.store.items():
+                            ctx.store[key] = ctx.value(expression)
+                        visits[-1].end, visits[-1].exit = state.t, tr.condition.describe()
+                        if tr.to in OUTCOMES:
+                            outcome, reason = tr.to, f"{phase.name}: {tr.condition.describe()}"
+                            phase = None
+                        else:
+                            phase, controller, failed = enter(tr.to, state.t, wrench)
+                            if failed:
+                                outcome, reason = "failure", failed
+                        break
+        finally:
+            if bar is not None:
+                bar.close()
+            if recorder is not None:
+                recorder.close()
+        if visits and not np.isfinite(visits[-1].end):
+            visits[-1].end = state.t
+        return RunResult(outcome, reason, visits, dict(ctx.store), log, phase_index, robot, plant)
+
+
+__all__ = ["GraphRunner", "PhaseVisit", "RunResult"]

@@ -1,0 +1,420 @@
+"""The entry types of task-graph files: tasks, constraints, paths and conditions.
+
+Each maps a YAML mapping (``type: <name>`` plus parameters) onto the constructor of the Python
+API; the parameters are declared with their units, defaults and ranges (``wbcf list`` shows
+them).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from wbcf.constraints import JointLimits, TorqueLimits
+from wbcf.errors import ConfigurationError
+from wbcf.graph.model import (
+    Context,
+    DropBelow,
+    ErrorBelow,
+    ForceAbove,
+    ForceBelow,
+    PathDone,
+    Timeout,
+)
+from wbcf.graph.paths import LinePath, RectanglePath, SpiralPath
+from wbcf.graph.schema import EntryType, Param, Ref, Registry, TargetSpec
+from wbcf.tasks import ContactForceTask, OrientationTask, PoseTask, PositionTask, PostureTask
+
+REGISTRY = Registry()
+
+_AXES6 = ("x", "y", "z", "rx", "ry", "rz")
+_NO_MAX = None
+
+
+def resolve(value: Any, ctx: Context) -> Any:
+    """A value with every ``${name}`` replaced by the stored value."""
+    if isinstance(value, Ref):
+        if value.name not in ctx.store:
+            raise ConfigurationError(
+                f"${{{value.name}}} has not been stored yet; stored: {sorted(ctx.store)}"
+            )
+        return ctx.store[value.name]
+    if isinstance(value, list):
+        items = [resolve(v, ctx) for v in value]
+        return np.concatenate([np.atleast_1d(np.asarray(i, dtype=float)) for i in items])
+    if isinstance(value, TargetSpec):
+        return TargetSpec(
+            resolve(value.position, ctx), resolve(value.rpy, ctx), resolve(value.offset, ctx)
+        )
+    return value
+
+
+def target_pose(spec: TargetSpec, frame: str, ctx: Context) -> pin.SE3:
+    """The world placement a TargetSpec means for a frame, at the start of its phase."""
+    spec = resolve(spec, ctx)
+    start = ctx.pose(frame)
+    position = (
+        start.translation.copy()
+        if spec.position is None
+        else np.asarray(spec.position, dtype=float)
+    )
+    if position.shape == (2,):  # a stored xy keeps the start height
+        position = np.array([position[0], position[1], start.translation[2]])
+    rotation = (
+        start.rotation.copy()
+        if spec.rpy is None
+        else pin.rpy.rpyToMatrix(*np.asarray(spec.rpy, dtype=float))
+    )
+    if spec.offset is not None:
+        position = position + np.asarray(spec.offset, dtype=float)
+    return pin.SE3(rotation, position)
+
+
+# ---------------------------------------------------------------------------------- paths
+def _spiral(pitch: float, speed: float, max_radius: float, normal: Any) -> SpiralPath:
+    return SpiralPath(pitch, speed, max_radius, np.asarray(normal, dtype=float))
+
+
+def _rectangle(size: Any, speed: float, loops: int, normal: Any) -> RectanglePath:
+    return RectanglePath(
+        np.asarray(size, dtype=float), speed, loops, np.asarray(normal, dtype=float)
+    )
+
+
+def _line(direction: Any, length: float, speed: float) -> LinePath:
+    return LinePath(np.asarray(direction, dtype=float), length, speed)
+
+
+_NORMAL = Param(
+    "normal", "vector", "none", default=[0.0, 0.0, 1.0], size=3, doc="plane normal (world)"
+)
+REGISTRY.add(
+    EntryType(
+        "spiral",
+        "path",
+        (
+            Param("pitch", dimension="length", low=1e-6, doc="distance between turns"),
+            Param("speed", dimension="speed", low=1e-6, high=1.0),
+            Param("max_radius", dimension="length", low=1e-6, high=1.0),
+            _NORMAL,
+        ),
+        _spiral,
+        "Archimedean spiral from the frame's start position",
+    )
+)
+REGISTRY.add(
+    EntryType(
+        "rectangle",
+        "path",
+        (
+            Param("size", "vector", "length", size=2),
+            Param("speed", dimension="speed", low=1e-6, high=1.0),
+            Param("loops", "int", default=1, low=1),
+            _NORMAL,
+        ),
+        _rectangle,
+        "rectangle with the start position as a corner",
+    )
+)
+REGISTRY.add(
+    EntryType(
+        "line",
+        "path",
+        (
+            Param("direction", "vector", "none", size=3),
+            Param("length", dimension="length", low=1e-6),
+            Param("speed", dimension="speed", low=1e-6, high=1.0),
+        ),
+        _line,
+        "straight segment from the start position",
+    )
+)
+
+
+# ---------------------------------------------------------------------------------- tasks
+def _frame_params(default_axes: tuple[str, ...]) -> tuple[Param, ...]:
+    return (
+        Param("frame", "text"),
+        Param("target", "target", default="here", doc="'here' or {position, rpy, offset}"),
+        Param("axes", "names", default=list(default_axes), choices=_AXES6),
+        Param("kp", dimension="stiffness", default=100.0, low=0.0, high=1e5),
+        Param("kd", dimension="rate", default=None, low=0.0, high=1e4),
+        Param("max_linear_speed", dimension="speed", default=None, low=1e-6, high=10.0),
+        Param("max_angular_speed", dimension="angular_speed", default=None, low=1e-6, high=50.0),
+        Param("weight", default=1.0, low=1e-9),
+        Param("path", "mapping", default=None, doc="a path mapping (type: spiral|rectangle|line)"),
+    )
+
+
+@dataclass(frozen=True)
+class PathSpec:
+    """A path of a task-graph file, built anew each time its phase starts."""
+
+    entry: EntryType
+    params: dict[str, Any]
+
+    def build(self, ctx: Context) -> Any:
+        return self.entry.build(**{k: resolve(v, ctx) for k, v in self.params.items()})
+
+
+def _with_path(task: Any, path: PathSpec | None, frame: str, ctx: Context) -> Any:
+    if path is not None:
+        ctx.paths.append((task, path.build(ctx), task.target.copy()))
+    return task
+
+
+def _frame_task(cls: type) -> Any:
+    def build(
+        ctx: Context,
+        frame: str,
+        target: TargetSpec,
+        axes: list[str],
+        kp: float,
+        kd: float | None,
+        max_linear_speed: float | None,
+        max_angular_speed: float | None,
+        weight: float,
+        path: Any,
+        name: str | None = None,
+    ) -> Any:
+        task = cls(
+            frame,
+            target_pose(target, frame, ctx),
+            axes=axes,
+            kp=kp,
+            kd=kd,
+            max_linear_speed=max_linear_speed,
+            max_angular_speed=max_angular_speed,
+            weight=weight,
+            name=name,
+        )
+        return _with_path(task, path, frame, ctx)
+
+    return build
+
+
+REGISTRY.add(
+    EntryType(
+        "pose",
+        "task",
+        _frame_params(_AXES6),
+        _frame_task(PoseTask),
+        "6-D pose of a frame (or a subset of axes)",
+    )
+)
+REGISTRY.add(
+    EntryType(
+        "position",
+        "task",
+        _frame_params(_AXES6[:3]),
+        _frame_task(PositionTask),
+        "position of a frame",
+    )
+)
+REGISTRY.add(
+    EntryType(
+        "orientation",
+        "task",
+        _frame_params(_AXES6[3:]),
+        _frame_task(OrientationTask),
+        "orientation of a frame",
+    )
+)
+
+
+def _posture(
+    ctx: Context, target: Any, kp: float, weight: float, name: str | None = None
+) -> PostureTask:
+    q = ctx.robot.q.copy() if target is None else np.asarray(resolve(target, ctx), dtype=float)
+    return PostureTask(q, kp=kp, weight=weight, name=name)
+
+
+REGISTRY.add(
+    EntryType(
+        "posture",
+        "task",
+        (
+            Param(
+                "target",
+                "vector",
+                "angle",
+                default=None,
+                doc="joint positions (default: at phase start)",
+            ),
+            Param("kp", dimension="stiffness", default=10.0, low=0.0, high=1e5),
+            Param("weight", default=1.0, low=1e-9),
+        ),
+        _posture,
+        "all joints toward a reference configuration",
+    )
+)
+
+
+def _contact(
+    ctx: Context,
+    frame: str,
+    target: TargetSpec,
+    force_axes: list[str],
+    force: Any,
+    kp_force: float,
+    ki_force: float,
+    force_damping: float,
+    kp: float,
+    max_linear_speed: float | None,
+    max_angular_speed: float | None,
+    weight: float,
+    path: Any,
+    name: str | None = None,
+) -> ContactForceTask:
+    task = ContactForceTask(
+        frame,
+        target_pose(target, frame, ctx),
+        force_axes=force_axes,
+        force=np.atleast_1d(np.asarray(resolve(force, ctx), dtype=float)),
+        kp_force=kp_force,
+        ki_force=ki_force,
+        force_damping=force_damping,
+        kp=kp,
+        max_linear_speed=max_linear_speed,
+        max_angular_speed=max_angular_speed,
+        weight=weight,
+        dt=ctx.dt,
+        name=name,
+    )
+    return _with_path(task, path, frame, ctx)
+
+
+REGISTRY.add(
+    EntryType(
+        "contact_force",
+        "task",
+        (
+            Param("frame", "text"),
+            Param("target", "target", default="here"),
+            Param("force_axes", "names", default=["z"], choices=("x", "y", "z")),
+            Param(
+                "force",
+                "vector",
+                "force",
+                doc="force the robot applies along force_axes [N] (world axes)",
+            ),
+            Param("kp_force", default=0.5, low=0.0, high=100.0),
+            Param("ki_force", dimension="rate", default=20.0, low=0.0, high=1e4),
+            Param("force_damping", dimension="rate", default=60.0, low=0.0, high=1e4),
+            Param("kp", dimension="stiffness", default=100.0, low=0.0, high=1e5),
+            Param("max_linear_speed", dimension="speed", default=None, low=1e-6, high=10.0),
+            Param(
+                "max_angular_speed", dimension="angular_speed", default=None, low=1e-6, high=50.0
+            ),
+            Param("weight", default=1.0, low=1e-9),
+            Param("path", "mapping", default=None),
+        ),
+        _contact,
+        "hybrid force/motion: force along force_axes, pose on the others",
+    )
+)
+
+
+# ---------------------------------------------------------------------------------- constraints
+def _joint_limits(ctx: Context, margin: float | None, name: str | None = None) -> JointLimits:
+    return JointLimits(margin=margin, name=name)
+
+
+def _torque_limits(ctx: Context, scale: float, name: str | None = None) -> TorqueLimits:
+    return TorqueLimits(scale=scale, name=name)
+
+
+REGISTRY.add(
+    EntryType(
+        "joint_limits",
+        "constraint",
+        (
+            Param(
+                "margin", dimension="angle", default=None, low=0.0, high=1.0, doc="activation zone"
+            ),
+        ),
+        _joint_limits,
+        "joint position and velocity limits",
+    )
+)
+REGISTRY.add(
+    EntryType(
+        "torque_limits",
+        "constraint",
+        (Param("scale", default=1.0, low=1e-3, high=1.0),),
+        _torque_limits,
+        "actuator torque limits",
+    )
+)
+
+
+# ---------------------------------------------------------------------------------- conditions
+_DWELL = Param("dwell", dimension="time", default=0.0, low=0.0, high=3600.0)
+_AXIS = Param("axis", "text", default="-z", choices=("x", "y", "z", "-x", "-y", "-z"))
+
+
+def _resolved(cls: type, **fixed: Any) -> Any:
+    def build(ctx: Context, **params: Any) -> Any:
+        return cls(**{k: resolve(v, ctx) for k, v in params.items()}, **fixed)
+
+    return build
+
+
+REGISTRY.add(
+    EntryType(
+        "timeout",
+        "condition",
+        (Param("after", dimension="time", low=0.0),),
+        _resolved(Timeout),
+        "the phase has lasted this long",
+    )
+)
+REGISTRY.add(
+    EntryType(
+        "force_above",
+        "condition",
+        (Param("value", dimension="force"), _AXIS, _DWELL),
+        _resolved(ForceAbove),
+        "applied force along axis above value",
+    )
+)
+REGISTRY.add(
+    EntryType(
+        "force_below",
+        "condition",
+        (Param("value", dimension="force"), _AXIS, _DWELL),
+        _resolved(ForceBelow),
+        "applied force along axis below value",
+    )
+)
+REGISTRY.add(
+    EntryType(
+        "drop_below",
+        "condition",
+        (
+            Param("frame", "text"),
+            Param("reference", dimension="length", doc="a height, e.g. ${surface_z}"),
+            Param("depth", dimension="length", low=0.0),
+            _DWELL,
+        ),
+        _resolved(DropBelow),
+        "a frame drops below a reference height",
+    )
+)
+REGISTRY.add(
+    EntryType(
+        "error_below",
+        "condition",
+        (Param("task", "text"), Param("value", low=0.0), _DWELL),
+        _resolved(ErrorBelow),
+        "a task's error below value",
+    )
+)
+REGISTRY.add(
+    EntryType("path_done", "condition", (), _resolved(PathDone), "the phase's paths have ended")
+)
+
+__all__ = ["REGISTRY", "PathSpec", "resolve", "target_pose"]

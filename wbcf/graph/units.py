@@ -1,0 +1,91 @@
+"""Quantities with units in task-graph files: SI numbers, or strings with an explicit unit.
+
+A plain number is in SI units (m, rad, N, N·m, s, ...). A string gives its unit: ``"5 mm"``,
+``"0.2 s"``, ``"10 N"``, ``"deg(30)"`` or ``"30 deg"``. Degrees are never assumed: an angle
+without a unit is in radians.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+
+#: dimension → {unit: factor to SI}
+UNITS: dict[str, dict[str, float]] = {
+    "length": {"m": 1.0, "cm": 1e-2, "mm": 1e-3, "um": 1e-6},
+    "angle": {"rad": 1.0, "mrad": 1e-3, "deg": math.pi / 180.0},
+    "force": {"N": 1.0, "kN": 1e3},
+    "torque": {"N*m": 1.0, "Nm": 1.0},
+    "time": {"s": 1.0, "ms": 1e-3},
+    "speed": {"m/s": 1.0, "mm/s": 1e-3, "cm/s": 1e-2},
+    "angular_speed": {"rad/s": 1.0, "deg/s": math.pi / 180.0},
+    "stiffness": {"1/s^2": 1.0},
+    "rate": {"1/s": 1.0, "Hz": 1.0},
+    "none": {"": 1.0},
+}
+
+SI = {
+    "length": "m",
+    "angle": "rad",
+    "force": "N",
+    "torque": "N*m",
+    "time": "s",
+    "speed": "m/s",
+    "angular_speed": "rad/s",
+    "stiffness": "1/s^2",
+    "rate": "1/s",
+    "none": "",
+}
+
+_QUANTITY = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([A-Za-z/^*0-9]*)\s*$")
+_DEG_CALL = re.compile(r"^\s*deg\(\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*\)\s*$")
+
+
+class UnitError(ValueError):
+    """A quantity that cannot be read in the expected dimension (the message says why)."""
+
+
+def to_si(value: object, dimension: str) -> float:
+    """The SI value of a number or a quantity string of the given dimension.
+
+    Raises:
+        UnitError: not a number, an unknown unit, or a unit of another dimension.
+    """
+    if isinstance(value, bool):
+        raise UnitError(f"expected a {describe(dimension)}, got {value!r}")
+    if isinstance(value, int | float):
+        if not math.isfinite(float(value)):
+            raise UnitError(f"expected a finite {describe(dimension)}, got {value!r}")
+        return float(value)
+    if not isinstance(value, str):
+        raise UnitError(f"expected a {describe(dimension)}, got {value!r}")
+    match = _DEG_CALL.match(value)
+    if match:
+        if dimension not in ("angle",):
+            raise UnitError(f"deg(...) is an angle, expected a {describe(dimension)}")
+        return float(match.group(1)) * math.pi / 180.0
+    match = _QUANTITY.match(value)
+    if not match:
+        raise UnitError(f"cannot read {value!r} as a {describe(dimension)}")
+    number, unit = float(match.group(1)), match.group(2)
+    units = UNITS.get(dimension, {})
+    if not unit and dimension != "none":
+        raise UnitError(
+            f"{value!r} has no unit: write a plain number for SI ({SI[dimension]}) or give the "
+            f"unit, e.g. '{match.group(1)} {sorted(u for u in units if u)[0]}'"
+        )
+    if unit not in units:
+        others = [d for d, us in UNITS.items() if unit in us]
+        hint = f" ({unit!r} is a {others[0]} unit)" if others else ""
+        valid = sorted(u for u in units if u)
+        raise UnitError(f"unit {unit!r} is not a {dimension} unit{hint}; use one of {valid}")
+    return number * units[unit]
+
+
+def describe(dimension: str) -> str:
+    """'length [m]' and the like, for messages."""
+    unit = SI.get(dimension, "")
+    return f"{dimension.replace('_', ' ')} [{unit}]" if unit else "number"
+
+
+__all__ = ["SI", "UNITS", "UnitError", "describe", "to_si"]
