@@ -284,8 +284,9 @@ class TaskGraph:
                         f"phase {phase.name!r} goes to undefined phase {tr.to!r}; "
                         f"phases: {sorted(self.phases)} and outcomes {list(OUTCOMES)}"
                     )
-        for name in sorted(set(self.phases) - self.reachable()):
-            problems.append(f"phase {name!r} is unreachable from {self.start!r}")
+        if self.start in self.phases:
+            for name in sorted(set(self.phases) - self.reachable()):
+                problems.append(f"phase {name!r} is unreachable from {self.start!r}")
         return problems
 
     def reachable(self) -> set[str]:

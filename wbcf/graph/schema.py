@@ -103,6 +103,12 @@ class Registry:
         return self.types.get(kind, {}).get(name)
 
 
+def _range(low: float | None, high: float | None) -> str:
+    if low is not None and high is not None:
+        return f"in [{low:g}, {high:g}]"
+    return f"≥ {low:g}" if low is not None else f"≤ {high:g}"
+
+
 def _ref(value: Any, path: Path_) -> Ref | None:
     if isinstance(value, str):
         match = _REF.match(value)
@@ -131,8 +137,8 @@ def parse_value(
                 problems.append(
                     source.problem(
                         path,
-                        f"{value!r} is out of range: expected a {describe(param.dimension)} in "
-                        f"[{param.low}, {param.high}]",
+                        f"{value!r} is out of range: expected a {describe(param.dimension)} "
+                        f"{_range(param.low, param.high)}",
                     )
                 )
                 return None

@@ -165,7 +165,7 @@ def _convert(
                     [Problem(key_location, field_name(key_path), "key given twice")]
                 )
             out[key] = _convert(value_node, key_path, source, file, base, stack)
-            source.locations[key_path] = key_location
+            source.locations.setdefault(key_path, key_location)
         for extra in merged:  # << merge keys: explicit keys win, and keep their locations
             side = Source(data=None, file=file)
             values = _convert(extra, path, side, file, base, stack)
