@@ -43,6 +43,8 @@ class ContactForceTask(FrameTask):
         force_axes: force-controlled axes among ("x", "y", "z") of the task frame.
         force: desired force the robot applies on the environment along ``force_axes``,
             in task-frame coordinates [N].
+        axes: the controlled axes of the task frame (default all six); leaving out rx and ry
+            lets a flat tool face align with the surface it presses on.
         kp_force: proportional gain on the force error [-]; ki_force: integral gain [1/s].
         force_damping: damping of the velocity along the force axes [1/s].
         integral_limit: bound on the integral term k_i ∫e [N] (anti-windup).
@@ -62,6 +64,7 @@ class ContactForceTask(FrameTask):
         task_rotation: npt.ArrayLike | None = None,
         force_axes: Sequence[str] = ("z",),
         force: npt.ArrayLike = (10.0,),
+        axes: Sequence[str] | None = None,
         kp_force: float = 0.5,
         ki_force: float = 20.0,
         force_damping: float = 60.0,
@@ -79,6 +82,7 @@ class ContactForceTask(FrameTask):
         super().__init__(
             frame,
             target,
+            axes=axes,
             axes_frame=rotation,
             kp=kp,
             kd=kd,
@@ -110,8 +114,15 @@ class ContactForceTask(FrameTask):
         if not dt > 0:
             raise ConfigurationError(f"task {self.name!r}: dt must be > 0 [s], got {dt}")
         self.force_axes = force_axes
-        self._force_rows = np.array([LINEAR_AXES.index(a) for a in force_axes])
-        self.force_selection = np.zeros((6, 6))
+        missing = [a for a in force_axes if a not in self.axes]
+        if missing:
+            raise ConfigurationError(
+                f"task {self.name!r}: force axes {missing} must be among its axes {list(self.axes)}"
+            )
+        self._force_linear = np.array([LINEAR_AXES.index(a) for a in force_axes])
+        self._force_rows = np.array([self.axes.index(a) for a in force_axes])
+        k = len(self.axes)
+        self.force_selection = np.zeros((k, k))
         self.force_selection[self._force_rows, self._force_rows] = 1.0
         self.desired_force = as_vector(
             np.atleast_1d(np.asarray(force, dtype=np.float64)),
@@ -143,7 +154,7 @@ class ContactForceTask(FrameTask):
         assert self._axes_fixed is not None
         R_sensor = robot.rotation(robot.sensor_frame)
         on_tool_world = R_sensor @ robot.wrench[:3]
-        return -(self._axes_fixed.T @ on_tool_world)[self._force_rows]
+        return -(self._axes_fixed.T @ on_tool_world)[self._force_linear]
 
     def compute(self, robot: Robot) -> TaskTerms:
         terms = super().compute(robot)
@@ -161,7 +172,7 @@ class ContactForceTask(FrameTask):
         rows = self._force_rows
         acc_ref = terms.acc_ref.copy()
         acc_ref[rows] = -self.force_damping * terms.velocity[rows]
-        force_ref = np.zeros(6)
+        force_ref = np.zeros(len(self.axes))
         force_ref[rows] = f_star
         return dataclasses.replace(
             terms, acc_ref=acc_ref, force_selection=self.force_selection, force_ref=force_ref

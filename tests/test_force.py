@@ -71,3 +71,18 @@ def test_contact_force_task_checks_its_parameters() -> None:
         ContactForceTask("tool/tip", ki_force=-1.0)
     with pytest.raises(wbcf.ShapeError):
         ContactForceTask("tool/tip", force_axes=("z",), force=(1.0, 2.0))
+
+
+def test_contact_force_task_on_a_subset_of_axes() -> None:
+    robot = wbcf.Robot(wbcf.Description("tx90", tool="probe"))
+    robot.update(Q0, np.zeros(6))
+    task = ContactForceTask(
+        "tool/tip", axes=("x", "y", "z", "rz"), force_axes=("z",), force=(-5.0,)
+    )
+    terms = task.compute(robot)
+    assert terms.J.shape == (4, 6)
+    assert terms.force_selection is not None and terms.force_selection.shape == (4, 4)
+    assert terms.force_selection[2, 2] == 1.0 and terms.force_selection.sum() == 1.0
+    assert terms.force_ref is not None and terms.force_ref[2] == pytest.approx(-5.0)
+    with pytest.raises(ConfigurationError, match="must be among its axes"):
+        ContactForceTask("tool/tip", axes=("x", "y"), force_axes=("z",))

@@ -12,7 +12,7 @@
   <worldbody>
     <body name="eraser">
       <inertial pos="0 0 0.015" mass="0.07" diaginertia="1.45833e-05 2.625e-05 3.03333e-05"/>
-      <geom name="eraser_geom" type="box" pos="0 0 0.015" size="0.03 0.02 0.015"
+      <geom name="eraser_geom" type="box" pos="0 0 0.015" size="0.03 0.02 0.015" friction="0.3 0.005 0.0001"
             rgba="0.2 0.4 0.8 1" contype="1" conaffinity="1"/>
       <site name="tip" pos="0 0 0.03" group="4"/>
     </body>

@@ -262,6 +262,7 @@ def _contact(
     kp_force: float,
     ki_force: float,
     force_damping: float,
+    axes: list[str],
     kp: float,
     max_linear_speed: float | None,
     max_angular_speed: float | None,
@@ -277,6 +278,7 @@ def _contact(
         kp_force=kp_force,
         ki_force=ki_force,
         force_damping=force_damping,
+        axes=axes,
         kp=kp,
         max_linear_speed=max_linear_speed,
         max_angular_speed=max_angular_speed,
@@ -304,6 +306,7 @@ REGISTRY.add(
             Param("kp_force", default=0.5, low=0.0, high=100.0),
             Param("ki_force", dimension="rate", default=20.0, low=0.0, high=1e4),
             Param("force_damping", dimension="rate", default=60.0, low=0.0, high=1e4),
+            Param("axes", "names", default=list(_AXES6), choices=_AXES6),
             Param("kp", dimension="stiffness", default=100.0, low=0.0, high=1e5),
             Param("max_linear_speed", dimension="speed", default=None, low=1e-6, high=10.0),
             Param(
