@@ -83,6 +83,7 @@ def test_contact_force_task_on_a_subset_of_axes() -> None:
     assert terms.J.shape == (4, 6)
     assert terms.force_selection is not None and terms.force_selection.shape == (4, 4)
     assert terms.force_selection[2, 2] == 1.0 and terms.force_selection.sum() == 1.0
-    assert terms.force_ref is not None and terms.force_ref[2] == pytest.approx(-5.0)
+    # no contact measured: f* = F_des + k_p (F_des − 0) = −5 + 0.5 · (−5)
+    assert terms.force_ref is not None and terms.force_ref[2] == pytest.approx(-7.5)
     with pytest.raises(ConfigurationError, match="must be among its axes"):
         ContactForceTask("tool/tip", axes=("x", "y"), force_axes=("z",))
