@@ -28,7 +28,16 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 
-PACKAGES = ["wbcf", "wbcf.tasks", "wbcf.constraints", "wbcf.solvers", "wbcf.apps", "wbcf.models"]
+PACKAGES = [
+    "wbcf",
+    "wbcf.tasks",
+    "wbcf.constraints",
+    "wbcf.solvers",
+    "wbcf.graph",
+    "wbcf.vision",
+    "wbcf.apps",
+    "wbcf.models",
+]
 
 # What the installed wheel must hold besides the Python modules (package-data in pyproject.toml).
 PACKAGE_DATA = [
