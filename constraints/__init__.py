@@ -2,6 +2,13 @@
 
 from wbcf.constraints.constraint import Constraint, ConstraintTerms
 from wbcf.constraints.joint_limits import JointLimits
+from wbcf.constraints.singularity import SingularityAvoidance
 from wbcf.constraints.torque_limits import TorqueLimits
 
-__all__ = ["Constraint", "ConstraintTerms", "JointLimits", "TorqueLimits"]
+__all__ = [
+    "Constraint",
+    "ConstraintTerms",
+    "JointLimits",
+    "SingularityAvoidance",
+    "TorqueLimits",
+]

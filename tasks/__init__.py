@@ -1,9 +1,13 @@
 """Operational tasks: each computes its error, Jacobian, drift and reference (``TaskTerms``)."""
 
 from wbcf.tasks.contact_force import ContactForceTask
+from wbcf.tasks.cylinder_rim import CylinderRimTask
 from wbcf.tasks.frame import AXES, FrameTask
 from wbcf.tasks.joint import JointTask
+from wbcf.tasks.line import LineVelocityTask, PointOnLineTask
 from wbcf.tasks.orientation import OrientationTask
+from wbcf.tasks.plane import PlaneAlignmentTask, PlaneTask
+from wbcf.tasks.point import CoincidentPointTask
 from wbcf.tasks.pose import PoseTask
 from wbcf.tasks.position import PositionTask
 from wbcf.tasks.posture import PostureTask
@@ -11,11 +15,17 @@ from wbcf.tasks.task import Gains, Task, TaskTerms, pd_reference
 
 __all__ = [
     "AXES",
+    "CoincidentPointTask",
     "ContactForceTask",
+    "CylinderRimTask",
     "FrameTask",
     "Gains",
     "JointTask",
+    "LineVelocityTask",
     "OrientationTask",
+    "PlaneAlignmentTask",
+    "PlaneTask",
+    "PointOnLineTask",
     "PoseTask",
     "PositionTask",
     "PostureTask",

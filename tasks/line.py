@@ -1,0 +1,227 @@
+"""Line tasks for seam welding (§8.6.2): a tool point on a line, and a constant speed along it.
+
+A line is given in the world frame by a point p [m] and a unit direction u; (b₁, b₂) are
+the fixed axes that complete u to a right-handed orthonormal basis. Both tasks project the
+world-aligned linear Jacobian J_v of the frame on fixed axes, so their Jacobians and drifts
+are exact. Seam welding stacks them (Fig. 8.7 (a)):
+
+    Stack(limits, PointOnLineTask(tip, p, u), LineVelocityTask(tip, p, u, speed=0.04),
+          OrientationTask(tip), PostureTask())
+
+the line constraint on top, the motion along the line in its null space, the orientation
+free to be jogged below them.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from wbcf.errors import ConfigurationError
+from wbcf.robot import Robot, as_vector
+from wbcf.tasks.plane import complement_basis, unit_vector
+from wbcf.tasks.task import Array, Gains, Task, TaskTerms, pd_reference, weights
+
+
+class _LineTask(Task):
+    """A frame and a line in the world frame (point [m], unit direction)."""
+
+    def __init__(
+        self,
+        frame: str,
+        point: npt.ArrayLike,
+        direction: npt.ArrayLike,
+        *,
+        weight: float | Sequence[float],
+        name: str | None,
+    ) -> None:
+        self.frame = frame
+        super().__init__(name=name, weight=weight)
+        self.point = np.zeros(3)
+        self.direction = np.array([1.0, 0.0, 0.0])
+        self.basis = complement_basis(self.direction)
+        self.set_line(point, direction)
+        self._fid: int | None = None
+
+    def set_line(self, point: npt.ArrayLike, direction: npt.ArrayLike) -> None:
+        """The line in the world frame: a point [m] and a unit direction."""
+        self.point = as_vector(point, 3, f"task {self.name!r} point").copy()
+        self.direction = unit_vector(direction, f"task {self.name!r} direction")
+        self.basis = complement_basis(self.direction)
+
+    def distance(self, x: npt.ArrayLike) -> float:
+        """Distance of a world point [m] to the line [m]."""
+        return float(np.linalg.norm(self.basis @ (np.asarray(x, dtype=np.float64) - self.point)))
+
+    def abscissa(self, x: npt.ArrayLike) -> float:
+        """Coordinate s = uᵀ(x − p) of a world point along the line [m]."""
+        return float(self.direction @ (np.asarray(x, dtype=np.float64) - self.point))
+
+    def bind(self, robot: Robot) -> None:
+        self._fid = robot.frame_id(self.frame)
+
+    def _kinematics(self, robot: Robot) -> tuple[Array, Array, Array]:
+        """Frame origin x [m], linear Jacobian J_v and linear drift a_v, world-aligned."""
+        if self._fid is None:
+            self.bind(robot)
+        fid = self._fid
+        assert fid is not None
+        return robot.transform(fid).translation, robot.jacobian(fid)[:3], robot.drift(fid)[:3]
+
+
+class PointOnLineTask(_LineTask):
+    """Keep a frame's origin on a line (point-line coincident constraint, Fig. 8.7 (a)).
+
+    Two rows, the offset of the origin x from the line on the axes (b₁, b₂) ⊥ u:
+
+    .. math::
+
+        J = \\begin{bmatrix} b_1^T \\\\ b_2^T \\end{bmatrix} J_v, \\quad
+        \\dot J \\dot q = \\begin{bmatrix} b_1^T \\\\ b_2^T \\end{bmatrix} a_v, \\quad
+        e = \\begin{bmatrix} b_1^T \\\\ b_2^T \\end{bmatrix} (p - x)
+
+    driven to zero with the PD law with velocity saturation; the motion along the line and
+    the orientation are left free. The line may be changed every tick (:meth:`set_line`).
+
+    Args:
+        frame: the controlled frame (e.g. the welding tip "tool/tip").
+        point: a point of the line in the world frame [m], shape (3,).
+        direction: unit direction of the line in the world frame, shape (3,).
+        kp: stiffness [1/s²]; kd: damping [1/s] (default 2√kp).
+        max_speed: saturation of the approach speed to the line [m/s], or None.
+        weight: weight inside its level (scalar or one per row).
+        name: unique name in a stack (default ``"point_on_line:<frame>"``).
+    """
+
+    def __init__(
+        self,
+        frame: str,
+        point: npt.ArrayLike,
+        direction: npt.ArrayLike,
+        *,
+        kp: float = 100.0,
+        kd: float | None = None,
+        max_speed: float | None = None,
+        weight: float | Sequence[float] = 1.0,
+        name: str | None = None,
+    ) -> None:
+        super().__init__(frame, point, direction, weight=weight, name=name)
+        self.gains = Gains(kp, kd, max_speed)
+        self._weights = weights(weight, 2, f"task {self.name!r}")
+
+    def default_name(self) -> str:
+        return f"point_on_line:{self.frame}"
+
+    def compute(self, robot: Robot) -> TaskTerms:
+        x, Jv, a = self._kinematics(robot)
+        B = self.basis
+        J = B @ Jv
+        error = B @ (self.point - x)
+        velocity = J @ robot.v
+        return TaskTerms(
+            name=self.name,
+            J=J,
+            drift=B @ a,
+            acc_ref=pd_reference(error, velocity, self.gains),
+            error=error,
+            velocity=velocity,
+            weight=self._weights,
+        )
+
+    def describe(self) -> str:
+        return f"{type(self).__name__}({self.name!r}, kp={self.gains.kp:g})"
+
+
+class LineVelocityTask(_LineTask):
+    """Move a frame's origin along a line at a constant speed (seam welding, §8.6.2).
+
+    One row, the velocity along the line, :math:`\\dot s = u^T J_v \\dot q` (J = uᵀ J_v,
+    J̇ q̇ = uᵀ a_v). Meant to sit in the null space of a :class:`PointOnLineTask` on the same
+    line, which keeps the frame on it.
+
+    With ``length`` None the speed is regulated, :math:`\\ddot s^* = -k_d(\\dot s - v)`, for
+    ever; the error is the speed error v − ṡ [m/s]. With ``length`` L the frame goes to
+    s = L (s = uᵀ(x − p) [m], p the line's point = the start of the seam) with the PD law whose
+    approach speed is saturated to v (8.16-8.17): it cruises at v and stops at the end of the
+    seam; the error is L − s [m].
+
+    Args:
+        frame: the controlled frame (e.g. the welding tip "tool/tip").
+        point: a point of the line in the world frame [m] (the start of the seam).
+        direction: unit direction of the line in the world frame (the sense of travel).
+        speed: travel speed v along ``direction`` [m/s], > 0.
+        length: end of the seam, s = L along the line [m]; None for no end.
+        kd: gain of the speed loop [1/s]; kp: stiffness of the approach to the end [1/s²]
+            (default kd²/4, critical damping).
+        weight: weight inside its level.
+        name: unique name in a stack (default ``"line_velocity:<frame>"``).
+    """
+
+    def __init__(
+        self,
+        frame: str,
+        point: npt.ArrayLike,
+        direction: npt.ArrayLike,
+        speed: float,
+        *,
+        length: float | None = None,
+        kd: float = 20.0,
+        kp: float | None = None,
+        weight: float = 1.0,
+        name: str | None = None,
+    ) -> None:
+        super().__init__(frame, point, direction, weight=weight, name=name)
+        if not (math.isfinite(kd) and kd > 0):
+            raise ConfigurationError(f"task {self.name!r}: kd must be > 0 [1/s], got {kd}")
+        self.gains = Gains(kd * kd / 4.0 if kp is None else kp, kd, None)
+        self.speed = 0.0
+        self.set_speed(speed)
+        self.length: float | None = None
+        if length is not None:
+            if not (math.isfinite(length) and length > 0):
+                raise ConfigurationError(
+                    f"task {self.name!r}: length must be > 0 [m] or None, got {length}"
+                )
+            self.length = float(length)
+        self._weights = weights(weight, 1, f"task {self.name!r}")
+
+    def default_name(self) -> str:
+        return f"line_velocity:{self.frame}"
+
+    def set_speed(self, speed: float) -> None:
+        """Travel speed along the line's direction [m/s], > 0."""
+        if not (math.isfinite(speed) and speed > 0):
+            raise ConfigurationError(f"task {self.name!r}: speed must be > 0 [m/s], got {speed}")
+        self.speed = float(speed)
+        self.gains.v_max = self.speed
+
+    def compute(self, robot: Robot) -> TaskTerms:
+        x, Jv, a = self._kinematics(robot)
+        u = self.direction
+        J = (u @ Jv)[None, :]
+        velocity = J @ robot.v
+        if self.length is None:
+            error = self.speed - velocity
+            acc_ref = float(self.gains.kd) * error  # type: ignore[arg-type]
+        else:
+            error = np.array([self.length - float(u @ (x - self.point))])
+            acc_ref = pd_reference(error, velocity, self.gains)
+        return TaskTerms(
+            name=self.name,
+            J=J,
+            drift=np.array([u @ a]),
+            acc_ref=acc_ref,
+            error=error,
+            velocity=velocity,
+            weight=self._weights,
+        )
+
+    def describe(self) -> str:
+        end = "" if self.length is None else f", length={self.length:g}"
+        return f"{type(self).__name__}({self.name!r}, speed={self.speed:g}{end})"
+
+
+__all__ = ["LineVelocityTask", "PointOnLineTask"]

@@ -1,0 +1,126 @@
+"""Point welding (§8.6.2): a tool point coincident with a target point, orientation free."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from wbcf.robot import Robot, as_vector
+from wbcf.tasks.task import Array, Gains, Task, TaskTerms, pd_reference, weights
+
+
+def _skew(r: Array) -> Array:
+    return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+
+
+class CoincidentPointTask(Task):
+    """Bring a tool point onto a target point (point-point coincident constraint, Fig. 8.7 (a)).
+
+    The tool point is ``offset`` o in the frame's coordinates; in the world frame it is
+    x = p_f + r with r = R_f o. Three rows, the world-aligned linear velocity of that point,
+
+    .. math::
+
+        J = J_v - [r]_\\times J_\\omega, \\quad
+        \\dot J \\dot q = a_v + \\dot\\omega_0 \\times r + \\omega \\times (\\omega \\times r),
+        \\quad e = x_d - x
+
+    (J_v, J_ω, a_v, ω̇₀: the frame's world-aligned Jacobian and drift), driven to zero with
+    the PD law with velocity saturation. The orientation is left free: a lower level (an
+    operator's OrientationTask, a posture) turns the tool about the point. The target may
+    be changed every tick (:meth:`set_target`).
+
+    Args:
+        frame: the frame carrying the tool point (e.g. "tool/tip").
+        target: target point in the world frame [m], shape (3,); None holds the tool point's
+            first computed position.
+        offset: the tool point in the frame's coordinates [m], shape (3,) (default: origin).
+        kp: stiffness [1/s²]; kd: damping [1/s] (default 2√kp).
+        max_speed: saturation of the approach speed [m/s], or None.
+        weight: weight inside its level (scalar or one per row).
+        name: unique name in a stack (default ``"point:<frame>"``).
+    """
+
+    def __init__(
+        self,
+        frame: str,
+        target: npt.ArrayLike | None = None,
+        *,
+        offset: npt.ArrayLike | None = None,
+        kp: float = 100.0,
+        kd: float | None = None,
+        max_speed: float | None = None,
+        weight: float | Sequence[float] = 1.0,
+        name: str | None = None,
+    ) -> None:
+        self.frame = frame
+        super().__init__(name=name, weight=weight)
+        self.gains = Gains(kp, kd, max_speed)
+        self._weights = weights(weight, 3, f"task {self.name!r}")
+        self.offset: Array | None = None
+        if offset is not None:
+            self.offset = as_vector(offset, 3, f"task {self.name!r} offset").copy()
+            if not self.offset.any():
+                self.offset = None
+        self.target: Array | None = None
+        if target is not None:
+            self.set_target(target)
+        self._fid: int | None = None
+
+    def default_name(self) -> str:
+        return f"point:{self.frame}"
+
+    def set_target(self, target: npt.ArrayLike) -> None:
+        """Target point in the world frame [m]."""
+        self.target = as_vector(target, 3, f"task {self.name!r} target").copy()
+
+    def bind(self, robot: Robot) -> None:
+        self._fid = robot.frame_id(self.frame)
+
+    def point(self, robot: Robot) -> Array:
+        """The tool point in the world frame [m]."""
+        if self._fid is None:
+            self.bind(robot)
+        assert self._fid is not None
+        T = robot.transform(self._fid)
+        if self.offset is None:
+            return np.array(T.translation)
+        return T.translation + T.rotation @ self.offset
+
+    def compute(self, robot: Robot) -> TaskTerms:
+        if self._fid is None:
+            self.bind(robot)
+        fid = self._fid
+        assert fid is not None
+        T = robot.transform(fid)
+        J6 = robot.jacobian(fid)
+        a6 = robot.drift(fid)
+        if self.offset is None:
+            x, J, drift = T.translation, J6[:3], a6[:3]
+        else:
+            r = T.rotation @ self.offset
+            x = T.translation + r
+            J = J6[:3] - _skew(r) @ J6[3:]
+            omega = J6[3:] @ robot.v
+            drift = a6[:3] + np.cross(a6[3:], r) + np.cross(omega, np.cross(omega, r))
+        if self.target is None:
+            self.target = np.array(x)
+        error = self.target - x
+        velocity = J @ robot.v
+        return TaskTerms(
+            name=self.name,
+            J=J,
+            drift=drift,
+            acc_ref=pd_reference(error, velocity, self.gains),
+            error=error,
+            velocity=velocity,
+            weight=self._weights,
+        )
+
+    def describe(self) -> str:
+        return f"{type(self).__name__}({self.name!r}, kp={self.gains.kp:g})"
+
+
+__all__ = ["CoincidentPointTask"]
