@@ -24,7 +24,7 @@ import numpy as np
 import numpy.typing as npt
 
 from wbcf.robot import Robot
-from wbcf.tasks.task import TaskTerms
+from wbcf.tasks.task import Gains, TaskTerms
 
 Array = npt.NDArray[np.float64]
 
@@ -61,6 +61,34 @@ class ConstraintTerms:
     potential_force: Array | None = None
 
 
+def lock_law(
+    y: Array, yd: Array, margin: float | Array, a_brake: Array, gains: Gains, dt: float
+) -> tuple[npt.NDArray[np.bool_], Array, Array]:
+    """The null-space lock of a 1-D limit y ≥ 0: which rows are active, their ÿ*, their error.
+
+    A row is active inside the zone y < ``margin``, or outside it when the limit comes so fast
+    that braking at ``a_brake`` would not stop it before the zone (y − ẏ²/(2 a_brake) <
+    margin, ẏ < 0). Its reference is the larger of the attractor to the zone's boundary
+    (inside the zone: ÿ* = k_p (margin − y) − k_d ẏ with the speed saturation, 8.11-8.15) and
+    the constant deceleration that stops the motion halfway into the zone,
+    ÿ* = ẏ² / (2 max(y − margin/2, y/2)), at most |ẏ| / Δt (a stop within one control
+    period; past the limit, y ≤ 0, the attractor alone pushes back).
+    """
+    approach = np.minimum(yd, 0.0)
+    stop = approach * approach / (2.0 * a_brake)
+    inside = y < margin
+    active = inside | (y - stop < margin)
+    room = np.maximum(np.maximum(y - 0.5 * margin, 0.5 * y), 1e-9)
+    brake = np.where(y > 0.0, np.minimum(approach * approach / (2.0 * room), -approach / dt), 0.0)
+    error = np.maximum(margin - y, 0.0)
+    kd = float(gains.kd)  # type: ignore[arg-type]
+    v_des = (gains.kp / kd) * error
+    if gains.v_max is not None:
+        v_des = np.minimum(v_des, gains.v_max)
+    attract = np.where(inside, -kd * (yd - v_des), -np.inf)
+    return active, np.maximum(attract, brake), error
+
+
 class Constraint(abc.ABC):
     """Base of every safety constraint: a name and :meth:`compute`."""
 
@@ -87,4 +115,4 @@ class Constraint(abc.ABC):
         return self.describe()
 
 
-__all__ = ["Constraint", "ConstraintTerms", "Form"]
+__all__ = ["Constraint", "ConstraintTerms", "Form", "lock_law"]

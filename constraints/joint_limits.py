@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from wbcf.constraints.constraint import Array, Constraint, ConstraintTerms, Form
+from wbcf.constraints.constraint import Array, Constraint, ConstraintTerms, Form, lock_law
 from wbcf.errors import ConfigurationError
 from wbcf.robot import Robot, as_vector
-from wbcf.tasks.task import Gains, TaskTerms, pd_reference
+from wbcf.tasks.task import Gains, TaskTerms
 
 
 class JointLimits(Constraint):
@@ -17,9 +17,11 @@ class JointLimits(Constraint):
     Null-space solver (8.11-8.15): a joint that enters its activation zone (within ``margin``
     of a limit) is locked by an attractor at the top level, a 1-D task with Jacobian row
     :math:`e_i^T` pulling it back to the zone's boundary with a PD law with velocity
-    saturation; a joint faster than ``velocity_activation`` of its speed limit is damped back to
-    that speed. The rows are unilateral: the solver releases a row when the rest of the stack
-    would move the joint away from its limit anyway.
+    saturation; a joint coming too fast to stop at ``a_max`` before the zone is locked before
+    it, braking (:func:`~wbcf.constraints.constraint.lock_law`); a joint faster than
+    ``velocity_activation`` of its speed limit is damped back to that speed. The rows are
+    unilateral: the solver releases a row when the rest of the stack would move the joint away
+    from its limit anyway.
 
     Stacked QP: bounds on q̈ that the next control step cannot violate:
 
@@ -109,6 +111,9 @@ class JointLimits(Constraint):
         self._two_a_max = 2.0 * self.a_max
         self._q_max_in = self.q_max - self.buffer
         self._q_min_in = self.q_min + self.buffer
+        self._mid = np.where(
+            np.isfinite(self.q_max + self.q_min), (self.q_max + self.q_min) / 2, 0.0
+        )
         self._zone_hi = self.q_max - self.margin
         self._zone_lo = self.q_min + self.margin
         self._fast = self.velocity_activation * self.v_max
@@ -133,24 +138,22 @@ class JointLimits(Constraint):
         return np.minimum(lower, upper), upper
 
     # ------------------------------------------------------------------ null-space locks
-    def _locks(self, q: Array, v: Array) -> TaskTerms | None:
-        over = q > self._zone_hi
-        under = q < self._zone_lo
-        fast = np.abs(v) > self._fast
-        if not (over.any() or under.any() or fast.any()):
+    def _locks(self, q: Array, v: Array, dt: float) -> TaskTerms | None:
+        # y ≥ 0: distance to the nearer limit; side: +1 at the lower limit, −1 at the upper
+        upper = q - self._mid > 0
+        side = np.where(upper, -1.0, 1.0)
+        y = np.where(upper, self.q_max - q, q - self.q_min)
+        near, ref, error = lock_law(y, side * v, self.margin, self.a_max, self.gains, dt)
+        fast = (np.abs(v) > self._fast) & ~near
+        if not (near.any() or fast.any()):
             return None
-        fast &= ~(over | under)
-        active = np.flatnonzero(over | under | fast)
+        active = np.flatnonzero(near | fast)
         refs, errors, signs = [], [], []
         for i in active:
-            if over[i] or under[i]:
-                boundary = (
-                    self.q_max[i] - self.margin[i] if over[i] else self.q_min[i] + self.margin[i]
-                )
-                error = np.array([boundary - q[i]])
-                refs.append(float(pd_reference(error, v[i : i + 1], self.gains)[0]))
-                errors.append(float(error[0]))
-                signs.append(1.0 if over[i] else -1.0)
+            if near[i]:  # in (or braking toward) the zone of a limit (8.11-8.15)
+                refs.append(float(side[i] * ref[i]))
+                errors.append(float(side[i] * error[i]))
+                signs.append(float(-side[i]))
             else:
                 sign = float(np.sign(v[i]))
                 allowed = sign * self.velocity_activation * self.v_max[i]
@@ -189,7 +192,7 @@ class JointLimits(Constraint):
         if not self._bound:
             self.bind(robot)
         if form == "locks":
-            return ConstraintTerms(name=self.name, locks=self._locks(robot.q, robot.v))
+            return ConstraintTerms(name=self.name, locks=self._locks(robot.q, robot.v, dt))
         if form == "potentials":
             J, F = self._potential(robot.q, robot.v, robot.limits.tau_max)
             return ConstraintTerms(name=self.name, potential_J=J, potential_force=F)

@@ -25,7 +25,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from wbcf.constraints.constraint import Array, Constraint, ConstraintTerms, Form
+from wbcf.constraints.constraint import Array, Constraint, ConstraintTerms, Form, lock_law
 from wbcf.errors import ConfigurationError
 from wbcf.robot import Robot, as_vector
 from wbcf.tasks.task import Gains, TaskTerms
@@ -100,34 +100,6 @@ def _lower_bound(y: Array, yd: Array, dt: float, a_brake: Array) -> Array:
     return np.where(y < 0.0, np.minimum(lower, a_brake), lower)
 
 
-def _lock_law(
-    y: Array, yd: Array, margin: float, a_brake: Array, gains: Gains, dt: float
-) -> tuple[npt.NDArray[np.bool_], Array, Array]:
-    """The null-space lock of a 1-D limit y ≥ 0: which rows are active, their ÿ*, their error.
-
-    A row is active inside the zone y < ``margin``, or outside it when the limit comes so fast
-    that braking at ``a_brake`` would not stop it before the zone (y − ẏ²/(2 a_brake) <
-    margin, ẏ < 0). Its reference is the larger of the attractor to the zone's boundary
-    (inside the zone: ÿ* = k_p (margin − y) − k_d ẏ with the speed saturation, 8.11-8.15) and
-    the constant deceleration that stops the motion halfway into the zone,
-    ÿ* = ẏ² / (2 max(y − margin/2, y/2)), at most |ẏ| / Δt (a stop within one control
-    period; past the limit, y ≤ 0, the attractor alone pushes back).
-    """
-    approach = np.minimum(yd, 0.0)
-    stop = approach * approach / (2.0 * a_brake)
-    inside = y < margin
-    active = inside | (y - stop < margin)
-    room = np.maximum(np.maximum(y - 0.5 * margin, 0.5 * y), 1e-9)
-    brake = np.where(y > 0.0, np.minimum(approach * approach / (2.0 * room), -approach / dt), 0.0)
-    error = np.maximum(margin - y, 0.0)
-    kd = float(gains.kd)  # type: ignore[arg-type]
-    v_des = (gains.kp / kd) * error
-    if gains.v_max is not None:
-        v_des = np.minimum(v_des, gains.v_max)
-    attract = np.where(inside, -kd * (yd - v_des), -np.inf)
-    return active, np.maximum(attract, brake), error
-
-
 class SingularityAvoidance(Constraint):
     """Keep joints out of a band around their singular positions, and w above a minimum (§7.1.2).
 
@@ -140,7 +112,7 @@ class SingularityAvoidance(Constraint):
       σ(q_i − q_s) < θ + ``margin`` the joint is locked at the top of the constraint's level
       by an attractor to the zone's boundary q_s + σ(θ + margin), a PD law with velocity
       saturation; a joint coming too fast to stop at a_max before the zone is locked before
-      it, by the constant deceleration that stops it halfway into the zone (:func:`_lock_law`).
+      it, by the constant deceleration that stops it halfway into the zone (:func:`lock_law`).
       The row is unilateral (−σ), released when the rest of the stack moves the joint away
       from the singularity anyway.
     * Stacked QP: a bound on q̈_i that the next control step cannot violate, with
@@ -348,7 +320,7 @@ class SingularityAvoidance(Constraint):
         q, v = robot.q, robot.v
         side, dist = self._sides(q)
         vi = v[self._idx]
-        active, ref, error = _lock_law(
+        active, ref, error = lock_law(
             dist - self._theta, side * vi, self.margin, self._a_max, self.gains, dt
         )
         rows = np.flatnonzero(active)
@@ -362,7 +334,7 @@ class SingularityAvoidance(Constraint):
             assert self.min_manipulability is not None and self.manipulability_margin is not None
             w, grad = self.manipulability(robot)
             wd = float(grad @ v)
-            w_active, w_ref, w_error = _lock_law(
+            w_active, w_ref, w_error = lock_law(
                 np.array([w - self.min_manipulability]),
                 np.array([wd]),
                 self.manipulability_margin,
