@@ -2,6 +2,8 @@
 
 from wbcf.constraints.constraint import Constraint, ConstraintTerms
 from wbcf.constraints.joint_limits import JointLimits
+from wbcf.constraints.obstacle_avoidance import ObstacleAvoidance
+from wbcf.constraints.self_collision import SelfCollisionAvoidance
 from wbcf.constraints.singularity import SingularityAvoidance
 from wbcf.constraints.torque_limits import TorqueLimits
 
@@ -9,6 +11,8 @@ __all__ = [
     "Constraint",
     "ConstraintTerms",
     "JointLimits",
+    "ObstacleAvoidance",
+    "SelfCollisionAvoidance",
     "SingularityAvoidance",
     "TorqueLimits",
 ]

@@ -1,0 +1,480 @@
+"""The collision world: FCL against MuJoCo, witness Jacobians, broad phase, penetration."""
+
+from __future__ import annotations
+
+import math
+
+import fcl
+import mujoco
+import numpy as np
+import pinocchio as pin
+import pytest
+import trimesh
+from scipy.optimize import minimize, minimize_scalar
+
+import wbcf
+from tests.helpers import random_state
+from wbcf.collision import (
+    FCL_SCALE,
+    Box,
+    Capsule,
+    CollisionModel,
+    Cylinder,
+    ObstacleNotFound,
+    Sphere,
+    point_acceleration,
+)
+from wbcf.errors import ConfigurationError
+
+# One obstacle of each primitive type around the TX90's workspace (MuJoCo sizes: half sizes).
+OBSTACLES_MJCF = """
+<mujoco model="primitives">
+  <compiler angle="radian"/>
+  <worldbody>
+    <geom name="ob_sphere" type="sphere" size="0.08" pos="0.45 0.30 0.70"/>
+    <geom name="ob_capsule" type="capsule" size="0.05 0.12" pos="0.50 -0.30 0.50"
+          euler="0.3 0.5 0.1"/>
+    <geom name="ob_box" type="box" size="0.10 0.07 0.12" pos="-0.40 0.40 0.60"
+          euler="0.2 -0.4 0.7"/>
+    <geom name="ob_cylinder" type="cylinder" size="0.07 0.10" pos="-0.40 -0.45 0.80"
+          euler="1.0 0.3 0.0"/>
+  </worldbody>
+</mujoco>
+"""
+OBSTACLE_TYPES = {"ob_sphere": "sphere", "ob_capsule": "capsule", "ob_box": "box"}
+OBSTACLE_TYPES["ob_cylinder"] = "cylinder"
+
+
+@pytest.fixture(scope="module")
+def primitives() -> tuple[wbcf.Description, CollisionModel, wbcf.Robot]:
+    description = wbcf.Description("tx90", scene=OBSTACLES_MJCF)
+    world = CollisionModel.from_description(description)
+    return description, world, wbcf.Robot(description)
+
+
+def _shape_name(geom: object) -> str:
+    return type(getattr(geom, "shape", None)).__name__.lower()
+
+
+# ---------------------------------------------------------------------------------- distances
+def test_distances_agree_with_mujoco_for_every_primitive_pair(primitives, rng) -> None:
+    """100 configurations: every robot geom (capsules, cylinders) against a sphere, capsule,
+    box and cylinder obstacle, and the robot's self pairs, within 1e-4 m of mj_geomDistance.
+
+    MuJoCo 4's native CCD is exact for these pairs (see the next test), so it is the reference
+    here; penetration depths are defined differently (MuJoCo's box-capsule and GJK/EPA's), so
+    penetrating pairs only have to agree on the sign.
+    """
+    description, world, robot = primitives
+    plant = description.compile_plant()
+    data = mujoco.MjData(plant)
+    gid = {plant.geom(g).name: g for g in range(plant.ngeom)}
+    fromto = np.zeros(6)
+    worst: dict[tuple[str, str], float] = {}
+    compared = 0
+    for _ in range(100):
+        q, _ = random_state(robot, rng)
+        robot.update(q, np.zeros(robot.nv))
+        world.place(robot)
+        data.qpos[:] = q
+        mujoco.mj_kinematics(plant, data)
+        pairs = [(g.name, o) for g in world.robot_geoms for o in OBSTACLE_TYPES]
+        pairs += world.self_pair_names
+        for a, b in pairs:
+            d, point_a, point_b = world.distance(a, b)
+            reference = mujoco.mj_geomDistance(plant, data, gid[a], gid[b], 10.0, fromto)
+            kind_b = OBSTACLE_TYPES[b] if b in OBSTACLE_TYPES else _shape_name(world.geom(b))
+            kind = (_shape_name(world.geom(a)), kind_b)
+            if reference > 1e-3:
+                error = abs(d - reference)
+                worst[kind] = max(worst.get(kind, 0.0), error)
+                # witness points need not be MuJoCo's (not unique for parallel features)
+                assert np.linalg.norm(point_a - point_b) == pytest.approx(d, abs=1e-7)
+                compared += 1
+            elif reference < -1e-3:
+                assert d < 0, f"{a}-{b}: MuJoCo says penetration {reference}, FCL {d}"
+    assert compared > 2000
+    assert set(worst) >= {(s, o) for s in ("capsule", "cylinder") for o in OBSTACLE_TYPES.values()}
+    assert max(worst.values()) < 1e-4, worst
+
+
+def _point_distance(kind: str, centre: np.ndarray, R: np.ndarray, size: tuple, x: np.ndarray):
+    p = R.T @ (x - centre)
+    if kind == "box":
+        h = np.asarray(size)
+        return float(np.linalg.norm(p - np.clip(p, -h, h)))
+    r, h = size
+    if kind == "cylinder":
+        return math.hypot(max(math.hypot(p[0], p[1]) - r, 0.0), max(abs(p[2]) - h, 0.0))
+    return max(float(np.linalg.norm(p - [0.0, 0.0, np.clip(p[2], -h, h)])) - r, 0.0)  # capsule
+
+
+def _exact(pair: str, a: tuple, b: tuple) -> float:
+    """Independent distance by minimizing the exact point-to-shape distance of b over shape a
+    (capsule: over its axis, minus its radius; cylinder: over its volume)."""
+    (ka, ca, Ra, sa), (kb, cb, Rb, sb) = a, b
+    if ka == "capsule":
+        r, h = sa
+        end0, end1 = ca - h * Ra[:, 2], ca + h * Ra[:, 2]
+        ts = np.linspace(0.0, 1.0, 101)
+        k = int(np.argmin([_point_distance(kb, cb, Rb, sb, end0 + t * (end1 - end0)) for t in ts]))
+        best = minimize_scalar(
+            lambda t: _point_distance(kb, cb, Rb, sb, end0 + t * (end1 - end0)),
+            bounds=(ts[max(k - 1, 0)], ts[min(k + 1, 100)]),
+            method="bounded",
+            options={"xatol": 1e-12},
+        )
+        return float(best.fun) - r
+    r, h = sa
+
+    def on_cylinder(u: np.ndarray) -> float:
+        rho, z = r * np.clip(u[0], 0, 1), h * np.clip(u[2], -1, 1)
+        x = ca + Ra @ [rho * math.cos(u[1]), rho * math.sin(u[1]), z]
+        return _point_distance(kb, cb, Rb, sb, x)
+
+    starts = [(1.0, th, z) for th in np.linspace(0, 2 * np.pi, 8, endpoint=False) for z in (-1, 1)]
+    return min(
+        minimize(on_cylinder, s, method="Nelder-Mead", options={"xatol": 1e-12, "fatol": 1e-14}).fun
+        for s in starts
+    )
+
+
+@pytest.mark.parametrize(
+    "pair", ["capsule-box", "capsule-cylinder", "cylinder-box", "cylinder-cylinder"]
+)
+def test_mujoco_reference_is_exact_where_it_runs_gjk(pair: str, rng) -> None:
+    """The pairs MuJoCo (and FCL) solve with GJK rather than in closed form: both are checked
+    against an independent exact minimization (MuJoCo's native CCD: ~1e-9 m here; the world's
+    FCL in millimetres: ~1e-7 m; FCL in metres would be up to 2e-4 m off)."""
+    sizes = {"capsule": (0.06, 0.15), "cylinder": (0.07, 0.12), "box": (0.1, 0.05, 0.2)}
+    ka, kb = pair.split("-")
+    xml = f"""<mujoco><worldbody>
+      <body mocap="true"><geom type="{ka}" size="{" ".join(map(str, sizes[ka]))}"/></body>
+      <body mocap="true"><geom type="{kb}" size="{" ".join(map(str, sizes[kb]))}"/></body>
+    </worldbody></mujoco>"""
+    model = mujoco.MjModel.from_xml_string(xml)
+    data = mujoco.MjData(model)
+    shape = {"capsule": Capsule(*sizes["capsule"]), "cylinder": Cylinder(*sizes["cylinder"])}
+    shape["box"] = Box(sizes["box"])
+    world = CollisionModel([], [], influence_distance=1.0)
+    world.add_obstacle("a", shape[ka])
+    world.add_obstacle("b", shape[kb])
+    checked = 0
+    while checked < 8:
+        poses = [pin.SE3.Random() for _ in range(2)]
+        for k, T in enumerate(poses):
+            T.translation = rng.uniform(-0.3, 0.3, 3)
+            data.mocap_pos[k] = T.translation
+            data.mocap_quat[k] = pin.Quaternion(T.rotation).coeffs()[[3, 0, 1, 2]]
+        mujoco.mj_kinematics(model, data)
+        d_mujoco = mujoco.mj_geomDistance(model, data, 0, 1, 1.0, None)
+        if d_mujoco < 0.01:
+            continue
+        a = (ka, poses[0].translation, poses[0].rotation, sizes[ka])
+        b = (kb, poses[1].translation, poses[1].rotation, sizes[kb])
+        exact = _exact(pair, a, b)
+        for k, T in enumerate(poses):
+            world.set_obstacle_pose("ab"[k], T)
+        request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=False)
+        d_fcl = fcl.distance(world.obstacle("a").obj, world.obstacle("b").obj, request)
+        d_fcl /= FCL_SCALE
+        assert abs(d_mujoco - exact) < 1e-6, (d_mujoco, exact)
+        assert abs(d_fcl - exact) < 1e-6, (d_fcl, exact)
+        checked += 1
+
+
+def test_mesh_obstacles_match_their_primitive(primitives, rng) -> None:
+    """A convex trimesh box measures like the Box primitive; a non-convex L of two boxes like
+    the nearer of the two."""
+    description, _, robot = primitives
+    world = CollisionModel.from_description(description, scene_obstacles=False)
+    pose = pin.SE3(pin.rpy.rpyToMatrix(0.2, -0.3, 0.5), np.array([0.5, 0.1, 0.5]))
+    world.add_obstacle("box", Box((0.1, 0.15, 0.2)), pose)
+    world.add_obstacle("mesh", trimesh.creation.box((0.2, 0.3, 0.4)), pose)
+    part1 = trimesh.creation.box((0.3, 0.1, 0.1))
+    part2 = trimesh.creation.box((0.1, 0.1, 0.3))
+    part2.apply_translation([0.1, 0.0, 0.2])
+    world.add_obstacle("ell", trimesh.util.concatenate([part1, part2]), [-0.5, 0.0, 0.6])
+    world.add_obstacle("ell1", Box((0.15, 0.05, 0.05)), [-0.5, 0.0, 0.6])
+    world.add_obstacle("ell2", Box((0.05, 0.05, 0.15)), [-0.4, 0.0, 0.8])
+    for _ in range(30):
+        q, _ = random_state(robot, rng)
+        robot.update(q, np.zeros(robot.nv))
+        world.place(robot)
+        for g in world.robot_geoms:
+            d_box = world.distance(g.name, "box")[0]
+            if d_box > 1e-3:
+                assert world.distance(g.name, "mesh")[0] == pytest.approx(d_box, abs=1e-6)
+            d_ell = min(world.distance(g.name, "ell1")[0], world.distance(g.name, "ell2")[0])
+            if d_ell > 1e-3:
+                assert world.distance(g.name, "ell")[0] == pytest.approx(d_ell, abs=1e-6)
+
+
+# ---------------------------------------------------------------------------------- broad phase
+def test_broad_phase_hands_on_exactly_the_pairs_within_the_influence_distance(
+    primitives, rng
+) -> None:
+    _, world, robot = primitives
+    influence = world.influence_distance
+    seen = 0
+    for _ in range(40):
+        q, v = random_state(robot, rng)
+        robot.update(q, v)
+        world.update(robot)
+        found = {p.pair: p.distance for p in world.obstacle_proximities + world.self_proximities}
+        expected = {}
+        for g in world.robot_geoms:
+            for o in world.obstacles:
+                d = world.distance(g.name, o)[0]
+                if d < influence and g.moves:
+                    expected[(g.name, o)] = d
+        for a, b in world.self_pair_names:
+            d = world.distance(a, b)[0]
+            if d < influence:
+                expected[(a, b)] = d
+        assert found.keys() == expected.keys()
+        for pair, d in found.items():
+            assert d == expected[pair]
+        seen += len(found)
+    assert seen > 40
+
+
+def test_self_pairs_follow_mujocos_contact_filter() -> None:
+    description = wbcf.Description("tx90", tool="probe")
+    world = CollisionModel.from_description(description, scene_obstacles=False)
+    pairs = set(world.self_pair_names)
+    assert ("link2_geom", "link4_geom") in pairs  # grandparent and grandchild
+    assert ("base_geom", "link6_geom") in pairs
+    # parent and child, one rigid group (flange geom and the tool), and the explicit exclude
+    for excluded in [
+        ("link1_geom", "link2_geom"),
+        ("shoulder_geom", "link2_geom"),
+        ("link5_geom", "link6_geom"),
+        ("link6_geom", "tool/probe_ball"),
+        ("link5_geom", "tool/probe_stick"),
+        ("base_geom", "link1_geom"),
+    ]:
+        assert excluded not in pairs and excluded[::-1] not in pairs
+    assert ("link4_geom", "tool/probe_ball") in pairs
+    assert "link6_visual" not in world.geom_names  # contype = conaffinity = 0
+    allowed = CollisionModel.from_description(
+        description, allowed=[("link2", "link4_geom")], scene_obstacles=False
+    )
+    assert ("link2_geom", "link4_geom") not in set(allowed.self_pair_names)
+    assert len(allowed.self_pairs) == len(world.self_pairs) - 1
+    with pytest.raises(ConfigurationError, match="link9"):
+        CollisionModel.from_description(description, allowed=[("link2", "link9")])
+
+
+def test_scene_geoms_become_obstacles() -> None:
+    description = wbcf.Description("tx90", scene="box_edge")
+    world = CollisionModel.from_description(description)
+    assert set(world.obstacles) == {"floor", "box"}
+    robot = wbcf.Robot(description)
+    world.place(robot)  # neutral: arm upright; link1's capsule ends 0.12 m above the floor
+    assert world.distance("link1_geom", "floor")[0] == pytest.approx(0.12, abs=1e-6)
+    with pytest.raises(ObstacleNotFound, match="'box'"):
+        world.obstacle("boxx")
+
+
+# ---------------------------------------------------------------------------------- penetration
+@pytest.mark.parametrize("shape", [Sphere(0.05), Capsule(0.04, 0.1), Box((0.05, 0.08, 0.1))])
+def test_penetration_gives_negative_distance_and_an_outward_normal(shape) -> None:
+    """An obstacle sunk 2 cm into the forearm: d ≈ -2 cm, and n points out of the obstacle
+    (moving the robot point along n by |d| + 1 mm separates them)."""
+    description = wbcf.Description("tx90")
+    robot = wbcf.Robot(description)
+    q = np.array([0.0, 0.4, 1.2, 0.0, 0.8, 0.0])
+    robot.update(q, np.zeros(6))
+    world = CollisionModel.from_description(description, scene_obstacles=False)
+    world.place(robot)
+    forearm = world.geom("link4_geom")  # capsule r = 0.06 along the forearm
+    axis_point = forearm.pose.translation
+    up = np.array([0.0, 0.0, 1.0])  # the forearm is nearly horizontal here
+    extent = {Sphere: 0.05, Capsule: 0.14, Box: 0.1}[type(shape)]  # half height along z
+    centre = axis_point + up * (0.06 + extent - 0.02)
+    world.add_obstacle("o", shape, centre)
+    world.update(robot)
+    (p,) = [p for p in world.obstacle_proximities if p.a == "link4_geom"]
+    assert p.penetrating
+    assert p.distance == pytest.approx(-0.02, abs=2e-3)
+    assert p.normal @ (-up) > 0.95
+    # the robot point moved out along n by |d| + 1 mm clears the obstacle
+    world.set_obstacle_pose("o", centre - p.normal * (abs(p.distance) + 1e-3))
+    world.place(robot)
+    assert world.distance("link4_geom", "o")[0] == pytest.approx(1e-3, abs=5e-4)
+
+
+def test_touching_pair_keeps_its_last_normal() -> None:
+    description = wbcf.Description("tx90")
+    robot = wbcf.Robot(description)
+    robot.update(np.array([0.0, 0.4, 1.2, 0.0, 0.8, 0.0]), np.zeros(6))
+    world = CollisionModel.from_description(description, scene_obstacles=False)
+    world.place(robot)
+    top = world.geom("link4_geom").pose.translation + np.array([0.0, 0.0, 0.06])
+    world.add_obstacle("o", Sphere(0.05), top + np.array([0.0, 0.0, 0.06]))
+    world.update(robot)
+    before = next(p for p in world.obstacle_proximities if p.a == "link4_geom")
+    # sphere moved along the normal onto the witness point: touching, no direction from FCL
+    world.set_obstacle_pose("o", before.point_a - before.normal * 0.05)
+    world.update(robot)
+    touching = next(p for p in world.obstacle_proximities if p.a == "link4_geom")
+    assert abs(touching.distance) < 1e-6
+    np.testing.assert_allclose(touching.normal, before.normal, atol=1e-9)
+
+
+# ---------------------------------------------------------------------------------- Jacobians
+def _distance_at(world: CollisionModel, robot: wbcf.Robot, q: np.ndarray, a: str, b: str):
+    robot.update(q, np.zeros(robot.nv))
+    world.place(robot)
+    return world.distance(a, b)[0]
+
+
+def test_repulsion_rows_match_finite_differences_of_the_distance(primitives, rng) -> None:
+    """ḋ = J q̇ against central differences of d(q) on the manifold, for obstacle and self
+    pairs; the look-ahead drift against the second difference of d along q̇ (q̈ = 0)."""
+    description, world, robot = primitives
+    probe = wbcf.Robot(description)
+    checked = {"obstacle": 0, "self": 0}
+    eps = 1e-4  # GJK pairs are exact to ~1e-9 m: noise ~1e-5 m/s, truncation ~1e-8 m/s
+    for _ in range(60):
+        q, v = random_state(robot, rng)
+        robot.update(q, v)
+        world.update(robot, horizon=1e-4)
+        rows = [p for p in world.obstacle_proximities + world.self_proximities if p.distance > 0]
+        for p in rows:
+            d = [
+                _distance_at(world, probe, pin.integrate(robot.model, q, v * t), p.a, p.b)
+                for t in (-eps, 0.0, eps)
+            ]
+            assert d[1] == p.distance
+            assert p.velocity == pytest.approx((d[2] - d[0]) / (2 * eps), abs=1e-4, rel=1e-3)
+            np.testing.assert_allclose(p.J @ v, p.velocity, atol=1e-12)
+            if p.b == "ob_sphere":  # closed-form pair: d smooth to machine precision
+                h = 2e-3
+                dd = [
+                    _distance_at(world, probe, pin.integrate(robot.model, q, v * t), p.a, p.b)
+                    for t in (-h, 0.0, h)
+                ]
+                second = (dd[0] - 2 * dd[1] + dd[2]) / h**2
+                assert p.drift == pytest.approx(second, abs=0.02, rel=0.02)
+            checked[p.kind] += 1
+        world.place(robot)
+    assert checked["obstacle"] > 20 and checked["self"] > 20, checked
+
+
+def test_point_acceleration_is_the_classical_acceleration_of_a_body_fixed_point(rng) -> None:
+    """J̇_p q̇ = a_o + α × r + ω × (ω × r) against differences of the point's velocity J_p q̇
+    along q(t) = q + q̇ t."""
+    robot = wbcf.Robot("iiwa14")
+    fid = robot.frame_id("link5")
+    r_local = np.array([0.03, -0.02, 0.1])
+    q, v = random_state(robot, rng)
+    v = v * 4.0  # fast enough that ω × (ω × r) matters
+
+    def point_velocity(t: float) -> np.ndarray:
+        robot.update(pin.integrate(robot.model, q, v * t), v)
+        T = robot.transform(fid)
+        r = T.rotation @ r_local
+        J = robot.jacobian(fid)
+        return (J[:3] - pin.skew(r) @ J[3:]) @ v
+
+    h = 1e-6
+    fd = (point_velocity(h) - point_velocity(-h)) / (2 * h)
+    robot.update(q, v)
+    point = robot.transform(fid).act(r_local)
+    analytic = point_acceleration(robot, fid, point)
+    np.testing.assert_allclose(analytic, fd, atol=1e-5 * (1 + np.linalg.norm(fd)))
+    w = robot.frame_velocity(fid)[3:]
+    assert np.linalg.norm(np.cross(w, np.cross(w, point - robot.position(fid)))) > 0.1
+
+
+def test_a_moving_obstacle_enters_the_distance_rate() -> None:
+    """ḋ = J q̇ − nᵀ v_o, and the drift sees the obstacle's acceleration."""
+    description = wbcf.Description("tx90")
+    robot = wbcf.Robot(description)
+    q = np.array([0.0, 0.4, 1.2, 0.0, 0.8, 0.0])
+    robot.update(q, np.zeros(6))
+    world = CollisionModel.from_description(description, scene_obstacles=False)
+    world.place(robot)
+    centre = world.geom("link4_geom").pose.translation + np.array([0.0, 0.05, 0.2])
+    v_o, a_o = np.array([0.1, -0.3, -0.2]), np.array([0.0, 0.0, -2.0])
+    world.add_obstacle("ball", Sphere(0.05), centre)
+    world.set_obstacle_pose("ball", centre, velocity=v_o, acceleration=a_o)
+    world.update(robot, horizon=1e-4)
+    (p,) = [p for p in world.obstacle_proximities if p.a == "link4_geom"]
+    assert p.velocity == pytest.approx(-p.normal @ v_o, abs=1e-12)
+
+    def d_at(t: float) -> float:
+        world.set_obstacle_pose("ball", centre + v_o * t + 0.5 * a_o * t * t)
+        world.place(robot)
+        return world.distance("link4_geom", "ball")[0]
+
+    h = 1e-3
+    assert p.velocity == pytest.approx((d_at(h) - d_at(-h)) / (2 * h), abs=1e-6)
+    assert p.drift == pytest.approx((d_at(h) - 2 * d_at(0.0) + d_at(-h)) / h**2, abs=0.01)
+
+
+def test_update_is_done_once_per_tick_unless_something_moved() -> None:
+    description = wbcf.Description("tx90")
+    robot = wbcf.Robot(description)
+    world = CollisionModel.from_description(description, scene_obstacles=False)
+    world.add_obstacle("ball", Sphere(0.05), [0.5, 0.05, 0.95])
+    robot.update(np.array([0.0, 0.4, 1.2, 0.0, 0.8, 0.0]), np.zeros(6))
+    world.update(robot)
+    first = world.obstacle_proximities
+    world.update(robot)
+    assert world.obstacle_proximities is first
+    world.set_obstacle_pose("ball", [0.5, 0.05, 1.0])
+    world.update(robot)
+    assert world.obstacle_proximities is not first
+    assert {p.a for p in world.obstacle_proximities} >= {"link4_geom"}
+
+
+MESH_ROBOT = """
+<mujoco model="meshbot">
+  <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>
+  <asset>
+    <mesh name="wedge" vertex="0 0 0  0.2 0 0  0 0.1 0  0 0 0.15  0.2 0.1 0  0.1 0.05 0.2"/>
+  </asset>
+  <worldbody>
+    <body name="base_link">
+      <inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
+      <body name="link1" pos="0 0 0.1">
+        <joint name="joint1" axis="0 0 1" range="-3 3"/>
+        <inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
+        <body name="link2" pos="0 0 0.1">
+          <joint name="joint2" axis="0 1 0" range="-2 2"/>
+          <inertial pos="0 0 0.1" mass="1" diaginertia="0.01 0.01 0.01"/>
+          <geom name="wedge_geom" type="mesh" mesh="wedge" pos="0.05 0 0.1" euler="0.3 0.2 0.1"/>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+def test_a_robot_mesh_geom_is_its_convex_hull_as_in_mujoco(rng) -> None:
+    scene = """<mujoco><worldbody>
+      <geom name="ball" size="0.05" pos="0.25 0.1 0.35"/>
+    </worldbody></mujoco>"""
+    description = wbcf.Description(MESH_ROBOT, scene=scene)
+    world = CollisionModel.from_description(description)
+    assert isinstance(world.geom("wedge_geom").shape, trimesh.Trimesh)
+    plant = description.compile_plant()
+    data = mujoco.MjData(plant)
+    robot = wbcf.Robot(description)
+    wedge, ball = plant.geom("wedge_geom").id, plant.geom("ball").id
+    compared = 0
+    for _ in range(50):
+        q = rng.uniform(-1.5, 1.5, 2)
+        robot.update(q, np.zeros(2))
+        world.place(robot)
+        data.qpos[:] = q
+        mujoco.mj_kinematics(plant, data)
+        reference = mujoco.mj_geomDistance(plant, data, wedge, ball, 10.0, None)
+        if reference > 1e-3:
+            assert world.distance("wedge_geom", "ball")[0] == pytest.approx(reference, abs=1e-6)
+            compared += 1
+    assert compared > 30

@@ -1,0 +1,1004 @@
+"""The collision world: distances, witness points and normals between the robot and obstacles.
+
+A :class:`CollisionModel` holds python-fcl objects for the robot's collision geometry (every
+MuJoCo geom of the robot description whose ``contype`` or ``conaffinity`` is nonzero: sphere,
+capsule, cylinder, box, ellipsoid, mesh), each attached to the pinocchio BODY frame of its
+MuJoCo body at the geom's offset from the body, and for the obstacles (the scene's geoms, or
+shapes added at run time, static or moved each tick). :meth:`CollisionModel.update`, once per
+control tick after :meth:`wbcf.Robot.update`, runs a broad phase (fcl's dynamic AABB tree)
+that hands on only the pairs within the influence distance, computes for each of them the
+signed distance d, the witness points on both geometries and the unit normal n (world frame,
+pointing from the obstacle, or the second robot geom, to the robot point), and the distance's
+row of the joint space:
+
+.. math::
+
+    \\dot d = J_d \\dot q - n^T v_o, \\qquad
+    \\ddot d = J_d \\ddot q + \\text{drift}, \\qquad
+    J_d = n^T J_p, \\quad J_p = J_{lin} - [r]_\\times J_{ang}
+
+(J_p: world-aligned Jacobian of the body-fixed point at the witness point, r from the body
+frame's origin to it; for two robot geoms, the difference of the two points' Jacobians; v_o:
+velocity of the obstacle's point). J_d is exact (the envelope theorem: the witness points'
+motion along the surfaces does not change d to first order).
+
+Drift. The body-fixed point's own drift, :math:`n^T \\dot J_p \\dot q = n^T(a_o + \\alpha
+\\times r + \\omega \\times (\\omega \\times r))` (:func:`point_acceleration`), is not d̈ at
+q̈ = 0: it leaves out the witness points sliding on the surfaces and the normal turning, and
+these have either sign (a sphere rolling on a plane has d̈ = 0 where the body-fixed point
+reports ω²r; a capsule turning about its witness point while parallel to a face brings its
+far end down at once, a kink of d). The drift handed on is instead measured: with the
+geometries moved on along q̇ (q̈ = 0) and the obstacles along their own motion for a
+look-ahead h (the control period),
+
+.. math::
+
+    \\text{drift} = \\frac{2}{h^2}\\left(d(t + h) - d - \\dot d\\, h\\right)
+
+which is d̈ at q̈ = 0 to O(h) where d is smooth and, at a kink within the next period, the
+mean d̈ it causes over that period. What one witness point per pair cannot give is the far
+end of a flat feature lying nearly parallel to a face (a cylinder's cap, a box's face): turning
+about the witness point brings the far rim down at once, and d has a kink there. Rows for
+sampled sub-features (end spheres, rim points) were tried and left out: they fixed little and,
+as equalities in the null-space lock, made it stiff enough to saturate the torques.
+
+Units. The fcl objects live in millimetres (:data:`FCL_SCALE`); everything this module hands
+out is in metres. python-fcl does not expose FCL's GJK tolerance, and its GJK stops when an
+iteration improves the distance by less than 10⁻⁶ in the objects' units: in metres that leaves
+errors up to 2·10⁻⁴ m on curved pairs (capsule-cylinder, cylinder-cylinder); in millimetres,
+at most a few 10⁻⁷ m. Pairs FCL solves in closed form (sphere, capsule-capsule, box-box, sphere-box,
+sphere-cylinder) are exact either way.
+
+Penetration. FCL's unsigned distance is exact but only says "colliding" when the geometries
+overlap; its signed distance (GJK + EPA) gives the penetration depth, but is a few 10⁻⁴ m off
+when they are apart. So each pair is first measured unsigned; only an overlapping pair is
+measured again signed, and then d < 0 is minus the penetration depth, the witness points are
+the deepest points of each geometry inside the other, and n = (p_robot − p_obstacle) / d still
+points the way the robot point must move to get out. When the geometries only touch (|d| below
+:data:`TOUCH_DISTANCE`) or EPA gives no direction (a non-convex mesh, whose penetration FCL
+cannot measure: d is then minus the depth of its deepest triangle contact), the pair keeps
+the normal it had on the last tick it had one, or, failing that, the direction from the
+obstacle's centre to the robot geom's centre.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import fcl
+import mujoco
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+import trimesh
+
+from wbcf.description import Description
+from wbcf.errors import ConfigurationError, NotFoundError, ShapeError
+from wbcf.robot import Robot
+
+Array = npt.NDArray[np.float64]
+
+#: Length unit of the fcl objects, in metres⁻¹ (1000: millimetres); see the module docstring.
+FCL_SCALE = 1000.0
+#: Below this |d| [m] two geometries are taken as touching: the normal is not measured.
+TOUCH_DISTANCE = 1e-7
+#: Half extent [m] of the box standing in for an infinite MuJoCo plane (its top face).
+PLANE_EXTENT = 50.0
+#: Thickness [m] of that box, below the plane.
+PLANE_THICKNESS = 1.0
+
+_ALL_BITS = 0xFFFFFFFF
+_UNSIGNED = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=False)
+_SIGNED = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+_CONTACTS = fcl.CollisionRequest(num_max_contacts=16, enable_contact=True)
+
+
+class ObstacleNotFound(NotFoundError):
+    kind = "obstacle"
+
+
+class GeomNotFound(NotFoundError):
+    kind = "collision geom"
+
+
+# ---------------------------------------------------------------------------------- shapes
+@dataclass(frozen=True)
+class Sphere:
+    """A sphere centred on its frame's origin. radius [m]."""
+
+    radius: float
+
+
+@dataclass(frozen=True)
+class Capsule:
+    """A capsule along its frame's z axis, centred on the origin (MuJoCo's convention).
+
+    radius [m]; half_length: half the length of the cylindrical part [m].
+    """
+
+    radius: float
+    half_length: float
+
+
+@dataclass(frozen=True)
+class Cylinder:
+    """A cylinder along its frame's z axis, centred on the origin. radius, half_length [m]."""
+
+    radius: float
+    half_length: float
+
+
+@dataclass(frozen=True)
+class Box:
+    """A box centred on its frame's origin, half extents along x, y, z [m] (as in MuJoCo)."""
+
+    half_extents: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Ellipsoid:
+    """An ellipsoid centred on its frame's origin, semi-axes along x, y, z [m]."""
+
+    radii: tuple[float, float, float]
+
+
+Shape = Sphere | Capsule | Cylinder | Box | Ellipsoid | trimesh.Trimesh
+
+
+def _positive(values: Iterable[float], what: str) -> list[float]:
+    out = [float(v) for v in values]
+    if not all(math.isfinite(v) and v > 0 for v in out):
+        raise ConfigurationError(f"{what}: sizes must be finite and > 0 [m], got {out}")
+    return out
+
+
+def _mesh_geometry(
+    vertices: Array, faces: npt.NDArray[np.int64], convex: bool
+) -> fcl.CollisionGeometry:
+    v = np.ascontiguousarray(vertices, dtype=np.float64) * FCL_SCALE
+    f = np.ascontiguousarray(faces, dtype=np.int64)
+    if convex:
+        flat = np.hstack([np.full((len(f), 1), 3, dtype=np.int64), f]).ravel()
+        return fcl.Convex(v, len(f), flat)
+    model = fcl.BVHModel()
+    model.beginModel(len(v), len(f))
+    model.addSubModel(v, f)
+    model.endModel()
+    return model
+
+
+def fcl_geometry(shape: Shape) -> tuple[fcl.CollisionGeometry, bool]:
+    """The fcl geometry of a shape (in fcl's millimetres) and whether it is convex.
+
+    A trimesh mesh becomes an ``fcl.Convex`` if it is convex (penetration depth measured by
+    EPA), else a triangle BVH (penetration detected, not measured).
+    """
+    s = FCL_SCALE
+    if isinstance(shape, Sphere):
+        (r,) = _positive([shape.radius], "sphere")
+        return fcl.Sphere(r * s), True
+    if isinstance(shape, Capsule):
+        r, h = _positive([shape.radius, shape.half_length], "capsule")
+        return fcl.Capsule(r * s, 2 * h * s), True
+    if isinstance(shape, Cylinder):
+        r, h = _positive([shape.radius, shape.half_length], "cylinder")
+        return fcl.Cylinder(r * s, 2 * h * s), True
+    if isinstance(shape, Box):
+        x, y, z = _positive(shape.half_extents, "box")
+        return fcl.Box(2 * x * s, 2 * y * s, 2 * z * s), True
+    if isinstance(shape, Ellipsoid):
+        a, b, c = _positive(shape.radii, "ellipsoid")
+        return fcl.Ellipsoid(a * s, b * s, c * s), True
+    if isinstance(shape, trimesh.Trimesh):
+        if len(shape.faces) == 0:
+            raise ConfigurationError("mesh obstacle: the mesh has no faces")
+        convex = bool(shape.is_convex)
+        return _mesh_geometry(shape.vertices, shape.faces, convex), convex
+    raise ConfigurationError(
+        f"unknown shape {shape!r}; shapes are Sphere, Capsule, Cylinder, Box, Ellipsoid "
+        "(wbcf.collision) or a trimesh.Trimesh"
+    )
+
+
+@dataclass(frozen=True)
+class _PlaneBox(Box):
+    """A box standing in for a plane: its frame is the plane's, the box below it."""
+
+
+def shape_of_geom(model: mujoco.MjModel, geom: int) -> Shape:
+    """The shape of a MuJoCo geom in its own frame (a mesh becomes its convex hull, as in
+    MuJoCo's collisions; a plane, a box whose top face is the plane)."""
+    kind = int(model.geom_type[geom])
+    size = model.geom_size[geom]
+    T = mujoco.mjtGeom
+    if kind == T.mjGEOM_SPHERE:
+        return Sphere(float(size[0]))
+    if kind == T.mjGEOM_CAPSULE:
+        return Capsule(float(size[0]), float(size[1]))
+    if kind == T.mjGEOM_CYLINDER:
+        return Cylinder(float(size[0]), float(size[1]))
+    if kind == T.mjGEOM_BOX:
+        return Box((float(size[0]), float(size[1]), float(size[2])))
+    if kind == T.mjGEOM_ELLIPSOID:
+        return Ellipsoid((float(size[0]), float(size[1]), float(size[2])))
+    if kind == T.mjGEOM_MESH:
+        mesh = int(model.geom_dataid[geom])
+        start, count = int(model.mesh_vertadr[mesh]), int(model.mesh_vertnum[mesh])
+        vertices = np.array(model.mesh_vert[start : start + count], dtype=np.float64)
+        return trimesh.convex.convex_hull(vertices)
+    if kind == T.mjGEOM_PLANE:
+        x = float(size[0]) if size[0] > 0 else PLANE_EXTENT
+        y = float(size[1]) if size[1] > 0 else PLANE_EXTENT
+        return _PlaneBox((x, y, PLANE_THICKNESS / 2))
+    raise ConfigurationError(
+        f"geom {model.geom(geom).name!r}: type {mujoco.mjtGeom(kind).name} has no fcl shape"
+    )
+
+
+def _geom_offset(model: mujoco.MjModel, geom: int) -> pin.SE3:
+    """Placement of a geom in its body's frame (maps geom coordinates to body coordinates)."""
+    R = np.empty(9)
+    mujoco.mju_quat2Mat(R, model.geom_quat[geom])
+    offset = pin.SE3(R.reshape(3, 3), model.geom_pos[geom].copy())
+    if isinstance(shape_of_geom(model, geom), _PlaneBox):
+        offset = offset * pin.SE3(np.eye(3), np.array([0.0, 0.0, -PLANE_THICKNESS / 2]))
+    return offset
+
+
+def as_pose(pose: pin.SE3 | npt.ArrayLike | None, what: str) -> pin.SE3:
+    """A pin.SE3 from an SE3, a 4×4 homogeneous matrix, a position (3,) or None (identity)."""
+    if pose is None:
+        return pin.SE3.Identity()
+    if isinstance(pose, pin.SE3):
+        return pose.copy()
+    array = np.asarray(pose, dtype=np.float64)
+    if array.shape == (3,):
+        if not np.all(np.isfinite(array)):
+            raise ShapeError(f"{what}: non-finite position")
+        return pin.SE3(np.eye(3), array.copy())
+    if array.shape != (4, 4) or not np.all(np.isfinite(array)):
+        raise ShapeError(
+            f"{what}: expected a pin.SE3, a finite 4×4 matrix or a position (3,), got {pose!r}"
+        )
+    R = array[:3, :3]
+    if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+        raise ConfigurationError(f"{what}: the 3×3 block is not a rotation matrix")
+    return pin.SE3(R.copy(), array[:3, 3].copy())
+
+
+def _transform(T: pin.SE3) -> fcl.Transform:
+    return fcl.Transform(T.rotation, T.translation * FCL_SCALE)
+
+
+# ---------------------------------------------------------------------------------- records
+@dataclass
+class RobotGeom:
+    """A collision geom of the robot, attached to a pinocchio BODY frame.
+
+    Attributes:
+        name: MuJoCo geom name (``"<body>/geom<k>"`` for an unnamed geom).
+        body: MuJoCo (= pinocchio BODY frame) name of its body.
+        frame_id: pinocchio frame id of that body.
+        offset: placement of the geom in the body frame (geom to body).
+        shape: its shape in the geom frame.
+        weld: MuJoCo ``body_weldid`` of its body (0: welded to the world, never moves).
+        contype, conaffinity: MuJoCo's contact bitmasks.
+        pose: its placement in the world at the last :meth:`CollisionModel.place`.
+    """
+
+    name: str
+    body: str
+    frame_id: int
+    offset: pin.SE3
+    shape: Shape
+    weld: int
+    contype: int
+    conaffinity: int
+    geometry: fcl.CollisionGeometry = field(repr=False)
+    obj: fcl.CollisionObject = field(repr=False)
+    convex: bool = True
+    pose: pin.SE3 = field(default_factory=pin.SE3.Identity, repr=False)
+
+    @property
+    def moves(self) -> bool:
+        return self.weld != 0
+
+
+@dataclass
+class Obstacle:
+    """An obstacle: a shape at a pose, with the velocity and acceleration of its frame.
+
+    Attributes:
+        name: unique name.
+        shape: its shape in its own frame.
+        pose: placement of its frame in the world (maps obstacle coordinates to world).
+        velocity: [v; ω] of its frame, world frame: linear velocity of the origin [m/s],
+            angular velocity [rad/s].
+        acceleration: [a; α] likewise [m/s²; rad/s²] (classical).
+    """
+
+    name: str
+    shape: Shape
+    pose: pin.SE3
+    velocity: Array
+    acceleration: Array
+    geometry: fcl.CollisionGeometry = field(repr=False)
+    obj: fcl.CollisionObject = field(repr=False)
+    convex: bool = True
+    contype: int = _ALL_BITS
+    conaffinity: int = _ALL_BITS
+
+    @property
+    def moves(self) -> bool:
+        return bool(self.velocity.any() or self.acceleration.any())
+
+    def point_velocity(self, point: Array) -> Array:
+        """Velocity of the obstacle-fixed point at ``point`` (world) [m/s]."""
+        return self.velocity[:3] + _cross(self.velocity[3:], point - self.pose.translation)
+
+    def pose_after(self, h: float) -> pin.SE3:
+        """Placement after h [s] at the current velocity and acceleration."""
+        v, w = self.velocity[:3], self.velocity[3:]
+        a, alpha = self.acceleration[:3], self.acceleration[3:]
+        R = pin.exp3(w * h + 0.5 * h * h * alpha) @ self.pose.rotation
+        return pin.SE3(R, self.pose.translation + v * h + 0.5 * h * h * a)
+
+
+@dataclass(frozen=True)
+class Proximity:
+    """One pair within the influence distance, for one tick (world frame, metres).
+
+    Attributes:
+        kind: "obstacle" (robot geom a vs obstacle b) or "self" (robot geoms a and b).
+        a, b: names of the robot geom and of the obstacle (or second robot geom).
+        distance: signed distance d [m]; < 0: minus the penetration depth.
+        point_a, point_b: witness points on a and on b [m].
+        normal: unit vector from b to a along which d grows.
+        J: row of d̈ in q̈, nᵀ(J_pa − J_pb), shape (nv,).
+        drift: d̈ at q̈ = 0 [m/s²] (see :class:`CollisionModel`).
+        velocity: ḋ = nᵀ(v_pa − v_pb) [m/s].
+        penetrating: the geometries overlap (d ≤ 0).
+    """
+
+    kind: Literal["obstacle", "self"]
+    a: str
+    b: str
+    distance: float
+    point_a: Array
+    point_b: Array
+    normal: Array
+    J: Array
+    drift: float
+    velocity: float
+    penetrating: bool
+
+    @property
+    def pair(self) -> tuple[str, str]:
+        return (self.a, self.b)
+
+    @property
+    def label(self) -> str:
+        """``a–b``, for logs."""
+        return f"{self.a}–{self.b}"
+
+
+@dataclass
+class _Raw:
+    """A measured pair, before its rows are computed."""
+
+    distance: float
+    point_a: Array
+    point_b: Array
+    normal: Array | None
+
+
+#: (kind, robot geom index, obstacle name or robot geom index)
+_Key = tuple[str, int, int | str]
+
+
+def _cross(a: Array, b: Array) -> Array:
+    """a × b of two 3-vectors (np.cross costs ~10 µs on 3-vectors, this ~1 µs)."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
+# ---------------------------------------------------------------------------------- world
+class CollisionModel:
+    """The robot's collision geometry and its obstacles, measured once per tick with python-fcl.
+
+    Usually built with :meth:`from_description`. Constraints call :meth:`update` themselves
+    (it does nothing when the robot and the obstacles have not changed since the last call), so
+    in a control loop nothing else is needed; an obstacle moved with :meth:`set_obstacle_pose`
+    is measured again at the next :meth:`update`.
+
+    Args:
+        robot_geoms: the robot's collision geoms.
+        self_pairs: index pairs into ``robot_geoms`` checked for self-collision.
+        influence_distance: pairs farther apart than this are not handed on [m]; constraints
+            may raise it (:meth:`require_influence`).
+
+    Attributes:
+        obstacle_proximities: the robot-obstacle rows of the last :meth:`update`, sorted.
+        self_proximities: the self-collision rows of the last :meth:`update`, sorted.
+        horizon: default look-ahead of the drift [s].
+    """
+
+    def __init__(
+        self,
+        robot_geoms: Sequence[RobotGeom],
+        self_pairs: Iterable[tuple[int, int]],
+        influence_distance: float = 0.15,
+    ) -> None:
+        if not influence_distance > 0:
+            raise ConfigurationError(
+                f"influence_distance must be > 0 [m], got {influence_distance}"
+            )
+        self.robot_geoms: list[RobotGeom] = list(robot_geoms)
+        self.self_pairs: frozenset[tuple[int, int]] = frozenset(
+            (min(i, j), max(i, j)) for i, j in self_pairs if i != j
+        )
+        self.influence_distance = float(influence_distance)
+        self.horizon = 2e-3
+        self.obstacles: dict[str, Obstacle] = {}
+        self.obstacle_proximities: tuple[Proximity, ...] = ()
+        self.self_proximities: tuple[Proximity, ...] = ()
+        self._geom_index = {g.name: i for i, g in enumerate(self.robot_geoms)}
+        self._owner: dict[int, tuple[str, int | str]] = {
+            id(g.geometry): ("robot", i) for i, g in enumerate(self.robot_geoms)
+        }
+        self._robot_manager = fcl.DynamicAABBTreeCollisionManager()
+        self._robot_manager.registerObjects([g.obj for g in self.robot_geoms])
+        self._robot_manager.setup()
+        self._obstacle_manager = fcl.DynamicAABBTreeCollisionManager()
+        self._obstacle_manager.setup()
+        self._ahead: tuple[pin.Model, pin.Data] | None = None
+        self._stamp: tuple[int, int, int, float] | None = None
+        self._version = 0
+        self._normals: dict[_Key, Array] = {}
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_description(
+        cls,
+        description: Description,
+        *,
+        influence_distance: float = 0.15,
+        allowed: Iterable[tuple[str, str]] = (),
+        scene_obstacles: bool = True,
+        self_collision: bool = True,
+    ) -> CollisionModel:
+        """The collision world of a robot description (and, optionally, of its scene).
+
+        Robot geoms: every geom of ``description.robot_model`` (robot + tool) with a nonzero
+        ``contype`` or ``conaffinity``, attached to the pinocchio BODY frame of its body.
+        Self-collision pairs follow MuJoCo's own contact filter: compatible bitmasks, not on
+        the same rigid group of bodies nor on a parent-child pair of them (``body_weldid``),
+        not excluded by a ``<contact><exclude>`` of the model, and not in ``allowed``.
+
+        Args:
+            description: the robot description.
+            influence_distance: see the class [m].
+            allowed: pairs (geom or body name, geom or body name) never checked for
+                self-collision.
+            self_collision: check self-collision pairs (False: none, a world for obstacles
+                only, which :class:`~wbcf.constraints.SelfCollisionAvoidance` refuses).
+            scene_obstacles: make every collision geom of the scene (not of the robot) a
+                static obstacle named after the geom (a mocap body's geoms can then be moved
+                with :meth:`set_obstacle_pose`); a plane becomes a box whose top face is the
+                plane (:data:`PLANE_EXTENT`).
+        """
+        m = description.robot_model
+        pin_model = description.pin_model
+        geoms: list[RobotGeom] = []
+        for g in range(m.ngeom):
+            b = int(m.geom_bodyid[g])
+            if (m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0) or b == 0:
+                continue  # visual only, or scenery of the robot file's world body
+            body = m.body(b).name
+            if not pin_model.existFrame(body, pin.FrameType.BODY):
+                raise ConfigurationError(
+                    f"geom {m.geom(g).name!r}: body {body!r} is not a frame of pinocchio's model"
+                )
+            shape = shape_of_geom(m, g)
+            geometry, convex = fcl_geometry(shape)
+            geoms.append(
+                RobotGeom(
+                    name=m.geom(g).name or f"{body}/geom{g}",
+                    body=body,
+                    frame_id=int(pin_model.getFrameId(body, pin.FrameType.BODY)),
+                    offset=_geom_offset(m, g),
+                    shape=shape,
+                    weld=int(m.body_weldid[b]),
+                    contype=int(m.geom_contype[g]),
+                    conaffinity=int(m.geom_conaffinity[g]),
+                    geometry=geometry,
+                    obj=fcl.CollisionObject(geometry, fcl.Transform()),
+                    convex=convex,
+                )
+            )
+        pairs = _self_pairs(m, geoms, allowed) if self_collision else []
+        world = cls(geoms, pairs, influence_distance)
+        if scene_obstacles:
+            world._add_scene(description)
+        return world
+
+    def _add_scene(self, description: Description) -> None:
+        plant = description.compile_plant()
+        data = mujoco.MjData(plant)
+        mujoco.mj_kinematics(plant, data)
+        robot = description.robot_model
+        robot_bodies = {robot.body(i).name for i in range(1, robot.nbody)}
+        for g in range(plant.ngeom):
+            if plant.geom_contype[g] == 0 and plant.geom_conaffinity[g] == 0:
+                continue
+            body = plant.body(int(plant.geom_bodyid[g])).name
+            if body in robot_bodies:
+                continue
+            shape = shape_of_geom(plant, g)
+            pose = pin.SE3(data.geom_xmat[g].reshape(3, 3).copy(), data.geom_xpos[g].copy())
+            if isinstance(shape, _PlaneBox):
+                pose = pose * pin.SE3(np.eye(3), np.array([0.0, 0.0, -PLANE_THICKNESS / 2]))
+            obstacle = self.add_obstacle(
+                plant.geom(g).name or f"{body or 'world'}/geom{g}", shape, pose
+            )
+            obstacle.contype = int(plant.geom_contype[g])
+            obstacle.conaffinity = int(plant.geom_conaffinity[g])
+
+    # ------------------------------------------------------------------ obstacles
+    def add_obstacle(
+        self,
+        name: str,
+        shape: Shape,
+        pose: pin.SE3 | npt.ArrayLike | None = None,
+        velocity: npt.ArrayLike | None = None,
+    ) -> Obstacle:
+        """Add an obstacle.
+
+        Args:
+            name: unique name.
+            shape: a :class:`Sphere`, :class:`Capsule`, :class:`Cylinder`, :class:`Box`,
+                :class:`Ellipsoid` or a ``trimesh.Trimesh`` (vertices in the obstacle frame
+                [m]; a non-convex mesh's penetration is detected but not measured).
+            pose: placement of the obstacle frame in the world (pin.SE3, 4×4, or a position).
+            velocity: [v; ω] of the obstacle frame in the world [m/s; rad/s] (default 0).
+        """
+        if not isinstance(name, str) or not name:
+            raise ConfigurationError(f"obstacle name must be a non-empty string, got {name!r}")
+        if name in self.obstacles:
+            raise ConfigurationError(f"obstacle {name!r} exists already; use set_obstacle_pose")
+        geometry, convex = fcl_geometry(shape)
+        T = as_pose(pose, f"obstacle {name!r}: pose")
+        obstacle = Obstacle(
+            name=name,
+            shape=shape,
+            pose=T,
+            velocity=_twist(velocity, f"obstacle {name!r}: velocity"),
+            acceleration=np.zeros(6),
+            geometry=geometry,
+            obj=fcl.CollisionObject(geometry, _transform(T)),
+            convex=convex,
+        )
+        self.obstacles[name] = obstacle
+        self._owner[id(geometry)] = ("obstacle", name)
+        self._obstacle_manager.registerObject(obstacle.obj)
+        self._obstacle_manager.setup()
+        self._version += 1
+        return obstacle
+
+    def remove_obstacle(self, name: str) -> None:
+        """Remove an obstacle by name."""
+        obstacle = self.obstacle(name)
+        self._obstacle_manager.unregisterObject(obstacle.obj)
+        self._obstacle_manager.setup()
+        del self._owner[id(obstacle.geometry)]
+        del self.obstacles[name]
+        self._normals = {k: v for k, v in self._normals.items() if k[2] != name}
+        self._version += 1
+
+    def obstacle(self, name: str) -> Obstacle:
+        """An obstacle by name; raises ObstacleNotFound listing them."""
+        try:
+            return self.obstacles[name]
+        except KeyError:
+            raise ObstacleNotFound(name, self.obstacles, where="collision world") from None
+
+    def set_obstacle_pose(
+        self,
+        name: str,
+        pose: pin.SE3 | npt.ArrayLike,
+        velocity: npt.ArrayLike | None = None,
+        acceleration: npt.ArrayLike | None = None,
+    ) -> None:
+        """Move an obstacle (before this tick's :meth:`update`).
+
+        Args:
+            name: the obstacle.
+            pose: placement of its frame in the world (pin.SE3, 4×4, or a position (3,)).
+            velocity: [v; ω] of its frame in the world [m/s; rad/s], or v alone (3,); the
+                constraints read it in ḋ and d̈ (default 0: a static obstacle that was moved).
+            acceleration: [a; α] of its frame [m/s²; rad/s²], or a alone (default 0).
+        """
+        obstacle = self.obstacle(name)
+        obstacle.pose = as_pose(pose, f"obstacle {name!r}: pose")
+        obstacle.velocity = _twist(velocity, f"obstacle {name!r}: velocity")
+        obstacle.acceleration = _twist(acceleration, f"obstacle {name!r}: acceleration")
+        obstacle.obj.setTransform(_transform(obstacle.pose))
+        self._obstacle_manager.update(obstacle.obj)
+        self._version += 1
+
+    def require_influence(self, distance: float) -> None:
+        """Make the broad phase hand on every pair closer than ``distance`` [m] too."""
+        if not distance > 0:
+            raise ConfigurationError(f"influence distance must be > 0 [m], got {distance}")
+        if distance > self.influence_distance:
+            self.influence_distance = float(distance)
+            self._stamp = None
+
+    # ------------------------------------------------------------------ names
+    @property
+    def geom_names(self) -> list[str]:
+        """Names of the robot's collision geoms."""
+        return [g.name for g in self.robot_geoms]
+
+    def geom(self, name: str) -> RobotGeom:
+        """A robot collision geom by name; raises GeomNotFound listing them."""
+        index = self._geom_index.get(name)
+        if index is None:
+            raise GeomNotFound(name, self.geom_names, where="collision world")
+        return self.robot_geoms[index]
+
+    @property
+    def self_pair_names(self) -> list[tuple[str, str]]:
+        """The robot geom pairs checked for self-collision, by name."""
+        return sorted(
+            (self.robot_geoms[i].name, self.robot_geoms[j].name) for i, j in self.self_pairs
+        )
+
+    # ------------------------------------------------------------------ per tick
+    def place(self, robot: Robot) -> None:
+        """Put the robot geoms at the robot's current configuration (after robot.update)."""
+        oMf = robot.data.oMf
+        for g in self.robot_geoms:
+            g.pose = oMf[g.frame_id] * g.offset
+            g.obj.setTransform(_transform(g.pose))
+        self._robot_manager.update()
+
+    def update(self, robot: Robot, horizon: float | None = None, force: bool = False) -> None:
+        """Measure every pair within the influence distance at the robot's current state.
+
+        Call after ``robot.update`` (the constraints do it); does nothing when neither the
+        robot nor the obstacles changed since the last call, unless ``force``.
+        Fills :attr:`obstacle_proximities` and :attr:`self_proximities`.
+
+        Args:
+            robot: the robot, updated for this tick.
+            horizon: look-ahead h of the drift [s] (default :attr:`horizon`); the constraints
+                pass their control period.
+            force: measure even if nothing changed.
+        """
+        h = self.horizon if horizon is None else float(horizon)
+        if not h > 0:
+            raise ConfigurationError(f"horizon must be > 0 [s], got {h}")
+        stamp = (id(robot), robot.tick, self._version, h)
+        if stamp == self._stamp and not force:
+            return
+        self.place(robot)
+        found = self._broad_phase()
+        ahead = self._look_ahead(robot, list(found), h)
+        rows = [self._proximity(robot, key, raw, ahead[key], h) for key, raw in found.items()]
+        rows.sort(key=lambda p: (p.a, p.b))
+        self.obstacle_proximities = tuple(p for p in rows if p.kind == "obstacle")
+        self.self_proximities = tuple(p for p in rows if p.kind == "self")
+        self._stamp = stamp
+
+    def _broad_phase(self) -> dict[_Key, _Raw]:
+        """Every geom pair within the influence distance, through fcl's AABB trees.
+
+        The callback returns the influence distance as fcl's running minimum, so the trees
+        skip every pair of nodes whose bounding boxes are farther apart than that.
+        """
+        found: dict[_Key, _Raw] = {}
+        limit = self.influence_distance * FCL_SCALE
+
+        def visit(
+            o1: fcl.CollisionObject, o2: fcl.CollisionObject, _: object
+        ) -> tuple[bool, float]:
+            result = fcl.DistanceResult()  # also tells whose objects these are
+            d = fcl.distance(o1, o2, _UNSIGNED, result)
+            key = self._key(result.o1, result.o2)
+            if key is not None and d < limit:
+                if self._owner[id(result.o1)] != ("robot", key[1]):
+                    # measured the other way round: again robot geom (lower index) first, so
+                    # that every query of a pair gives the same numbers (GJK's ~1e-7 m)
+                    oa, ob, _ = self._objects(key)
+                    result = fcl.DistanceResult()
+                    d = fcl.distance(oa, ob, _UNSIGNED, result)
+                found[key] = self._measure(key, d, *result.nearest_points)
+            return False, limit
+
+        if self.obstacles:
+            self._robot_manager.distance(self._obstacle_manager, None, visit)
+        if self.self_pairs:
+            self._robot_manager.distance(None, visit)
+        return found
+
+    def _key(self, geometry1: object, geometry2: object) -> _Key | None:
+        """The key of a pair the world checks (robot geom first, lower index first), or None."""
+        first, second = self._owner.get(id(geometry1)), self._owner.get(id(geometry2))
+        if first is None or second is None or first[0] == second[0] == "obstacle":
+            return None
+        if first[0] == "obstacle":
+            first, second = second, first
+        i = int(first[1])
+        if second[0] == "obstacle":
+            name = str(second[1])
+            g, o = self.robot_geoms[i], self.obstacles[name]
+            if not g.moves or not (g.contype & o.conaffinity or o.contype & g.conaffinity):
+                return None
+            return ("obstacle", i, name)
+        j = int(second[1])
+        i, j = min(i, j), max(i, j)
+        return ("self", i, j) if (i, j) in self.self_pairs else None
+
+    def _objects(self, key: _Key) -> tuple[fcl.CollisionObject, fcl.CollisionObject, bool]:
+        """The fcl objects of a pair (robot geom first) and whether both are convex."""
+        a = self.robot_geoms[key[1]]
+        other = key[2]
+        b = self.obstacles[other] if isinstance(other, str) else self.robot_geoms[other]
+        return a.obj, b.obj, a.convex and b.convex
+
+    def _measure(self, key: _Key, d_scaled: float, pa: Array, pb: Array) -> _Raw:
+        """Distance, witness points and normal of a pair from its unsigned fcl distance
+        (``d_scaled`` < 0: overlapping), measured again signed when overlapping."""
+        s = FCL_SCALE
+        if d_scaled > TOUCH_DISTANCE * s:  # apart: the unsigned distance is exact
+            point_a, point_b = pa / s, pb / s
+            d = d_scaled / s
+            return _Raw(d, point_a, point_b, (point_a - point_b) / d)
+        if d_scaled >= 0.0:  # touching: witness points, no normal
+            return _Raw(d_scaled / s, pa / s, pb / s, None)
+        oa, ob, convex = self._objects(key)
+        if convex:  # EPA: depth and deepest points
+            result = fcl.DistanceResult()
+            d = min(fcl.distance(oa, ob, _SIGNED, result) / s, 0.0)
+            point_a, point_b = result.nearest_points[0] / s, result.nearest_points[1] / s
+            gap = point_a - point_b
+            if d < -TOUCH_DISTANCE and float(gap @ gap) > (0.5 * d) ** 2:
+                return _Raw(d, point_a, point_b, gap / d)
+            return _Raw(d, point_a, point_b, None)
+        result = fcl.CollisionResult()  # a non-convex mesh: a contact point, no direction
+        fcl.collide(oa, ob, _CONTACTS, result)
+        if result.contacts:
+            deepest = max(result.contacts, key=lambda c: c.penetration_depth)
+            point, d = np.asarray(deepest.pos) / s, -float(deepest.penetration_depth) / s
+        else:
+            point, d = self.robot_geoms[key[1]].pose.translation.copy(), 0.0
+        return _Raw(min(d, 0.0), point, point.copy(), None)
+
+    def _fallback_normal(self, key: _Key) -> Array:
+        """The last normal of the pair, else from b's centre to a's."""
+        kept = self._normals.get(key)
+        if kept is not None:
+            return kept
+        a = self.robot_geoms[key[1]].pose.translation
+        other = key[2]
+        b = (
+            self.obstacles[other].pose.translation
+            if isinstance(other, str)
+            else self.robot_geoms[other].pose.translation
+        )
+        direction = a - b
+        norm = float(np.linalg.norm(direction))
+        return direction / norm if norm > 0 else np.array([0.0, 0.0, 1.0])
+
+    def _look_ahead(self, robot: Robot, keys: list[_Key], h: float) -> dict[_Key, float]:
+        """Distance of each pair at q + q̇ h (q̈ = 0), obstacles moved by their motion [m]."""
+        if not keys:
+            return {}
+        if self._ahead is None or self._ahead[0] is not robot.model:
+            self._ahead = (robot.model, robot.model.createData())
+        model, data = self._ahead
+        pin.framesForwardKinematics(model, data, pin.integrate(model, robot.q, robot.v * h))
+        geoms = {k[1] for k in keys} | {k[2] for k in keys if isinstance(k[2], int)}
+        for index in geoms:
+            g = self.robot_geoms[index]
+            T = data.oMf[g.frame_id] * g.offset
+            g.obj.setTransform(_transform(T))
+        names = dict.fromkeys(k[2] for k in keys if isinstance(k[2], str))
+        moved = [self.obstacles[name] for name in names if self.obstacles[name].moves]
+        for o in moved:
+            o.obj.setTransform(_transform(o.pose_after(h)))
+        out = {}
+        for key in keys:
+            oa, ob, _ = self._objects(key)
+            result = fcl.DistanceResult()
+            d = fcl.distance(oa, ob, _UNSIGNED, result)
+            out[key] = self._measure(key, d, *result.nearest_points).distance
+        for index in geoms:
+            g = self.robot_geoms[index]
+            g.obj.setTransform(_transform(g.pose))
+        for o in moved:
+            o.obj.setTransform(_transform(o.pose))
+        return out
+
+    def _proximity(self, robot: Robot, key: _Key, raw: _Raw, ahead: float, h: float) -> Proximity:
+        """The row of a measured pair: J = nᵀ(J_pa − J_pb), ḋ, and the look-ahead drift."""
+        n = raw.normal if raw.normal is not None else self._fallback_normal(key)
+        n = n / float(np.linalg.norm(n))
+        self._normals[key] = n
+        a = self.robot_geoms[key[1]]
+        J = point_jacobian(robot, a.frame_id, raw.point_a, n)
+        other = key[2]
+        if isinstance(other, str):
+            name_b = other
+            velocity = float(J @ robot.v) - float(
+                n @ self.obstacles[other].point_velocity(raw.point_b)
+            )
+        else:
+            b = self.robot_geoms[other]
+            name_b = b.name
+            J = J - point_jacobian(robot, b.frame_id, raw.point_b, n)
+            velocity = float(J @ robot.v)
+        return Proximity(
+            kind="obstacle" if isinstance(other, str) else "self",
+            a=a.name,
+            b=name_b,
+            distance=float(raw.distance),
+            point_a=raw.point_a,
+            point_b=raw.point_b,
+            normal=n,
+            J=J,
+            drift=2.0 * (ahead - raw.distance - velocity * h) / (h * h),
+            velocity=velocity,
+            penetrating=raw.distance <= 0.0,
+        )
+
+    # ------------------------------------------------------------------ queries
+    def measure(self, robot: Robot) -> dict[tuple[str, str], float]:
+        """Distance [m] of every pair within the influence distance at the robot's state, by
+        (robot geom, obstacle or robot geom) name: the broad phase alone, without the rows
+        (for monitoring; it leaves :attr:`obstacle_proximities` as they were)."""
+        self.place(robot)
+        self._stamp = None
+        out = {}
+        for (_, i, other), raw in self._broad_phase().items():
+            b = other if isinstance(other, str) else self.robot_geoms[other].name
+            out[(self.robot_geoms[i].name, b)] = raw.distance
+        return out
+
+    def distance(self, a: str, b: str) -> tuple[float, Array, Array]:
+        """Signed distance [m] and witness points (world) between robot geom ``a`` and an
+        obstacle or robot geom ``b``, at the last placement (:meth:`place` or :meth:`update`),
+        whatever the influence distance and the pair filters."""
+        i = self._geom_index.get(a)
+        if i is None:
+            raise GeomNotFound(a, self.geom_names, where="collision world")
+        if b in self.obstacles:
+            key: _Key = ("obstacle", i, b)
+        elif b in self._geom_index:
+            key = ("self", i, self._geom_index[b])
+        else:
+            raise ObstacleNotFound(b, [*self.obstacles, *self.geom_names], where="collision world")
+        oa, ob, _ = self._objects(key)
+        result = fcl.DistanceResult()
+        d = fcl.distance(oa, ob, _UNSIGNED, result)
+        raw = self._measure(key, d, *result.nearest_points)
+        return raw.distance, raw.point_a, raw.point_b
+
+    def min_obstacle_distance(self, robot: Robot) -> float:
+        """Smallest robot-obstacle distance within the influence distance [m] (inf if none)."""
+        self.update(robot)
+        return min((p.distance for p in self.obstacle_proximities), default=math.inf)
+
+    def min_self_distance(self, robot: Robot) -> float:
+        """Smallest self-collision distance within the influence distance [m] (inf if none)."""
+        self.update(robot)
+        return min((p.distance for p in self.self_proximities), default=math.inf)
+
+    def __repr__(self) -> str:
+        return (
+            f"CollisionModel({len(self.robot_geoms)} robot geoms, {len(self.self_pairs)} "
+            f"self pairs, obstacles={list(self.obstacles)}, "
+            f"influence_distance={self.influence_distance})"
+        )
+
+
+# ---------------------------------------------------------------------------------- helpers
+def point_jacobian(robot: Robot, frame_id: int, point: Array, n: Array) -> Array:
+    """nᵀ J_p: the row along n of the world-aligned Jacobian of the point at ``point`` (world)
+    fixed to frame ``frame_id``: J_p = J_lin − [r]× J_ang, r from the frame origin to it."""
+    r = point - robot.data.oMf[frame_id].translation
+    J6 = robot.jacobian(frame_id)
+    return n @ J6[:3] + _cross(r, n) @ J6[3:]
+
+
+def point_acceleration(robot: Robot, frame_id: int, point: Array) -> Array:
+    """J̇_p q̇: classical acceleration at q̈ = 0 of the point at ``point`` fixed to frame
+    ``frame_id`` [m/s²]: a_o + α × r + ω × (ω × r), with a_o, α the frame's classical drift."""
+    r = point - robot.data.oMf[frame_id].translation
+    acc = robot.drift(frame_id)
+    w = robot.frame_velocity(frame_id)[3:]
+    return acc[:3] + _cross(acc[3:], r) + _cross(w, _cross(w, r))
+
+
+def _twist(value: npt.ArrayLike | None, what: str) -> Array:
+    if value is None:
+        return np.zeros(6)
+    array = np.asarray(value, dtype=np.float64).ravel()
+    if array.shape == (3,):
+        array = np.concatenate([array, np.zeros(3)])
+    if array.shape != (6,) or not np.all(np.isfinite(array)):
+        raise ShapeError(f"{what}: expected 3 or 6 finite numbers, got {value!r}")
+    return array
+
+
+def _self_pairs(
+    m: mujoco.MjModel, geoms: Sequence[RobotGeom], allowed: Iterable[tuple[str, str]]
+) -> list[tuple[int, int]]:
+    """Robot geom pairs MuJoCo would collide, minus the allowed ones (indices into geoms)."""
+    names = {g.name for g in geoms} | {g.body for g in geoms}
+    pairs_allowed: list[tuple[str, str]] = []
+    for pair in allowed:
+        if isinstance(pair, str) or len(pair) != 2 or not set(pair) <= names:
+            raise ConfigurationError(
+                f"allowed pair {pair!r}: expected two geom or body names among {sorted(names)}"
+            )
+        pairs_allowed.append((str(pair[0]), str(pair[1])))
+    signatures = [(int(s) >> 16, int(s) & 0xFFFF) for s in np.asarray(m.exclude_signature).ravel()]
+    excluded = {(min(a, b), max(a, b)) for a, b in signatures}
+    body_id = {m.body(i).name: i for i in range(m.nbody)}
+
+    def parent_weld(weld: int) -> int:
+        return int(m.body_weldid[m.body_parentid[weld]]) if weld else -1
+
+    pairs = []
+    for i, gi in enumerate(geoms):
+        for j in range(i + 1, len(geoms)):
+            gj = geoms[j]
+            if not (gi.contype & gj.conaffinity or gj.contype & gi.conaffinity):
+                continue
+            if (
+                gi.weld == gj.weld
+                or parent_weld(gi.weld) == gj.weld
+                or parent_weld(gj.weld) == gi.weld
+            ):
+                continue  # one rigid group, or parent and child: MuJoCo's filter
+            bi, bj = body_id[gi.body], body_id[gj.body]
+            if (min(bi, bj), max(bi, bj)) in excluded:
+                continue
+            keys_i, keys_j = {gi.name, gi.body}, {gj.name, gj.body}
+            if any(
+                (x in keys_i and y in keys_j) or (y in keys_i and x in keys_j)
+                for x, y in pairs_allowed
+            ):
+                continue
+            pairs.append((i, j))
+    return pairs
+
+
+__all__ = [
+    "FCL_SCALE",
+    "PLANE_EXTENT",
+    "TOUCH_DISTANCE",
+    "Box",
+    "Capsule",
+    "CollisionModel",
+    "Cylinder",
+    "Ellipsoid",
+    "GeomNotFound",
+    "Obstacle",
+    "ObstacleNotFound",
+    "Proximity",
+    "RobotGeom",
+    "Shape",
+    "Sphere",
+    "as_pose",
+    "fcl_geometry",
+    "point_acceleration",
+    "point_jacobian",
+    "shape_of_geom",
+]
