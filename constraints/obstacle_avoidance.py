@@ -76,6 +76,10 @@ class DistanceConstraint(Constraint):
         lock_cosine: null-space lock only: a row whose direction (in the inertia metric,
             J M⁻¹ Jᵀ) is closer than this cosine to a more urgent row's is merged into it, since
             two nearly parallel rows with different references ask for large accelerations.
+        potential_gain, potential_alpha, potential_damping: potential-field form only
+            (``PotentialFieldSolver``, 7.7-7.9): the repelling force along the normal,
+            F = K (e^{α (D − d)} − 1) − B ḋ ≥ 0 for d below the influence distance D, with
+            K [N], α [1/m] (default 3 / (D − d_t)) and B [N·s/m].
         name: the constraint's name.
     """
 
@@ -90,6 +94,9 @@ class DistanceConstraint(Constraint):
         max_speed: float | None = None,
         buffer: float = 2e-3,
         lock_cosine: float = 0.999,
+        potential_gain: float = 20.0,
+        potential_alpha: float | None = None,
+        potential_damping: float = 40.0,
         name: str,
     ) -> None:
         super().__init__(name=name)
@@ -114,6 +121,15 @@ class DistanceConstraint(Constraint):
         if not 0 < lock_cosine <= 1:
             raise ConfigurationError(f"{name}: lock_cosine must be in (0, 1], got {lock_cosine}")
         self.lock_cosine = float(lock_cosine)
+        if not (potential_gain >= 0 and potential_damping >= 0):
+            raise ConfigurationError(f"{name}: potential gain and damping must be ≥ 0")
+        self.potential_gain = float(potential_gain)
+        self.potential_alpha = (
+            3.0 / (self.influence_distance - self.target_distance)
+            if potential_alpha is None
+            else float(potential_alpha)
+        )
+        self.potential_damping = float(potential_damping)
         world.require_influence(self.influence_distance)
 
     @property
@@ -148,6 +164,16 @@ class DistanceConstraint(Constraint):
         rows = self.proximities(robot, dt)
         if not rows:
             return ConstraintTerms(name=self.name)
+        if form == "potentials":  # (7.7-7.9): F = K (e^{α (D − d)} − 1) − B ḋ along n, ≥ 0
+            d = np.array([p.distance for p in rows])
+            d_dot = np.array([p.velocity for p in rows])
+            push = self.potential_gain * np.expm1(
+                self.potential_alpha * (self.influence_distance - d)
+            )
+            F = np.maximum(push - self.potential_damping * d_dot, 0.0)
+            return ConstraintTerms(
+                name=self.name, potential_J=np.array([p.J for p in rows]), potential_force=F
+            )
         acc = self.references(rows)
         if form == "locks":
             return ConstraintTerms(name=self.name, locks=self._lock(robot, rows, acc))
@@ -224,7 +250,8 @@ class ObstacleAvoidance(DistanceConstraint):
         safety_distance: d_safe [m].
         influence_distance: [m].
         obstacles: names of the obstacles to avoid (default: every obstacle of the world).
-        kp, kv, max_speed, buffer, lock_cosine, name: see :class:`DistanceConstraint`.
+        kp, kv, max_speed, buffer, lock_cosine, potential_gain, potential_alpha,
+        potential_damping, name: see :class:`DistanceConstraint`.
     """
 
     def __init__(
@@ -239,6 +266,9 @@ class ObstacleAvoidance(DistanceConstraint):
         max_speed: float | None = None,
         buffer: float = 2e-3,
         lock_cosine: float = 0.999,
+        potential_gain: float = 20.0,
+        potential_alpha: float | None = None,
+        potential_damping: float = 40.0,
         name: str | None = None,
     ) -> None:
         super().__init__(
@@ -250,6 +280,9 @@ class ObstacleAvoidance(DistanceConstraint):
             max_speed=max_speed,
             buffer=buffer,
             lock_cosine=lock_cosine,
+            potential_gain=potential_gain,
+            potential_alpha=potential_alpha,
+            potential_damping=potential_damping,
             name=name or "obstacle_avoidance",
         )
         if obstacles is not None:
