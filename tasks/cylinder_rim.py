@@ -257,15 +257,7 @@ class CylinderRimTask(Task):
         acc_ref[3:5] = pd_reference(error[3:5], velocity[3:5], self.angular_gains)
         if self.resolve_rim:
             acc_ref[5:] = pd_reference(error[5:], velocity[5:], self.angular_gains)
-        return TaskTerms(
-            name=self.name,
-            J=J,
-            drift=drift,
-            acc_ref=acc_ref,
-            error=error,
-            velocity=velocity,
-            weight=self._weights,
-        )
+        return self.terms(J, drift, acc_ref, error, velocity)
 
     def describe(self) -> str:
         return f"{type(self).__name__}({self.name!r}, radius={self.radius:g})"

@@ -238,15 +238,7 @@ class FrameTask(Task):
                     None if fv is None else fv[group],
                     None if fa is None else fa[group],
                 )
-        return TaskTerms(
-            name=self.name,
-            J=J,
-            drift=drift,
-            acc_ref=acc_ref,
-            error=error,
-            velocity=velocity,
-            weight=self._weights,
-        )
+        return self.terms(J, drift, acc_ref, error, velocity)
 
     def describe(self) -> str:
         axes = "" if self.axes == self.default_axes else f", axes={''.join(self.axes)}"

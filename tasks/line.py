@@ -121,15 +121,7 @@ class PointOnLineTask(_LineTask):
         J = B @ Jv
         error = B @ (self.point - x)
         velocity = J @ robot.v
-        return TaskTerms(
-            name=self.name,
-            J=J,
-            drift=B @ a,
-            acc_ref=pd_reference(error, velocity, self.gains),
-            error=error,
-            velocity=velocity,
-            weight=self._weights,
-        )
+        return self.terms(J, B @ a, pd_reference(error, velocity, self.gains), error, velocity)
 
     def describe(self) -> str:
         return f"{type(self).__name__}({self.name!r}, kp={self.gains.kp:g})"
@@ -209,15 +201,7 @@ class LineVelocityTask(_LineTask):
         else:
             error = np.array([self.length - float(u @ (x - self.point))])
             acc_ref = pd_reference(error, velocity, self.gains)
-        return TaskTerms(
-            name=self.name,
-            J=J,
-            drift=np.array([u @ a]),
-            acc_ref=acc_ref,
-            error=error,
-            velocity=velocity,
-            weight=self._weights,
-        )
+        return self.terms(J, np.array([u @ a]), acc_ref, error, velocity)
 
     def describe(self) -> str:
         end = "" if self.length is None else f", length={self.length:g}"

@@ -330,15 +330,7 @@ class PlaneAlignmentTask(Task):
             acc_ref = pd_reference(error, velocity, self.gains)
         else:
             acc_ref = -float(self.gains.kd) * velocity  # type: ignore[arg-type]
-        return TaskTerms(
-            name=self.name,
-            J=J,
-            drift=B @ robot.drift(fid)[3:],
-            acc_ref=acc_ref,
-            error=error,
-            velocity=velocity,
-            weight=self._weights,
-        )
+        return self.terms(J, B @ robot.drift(fid)[3:], acc_ref, error, velocity)
 
     def describe(self) -> str:
         return f"{type(self).__name__}({self.name!r}, tool_axis={self.tool_axis!r})"

@@ -109,15 +109,7 @@ class CoincidentPointTask(Task):
             self.target = np.array(x)
         error = self.target - x
         velocity = J @ robot.v
-        return TaskTerms(
-            name=self.name,
-            J=J,
-            drift=drift,
-            acc_ref=pd_reference(error, velocity, self.gains),
-            error=error,
-            velocity=velocity,
-            weight=self._weights,
-        )
+        return self.terms(J, drift, pd_reference(error, velocity, self.gains), error, velocity)
 
     def describe(self) -> str:
         return f"{type(self).__name__}({self.name!r}, kp={self.gains.kp:g})"

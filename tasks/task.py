@@ -148,6 +148,20 @@ class Task(abc.ABC):
     def bind(self, robot: Robot) -> None:  # noqa: B027 - optional hook
         """Resolve names against a robot (called once when a stack meets a robot)."""
 
+    def terms(
+        self, J: Array, drift: Array, acc_ref: Array, error: Array, velocity: Array
+    ) -> TaskTerms:
+        """The task's TaskTerms, with its name and its per-row weights (``self._weights``)."""
+        return TaskTerms(
+            name=self.name,
+            J=J,
+            drift=drift,
+            acc_ref=acc_ref,
+            error=error,
+            velocity=velocity,
+            weight=self._weights,  # type: ignore[attr-defined]
+        )
+
     def describe(self) -> str:
         """One line for the stack's repr."""
         return f"{type(self).__name__}({self.name!r})"
