@@ -21,8 +21,8 @@ TOLERANCE = 1e-8
 N_SAMPLES = 100
 
 ROBOTS = ["tx90", "iiwa14"]
-TOOLS = ["peg", "probe", "eraser"]
-TOOL_LENGTHS = {"peg": 0.08, "probe": 0.12, "eraser": 0.03}  # attachment to tip [m]
+TOOLS = ["peg", "probe", "eraser", "peg_12"]
+TOOL_LENGTHS = {"peg": 0.08, "probe": 0.12, "eraser": 0.03, "peg_12": 0.08}  # attachment to tip [m]
 
 IIWA14_DATASHEET = {
     "q_max_deg": [170, 120, 170, 120, 170, 120, 175],

@@ -1,0 +1,687 @@
+"""Peg-in-hole with a spiral search, in MuJoCo (dissertation §8.6.4): the reference Python.
+
+A round peg goes into a chamfer-free hole of a task board (NIST sizes: 16 mm in 16.5 mm,
+12 mm in 12.2 mm) whose true position is offset from the nominal one by up to 10 mm, unknown
+to the controller. The phases are a small state machine over two stacks (one Controller each):
+
+1. ``approach`` — hybrid force/motion (:class:`~wbcf.tasks.ContactForceTask`): force control
+   along world z toward a 5 N push, pose held on the other axes above the nominal hole. Ends
+   when the wrist sensor reads the push for a dwell time; the tip height then is the measured
+   surface.
+2. ``search`` — same stack; the pose target of x, y runs along an Archimedean spiral around the
+   nominal hole (pitch = the diametral clearance, constant tangential speed) while z keeps the
+   5 N push. Ends when the tip starts to fall, ``drop_start`` below the measured surface (to
+   ``confirm``), or at the spiral's last turn (failed).
+   ``confirm`` — same stack, x, y held where the tip started to fall: the hole is found when
+   the tip is ``drop`` below the surface for ``drop_dwell`` (to ``insert``); if it comes back
+   up, or does not fall that far within ``confirm_timeout``, back to ``search``, which
+   resumes the spiral where it stopped.
+3. ``insert`` — a pose task (:class:`~wbcf.tasks.PoseTask`): x, y held where the hole was
+   found, z down to the insertion depth at a bounded speed. Ends at the depth (done), or on a
+   timeout or an excessive force (failed).
+
+Each phase reads only the plant's joint state and its wrist wrench
+(``plant.wrench(gravity_compensated=True)``); the board's ground truth (site ``hole``) is read
+only to score the result. Run the campaign with::
+
+    python -m wbcf.apps.peg_in_hole --seeds 20
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any
+
+import mujoco
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+import wbcf
+from wbcf.apps.peg_board import NOMINAL_HOLE_XY, SURFACE_HEIGHT, peg_board_xml
+from wbcf.constraints import JointLimits, TorqueLimits
+from wbcf.errors import ConfigurationError
+from wbcf.loop import Log
+from wbcf.tasks import ContactForceTask, PoseTask, PostureTask
+
+Array = npt.NDArray[np.float64]
+
+#: TX90 start: flange pointing down, peg tip at (0.640, 0.050, 0.494), 4 mm above the board.
+Q0 = np.array([0.0, 0.5, 1.5, 0.0, np.pi - 2.0, 0.0])
+#: Tool tip pointing down: tool axes to world (x flipped, z down).
+TOOL_DOWN = np.diag([-1.0, 1.0, -1.0])
+
+
+@dataclass(frozen=True)
+class PegSize:
+    """A peg and its hole: diameters [m] and the tool description."""
+
+    peg_diameter: float
+    hole_diameter: float
+    tool: str
+
+    @property
+    def clearance(self) -> float:
+        """Diametral clearance [m]."""
+        return self.hole_diameter - self.peg_diameter
+
+
+#: The NIST task-board pairs.
+SIZES = {
+    "16": PegSize(0.016, 0.0165, "peg"),
+    "12": PegSize(0.012, 0.0122, "peg_12"),
+}
+
+
+@dataclass(frozen=True)
+class PegInHoleConfig:
+    """Parameters of the application (SI units).
+
+    Attributes:
+        contact_force: push on the surface during approach and search [N].
+        contact_threshold: push that counts as contact [N]; contact_dwell: held this long [s].
+        search_speed: tangential speed along the spiral [m/s].
+        search_pitch: radial distance between turns [m]; None: the diametral clearance.
+        search_radius: last radius of the spiral [m].
+        search_max_rate: bound on the spiral's angular rate near its centre [rad/s].
+        drop: tip below the measured surface that counts as the hole [m];
+        drop_dwell: held this long [s]; drop_start: tip below the surface that stops the
+        spiral to confirm [m]; confirm_timeout: time to reach ``drop`` before resuming the
+        search [s].
+        insert_depth: depth to insert to, below the measured surface [m];
+        insert_speed: insertion speed [m/s]; insert_timeout [s]; insert_force_limit: push
+        that aborts the insertion (jammed) [N].
+        kp_search: stiffness of the contact task's pose axes [1/s²]; kp_force, ki_force,
+        force_damping, integral_limit: its force law (ContactForceTask); approach_damping:
+        its force_damping during the approach (sets the approach speed, ≈ 5 mm/s).
+        kp_insert: stiffness of the insertion pose task [1/s²].
+        offset_radius: the hole's true position is uniform in a disk of this radius around the
+        nominal one [m].
+        control_dt, physics_dt: control period and physics step [s].
+        settle: time held after reaching the depth, before scoring [s].
+    """
+
+    contact_force: float = 5.0
+    contact_threshold: float = 4.5
+    contact_dwell: float = 0.1
+    search_speed: float = 0.020
+    search_pitch: float | None = None
+    search_radius: float = 0.015
+    search_max_rate: float = 4 * math.pi
+    drop: float = 0.0004
+    drop_dwell: float = 0.2
+    drop_start: float = 0.00005
+    confirm_timeout: float = 0.5
+    insert_depth: float = 0.020
+    insert_speed: float = 0.010
+    insert_timeout: float = 5.0
+    insert_force_limit: float = 30.0
+    kp_search: float = 2500.0
+    kp_force: float = 0.5
+    ki_force: float = 20.0
+    force_damping: float = 50.0
+    approach_damping: float = 150.0
+    integral_limit: float = 2.0
+    kp_insert: float = 400.0
+    sensor_cutoff: float | None = 50.0
+    offset_radius: float = 0.010
+    control_dt: float = 0.002
+    physics_dt: float = 0.001
+    settle: float = 0.3
+
+
+@dataclass
+class PegInHoleResult:
+    """Outcome and measurements of one run (lengths [m], times [s], forces [N]).
+
+    ``depth``, ``lateral`` and ``tilt`` [rad] are measured on the plant against the true hole
+    axis at the end; ``force_rms_error`` is the RMS of (push − contact_force) during the search
+    on the surface (up to the final drop into the hole), from the wrist sensor as the
+    controller read it (``sensor_cutoff`` low-pass); ``contact_rms_error`` the same from MuJoCo's
+    own contact forces each tick, ``contact_rms_error_10ms`` of their 10 ms means;
+    ``penetration`` the deepest contact penetration MuJoCo reported (any phase: the largest is
+    the peg's impact on the hole's wall as it falls in), ``penetration_surface`` the deepest
+    while searching on the surface.
+    """
+
+    size: str
+    solver: str
+    seed: int
+    hole_offset: tuple[float, float]
+    outcome: str = "running"
+    phase_times: dict[str, float] = field(default_factory=dict)
+    search_time: float = math.nan
+    false_alarms: int = 0
+    surface: float = math.nan
+    found_xy: tuple[float, float] = (math.nan, math.nan)
+    depth: float = math.nan
+    lateral: float = math.nan
+    tilt: float = math.nan
+    force_mean: float = math.nan
+    force_rms_error: float = math.nan
+    force_peak_error: float = math.nan
+    contact_rms_error: float = math.nan
+    contact_rms_error_10ms: float = math.nan
+    insert_force_max: float = math.nan
+    penetration: float = 0.0
+    penetration_surface: float = 0.0
+    sim_time: float = 0.0
+    wall_time: float = 0.0
+    solver_ok: bool = True
+
+    @property
+    def inserted(self) -> bool:
+        """≥ 20 mm deep, < 1 mm from the hole axis, < 5° tilt."""
+        return (
+            self.outcome == "done"
+            and self.depth >= 0.020 - 1e-6
+            and self.lateral < 0.001
+            and self.tilt < math.radians(5.0)
+        )
+
+
+def hole_offset(seed: int, radius: float = 0.010) -> Array:
+    """The hole's true offset from nominal for a seed: uniform in a disk of ``radius`` [m]."""
+    rng = np.random.default_rng(seed)
+    r = radius * math.sqrt(rng.uniform())
+    phi = rng.uniform(0.0, 2 * math.pi)
+    return np.array([r * math.cos(phi), r * math.sin(phi)])
+
+
+class Spiral:
+    """Archimedean spiral r = b θ (b = pitch / 2π) run at a constant tangential speed.
+
+    The angular rate is v / √(r² + b²) (arc length per radian), bounded near the centre.
+
+    Args:
+        center: (x, y) of the centre in the world frame [m].
+        pitch: radial distance between turns [m].
+        speed: tangential speed [m/s].
+        max_rate: bound on the angular rate [rad/s].
+    """
+
+    def __init__(self, center: npt.ArrayLike, pitch: float, speed: float, max_rate: float) -> None:
+        if not (pitch > 0 and speed > 0 and max_rate > 0):
+            raise ConfigurationError(
+                f"spiral pitch, speed and max_rate must be > 0, got {pitch}, {speed}, {max_rate}"
+            )
+        self.center = np.asarray(center, dtype=np.float64)
+        self.b = pitch / (2 * math.pi)
+        self.speed, self.max_rate = speed, max_rate
+        self.theta = 0.0
+
+    @property
+    def radius(self) -> float:
+        return self.b * self.theta
+
+    def rate(self) -> float:
+        """Angular rate at the current angle [rad/s]."""
+        return min(self.max_rate, self.speed / math.hypot(self.b * self.theta, self.b))
+
+    def advance(self, dt: float) -> None:
+        """Move along the spiral for dt [s] (midpoint rule)."""
+        half = self.theta + 0.5 * dt * self.rate()
+        self.theta += dt * min(self.max_rate, self.speed / math.hypot(self.b * half, self.b))
+
+    def point(self) -> tuple[Array, Array, Array]:
+        """Position [m], velocity [m/s] and acceleration [m/s²] in the world x, y."""
+        t, b = self.theta, self.b
+        c, s = math.cos(t), math.sin(t)
+        w = self.rate()
+        position = self.center + b * t * np.array([c, s])
+        d1 = b * np.array([c - t * s, s + t * c])
+        d2 = b * np.array([-2 * s - t * c, 2 * c - t * s])
+        return position, d1 * w, d2 * w * w
+
+
+def _contact_force_z(data: mujoco.MjData) -> float:
+    """Vertical part of MuJoCo's normal contact forces, summed (elliptic cones) [N]."""
+    n = data.ncon
+    if not n:
+        return 0.0
+    address = data.contact.efc_address[:n]
+    normal_z = np.abs(data.contact.frame[:n, 2])
+    valid = address >= 0
+    return float(data.efc_force[address[valid]] @ normal_z[valid])
+
+
+def _applied_force_z(robot: wbcf.Robot) -> float:
+    """Force the robot applies on the environment along world z, from the wrist sensor [N]."""
+    if robot.wrench is None:
+        return 0.0
+    return float(-(robot.rotation(robot.sensor_frame) @ robot.wrench[:3])[2])
+
+
+class PegInHole:
+    """One peg-in-hole run: the scene, the two stacks and the phase machine.
+
+    Args:
+        size: "16" (16 mm peg, 16.5 mm hole) or "12" (12 mm, 12.2 mm), or a PegSize.
+        solver: "nullspace" or "hqp".
+        seed: seed of the hole's offset from nominal.
+        config: the application parameters.
+    """
+
+    def __init__(
+        self,
+        size: str | PegSize = "16",
+        solver: str = "nullspace",
+        seed: int = 0,
+        config: PegInHoleConfig | None = None,
+    ) -> None:
+        if isinstance(size, str):
+            if size not in SIZES:
+                raise ConfigurationError(f"unknown size {size!r}; sizes are: {sorted(SIZES)}")
+            self.size_name, self.size = size, SIZES[size]
+        else:
+            self.size_name, self.size = f"{size.peg_diameter * 1e3:g}", size
+        self.config = cfg = config or PegInHoleConfig()
+        self.nominal = np.array(NOMINAL_HOLE_XY)
+        self.offset = hole_offset(seed, cfg.offset_radius)
+        self.scene = peg_board_xml(
+            self.size.hole_diameter, self.nominal + self.offset, SURFACE_HEIGHT
+        )
+        self.description = wbcf.Description("tx90", tool=self.size.tool, scene=self.scene)
+        self.robot = wbcf.Robot(self.description)
+        self.plant = wbcf.MujocoPlant(
+            self.description, control_dt=cfg.control_dt, physics_dt=cfg.physics_dt
+        )
+        self.result = PegInHoleResult(
+            self.size_name, solver, seed, (float(self.offset[0]), float(self.offset[1]))
+        )
+        self.plant.reset(Q0)
+        self.robot.update(Q0, np.zeros(6))
+        start = pin.SE3(TOOL_DOWN, np.array([*self.nominal, self.robot.position("tool/tip")[2]]))
+        safety = [JointLimits(), TorqueLimits()]
+        self.contact = ContactForceTask(
+            "tool/tip",
+            start,
+            force_axes=("z",),
+            force=(-cfg.contact_force,),
+            kp_force=cfg.kp_force,
+            ki_force=cfg.ki_force,
+            force_damping=cfg.approach_damping,
+            integral_limit=cfg.integral_limit,
+            dt=cfg.control_dt,
+            kp=cfg.kp_search,
+        )
+        self.insert = PoseTask(
+            "tool/tip", start, kp=cfg.kp_insert, max_linear_speed=cfg.insert_speed
+        )
+        posture = PostureTask(Q0)
+        self.controllers = {
+            "contact": wbcf.Controller(
+                self.robot, wbcf.Stack(safety, self.contact, posture), solver, cfg.control_dt
+            ),
+            "insert": wbcf.Controller(
+                self.robot,
+                wbcf.Stack([JointLimits(), TorqueLimits()], self.insert, PostureTask(Q0)),
+                solver,
+                cfg.control_dt,
+            ),
+        }
+        pitch = self.size.clearance if cfg.search_pitch is None else cfg.search_pitch
+        self.spiral = Spiral(self.nominal, pitch, cfg.search_speed, cfg.search_max_rate)
+        self.phase = "approach"
+        self.phase_start = 0.0
+        self.search_start = math.nan
+        self.since: float | None = None  # start of the current condition's dwell
+        self.log = Log(joint_names=list(self.plant.joint_names))
+        self.phase_log: list[str] = []
+        self.push: list[float] = []  # force applied along −z [N], per tick
+        self.tip: list[Array] = []
+        self.penetration: list[float] = []  # deepest contact penetration per tick [m]
+        self.contact_force: list[float] = []  # MuJoCo's contact force along z per tick [N]
+
+    # ------------------------------------------------------------------ phases
+    def _held(self, condition: bool, t: float, dwell: float) -> bool:
+        """Whether ``condition`` has held for ``dwell`` seconds up to time t."""
+        if not condition:
+            self.since = None
+            return False
+        if self.since is None:
+            self.since = t
+        return t - self.since >= dwell - 1e-9
+
+    def _enter(self, phase: str, t: float) -> None:
+        times = self.result.phase_times
+        times[self.phase] = times.get(self.phase, 0.0) + t - self.phase_start
+        self.phase, self.phase_start, self.since = phase, t, None
+
+    def _hold(self, xy: npt.ArrayLike) -> None:
+        """Pose target of the contact task: tool down at (x, y), no feed-forward motion."""
+        target = self.contact.target
+        assert target is not None
+        x, y = np.asarray(xy, dtype=np.float64)[:2]
+        self.contact.set_target(pin.SE3(TOOL_DOWN, np.array([x, y, target.translation[2]])))
+        self.contact.set_target_motion(None, None)
+
+    def _update_phase(self, t: float) -> None:
+        """Phase transitions and targets, from the state the robot was updated with."""
+        cfg, robot = self.config, self.robot
+        tip = robot.position("tool/tip")
+        push = -_applied_force_z(robot)
+        if self.phase == "approach":
+            if self._held(push >= cfg.contact_threshold, t, cfg.contact_dwell):
+                self.result.surface = float(tip[2])
+                self.contact.force_damping = cfg.force_damping
+                self.search_start = t
+                self._enter("search", t)
+        elif self.phase == "search":
+            if self.result.surface - tip[2] >= cfg.drop_start:
+                self._hold(tip)  # stop the spiral where the tip fell in
+                self._enter("confirm", t)
+                return
+            if self.spiral.radius >= cfg.search_radius:
+                self.result.outcome = "not found"
+                self._enter("failed", t)
+                return
+            self.spiral.advance(cfg.control_dt)
+            p, v, a = self.spiral.point()
+            self._hold(p)
+            self.contact.set_target_motion(
+                np.array([v[0], v[1], 0, 0, 0, 0]), np.array([a[0], a[1], 0, 0, 0, 0])
+            )
+        elif self.phase == "confirm":
+            drop = self.result.surface - tip[2]
+            if self._held(drop >= cfg.drop, t, cfg.drop_dwell):
+                self.result.found_xy = (float(tip[0]), float(tip[1]))
+                self.result.search_time = t - self.search_start
+                z = self.result.surface - cfg.insert_depth - 0.001
+                self.insert.set_target(pin.SE3(TOOL_DOWN, np.array([tip[0], tip[1], z])))
+                self._enter("insert", t)
+            elif drop < cfg.drop_start or (
+                self.since is None and t - self.phase_start >= cfg.confirm_timeout
+            ):
+                self.result.false_alarms += 1
+                self._enter("search", t)  # a false alarm: resume the spiral where it stopped
+        elif self.phase == "insert":
+            depth = self.result.surface - tip[2]
+            if depth >= cfg.insert_depth:
+                self._enter("settle", t)
+            elif t - self.phase_start > cfg.insert_timeout or push > cfg.insert_force_limit:
+                self.result.outcome = "jammed"
+                self._enter("failed", t)
+        elif self.phase == "settle" and t - self.phase_start >= cfg.settle:
+            self.result.outcome = "done"
+            self._enter("done", t)
+
+    def controller(self) -> wbcf.Controller:
+        return self.controllers["insert" if self.phase in ("insert", "settle") else "contact"]
+
+    # ------------------------------------------------------------------ loop
+    def run(self, max_time: float | None = None) -> PegInHoleResult:
+        """Run the phases to the end (done or failed) or ``max_time`` [s] of simulated time."""
+        cfg = self.config
+        if max_time is None:
+            search = math.pi * cfg.search_radius**2 / (self.spiral.b * 2 * math.pi)
+            max_time = 3.0 + search / cfg.search_speed + cfg.insert_timeout + cfg.settle + 2.0
+        plant, robot = self.plant, self.robot
+        wall = time.perf_counter()
+        state = plant.state()
+        ok = True
+        alpha = (
+            None
+            if cfg.sensor_cutoff is None
+            else cfg.control_dt / (cfg.control_dt + 1 / (2 * math.pi * cfg.sensor_cutoff))
+        )
+        filtered: Array | None = None
+        while state.t < max_time and self.phase not in ("done", "failed"):
+            wrench = plant.wrench(gravity_compensated=True)
+            if alpha is not None:  # the F/T sensor's low-pass filter (first order)
+                filtered = wrench if filtered is None else filtered + alpha * (wrench - filtered)
+                wrench = filtered
+            controller = self.controller()
+            command = controller.step(state.q, state.v, wrench)
+            self.phase_log.append(self.phase)
+            self.push.append(-_applied_force_z(robot))
+            self.tip.append(robot.position("tool/tip"))
+            before = state
+            state = plant.step(command.tau)
+            self.log.append(before.t, before.q, before.v, command, plant.tau_applied, wrench)
+            ok &= command.status.ok
+            d = plant.data
+            self.penetration.append(float(-d.contact.dist[: d.ncon].min()) if d.ncon else 0.0)
+            self.contact_force.append(_contact_force_z(d))
+            self._update_phase(state.t)  # robot holds the state of `before`: one tick late
+        res = self.result
+        if self.phase not in ("done", "failed"):
+            res.outcome = "timeout"
+        res.sim_time = state.t
+        res.wall_time = time.perf_counter() - wall
+        res.penetration = max(self.penetration, default=0.0)
+        res.solver_ok = ok
+        self._score()
+        return res
+
+    def _score(self) -> None:
+        """Depth, lateral error and tilt against the true hole axis; search force statistics."""
+        res, plant = self.result, self.plant
+        plant.forward()
+        m, d = plant.model, plant.data
+        hole = d.site_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "hole")]
+        tip_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "tool/tip")
+        tip = d.site_xpos[tip_site]
+        axis = d.site_xmat[tip_site].reshape(3, 3)[:, 2]
+        res.depth = float(hole[2] - tip[2])
+        res.lateral = float(np.linalg.norm(tip[:2] - hole[:2]))
+        res.tilt = float(math.acos(min(1.0, -axis[2])))
+        phases = np.asarray(self.phase_log)
+        # the search on the surface: up to the final fall into the hole (when found), the last
+        # tick the tip was less than 10 µm below the surface; earlier near misses and false
+        # alarms stay in
+        searching = (phases == "search") | (phases == "confirm")
+        if res.outcome in ("done", "jammed") and searching.any():
+            drop = res.surface - np.asarray(self.tip)[:, 2]
+            on_surface = np.flatnonzero(searching & (drop < 0.01e-3))
+            if on_surface.size:
+                searching[on_surface[-1] + 1 :] = False
+        push = np.asarray(self.push)[searching]
+        if push.size:
+            res.penetration_surface = float(np.asarray(self.penetration)[searching].max())
+            error = push - self.config.contact_force
+            res.force_mean = float(push.mean())
+            res.force_rms_error = float(np.sqrt(np.mean(error**2)))
+            res.force_peak_error = float(np.abs(error).max())
+            truth = np.asarray(self.contact_force)[searching] - self.config.contact_force
+            res.contact_rms_error = float(np.sqrt(np.mean(truth**2)))
+            window = max(1, round(0.010 / self.config.control_dt))
+            if truth.size >= window:
+                mean = np.convolve(truth, np.ones(window) / window, mode="valid")
+                res.contact_rms_error_10ms = float(np.sqrt(np.mean(mean**2)))
+        inserting = phases == "insert"
+        if inserting.any():
+            res.insert_force_max = float(np.abs(np.asarray(self.push)[inserting]).max())
+
+
+def run_peg_in_hole(
+    size: str = "16",
+    solver: str = "nullspace",
+    seed: int = 0,
+    config: PegInHoleConfig | None = None,
+) -> PegInHoleResult:
+    """One run of the application; see :class:`PegInHole`."""
+    return PegInHole(size, solver, seed, config).run()
+
+
+def _run(args: tuple[str, str, int, PegInHoleConfig | None]) -> PegInHoleResult:
+    return run_peg_in_hole(*args)
+
+
+def campaign(
+    sizes: Sequence[str] = ("16", "12"),
+    solvers: Sequence[str] = ("nullspace", "hqp"),
+    seeds: Sequence[int] = range(20),
+    config: PegInHoleConfig | None = None,
+    jobs: int = 1,
+) -> list[PegInHoleResult]:
+    """Every (size, solver, seed) run, in ``jobs`` processes."""
+    work = [(s, v, k, config) for s in sizes for v in solvers for k in seeds]
+    if jobs <= 1:
+        return [_run(w) for w in work]
+    with ProcessPoolExecutor(jobs) as pool:
+        return list(pool.map(_run, work))
+
+
+@dataclass(frozen=True)
+class CampaignRow:
+    """Statistics of the runs of one (size, solver) pair (lengths [m], times [s], forces [N]).
+
+    ``force_rms_error_*`` are per-run RMS errors of the search force (wrist sensor);
+    ``contact_rms_error_10ms_max`` the worst from MuJoCo's contact forces (10 ms means).
+    """
+
+    size: str
+    solver: str
+    runs: int
+    inserted: int
+    search_time_median: float
+    search_time_max: float
+    force_mean: float
+    force_rms_error_median: float
+    force_rms_error_max: float
+    contact_rms_error_10ms_max: float
+    depth_min: float
+    lateral_max: float
+    tilt_max: float
+    penetration_max: float
+    penetration_surface_max: float
+    insert_force_max: float
+    wall_time_median: float
+    sim_time_median: float
+
+
+def summary(results: Sequence[PegInHoleResult]) -> list[CampaignRow]:
+    """One row per (size, solver): successes and the statistics of the campaign."""
+    rows = []
+    keys = sorted({(r.size, r.solver) for r in results}, key=lambda k: (-float(k[0]), k[1]))
+    for size, solver in keys:
+        group = [r for r in results if (r.size, r.solver) == (size, solver)]
+        found = [r.search_time for r in group if math.isfinite(r.search_time)]
+
+        def stat(values: Sequence[float], reduce: Callable[..., Any] = np.max) -> float:
+            finite = [v for v in values if math.isfinite(v)]
+            return float(reduce(finite)) if finite else math.nan
+
+        rows.append(
+            CampaignRow(
+                size=size,
+                solver=solver,
+                runs=len(group),
+                inserted=sum(r.inserted for r in group),
+                search_time_median=stat(found, np.median),
+                search_time_max=stat(found),
+                force_mean=stat([r.force_mean for r in group], np.mean),
+                force_rms_error_median=stat([r.force_rms_error for r in group], np.median),
+                force_rms_error_max=stat([r.force_rms_error for r in group]),
+                contact_rms_error_10ms_max=stat([r.contact_rms_error_10ms for r in group]),
+                depth_min=stat([r.depth for r in group], np.min),
+                lateral_max=stat([r.lateral for r in group]),
+                tilt_max=stat([r.tilt for r in group]),
+                penetration_max=stat([r.penetration for r in group]),
+                penetration_surface_max=stat([r.penetration_surface for r in group]),
+                insert_force_max=stat([r.insert_force_max for r in group]),
+                wall_time_median=stat([r.wall_time for r in group], np.median),
+                sim_time_median=stat([r.sim_time for r in group], np.median),
+            )
+        )
+    return rows
+
+
+def format_run(r: PegInHoleResult) -> str:
+    """One line for a run."""
+    offset = 1e3 * math.hypot(*r.hole_offset)
+    return (
+        f"{r.size:>3} {r.solver:>9} seed {r.seed:>2} offset {offset:5.2f} mm {r.outcome:>9} "
+        f"search {r.search_time:6.2f} s depth {1e3 * r.depth:6.2f} mm "
+        f"lateral {1e3 * r.lateral:6.3f} mm tilt {math.degrees(r.tilt):6.4f}° "
+        f"F {r.force_mean:5.2f} N RMS err {r.force_rms_error:5.3f} N (contact 10 ms "
+        f"{r.contact_rms_error_10ms:5.3f}) pen {1e6 * r.penetration:5.1f} µm "
+        f"wall {r.wall_time:5.1f} s"
+    )
+
+
+def format_summary(rows: Sequence[CampaignRow]) -> str:
+    """The campaign's table (mm, µm, degrees)."""
+    header = (
+        f"{'size':>4} {'solver':>9} {'inserted':>8} {'t_search med/max [s]':>20} "
+        f"{'F mean [N]':>10} {'F RMS err med/max [N]':>21} {'contact 10ms max':>16} "
+        f"{'depth min [mm]':>14} {'lateral max [mm]':>16} {'tilt max [°]':>12} "
+        f"{'pen max/surface [µm]':>20} {'F insert max':>12} {'wall med [s]':>12}"
+    )
+    lines = [header]
+    for r in rows:
+        lines.append(
+            f"{r.size:>4} {r.solver:>9} {r.inserted:>5}/{r.runs:<2} "
+            f"{r.search_time_median:>10.2f} /{r.search_time_max:>7.2f}  "
+            f"{r.force_mean:>10.3f} {r.force_rms_error_median:>12.3f} "
+            f"/{r.force_rms_error_max:>6.3f} {r.contact_rms_error_10ms_max:>16.3f} "
+            f"{1e3 * r.depth_min:>14.2f} "
+            f"{1e3 * r.lateral_max:>16.3f} {math.degrees(r.tilt_max):>12.4f} "
+            f"{1e6 * r.penetration_max:>12.1f} /{1e6 * r.penetration_surface_max:>6.1f} "
+            f"{r.insert_force_max:>12.2f} "
+            f"{r.wall_time_median:>12.1f}"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m wbcf.apps.peg_in_hole", description="peg-in-hole campaign over seeds"
+    )
+    parser.add_argument("--seeds", type=int, default=20, help="number of seeds (0..N-1)")
+    parser.add_argument("--sizes", nargs="+", default=["16", "12"], choices=sorted(SIZES))
+    parser.add_argument("--solvers", nargs="+", default=["nullspace", "hqp"])
+    parser.add_argument("--jobs", type=int, default=2, help="worker processes")
+    parser.add_argument("--json", help="write every run and the summary to this file")
+    parser.add_argument("--verbose", action="store_true", help="one line per run")
+    args = parser.parse_args(argv)
+    results = campaign(args.sizes, args.solvers, range(args.seeds), jobs=args.jobs)
+    if args.verbose:
+        for r in results:
+            print(format_run(r))
+    rows = summary(results)
+    print(format_summary(rows))
+    if args.json:
+        with open(args.json, "w") as handle:
+            json.dump(
+                {
+                    "summary": [dataclasses.asdict(r) for r in rows],
+                    "runs": [dataclasses.asdict(r) for r in results],
+                },
+                handle,
+                indent=1,
+            )
+    return 0
+
+
+__all__ = [
+    "Q0",
+    "SIZES",
+    "TOOL_DOWN",
+    "CampaignRow",
+    "PegInHole",
+    "PegInHoleConfig",
+    "PegInHoleResult",
+    "PegSize",
+    "Spiral",
+    "campaign",
+    "format_run",
+    "format_summary",
+    "hole_offset",
+    "main",
+    "run_peg_in_hole",
+    "summary",
+]
+
+
+if __name__ == "__main__":
+    sys.exit(main())
