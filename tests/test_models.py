@@ -182,8 +182,10 @@ def test_tool_attaches_with_tip_along_flange_z(robot: str, tool: str) -> None:
 
     tool_mass = float(np.sum(m.body_mass) - np.sum(bare.robot_model.body_mass))
     assert 0.01 < tool_mass < 0.5
-    assert m.body(f"tool/{tool}").mass[0] == pytest.approx(tool_mass)
-    assert any(m.geom_bodyid[g] == m.body(f"tool/{tool}").id for g in range(m.ngeom))
+    root = m.body(m.body("tool0").id + 1)  # the tool's body, attached under tool0
+    assert root.name.startswith("tool/") and root.parentid[0] == m.body("tool0").id
+    assert root.mass[0] == pytest.approx(tool_mass)
+    assert any(m.geom_bodyid[g] == root.id for g in range(m.ngeom))
     assert _pinocchio_mass(tooled.pin_model) == pytest.approx(float(np.sum(m.body_mass)))
     assert tooled.pin_model.existFrame("tool/tip")
 
