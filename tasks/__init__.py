@@ -12,6 +12,7 @@ from wbcf.tasks.pose import PoseTask
 from wbcf.tasks.position import PositionTask
 from wbcf.tasks.posture import PostureTask
 from wbcf.tasks.task import Gains, Task, TaskTerms, pd_reference
+from wbcf.tasks.visual_servo import VisualServoTask
 
 __all__ = [
     "AXES",
@@ -31,5 +32,6 @@ __all__ = [
     "PostureTask",
     "Task",
     "TaskTerms",
+    "VisualServoTask",
     "pd_reference",
 ]

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from wbcf.errors import WbcfError
+from wbcf.vision import compare as vs_compare
 
 if TYPE_CHECKING:
     from wbcf.graph.model import TaskGraph
@@ -214,6 +215,11 @@ def build_parser() -> argparse.ArgumentParser:
     grapher.add_argument("file")
     grapher.add_argument("--format", choices=["mermaid", "dot"], default="mermaid")
     grapher.set_defaults(func=_graph)
+    vs = sub.add_parser(
+        "vs-compare", help="chapter 6: IBVS, PBVS, 2½D and 6DVS on tests 1-5 (Table 6.3)"
+    )
+    vs_compare.configure_parser(vs)
+    vs.set_defaults(func=vs_compare.run_from_args)
     return parser
 
 

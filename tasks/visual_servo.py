@@ -1,0 +1,216 @@
+"""Visual servoing as an operational task of the stack: 6DVS, IBVS, PBVS or 2½D (ch. 5-6).
+
+The task regulates the visual features s of a marker on the robot, measured by an
+uncalibrated eye-to-hand stereo rig, so that constraints above it in the stack (joint limits,
+collision avoidance) keep their priority over it.
+
+* features, Jacobian and drift come from a :class:`~wbcf.vision.FeatureTracker`: the latest
+  frame (30 Hz, late) carried forward with the kinematics, :math:`J = L(T)\\,
+  \\mathrm{blockdiag}(\\hat R_{C_l}^b, \\hat R_{C_l}^b)\\,J_{marker}(q)` with the estimated rig
+  rotation, :math:`\\dot J\\dot q` by a central difference of J along :math:`\\dot q` on the
+  configuration manifold (not over the tick);
+* the reference is the nominal visual reference with the second-order sliding surface
+  (5.55-5.58, :class:`~wbcf.vision.SlidingReference`) closed by a damping of the extended error
+  :math:`S_e = \\dot s - \\dot s_r` in feature space,
+
+  .. math::
+
+      \\ddot x^* = \\ddot s_r - k_v (\\dot s - \\dot s_r),
+
+  the acceleration-level counterpart of the torque law :math:`-K_d \\hat S_q` (5.63); with
+  :math:`k_1 = k_2 = 0` and :math:`S_d` decayed it is a PD law with stiffness
+  :math:`k_v k_p` and damping :math:`k_v + k_p`;
+* while the marker (or the target marker) is not seen, the task holds: :math:`\\ddot x^* =
+  -k_{hold}\\,\\dot s` (damping to zero velocity, the pose the robot has); when it is seen
+  again the sliding reference restarts from rest.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from wbcf.errors import ConfigurationError, ShapeError
+from wbcf.robot import Robot
+from wbcf.tasks.task import Task, TaskTerms, weights
+from wbcf.vision.control import NominalReference, SlidingGains, SlidingReference, VisualTarget
+from wbcf.vision.sensor import StereoFrame
+from wbcf.vision.tracking import FeatureTracker, TrackedFeatures
+
+Array = npt.NDArray[np.float64]
+
+
+class VisualServoTask(Task):
+    """Drive the marker's visual features to desired ones (a visual-servoing scheme as a task).
+
+    Feed it every tick, before the controller's step, with :meth:`set_measurement` (the
+    sensor's latest frame and the time). The desired features are set with
+    :meth:`set_target` / :meth:`set_target_pose`, or come from a target marker seen in the
+    same frames (``FeatureTracker(target=...)``).
+
+    Args:
+        tracker: the visual features of the robot's marker (scheme, rig model, rotation
+            estimate).
+        gains: the nominal reference's gains and the feature damping ``kv`` (default
+            :class:`~wbcf.vision.SlidingGains`: kp = 1 /s, k1 = 0.5 /s, kv = 10 /s).
+        dt: control period [s], used for the first tick (later ticks use the time between
+            measurements).
+        weight: weight inside its level (scalar or one per feature).
+        name: unique name in a stack (default ``"visual_servo:<scheme>"``).
+
+    Attributes:
+        holding: whether the last tick held the pose (marker or target not seen).
+        state: the last :class:`~wbcf.vision.TrackedFeatures` (None before the first frame).
+        reference: the last nominal reference (None while holding).
+    """
+
+    def __init__(
+        self,
+        tracker: FeatureTracker,
+        *,
+        gains: SlidingGains | None = None,
+        dt: float = 0.002,
+        weight: float | Sequence[float] = 1.0,
+        name: str | None = None,
+    ) -> None:
+        if not isinstance(tracker, FeatureTracker):
+            raise ConfigurationError(
+                f"VisualServoTask needs a wbcf.vision.FeatureTracker, got {type(tracker).__name__}"
+            )
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ConfigurationError(f"dt must be finite and > 0 [s], got {dt!r}")
+        self.tracker = tracker
+        self.gains = gains or SlidingGains()
+        self.dim = tracker.scheme.dim
+        self._kv = self.gains.arrays(self.dim)["kv"]
+        self.sliding = SlidingReference(self.gains, self.dim)
+        self.dt = float(dt)
+        super().__init__(name=name, weight=weight)
+        self._weights = weights(weight, self.dim, f"task {self.name!r}")
+        self.target: VisualTarget | None = None
+        self.holding = True
+        self.state: TrackedFeatures | None = None
+        self.reference: NominalReference | None = None
+        self._t_last: float | None = None
+        self._step = self.dt
+
+    def default_name(self) -> str:
+        return f"visual_servo:{self.tracker.scheme.name}"
+
+    # ------------------------------------------------------------------ inputs
+    def set_measurement(self, frame: StereoFrame | None, t: float) -> None:
+        """The sensor's latest frame (None before the first) and the current time [s]."""
+        t = float(t)
+        if self._t_last is not None and t > self._t_last:
+            self._step = t - self._t_last
+        self._t_last = t
+        self.tracker.set_measurement(frame, t)
+
+    def set_target(
+        self,
+        features: npt.ArrayLike,
+        velocity: npt.ArrayLike | None = None,
+        acceleration: npt.ArrayLike | None = None,
+        restart: bool | None = None,
+    ) -> None:
+        """Desired features, with their velocity and acceleration for tracking.
+
+        Args:
+            features, velocity, acceleration: :math:`s_d, \\dot s_d, \\ddot s_d` (scheme units).
+            restart: restart the sliding reference (default: for a new set-point, i.e. when
+                no velocity is given and the features changed).
+        """
+        arrays: list[Array | None] = []
+        for what, value in (
+            ("features", features),
+            ("velocity", velocity),
+            ("acceleration", acceleration),
+        ):
+            if value is None:
+                arrays.append(None)
+                continue
+            a = np.asarray(value, dtype=np.float64)
+            if a.shape != (self.dim,) or not np.isfinite(a).all():
+                raise ShapeError(
+                    f"task {self.name!r}: target {what} must be {self.dim} finite numbers, "
+                    f"got shape {a.shape}"
+                )
+            arrays.append(a)
+        s_d = arrays[0]
+        assert s_d is not None
+        if restart is None:
+            restart = velocity is None and (
+                self.target is None or not np.array_equal(self.target.features, s_d)
+            )
+        if restart:
+            self.sliding.reset()
+        self.target = VisualTarget(s_d, arrays[1], arrays[2])
+
+    def set_target_pose(self, transform_marker_to_left: pin.SE3) -> None:
+        """Desired features of a marker pose in the left camera frame (a set-point)."""
+        self.set_target(self.tracker.scheme.from_pose(transform_marker_to_left))
+
+    # ------------------------------------------------------------------ terms
+    def _current_target(self, state: TrackedFeatures) -> VisualTarget | None:
+        if self.tracker.target is not None:
+            return None if state.target_features is None else VisualTarget(state.target_features)
+        return self.target
+
+    def compute(self, robot: Robot) -> TaskTerms:
+        state = self.tracker.update(robot)
+        self.state = state
+        if state is None:  # no frame with the marker yet: hold the joints
+            self._enter_hold()
+            v = robot.v
+            return TaskTerms(
+                name=self.name,
+                J=np.eye(robot.nv),
+                drift=np.zeros(robot.nv),
+                acc_ref=-self.gains.hold_kd * v,
+                error=np.zeros(robot.nv),
+                velocity=v.copy(),
+                weight=np.ones(robot.nv),
+            )
+        scheme = self.tracker.scheme
+        target = self._current_target(state)
+        error = (
+            np.zeros(self.dim) if target is None else scheme.difference(target.features, state.s)
+        )
+        if target is None or not state.seen:
+            self._enter_hold()
+            acc_ref = -self.gains.hold_kd * state.velocity
+        else:
+            self.holding = False
+            rate = state.velocity if target.velocity is None else state.velocity - target.velocity
+            J = state.J
+            projector = J @ np.linalg.pinv(J) if J.shape[0] > J.shape[1] else None
+            ref = self.sliding.step(
+                -error, rate, self._step, target.velocity, target.acceleration, projector
+            )
+            self.reference = ref
+            acc_ref = ref.acceleration - self._kv * (state.velocity - ref.velocity)
+        return TaskTerms(
+            name=self.name,
+            J=state.J,
+            drift=state.drift,
+            acc_ref=acc_ref,
+            error=error,
+            velocity=state.velocity,
+            weight=self._weights,
+        )
+
+    def _enter_hold(self) -> None:
+        if not self.holding:
+            self.sliding.reset()
+        self.holding = True
+        self.reference = None
+
+    def describe(self) -> str:
+        return f"{type(self).__name__}({self.name!r}, {self.tracker.scheme.name}, {self.dim} rows)"
+
+
+__all__ = ["VisualServoTask"]

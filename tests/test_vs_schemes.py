@@ -1,0 +1,148 @@
+"""The classical schemes of chapter 6 through the same law as 6DVS, and `wbcf vs-compare`.
+
+* every scheme's feature Jacobian (marker twist in left-camera axes, at its centre) against
+  finite differences on SE(3);
+* the local-minimum test: from Table 6.2's test 3 start the stereo IBVS (16×6) converges
+  in this simulation; from a start whose tilt mirrors the goal's ("3b") the left-camera
+  IBVS (8×6) stops at the mirrored pose with a residual image error while 6DVS reaches the
+  goal (and so does the stereo IBVS);
+* test 5: a pure change of the desired orientation moves the 6DVS marker centre < 1 mm, the
+  2½D one (reference point: the first corner, Malis' image point) by millimetres.
+
+Timeline shortened for CI: tests 1-4 run 8 s, test 5 changes its orientation at 7 s (30 s in
+the source) and ends at 11 s.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from wbcf.errors import NotFoundError
+from wbcf.vision import (
+    Marker,
+    PinholeCamera,
+    euler_zyx,
+    make_scheme,
+    pose_from_pixels,
+)
+from wbcf.vision.compare import TESTS, CompareConfig, main, run_test
+from wbcf.vision.scenario import VIRTUAL, stereo_rig, tool_marker
+
+CONFIG = CompareConfig(duration=8.0, change_time=7.0, test5_duration=11.0)
+
+
+@pytest.mark.parametrize("name", ["6dvs", "ibvs", "ibvs-left", "pbvs", "2.5d"])
+def test_feature_jacobians_match_finite_differences_on_se3(
+    name: str, rng: np.random.Generator
+) -> None:
+    rig, marker = stereo_rig(), tool_marker()
+    scheme = make_scheme(name, rig, marker, virtual=VIRTUAL)
+    h = 1e-6
+    for _ in range(5):
+        T = pin.SE3(
+            pin.exp3(rng.normal(scale=0.4, size=3)) @ pin.rpy.rpyToMatrix(np.pi, 0, 0),
+            rng.uniform([-0.2, -0.15, 1.0], [0.2, 0.15, 1.8]),
+        )
+        if abs(math.cos(euler_zyx(T.rotation)[1])) < 0.2:
+            continue
+        L = scheme.jacobian(T)
+        xi = rng.normal(size=6)
+
+        def moved(e: float, T: pin.SE3 = T, xi: np.ndarray = xi) -> pin.SE3:
+            # the marker centre moves by e v, the marker rotates by e ω (left-camera axes)
+            return pin.SE3(pin.exp3(e * xi[3:]) @ T.rotation, T.translation + e * xi[:3])
+
+        d = scheme.difference(scheme.from_pose(moved(h)), scheme.from_pose(moved(-h))) / (2 * h)
+        scale = max(1.0, float(np.abs(d).max()))
+        np.testing.assert_allclose(L @ xi / scale, d / scale, atol=1e-7)
+
+
+def test_scheme_registry_and_options() -> None:
+    rig, marker = stereo_rig(), tool_marker()
+    assert make_scheme("ibvs", rig, marker).dim == 16
+    assert make_scheme("ibvs-left", rig, marker).dim == 8
+    with pytest.raises(NotFoundError, match="6dvs"):
+        make_scheme("hyvs", rig, marker)
+    T = pin.SE3(pin.rpy.rpyToMatrix(np.pi, 0.2, 0.1), np.array([0.05, 0.02, 1.3]))
+    centre = make_scheme("2.5d", rig, marker, reference_corner=None)
+    # with the centre as reference point the 2½D Jacobian is block diagonal (no coupling)
+    np.testing.assert_allclose(centre.jacobian(T)[:3, 3:], 0.0, atol=1e-15)
+    assert np.abs(make_scheme("2.5d", rig, marker).jacobian(T)[:3, 3:]).max() > 0.01
+
+
+def test_table_6_2_pixels_are_a_square_seen_by_an_800_px_camera() -> None:
+    """Every start and goal of Table 6.2 fits an 8 cm square to ≤ 0.41 px RMS."""
+    camera, marker = PinholeCamera(800.0, 800.0, 320.0, 240.0), tool_marker()
+    for test in TESTS.values():
+        for pixels in (test.initial, test.desired):
+            fit = pose_from_pixels(camera, marker, pixels)
+            assert fit.rms < 0.5, (test.number, fit.rms)
+            X = marker.corners @ fit.pose.rotation.T + fit.pose.translation
+            assert np.all(X[:, 2] > 0.8)
+    # a fit of exact pixels is exact
+    T = pin.SE3(pin.rpy.rpyToMatrix(np.pi + 0.3, -0.2, 0.4), np.array([0.1, -0.05, 1.2]))
+    uv = camera.project(Marker("m", 0.08).corners @ T.rotation.T + T.translation)
+    fit = pose_from_pixels(camera, Marker("m", 0.08), uv)
+    assert fit.rms < 1e-9 and np.allclose(fit.pose.homogeneous, T.homogeneous, atol=1e-9)
+
+
+def test_local_minimum_ibvs_stops_6dvs_reaches_the_goal() -> None:
+    """Measured (8 s): the left-camera IBVS settles 3.1 mm / 14.4° from the goal (the mirrored
+    tilt) with an image residual of 0.15 px, at 0.2 mm/s (V → 0, s ≠ s_d); 6DVS ends
+    0.09 mm / 0.05° away (0.35 mm / 0.04° from test 3's start), the stereo IBVS 0.17 mm /
+    0.34° (0.28 mm / 0.17° from test 3's start): still converging at 8 s, neither stalls."""
+    left = run_test(TESTS["3b"], "ibvs-left", CONFIG).metrics
+    assert left["local_minimum"]
+    assert left["final_pixel_error_px"] > 0.1
+    assert left["final_orientation_error_deg"] > 10.0
+    assert left["final_speed_mm_s"] < 1.0
+    for test in ("3b", "3"):
+        six = run_test(TESTS[test], "6dvs", CONFIG).metrics
+        assert not six["local_minimum"]
+        assert six["final_position_error_mm"] < 0.5 and six["final_orientation_error_deg"] < 0.1
+    stereo = run_test(TESTS["3"], "ibvs", CONFIG).metrics
+    assert not stereo["local_minimum"] and stereo["final_position_error_mm"] < 0.5
+
+
+def test_pure_orientation_change_moves_6dvs_less_than_1_mm_and_2_5d_measurably() -> None:
+    """Measured (0.8 rad about the marker normal from 7 s): 6DVS 0.01 mm, 2½D 4.6 mm."""
+    six = run_test(TESTS["5"], "6dvs", CONFIG).metrics
+    hybrid = run_test(TESTS["5"], "2.5d", CONFIG).metrics
+    assert six["translation_mm"] < 1.0, six["translation_mm"]
+    assert hybrid["translation_mm"] > 2.0, hybrid["translation_mm"]
+    for m in (six, hybrid):
+        assert m["final_orientation_error_deg"] < 5.0  # 0.8 rad turned in 4 s (kp = 1 /s)
+
+
+def test_vs_compare_writes_the_table_the_json_and_the_plots(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "out"
+    code = main(
+        [
+            "--tests",
+            "2",
+            "--schemes",
+            "6dvs",
+            "pbvs",
+            "--out",
+            str(out),
+            "--duration",
+            "3",
+            "--quiet",
+        ]
+    )
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "| criterion |" in printed and "6DVS" in printed and "test 2" in printed
+    data = json.loads((out / "vs_compare.json").read_text())
+    assert set(data["metrics"]["2"]) == {"6dvs", "pbvs"}
+    assert data["metrics"]["2"]["6dvs"]["translation_mm"] < 1.0
+    assert (out / "test2.png").stat().st_size > 10_000
+    assert (out / "table.md").read_text().startswith("| criterion |")
