@@ -176,10 +176,7 @@ class FrameTask(Task):
         return np.asarray(robot.transform(self._axes_fid).rotation)
 
     def compute(self, robot: Robot) -> TaskTerms:
-        if self._fid is None:
-            self.bind(robot)
-        fid = self._fid
-        assert fid is not None
+        fid = self.frame_index(robot)
         current = robot.transform(fid)
         if self.target is None:
             self.target = current.copy()

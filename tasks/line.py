@@ -65,10 +65,7 @@ class _LineTask(Task):
 
     def _kinematics(self, robot: Robot) -> tuple[Array, Array, Array]:
         """Frame origin x [m], linear Jacobian J_v and linear drift a_v, world-aligned."""
-        if self._fid is None:
-            self.bind(robot)
-        fid = self._fid
-        assert fid is not None
+        fid = self.frame_index(robot)
         return robot.transform(fid).translation, robot.jacobian(fid)[:3], robot.drift(fid)[:3]
 
 

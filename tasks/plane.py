@@ -190,10 +190,7 @@ class PlaneTask(Task):
         self._fid = robot.frame_id(self.frame)
 
     def compute(self, robot: Robot) -> TaskTerms:
-        if self._fid is None:
-            self.bind(robot)
-        fid = self._fid
-        assert fid is not None
+        fid = self.frame_index(robot)
         x = robot.transform(fid).translation
         Jv = robot.jacobian(fid)[:3]
         a = robot.drift(fid)[:3]
@@ -310,10 +307,7 @@ class PlaneAlignmentTask(Task):
         self._fid = robot.frame_id(self.frame)
 
     def compute(self, robot: Robot) -> TaskTerms:
-        if self._fid is None:
-            self.bind(robot)
-        fid = self._fid
-        assert fid is not None
+        fid = self.frame_index(robot)
         B = self.plane.basis
         z = robot.transform(fid).rotation[:, 2]
         a = self.axis_target

@@ -90,10 +90,7 @@ class CoincidentPointTask(Task):
         return T.translation + T.rotation @ self.offset
 
     def compute(self, robot: Robot) -> TaskTerms:
-        if self._fid is None:
-            self.bind(robot)
-        fid = self._fid
-        assert fid is not None
+        fid = self.frame_index(robot)
         T = robot.transform(fid)
         J6 = robot.jacobian(fid)
         a6 = robot.drift(fid)

@@ -148,6 +148,16 @@ class Task(abc.ABC):
     def bind(self, robot: Robot) -> None:  # noqa: B027 - optional hook
         """Resolve names against a robot (called once when a stack meets a robot)."""
 
+    def frame_index(self, robot: Robot) -> int:
+        """pinocchio id of the task's frame (``self._fid``, set by :meth:`bind`), bound on
+        first use."""
+        if getattr(self, "_fid", None) is None:
+            self.bind(robot)
+        fid: int | None = getattr(self, "_fid", None)
+        if fid is None:
+            raise TypeError(f"{type(self).__name__}.bind sets no frame (_fid)")
+        return fid
+
     def terms(
         self, J: Array, drift: Array, acc_ref: Array, error: Array, velocity: Array
     ) -> TaskTerms:
