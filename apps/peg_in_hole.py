@@ -49,6 +49,9 @@ import wbcf
 from wbcf.apps.peg_board import NOMINAL_HOLE_XY, SURFACE_HEIGHT, peg_board_xml
 from wbcf.constraints import JointLimits, TorqueLimits
 from wbcf.errors import ConfigurationError
+from wbcf.filters import LowPass
+from wbcf.graph.model import Context, Metrics
+from wbcf.graph.paths import SpiralPath
 from wbcf.loop import Log
 from wbcf.tasks import ContactForceTask, PoseTask, PostureTask
 
@@ -196,52 +199,6 @@ def hole_offset(seed: int, radius: float = 0.010) -> Array:
     return np.array([r * math.cos(phi), r * math.sin(phi)])
 
 
-class Spiral:
-    """Archimedean spiral r = b θ (b = pitch / 2π) run at a constant tangential speed.
-
-    The angular rate is v / √(r² + b²) (arc length per radian), bounded near the centre.
-
-    Args:
-        center: (x, y) of the centre in the world frame [m].
-        pitch: radial distance between turns [m].
-        speed: tangential speed [m/s].
-        max_rate: bound on the angular rate [rad/s].
-    """
-
-    def __init__(self, center: npt.ArrayLike, pitch: float, speed: float, max_rate: float) -> None:
-        if not (pitch > 0 and speed > 0 and max_rate > 0):
-            raise ConfigurationError(
-                f"spiral pitch, speed and max_rate must be > 0, got {pitch}, {speed}, {max_rate}"
-            )
-        self.center = np.asarray(center, dtype=np.float64)
-        self.b = pitch / (2 * math.pi)
-        self.speed, self.max_rate = speed, max_rate
-        self.theta = 0.0
-
-    @property
-    def radius(self) -> float:
-        return self.b * self.theta
-
-    def rate(self) -> float:
-        """Angular rate at the current angle [rad/s]."""
-        return min(self.max_rate, self.speed / math.hypot(self.b * self.theta, self.b))
-
-    def advance(self, dt: float) -> None:
-        """Move along the spiral for dt [s] (midpoint rule)."""
-        half = self.theta + 0.5 * dt * self.rate()
-        self.theta += dt * min(self.max_rate, self.speed / math.hypot(self.b * half, self.b))
-
-    def point(self) -> tuple[Array, Array, Array]:
-        """Position [m], velocity [m/s] and acceleration [m/s²] in the world x, y."""
-        t, b = self.theta, self.b
-        c, s = math.cos(t), math.sin(t)
-        w = self.rate()
-        position = self.center + b * t * np.array([c, s])
-        d1 = b * np.array([c - t * s, s + t * c])
-        d2 = b * np.array([-2 * s - t * c, 2 * c - t * s])
-        return position, d1 * w, d2 * w * w
-
-
 def _contact_force_z(data: mujoco.MjData) -> float:
     """Vertical part of MuJoCo's normal contact forces, summed (elliptic cones) [N]."""
     n = data.ncon
@@ -329,7 +286,9 @@ class PegInHole:
             ),
         }
         pitch = self.size.clearance if cfg.search_pitch is None else cfg.search_pitch
-        self.spiral = Spiral(self.nominal, pitch, cfg.search_speed, cfg.search_max_rate)
+        self.spiral = SpiralPath(
+            pitch, cfg.search_speed, cfg.search_radius, max_rate=cfg.search_max_rate
+        )
         self.phase = "approach"
         self.phase_start = 0.0
         self.search_start = math.nan
@@ -380,13 +339,13 @@ class PegInHole:
                 self._hold(tip)  # stop the spiral where the tip fell in
                 self._enter("confirm", t)
                 return
-            if self.spiral.radius >= cfg.search_radius:
+            if self.spiral.done(t):
                 self.result.outcome = "not found"
                 self._enter("failed", t)
                 return
             self.spiral.advance(cfg.control_dt)
-            p, v, a = self.spiral.point()
-            self._hold(p)
+            offset, v, a = self.spiral.point()
+            self._hold(self.nominal + offset[:2])
             self.contact.set_target_motion(
                 np.array([v[0], v[1], 0, 0, 0, 0]), np.array([a[0], a[1], 0, 0, 0, 0])
             )
@@ -422,23 +381,17 @@ class PegInHole:
         """Run the phases to the end (done or failed) or ``max_time`` [s] of simulated time."""
         cfg = self.config
         if max_time is None:
-            search = math.pi * cfg.search_radius**2 / (self.spiral.b * 2 * math.pi)
+            search = math.pi * cfg.search_radius**2 / self.spiral.pitch
             max_time = 3.0 + search / cfg.search_speed + cfg.insert_timeout + cfg.settle + 2.0
         plant, robot = self.plant, self.robot
         wall = time.perf_counter()
         state = plant.state()
         ok = True
-        alpha = (
-            None
-            if cfg.sensor_cutoff is None
-            else cfg.control_dt / (cfg.control_dt + 1 / (2 * math.pi * cfg.sensor_cutoff))
-        )
-        filtered: Array | None = None
+        sensor = None if cfg.sensor_cutoff is None else LowPass(cfg.sensor_cutoff, cfg.control_dt)
         while state.t < max_time and self.phase not in ("done", "failed"):
             wrench = plant.wrench(gravity_compensated=True)
-            if alpha is not None:  # the F/T sensor's low-pass filter (first order)
-                filtered = wrench if filtered is None else filtered + alpha * (wrench - filtered)
-                wrench = filtered
+            if sensor is not None:  # the F/T sensor's low-pass filter
+                wrench = sensor(wrench)
             controller = self.controller()
             command = controller.step(state.q, state.v, wrench)
             self.phase_log.append(self.phase)
@@ -464,42 +417,162 @@ class PegInHole:
 
     def _score(self) -> None:
         """Depth, lateral error and tilt against the true hole axis; search force statistics."""
-        res, plant = self.result, self.plant
-        plant.forward()
-        m, d = plant.model, plant.data
-        hole = d.site_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "hole")]
-        tip_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "tool/tip")
-        tip = d.site_xpos[tip_site]
-        axis = d.site_xmat[tip_site].reshape(3, 3)[:, 2]
-        res.depth = float(hole[2] - tip[2])
-        res.lateral = float(np.linalg.norm(tip[:2] - hole[:2]))
-        res.tilt = float(math.acos(min(1.0, -axis[2])))
+        res = self.result
+        res.depth, res.lateral, res.tilt = insertion_error(self.plant)
         phases = np.asarray(self.phase_log)
-        # the search on the surface: up to the final fall into the hole (when found), the last
-        # tick the tip was less than 10 µm below the surface; earlier near misses and false
-        # alarms stay in
-        searching = (phases == "search") | (phases == "confirm")
-        if res.outcome in ("done", "jammed") and searching.any():
-            drop = res.surface - np.asarray(self.tip)[:, 2]
-            on_surface = np.flatnonzero(searching & (drop < 0.01e-3))
-            if on_surface.size:
-                searching[on_surface[-1] + 1 :] = False
-        push = np.asarray(self.push)[searching]
-        if push.size:
-            res.penetration_surface = float(np.asarray(self.penetration)[searching].max())
-            error = push - self.config.contact_force
-            res.force_mean = float(push.mean())
-            res.force_rms_error = float(np.sqrt(np.mean(error**2)))
-            res.force_peak_error = float(np.abs(error).max())
-            truth = np.asarray(self.contact_force)[searching] - self.config.contact_force
-            res.contact_rms_error = float(np.sqrt(np.mean(truth**2)))
-            window = max(1, round(0.010 / self.config.control_dt))
-            if truth.size >= window:
-                mean = np.convolve(truth, np.ones(window) / window, mode="valid")
-                res.contact_rms_error_10ms = float(np.sqrt(np.mean(mean**2)))
+        stats = search_force_statistics(
+            phases,
+            ("search", "confirm"),
+            res.outcome in ("done", "jammed"),
+            res.surface - np.asarray(self.tip)[:, 2] if self.tip else np.zeros(0),
+            np.asarray(self.push),
+            np.asarray(self.contact_force),
+            np.asarray(self.penetration),
+            self.config.contact_force,
+            self.config.control_dt,
+        )
+        for key, value in stats.items():
+            setattr(res, key, value)
         inserting = phases == "insert"
         if inserting.any():
             res.insert_force_max = float(np.abs(np.asarray(self.push)[inserting]).max())
+
+
+def insertion_error(
+    plant: wbcf.MujocoPlant, frame: str = "tool/tip", hole_site: str = "hole"
+) -> tuple[float, float, float]:
+    """Depth below the hole's top [m], distance from its axis [m] and tilt of the tool axis from
+    it [rad], measured on the plant (the ground truth the controller never reads)."""
+    plant.forward()
+    m, d = plant.model, plant.data
+    hole = d.site_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, hole_site)]
+    tip_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, frame)
+    tip = d.site_xpos[tip_site]
+    axis = d.site_xmat[tip_site].reshape(3, 3)[:, 2]
+    return (
+        float(hole[2] - tip[2]),
+        float(np.linalg.norm(tip[:2] - hole[:2])),
+        float(math.acos(min(1.0, -axis[2]))),
+    )
+
+
+def search_force_statistics(
+    phases: npt.NDArray[np.str_],
+    search_phases: Sequence[str],
+    found: bool,
+    drop: Array,
+    push: Array,
+    contact_force: Array,
+    penetration: Array,
+    force: float,
+    dt: float,
+) -> dict[str, float]:
+    """Force statistics of the search on the surface (per-tick arrays).
+
+    The search on the surface runs through ``search_phases`` up to the final fall into the hole
+    (when ``found``): the last tick the tip was less than 10 µm below the surface (``drop``);
+    earlier near misses and false alarms stay in. ``push`` is the force along −z the controller
+    read (wrist sensor), ``contact_force`` MuJoCo's own, ``penetration`` the deepest contact.
+    """
+    searching = np.isin(phases, list(search_phases))
+    if found and searching.any():
+        on_surface = np.flatnonzero(searching & (drop < 0.01e-3))
+        if on_surface.size:
+            searching[on_surface[-1] + 1 :] = False
+    out: dict[str, float] = {}
+    if not searching.any():
+        return out
+    error = push[searching] - force
+    truth = contact_force[searching] - force
+    out["penetration_surface"] = float(penetration[searching].max())
+    out["force_mean"] = float(push[searching].mean())
+    out["force_rms_error"] = float(np.sqrt(np.mean(error**2)))
+    out["force_peak_error"] = float(np.abs(error).max())
+    out["contact_rms_error"] = float(np.sqrt(np.mean(truth**2)))
+    window = max(1, round(0.010 / dt))
+    if truth.size >= window:
+        mean = np.convolve(truth, np.ones(window) / window, mode="valid")
+        out["contact_rms_error_10ms"] = float(np.sqrt(np.mean(mean**2)))
+    return out
+
+
+class InsertionMetrics(Metrics):
+    """Scores a peg-in-hole task graph (the ``peg_in_hole`` metrics of a file): inserted or
+    not against the true hole, the search time and the search force, as
+    :class:`PegInHole` scores the Python reference."""
+
+    def __init__(
+        self,
+        frame: str = "tool/tip",
+        hole_site: str = "hole",
+        depth: float = 0.020,
+        lateral: float = 0.001,
+        tilt: float = math.radians(5.0),
+        force: float = 5.0,
+        surface: str = "surface_z",
+        search_phases: Sequence[str] = ("search", "confirm"),
+        insert_phase: str = "insert",
+    ) -> None:
+        self.frame, self.hole_site = frame, hole_site
+        self.limits = (depth, lateral, tilt)
+        self.force, self.surface = force, surface
+        self.search_phases, self.insert_phase = tuple(search_phases), insert_phase
+        self.phases: list[str] = []
+        self.push: list[float] = []
+        self.tip_z: list[float] = []
+        self.penetration: list[float] = []
+        self.contact_force: list[float] = []
+
+    def record(self, ctx: Context, plant: Any) -> None:
+        d = plant.data
+        self.phases.append(ctx.phase)
+        self.push.append(-float(ctx.applied_force()[2]))
+        self.tip_z.append(float(ctx.robot.position(self.frame)[2]))
+        self.penetration.append(float(-d.contact.dist[: d.ncon].min()) if d.ncon else 0.0)
+        self.contact_force.append(_contact_force_z(d))
+
+    def score(self, result: Any) -> dict[str, Any]:
+        depth, lateral, tilt = insertion_error(result.plant, self.frame, self.hole_site)
+        starts: dict[str, float] = {}
+        for visit in result.visits:
+            starts.setdefault(visit.name, visit.start)
+        search_start = starts.get(self.search_phases[0], math.nan)
+        found = self.insert_phase in starts
+        surface = float(result.store.get(self.surface, math.nan))
+        stats = search_force_statistics(
+            np.asarray(self.phases),
+            self.search_phases,
+            found,
+            surface - np.asarray(self.tip_z),
+            np.asarray(self.push),
+            np.asarray(self.contact_force),
+            np.asarray(self.penetration),
+            self.force,
+            result.log.t[1] - result.log.t[0] if len(result.log.t) > 1 else 0.002,
+        )
+        out: dict[str, Any] = {
+            "depth_mm": 1e3 * depth,
+            "lateral_mm": 1e3 * lateral,
+            "tilt_deg": math.degrees(tilt),
+            "search_time_s": starts[self.insert_phase] - search_start if found else math.nan,
+            "false_alarms": max(
+                0, sum(v.name == self.search_phases[-1] for v in result.visits) - int(found)
+            ),
+            "surface_m": surface,
+            "penetration_um": 1e6 * max(self.penetration, default=0.0),
+        }
+        units = {"penetration_surface": ("_um", 1e6)}
+        for key, value in stats.items():
+            suffix, scale = units.get(key, ("_N", 1.0))
+            out[key + suffix] = scale * value
+        max_depth, max_lateral, max_tilt = self.limits
+        out["passed"] = bool(
+            result.outcome == "success"
+            and depth >= max_depth - 1e-6
+            and lateral < max_lateral
+            and tilt < max_tilt
+        )
+        return out
 
 
 def run_peg_in_hole(
@@ -668,17 +741,19 @@ __all__ = [
     "SIZES",
     "TOOL_DOWN",
     "CampaignRow",
+    "InsertionMetrics",
     "PegInHole",
     "PegInHoleConfig",
     "PegInHoleResult",
     "PegSize",
-    "Spiral",
     "campaign",
     "format_run",
     "format_summary",
     "hole_offset",
+    "insertion_error",
     "main",
     "run_peg_in_hole",
+    "search_force_statistics",
     "summary",
 ]
 

@@ -12,7 +12,7 @@ import pinocchio as pin
 from wbcf.errors import ConfigurationError
 from wbcf.robot import Robot, as_vector
 from wbcf.tasks.frame import LINEAR_AXES, FrameTask
-from wbcf.tasks.task import Array, TaskTerms
+from wbcf.tasks.task import Array, Task, TaskTerms
 
 
 class ContactForceTask(FrameTask):
@@ -145,6 +145,16 @@ class ContactForceTask(FrameTask):
             len(self.force_axes),
             f"task {self.name!r} force",
         )
+
+    def carry_over(self, previous: Task) -> None:
+        """Keep the force integral of the task this one replaces (a task graph's next phase),
+        so that the push does not sag while it builds up again; only along the same axes."""
+        if isinstance(previous, ContactForceTask) and tuple(previous.force_axes) == tuple(
+            self.force_axes
+        ):
+            self.integral = np.clip(
+                previous.integral, -self.integral_limit, self.integral_limit
+            ).copy()
 
     def applied_force(self, robot: Robot) -> Array:
         """Force the robot applies on the environment along the force axes [N] (0 without a

@@ -145,6 +145,10 @@ class Task(abc.ABC):
     def compute(self, robot: Robot) -> TaskTerms:
         """The task's terms at the robot's current state (after ``robot.update``)."""
 
+    def carry_over(self, previous: Task) -> None:  # noqa: B027 - optional hook
+        """Take over the internal state (an integrator, a filter) of the task this one
+        replaces when a task graph changes phase: same name and type. Nothing by default."""
+
     def bind(self, robot: Robot) -> None:  # noqa: B027 - optional hook
         """Resolve names against a robot (called once when a stack meets a robot)."""
 

@@ -15,8 +15,9 @@ import numpy as np
 import pytest
 
 from wbcf.apps.peg_board import peg_board_xml
-from wbcf.apps.peg_in_hole import SIZES, PegInHoleResult, Spiral, hole_offset, run_peg_in_hole
+from wbcf.apps.peg_in_hole import SIZES, PegInHoleResult, hole_offset, run_peg_in_hole
 from wbcf.errors import ConfigurationError
+from wbcf.graph.paths import SpiralPath
 
 RUNS = [("16", "nullspace", s) for s in (3, 11, 12)]
 RUNS += [("16", "hqp", s) for s in (3, 11, 12)]
@@ -69,7 +70,7 @@ def test_the_hole_is_round_to_within_its_clearance_and_the_board_is_closed(size:
 
 
 def test_spiral_pitch_and_speed() -> None:
-    spiral = Spiral((0.0, 0.0), pitch=0.0005, speed=0.02, max_rate=4 * math.pi)
+    spiral = SpiralPath(pitch=0.0005, speed=0.02, max_radius=1.0, max_rate=4 * math.pi)
     points = []
     for _ in range(20000):
         spiral.advance(0.002)
@@ -80,7 +81,7 @@ def test_spiral_pitch_and_speed() -> None:
     speed = np.linalg.norm(np.diff(p[-100:], axis=0), axis=1) / 0.002
     assert speed == pytest.approx(0.02, rel=1e-3)
     with pytest.raises(ConfigurationError, match="pitch"):
-        Spiral((0, 0), pitch=0.0, speed=0.02, max_rate=1.0)
+        SpiralPath(pitch=0.0, speed=0.02, max_radius=0.01)
 
 
 def test_hole_offsets_are_within_10_mm_and_differ_by_seed() -> None:

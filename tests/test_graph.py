@@ -217,3 +217,177 @@ def test_wbcf_run_writes_log_plot_and_summary(tmp_path: Path) -> None:
     assert (tmp_path / "run.png").read_bytes()[:4] == b"\x89PNG"
     assert '"outcome": "success"' in (tmp_path / "summary.json").read_text()
     assert wbcf.__version__
+
+
+def test_paths_velocity_and_acceleration_are_the_derivatives_of_their_offset() -> None:
+    from wbcf.graph.paths import LinePath, RectanglePath, SpiralPath
+
+    dt = 1e-4
+    for make in (
+        lambda: SpiralPath(0.0005, 0.02, 0.015),
+        lambda: RectanglePath(np.array([0.2, 0.1]), 0.05),
+        lambda: LinePath(np.array([1.0, 1.0, 0.0]), 0.1, 0.05),
+    ):
+        a, b, c = make(), make(), make()
+        for t in (0.3, 1.1, 2.7):  # on straight sides and well into the spiral
+            p0, v0, _ = a.sample(t - dt)
+            _, v1, _ = b.sample(t)
+            p2, v2, _ = c.sample(t + dt)
+            assert np.allclose((p2 - p0) / (2 * dt), v1, atol=1e-4 * max(1.0, norm(v1)))
+            assert np.allclose((v2 - v0) / (2 * dt), b.sample(t)[2], rtol=2e-2, atol=2e-3)
+    spiral = SpiralPath(0.0005, 0.02, 0.015, max_rate=2.0)
+    spiral.sample(0.5)
+    assert spiral.theta == pytest.approx(1.0, rel=1e-9)  # bounded near the centre
+
+
+def norm(v: np.ndarray) -> float:
+    return float(np.linalg.norm(v))
+
+
+_SEARCH = """
+name: resume
+robot: tx90
+tool: probe
+scene: floor
+q0: [0, 0.5, 1.5, 0, 1.1415927, 0]
+start: circle
+max_duration: 3 s
+values: {pitch: 2 mm, speed: 20 mm/s, far: 8 mm}
+phases:
+  circle:
+    max_visits: 4
+    stack:
+      - {type: position, name: tip, frame: tool/tip, kp: 400,
+         path: {type: spiral, pitch: "${pitch}", speed: "${speed}", max_radius: 20 mm,
+                resume: RESUME}}
+      - {type: posture}
+    transitions:
+      - when: {timeout: {after: 0.3 s}}
+        to: pause
+  pause:
+    stack:
+      - {type: position, name: tip, frame: tool/tip, kp: 400}
+      - {type: posture}
+    transitions:
+      - when: {not: {timeout: {after: 0.2 s}, dwell: 0.1 s}}
+        to: circle
+"""
+
+
+@pytest.mark.parametrize("resume", [True, False])
+def test_a_path_that_resumes_goes_on_where_its_phase_left_it(resume: bool) -> None:
+    graph = load_graph(text=_SEARCH.replace("RESUME", str(resume).lower()))
+    result = GraphRunner(graph, solver="hqp").run()
+    assert result.outcome == "failure" and "max_visits" in result.reason
+    names = [v.name for v in result.visits]
+    assert names == ["circle", "pause"] * 4  # the fifth start of circle is one too many
+    # `not (timeout 0.2 s)` holds at once: the pause lasts its dwell, 0.1 s
+    pauses = [v.end - v.start for v in result.visits if v.name == "pause"]
+    assert pauses == pytest.approx([0.1] * 4, abs=3e-3)
+    # where each circle visit ended: farther and farther out on one spiral around the first
+    # start (resume), or as far from its own start each time (a new spiral per visit)
+    tip = _tip_positions(result)
+    ticks = np.asarray(result.phase_index)
+    circles = [k for k, v in enumerate(result.visits) if v.name == "circle"]
+    first = tip[np.flatnonzero(ticks == 0)[0]]
+    ends = []
+    for k in circles:
+        visit = np.flatnonzero(ticks == k)
+        origin = first if resume else tip[visit[0]]
+        ends.append(float(np.linalg.norm((tip[visit[-1]] - origin)[:2])))
+    if resume:
+        assert ends[0] < ends[1] < ends[2] < ends[3]
+    else:
+        assert ends == pytest.approx([ends[0]] * 4, abs=3e-4)
+
+
+def _tip_positions(result) -> np.ndarray:  # type: ignore[no-untyped-def]
+    robot = result.robot
+    out = []
+    for q in result.log.q:
+        robot.update(q, np.zeros(robot.nv))
+        out.append(robot.position("tool/tip").copy())
+    return np.asarray(out)
+
+
+def test_graph_values_sensor_filter_and_carried_force_integral() -> None:
+    text = (GRAPHS / "press.yaml").read_text()
+    text = text.replace(
+        "max_duration: 5 s", "max_duration: 5 s\nsensor_cutoff: 50 Hz\nvalues: {push: [-10 N]}"
+    )
+    text = text.replace("force: [-10 N]", 'force: "${push}"')
+    graph = load_graph(text=text)
+    assert graph.values["push"].tolist() == [-10.0] and graph.sensor_cutoff == 50.0
+    result = GraphRunner(graph).run()
+    assert result.outcome == "success"
+    wrench = np.asarray(result.log.wrench)
+    hold = np.asarray(result.phase_index) == 1
+    # the push reaches 10 N (±0.1) after half a second in hold
+    t = np.asarray(result.log.t)[hold]
+    late = t > t[0] + 0.5
+    push = np.abs(wrench[hold, 2][late])
+    assert np.all(np.abs(push - 10.0) < 0.1), (push.min(), push.max())
+
+
+def test_low_pass_step_response() -> None:
+    from wbcf.filters import LowPass
+
+    f = LowPass(50.0, 0.002)
+    alpha = 0.002 / (0.002 + 1 / (2 * np.pi * 50.0))
+    f(np.zeros(6))
+    out = [f(np.ones(6))[0] for _ in range(10)]
+    assert out == pytest.approx([1 - (1 - alpha) ** (n + 1) for n in range(10)], rel=1e-12)
+
+
+def test_contact_force_task_carries_its_integral_over_to_its_successor() -> None:
+    import pinocchio as pin
+
+    a = ContactForceTask("tool/tip", pin.SE3.Identity(), force=(-5.0,), integral_limit=2.0)
+    b = ContactForceTask("tool/tip", pin.SE3.Identity(), force=(-10.0,), integral_limit=1.0)
+    c = ContactForceTask("tool/tip", pin.SE3.Identity(), force_axes=("x", "z"), force=(0, -5))
+    a.integral[:] = 1.5
+    b.carry_over(a)
+    c.carry_over(a)
+    assert b.integral.tolist() == [1.0]  # within its own anti-windup bound
+    assert c.integral.tolist() == [0.0, 0.0]  # other axes: nothing to take over
+
+
+def test_task_errors_in_the_log_line_up_with_the_ticks() -> None:
+    result = GraphRunner(load_graph(GRAPHS / "press.yaml")).run()
+    n = len(result.log.t)
+    posture = np.asarray(result.log.errors["posture"])
+    assert posture.shape == (n,)
+    # the posture task is only in the approach phase
+    approach = np.asarray(result.phase_index) == 0
+    assert np.all(np.isfinite(posture[approach])) and np.all(np.isnan(posture[~approach]))
+
+
+def test_wbcf_campaign_prints_its_table_and_writes_json(tmp_path: Path) -> None:
+    import json
+
+    from wbcf.cli import main
+
+    out = tmp_path / "campaign.json"
+    press = str(GRAPHS / "press.yaml")
+    code = main(["campaign", press, "--seeds", "2", "--jobs", "1", "--quiet", "--json", str(out)])
+    assert code == 0
+    data = json.loads(out.read_text())
+    (row,) = data["summary"]
+    assert row["runs"] == 2 and row["successes"] == 2 and row["passed"] == 2
+    assert [r["seed"] for r in data["runs"]] == [0, 1]
+    assert row["phase_time_s"]["hold"]["median"] == pytest.approx(1.0, abs=0.01)
+
+
+def test_wbcf_list_shows_every_type_with_its_parameters(capsys) -> None:  # type: ignore[no-untyped-def]
+    from wbcf.cli import main
+    from wbcf.graph.types import REGISTRY
+
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    for kind in ("task", "constraint", "path", "condition", "scene", "metrics"):
+        for name in REGISTRY.names(kind):
+            entry = REGISTRY.get(kind, name)
+            assert f"  {name} — " in out
+            for param in entry.params:  # type: ignore[union-attr]
+                assert param.describe() in out
+    assert "peg_in_hole" in out  # the apps

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -98,35 +99,65 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
+_KINDS = {
+    "task": "tasks",
+    "constraint": "constraints",
+    "path": "paths",
+    "condition": "conditions",
+    "scene": "scene builders",
+    "metrics": "metrics",
+}
+
+
 def _list(args: argparse.Namespace) -> int:
     import wbcf.constraints
     import wbcf.tasks
-    from wbcf import models
+    from wbcf import apps, models
     from wbcf.controller import SOLVERS
+    from wbcf.graph.types import REGISTRY
     from wbcf.solvers.qp import available_backends
 
-    print("robots:      ", ", ".join(models.available("robot")))
-    print("tools:       ", ", ".join(models.available("tool")))
-    print("scenes:      ", ", ".join(models.available("scene")))
-    print(
-        "tasks:       ",
-        ", ".join(
-            n for n in wbcf.tasks.__all__ if n.endswith("Task") and n not in ("Task", "FrameTask")
-        ),
-    )
-    print(
-        "constraints: ",
-        ", ".join(n for n in wbcf.constraints.__all__ if not n.startswith("Constraint")),
-    )
-    print("solvers:     ", ", ".join(SOLVERS))
-    print("QP backends: ", ", ".join(available_backends()))
+    what = args.what
+    if what in (None, "models"):
+        print("robots:       ", ", ".join(models.available("robot")))
+        print("tools:        ", ", ".join(models.available("tool")))
+        print("scenes:       ", ", ".join(models.available("scene")))
+        print("apps:         ", ", ".join(apps.available()), " (wbcf run <app>)")
+        print("solvers:      ", ", ".join(SOLVERS))
+        print("QP backends:  ", ", ".join(available_backends()))
+        tasks = [n for n in wbcf.tasks.__all__ if n.endswith("Task") and n not in ("Task",)]
+        constraints = [n for n in wbcf.constraints.__all__ if not n.startswith("Constraint")]
+        print("Python tasks: ", ", ".join(t for t in tasks if t != "FrameTask"))
+        print("Python constraints:", ", ".join(constraints))
+    for kind, title in _KINDS.items():
+        if what not in (None, kind, title):
+            continue
+        print(f"\n{title} of task-graph files:")
+        for name in REGISTRY.names(kind):
+            entry = REGISTRY.get(kind, name)
+            assert entry is not None
+            print(f"  {name} — {entry.doc}")
+            for param in entry.params:
+                doc = f"  ({param.doc})" if param.doc else ""
+                print(f"      {param.describe()}{doc}")
+        if kind == "condition":
+            print("  not — the opposite of a condition: {not: {<condition>: {...}, dwell: <time>}}")
     return 0
+
+
+def _file(name: str) -> str:
+    """A task-graph file, or the file of an application given by name."""
+    from wbcf import apps
+
+    if Path(name).suffix or Path(name).exists() or name not in apps.available():
+        return name
+    return str(apps.path(name))
 
 
 def _load(args: argparse.Namespace) -> TaskGraph:
     from wbcf.graph.loader import load_graph
 
-    return load_graph(args.file, sets=getattr(args, "set", None) or [])
+    return load_graph(_file(args.file), sets=getattr(args, "set", None) or [])
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -134,7 +165,7 @@ def _run(args: argparse.Namespace) -> int:
     from wbcf.plots import plot_graph_run
 
     graph = _load(args)
-    runner = GraphRunner(graph, solver=args.solver)
+    runner = GraphRunner(graph, solver=args.solver, seed=args.seed)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     result = runner.run(progress=not args.quiet, video=args.video, render=args.viewer)
@@ -147,9 +178,44 @@ def _run(args: argparse.Namespace) -> int:
     for visit in result.visits:
         print(f"  {visit.name:<16} {visit.start:8.3f} → {visit.end:8.3f} s  {visit.exit}")
     for key, value in result.store.items():
-        print(f"  stored {key} = {np.round(value, 6)}")
+        if key not in graph.values:
+            print(f"  stored {key} = {np.round(value, 6)}")
+    for key, value in result.metrics.items():
+        print(f"  {key} = {value:.6g}" if isinstance(value, float) else f"  {key} = {value}")
     print("wrote " + ", ".join(str(f) for f in files) + (f", {args.video}" if args.video else ""))
     return 0 if result.outcome == "success" else 1
+
+
+def _campaign(args: argparse.Namespace) -> int:
+    from wbcf.graph.campaign import format_runs, format_summary, run_campaign, summarize
+
+    file = _file(args.file)
+    seeds = range(args.first, args.first + args.seeds)
+    solvers = args.solver or [None]
+    start = time.perf_counter()
+
+    def report(run: dict, done: int, total: int) -> None:
+        if not args.quiet:
+            elapsed = time.perf_counter() - start
+            print(
+                f"[{done}/{total} {elapsed:6.0f} s] {run['solver']} seed {run['seed']}: "
+                f"{run['outcome']} after {run['duration_s']:.2f} s",
+                file=sys.stderr,
+                flush=True,
+            )
+
+    runs = run_campaign(file, seeds, solvers, args.set or [], jobs=args.jobs, on_run=report)
+    rows = summarize(runs)
+    if args.verbose:
+        print(format_runs(runs))
+    print(format_summary(rows))
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(
+            json.dumps({"file": file, "summary": rows, "runs": runs}, indent=1, default=str)
+        )
+        print(f"wrote {args.json}")
+    return 0 if all(r["passed"] == r["runs"] for r in rows) else 1
 
 
 def _validate(args: argparse.Namespace) -> int:
@@ -190,11 +256,17 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--quiet", action="store_true", help="no progress bar")
     demo.set_defaults(func=_demo)
     lister = sub.add_parser(
-        "list", help="show the robots, tools, scenes, tasks, constraints and solvers"
+        "list",
+        help="show the robots, tools, scenes, apps, solvers, and the task-graph types with "
+        "their parameters",
+    )
+    lister.add_argument(
+        "what", nargs="?", choices=["models", *_KINDS], help="only this part (default all)"
     )
     lister.set_defaults(func=_list)
-    runner = sub.add_parser("run", help="run a task-graph file in MuJoCo")
-    runner.add_argument("file")
+    runner = sub.add_parser("run", help="run a task-graph file (or an app by name) in MuJoCo")
+    runner.add_argument("file", help="a task-graph file or an app's name (wbcf list)")
+    runner.add_argument("--seed", type=int, default=0, help="seed of a per-seed scene")
     runner.add_argument("--solver", choices=["nullspace", "hqp", "potential"], default=None)
     runner.add_argument(
         "--set", action="append", metavar="KEY.PATH=VALUE", help="override a value of the file"
@@ -207,6 +279,25 @@ def build_parser() -> argparse.ArgumentParser:
     runner.add_argument("--frame", default=None, help="frame whose path is plotted (tool/tip)")
     runner.add_argument("--quiet", action="store_true", help="no progress bar")
     runner.set_defaults(func=_run)
+    campaign = sub.add_parser(
+        "campaign", help="run a task graph over many seeds and print its summary table"
+    )
+    campaign.add_argument("file", help="a task-graph file or an app's name")
+    campaign.add_argument("--seeds", type=int, default=20, help="number of seeds (default 20)")
+    campaign.add_argument("--first", type=int, default=0, help="first seed (default 0)")
+    campaign.add_argument(
+        "--solver",
+        nargs="+",
+        choices=["nullspace", "hqp", "potential"],
+        default=None,
+        help="one or more solvers (default the file's)",
+    )
+    campaign.add_argument("--set", action="append", metavar="KEY.PATH=VALUE")
+    campaign.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    campaign.add_argument("--json", default=None, help="write the runs and the summary here")
+    campaign.add_argument("--verbose", action="store_true", help="one line per run")
+    campaign.add_argument("--quiet", action="store_true", help="no line per finished run")
+    campaign.set_defaults(func=_campaign)
     validator = sub.add_parser("validate", help="check a task-graph file without running it")
     validator.add_argument("file")
     validator.add_argument("--set", action="append", metavar="KEY.PATH=VALUE")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -29,9 +30,10 @@ class Log:
         t: time [s]; q, v: joint state [rad, rad/s]; tau: commanded torques [N·m];
         tau_applied: torques the plant applied [N·m]; wrench: wrist wrench [N; N·m] (what the
         environment applies to the tool, its weight compensated, in the sensor frame, as the
-        controller read it); errors: ‖task error‖ by
-        task name; ok: whether the solver's status was ok; messages: the solver's message
-        whenever it changed, with the tick.
+        controller read it); errors: ‖task error‖ by task name, one entry per tick (NaN at
+        the ticks the task was not in the stack, e.g. in another phase of a task graph); ok:
+        whether the solver's status was ok; messages: the solver's message whenever it
+        changed, with the tick.
     """
 
     joint_names: list[str]
@@ -55,8 +57,14 @@ class Log:
         self.tau_applied.append(applied)
         if wrench is not None:
             self.wrench.append(wrench)
+        tick = len(self.t) - 1
         for name, value in command.errors.items():
-            self.errors.setdefault(name, []).append(value)
+            values = self.errors.setdefault(name, [])
+            values.extend([math.nan] * (tick - len(values)))
+            values.append(value)
+        for values in self.errors.values():
+            if len(values) == tick:
+                values.append(math.nan)
         self.ok.append(command.status.ok)
         if not self.messages or self.messages[-1][1] != command.status.message:
             self.messages.append((len(self.t) - 1, command.status.message))

@@ -128,7 +128,7 @@ def plot_graph_run(result: object, robot: Robot, path: str | Path, frame: str) -
     ax_f.grid(True, alpha=0.3)
     ax_e = fig.add_subplot(grid[1, 0], sharex=ax_f)
     for name, values in log.errors.items():
-        ax_e.semilogy(t[: len(values)], np.maximum(values, 1e-9), label=name)
+        ax_e.semilogy(t[: len(values)], np.maximum(values, 1e-9), label=name)  # NaN: not in stack
     ax_e.set_ylabel("‖task error‖ [m, rad]")
     ax_e.set_xlabel("time [s]")
     ax_e.legend(fontsize=8)

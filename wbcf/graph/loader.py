@@ -18,12 +18,14 @@ import yaml
 from wbcf import models
 from wbcf.description import Description
 from wbcf.errors import WbcfError
-from wbcf.graph.model import OUTCOMES, Condition, Context, Phase, TaskGraph, Transition
-from wbcf.graph.schema import EntryType, Param, Ref, TargetSpec, parse
+from wbcf.graph.model import OUTCOMES, Condition, Context, Not, Phase, TaskGraph, Transition
+from wbcf.graph.schema import EntryType, Param, Ref, TargetSpec, parse, parse_value
 from wbcf.graph.source import Path_, Problem, Source, TaskGraphError, load, loads
 from wbcf.graph.types import REGISTRY, PathSpec
+from wbcf.graph.units import UnitError, to_si_any
 
 SOLVER_NAMES = ("nullspace", "hqp", "potential")
+_NOT_DWELL = Param("dwell", dimension="time", low=0.0, high=3600.0)
 
 TOP = EntryType(
     "graph",
@@ -32,7 +34,7 @@ TOP = EntryType(
         Param("name", "text", default="task graph"),
         Param("robot", "text"),
         Param("tool", "text", default=None),
-        Param("scene", "text", default=None),
+        Param("scene", "text", default=None, doc="a scene name, MJCF file, or {type: ...}"),
         Param("solver", "text", default="hqp", choices=SOLVER_NAMES),
         Param("control_dt", dimension="time", default=0.002, low=1e-4, high=0.1),
         Param("physics_dt", dimension="time", default=0.001, low=1e-5, high=0.01),
@@ -41,6 +43,17 @@ TOP = EntryType(
         Param("start", "text"),
         Param("phases", "mapping"),
         Param("defaults", "mapping", default=None, doc="a place for YAML anchors"),
+        Param("values", "mapping", default=None, doc="named constants, read as ${name}"),
+        Param(
+            "sensor_cutoff",
+            dimension="rate",
+            default=None,
+            low=0.1,
+            high=1e4,
+            doc="wrist sensor low-pass cut-off [Hz]",
+        ),
+        Param("metrics", "mapping", default=None, doc="how a run is scored: {type: ...}"),
+        Param("camera", "text", default=None, doc="the scene's camera for videos"),
     ),
     build=lambda **kw: kw,
 )
@@ -139,6 +152,44 @@ class _Checker:
         self.note_refs(params)
         return entry, params
 
+    def condition(self, when: Any, path: Path_) -> Condition | None:
+        """The condition of ``when: {<condition>: {...}}``, or ``{not: {<condition>: ...},
+        dwell: ...}``; None after recording a problem."""
+        if not isinstance(when, dict) or len(when) != 1:
+            self.problems.append(
+                self.source.problem(
+                    path,
+                    "one condition, e.g. {timeout: {after: 5 s}} or {not: {...}}; conditions: "
+                    f"{REGISTRY.names('condition')}",
+                )
+            )
+            return None
+        ((name, params),) = when.items()
+        if name == "not":
+            inner = dict(params) if isinstance(params, dict) else params
+            dwell = 0.0
+            if isinstance(inner, dict) and "dwell" in inner:
+                dwell = (
+                    parse_value(
+                        _NOT_DWELL,
+                        inner.pop("dwell"),
+                        (*path, "not", "dwell"),
+                        self.source,
+                        self.problems,
+                    )
+                    or 0.0
+                )
+            condition = self.condition(inner, (*path, "not"))
+            return None if condition is None else Not(condition, dwell)
+        checked = self.entry(
+            {"type": name, **(params or {})}
+            if isinstance(params, dict) or params is None
+            else {"type": name, "": params},
+            ("condition",),
+            (*path, name),
+        )
+        return None if checked is None else _LazyCondition(*checked)
+
     def path_spec(self, raw: Any, path: Path_) -> PathSpec | None:
         checked = self.entry(raw, ("path",), path)
         return None if checked is None else PathSpec(*checked)
@@ -154,7 +205,19 @@ def build(
         raise TaskGraphError(
             [source.problem((), "a task graph is a mapping (robot, q0, start, phases, ...)")]
         )
-    top = parse(TOP, data, (), source, chk.problems, skip=())
+    top_data = dict(data)
+    scene_builder = None
+    if isinstance(data.get("scene"), dict):
+        checked = chk.entry(top_data.pop("scene"), ("scene",), ("scene",))
+        if checked is not None:
+            scene_builder = checked[0].build(**checked[1])
+    top = parse(TOP, top_data, (), source, chk.problems, skip=())
+    metrics = None
+    if top.get("metrics") is not None:
+        checked = chk.entry(top["metrics"], ("metrics",), ("metrics",))
+        if checked is not None:
+            metrics = checked[0].build(**checked[1])
+    values = _values(top.get("values") or {}, source, chk)
     phases_raw: dict[str, Any] = data["phases"] if isinstance(data.get("phases"), dict) else {}
     if (
         top.get("robot") is not None
@@ -211,7 +274,7 @@ def build(
                 if checked is not None:
                     entries.append((*checked, item.get("name")))
             levels.append(entries)
-        transitions: list[tuple[EntryType, dict[str, Any], str, dict[str, str]]] = []
+        transitions: list[Transition] = []
         for k, raw_tr in enumerate(raw_phase.get("transitions") or []):
             tr_path = (*path, "transitions", k)
             if not isinstance(raw_tr, dict) or "when" not in raw_tr or "to" not in raw_tr:
@@ -229,22 +292,7 @@ def build(
                         tr_path, f"unknown keys {sorted(unknown)}; a transition has when, to, store"
                     )
                 )
-            when = raw_tr["when"]
-            if not isinstance(when, dict) or len(when) != 1:
-                chk.problems.append(
-                    source.problem(
-                        (*tr_path, "when"),
-                        "one condition, e.g. {timeout: {after: 5 s}}; conditions: "
-                        f"{REGISTRY.names('condition')}",
-                    )
-                )
-                continue
-            ((cond_name, cond_params),) = when.items()
-            checked = chk.entry(
-                {"type": cond_name, **(cond_params or {})},
-                ("condition",),
-                (*tr_path, "when", cond_name),
-            )
+            condition = chk.condition(raw_tr["when"], (*tr_path, "when"))
             store = raw_tr.get("store") or {}
             if not isinstance(store, dict):
                 chk.problems.append(
@@ -265,11 +313,11 @@ def build(
                 else:
                     chk.frame(frame, (*tr_path, "store", key))
                 chk.stored.add(str(key))
-            if checked is not None:
-                if "frame" in checked[1]:
-                    pass
+            if condition is not None:
                 transitions.append(
-                    (*checked, str(raw_tr["to"]), {str(k): str(v) for k, v in store.items()})
+                    Transition(
+                        condition, str(raw_tr["to"]), {str(k): str(v) for k, v in store.items()}
+                    )
                 )
         graph_phases.append(_make_phase(name, levels, transitions, params))
     for ref in chk.referenced:
@@ -293,6 +341,11 @@ def build(
             q0=np.asarray(top["q0"], dtype=float),
             start=top["start"],
             name=top["name"],
+            values=values,
+            sensor_cutoff=top["sensor_cutoff"],
+            scene_builder=scene_builder,
+            metrics=metrics,
+            camera=top["camera"],
         )
         for phase in graph_phases:
             graph.add(phase)
@@ -317,7 +370,29 @@ def build(
     return graph
 
 
-def _make_phase(name: str, levels: list, transitions: list, params: dict[str, Any]) -> Phase:
+def _values(raw: dict[str, Any], source: Source, chk: _Checker) -> dict[str, Any]:
+    """The graph's named constants in SI units (numbers, quantity strings, or lists of them)."""
+    values: dict[str, Any] = {}
+    for key, value in raw.items():
+        path = ("values", key)
+        if not str(key).isidentifier():
+            chk.problems.append(source.problem(path, f"{key!r} is not a name (letters, _, digits)"))
+            continue
+        try:
+            if isinstance(value, list):
+                values[key] = np.array([to_si_any(v)[0] for v in value])
+            else:
+                values[key] = to_si_any(value)[0]
+        except UnitError as exc:
+            chk.problems.append(source.problem(path, str(exc)))
+            continue
+        chk.stored.add(str(key))
+    return values
+
+
+def _make_phase(
+    name: str, levels: list, transitions: list[Transition], params: dict[str, Any]
+) -> Phase:
     def stack(ctx: Context) -> list[list[Any]]:
         built = []
         for level in levels:
@@ -326,13 +401,13 @@ def _make_phase(name: str, levels: list, transitions: list, params: dict[str, An
             )
         return built
 
-    phase = Phase(
-        name=name, stack=stack, max_visits=params.get("max_visits"), solver=params.get("solver")
+    return Phase(
+        name=name,
+        stack=stack,
+        transitions=transitions,
+        max_visits=params.get("max_visits"),
+        solver=params.get("solver"),
     )
-    phase.transition_specs = transitions  # type: ignore[attr-defined]
-    for entry, cond_params, to, store in transitions:
-        phase.transitions.append(Transition(_LazyCondition(entry, cond_params), to, store))
-    return phase
 
 
 class _LazyCondition(Condition):

@@ -47,6 +47,36 @@ def signed_axis(axis: str) -> Array:
 
 
 @dataclass
+class ActivePath:
+    r"""A path driving a task's target: ``task`` follows ``start`` moved along ``path``.
+
+    ``t0`` is the path's time when its phase (re)started: a path that ``resume``\ s continues
+    on a later visit of its phase from where the earlier visit left it.
+    """
+
+    task: Any
+    path: Path
+    start: pin.SE3
+    key: tuple[str, str]
+    resume: bool = False
+    t0: float = 0.0
+
+    def drive(self, phase_t: float) -> None:
+        """Set the task's target, velocity and acceleration for the time into the phase."""
+        offset, velocity, acceleration = self.path.sample(self.t0 + phase_t)
+        target = self.start.copy()
+        target.translation = self.start.translation + offset
+        self.task.set_target(target)
+        zero = np.zeros(3)
+        self.task.set_target_motion(
+            np.concatenate((velocity, zero)), np.concatenate((acceleration, zero))
+        )
+
+    def done(self, phase_t: float) -> bool:
+        return bool(self.path.done(self.t0 + phase_t))
+
+
+@dataclass
 class Context:
     """What a phase sees: the robot (updated this tick), the time, the stored values.
 
@@ -54,20 +84,46 @@ class Context:
         robot: the controller's robot model, updated for the current tick.
         dt: control period [s].
         t: time since the run started [s]; phase_t: since the current phase started [s].
-        store: values stored by transitions, by name.
+        phase: the current phase's name.
+        store: values stored by transitions (and the graph's constant values), by name.
         entry_poses: placements of frames when the phase started (filled on demand).
         errors: ‖error‖ of each task of the last command, by name.
-        paths: (task, path, target at phase start) of the phase's moving targets.
+        paths: the phase's moving targets.
+        left_paths: paths of phases left earlier, by (phase, task), for those that resume.
+        tasks: the current phase's tasks by name (a new phase's task of the same name and type
+            takes over their state, see :meth:`wbcf.tasks.Task.carry_over`).
     """
 
     robot: Robot
     dt: float = 0.002
     t: float = 0.0
     phase_t: float = 0.0
+    phase: str = ""
     store: dict[str, Any] = field(default_factory=dict)
     entry_poses: dict[str, pin.SE3] = field(default_factory=dict)
     errors: dict[str, float] = field(default_factory=dict)
-    paths: list[tuple[Any, Path, pin.SE3]] = field(default_factory=list)
+    paths: list[ActivePath] = field(default_factory=list)
+    left_paths: dict[tuple[str, str], ActivePath] = field(default_factory=dict)
+    tasks: dict[str, Any] = field(default_factory=dict)
+
+    def follow(self, task: Any, path: Path, resume: bool = False) -> None:
+        """Drive a task's target along a path from its current target (or, for a path that
+        resumes, from where this phase's earlier visit left it)."""
+        key = (self.phase, task.name)
+        left = self.left_paths.get(key) if resume else None
+        if left is not None:
+            active = ActivePath(task, left.path, left.start, key, True, left.t0)
+        else:
+            active = ActivePath(task, path, task.target.copy(), key, resume)
+        self.paths.append(active)
+
+    def leave(self) -> None:
+        """The phase ends: keep its paths that resume, at the time they reached."""
+        for active in self.paths:
+            if active.resume:
+                active.t0 += self.phase_t
+                self.left_paths[active.key] = active
+        self.paths = []
 
     def pose(self, frame: str) -> pin.SE3:
         """The frame's placement in the world when the phase started."""
@@ -199,10 +255,30 @@ class PathDone(Condition):
     """The phase's paths have all run to their end."""
 
     def holds(self, ctx: Context) -> bool:
-        return bool(ctx.paths) and all(path.done(ctx.phase_t) for _, path, _ in ctx.paths)
+        return bool(ctx.paths) and all(p.done(ctx.phase_t) for p in ctx.paths)
 
     def describe(self) -> str:
         return "path done"
+
+
+class Not(Condition):
+    """The opposite of another condition, held for ``dwell`` [s]."""
+
+    def __init__(self, condition: Condition, dwell: float = 0.0) -> None:
+        super().__init__(dwell)
+        self.condition = condition
+
+    def start(self, ctx: Context) -> None:
+        start = getattr(self.condition, "start", None)
+        if start is not None:
+            start(ctx)
+
+    def holds(self, ctx: Context) -> bool:
+        return not self.condition.holds(ctx)
+
+    def describe(self) -> str:
+        held = f" for {self.dwell:g} s" if self.dwell else ""
+        return f"not ({self.condition.describe()}){held}"
 
 
 @dataclass
@@ -216,6 +292,19 @@ class Transition:
 
 
 StackBuilder = Callable[[Context], Sequence[Any]]
+
+
+class Metrics(abc.ABC):
+    """Scores a run: :meth:`record` sees every tick (the plant's ground truth included),
+    :meth:`score` the finished run. Every number it returns goes into the run's summary."""
+
+    def record(self, ctx: Context, plant: Any) -> None:  # noqa: B027 - optional hook
+        """Called after every physics step with the context of the tick and the plant."""
+
+    @abc.abstractmethod
+    def score(self, result: Any) -> dict[str, Any]:
+        """Measurements of a finished run (a :class:`wbcf.graph.runner.RunResult`); a
+        ``passed`` entry says whether the run met its application's criteria."""
 
 
 @dataclass
@@ -250,6 +339,12 @@ class TaskGraph:
         control_dt, physics_dt: control period and physics step [s].
         max_duration: the run fails past this simulated time [s].
         name: the graph's name.
+        values: named constants, readable as ``${name}`` like stored values.
+        sensor_cutoff: cut-off of the wrist sensor's first-order low-pass [Hz], or None.
+        scene_builder: a function of a seed returning the scene's MJCF, for scenes that differ
+            from run to run (e.g. a hole whose position is unknown to the graph).
+        metrics: a function returning a fresh :class:`Metrics` that scores a run.
+        camera: the camera a video is recorded from (None: "overview" if the scene has one).
     """
 
     robot: str
@@ -263,6 +358,15 @@ class TaskGraph:
     max_duration: float = 60.0
     name: str = "task graph"
     phases: dict[str, Phase] = field(default_factory=dict)
+    values: dict[str, Any] = field(default_factory=dict)
+    sensor_cutoff: float | None = None
+    scene_builder: Callable[[int], str] | None = None
+    metrics: Callable[[], Metrics] | None = None
+    camera: str | None = None
+
+    def scene_for(self, seed: int) -> str | None:
+        """The scene of the run with this seed."""
+        return self.scene_builder(seed) if self.scene_builder is not None else self.scene
 
     def add(self, phase: Phase) -> Phase:
         if phase.name in self.phases or phase.name in OUTCOMES:
@@ -310,12 +414,15 @@ class TaskGraph:
 
 __all__ = [
     "OUTCOMES",
+    "ActivePath",
     "Condition",
     "Context",
     "DropBelow",
     "ErrorBelow",
     "ForceAbove",
     "ForceBelow",
+    "Metrics",
+    "Not",
     "PathDone",
     "Phase",
     "TaskGraph",

@@ -1,7 +1,7 @@
 """Motion generators for task targets: spiral search, rectangle wiping, straight line.
 
-A path gives, at a time t [s] since its phase started, a displacement of the target from where
-the frame was when the phase started (world frame) and its velocity, and says when it is done.
+A path gives, at a time t [s] since it started, a displacement of the target from where the
+frame was when it started (world frame), its velocity and acceleration, and says when it is done.
 """
 
 from __future__ import annotations
@@ -28,47 +28,67 @@ def _plane_axes(normal: Array) -> tuple[Array, Array]:
 
 @dataclass
 class SpiralPath:
-    """Archimedean spiral r = pitch · θ / 2π in the plane normal to ``normal``, run at a
+    """Archimedean spiral r = b θ (b = pitch / 2π) in the plane normal to ``normal``, run at a
     constant speed along the curve, out to ``max_radius``.
+
+    The angular rate is v / √(r² + b²) (arc length per radian), bounded by ``max_rate`` near the
+    centre, where it would otherwise be v / b (250 rad/s for a 0.5 mm pitch at 20 mm/s).
 
     Args:
         pitch: distance between turns [m] (for a peg search: the diametral clearance).
         speed: speed along the spiral [m/s].
         max_radius: where the search ends [m].
         normal: normal of the search plane (world frame).
+        max_rate: bound on the angular rate [rad/s].
     """
 
     pitch: float
     speed: float
     max_radius: float
     normal: Array = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+    max_rate: float = 4 * math.pi
 
     def __post_init__(self) -> None:
-        for name in ("pitch", "speed", "max_radius"):
+        for name in ("pitch", "speed", "max_radius", "max_rate"):
             if not getattr(self, name) > 0:
                 raise ConfigurationError(f"spiral {name} must be > 0, got {getattr(self, name)}")
         self._u, self._v = _plane_axes(self.normal)
-        self._theta, self._t = 0.0, 0.0
+        self._b = self.pitch / (2 * math.pi)
+        self.theta, self._t = 0.0, 0.0
 
     @property
     def radius(self) -> float:
-        return self.pitch * self._theta / (2 * math.pi)
+        return self._b * self.theta
 
-    def sample(self, t: float) -> tuple[Array, Array]:
-        """Displacement [m] and velocity [m/s] at time t (t increases monotonically)."""
-        b = self.pitch / (2 * math.pi)
-        while self._t < t and not self.done(t):  # integrate dθ/dt = v / sqrt(r² + b²)
+    def rate(self, theta: float | None = None) -> float:
+        """Angular rate at an angle (default: the current one) [rad/s]."""
+        theta = self.theta if theta is None else theta
+        return min(self.max_rate, self.speed / math.hypot(self._b * theta, self._b))
+
+    def advance(self, dt: float) -> None:
+        """Move along the spiral for dt [s] (midpoint rule)."""
+        self.theta += dt * self.rate(self.theta + 0.5 * dt * self.rate())
+
+    def sample(self, t: float) -> tuple[Array, Array, Array]:
+        """Displacement [m], velocity [m/s] and acceleration [m/s²] at time t (t increases
+        monotonically; the angle is integrated in steps of at most 1 ms)."""
+        while self._t < t - 1e-12 and not self.done(t):
             step = min(1e-3, t - self._t)
-            r = b * self._theta
-            self._theta += self.speed / math.hypot(r, b) * step
+            self.advance(step)
             self._t += step
-        theta = self._theta
-        r = b * theta
-        direction = math.cos(theta) * self._u + math.sin(theta) * self._v
-        tangent = -math.sin(theta) * self._u + math.cos(theta) * self._v
-        rate = self.speed / math.hypot(r, b) if not self.done(t) else 0.0
-        velocity = (b * direction + r * tangent) * rate
-        return r * direction, velocity
+        return self.point()
+
+    def point(self) -> tuple[Array, Array, Array]:
+        """Displacement [m], velocity [m/s] and acceleration [m/s²] at the current angle."""
+        theta, b = self.theta, self._b
+        c, s = math.cos(theta), math.sin(theta)
+        w = 0.0 if self.done(0.0) else self.rate()
+        d1 = b * ((c - theta * s) * self._u + (s + theta * c) * self._v)
+        d2 = b * ((-2 * s - theta * c) * self._u + (2 * c - theta * s) * self._v)
+        # ẇ = dw/dθ · θ̇ where the rate is not bounded: w = v / (b √(θ² + 1))
+        uncapped = w > 0 and w < self.max_rate
+        w_dot = -(w**4) * (b / self.speed) ** 2 * theta if uncapped else 0.0
+        return b * theta * (c * self._u + s * self._v), d1 * w, d2 * w * w + d1 * w_dot
 
     def done(self, t: float) -> bool:
         return self.radius >= self.max_radius
@@ -100,18 +120,20 @@ class RectanglePath:
         self._lengths = [a, b, a, b]
         self._perimeter = 2 * (a + b)
 
-    def sample(self, t: float) -> tuple[Array, Array]:
+    def sample(self, t: float) -> tuple[Array, Array, Array]:
+        """Displacement [m], velocity [m/s] and acceleration (zero: the corners are sharp)."""
+        zero = np.zeros(3)
         s = min(self.speed * t, self._perimeter * self.loops)
         if s >= self._perimeter * self.loops:
-            return np.zeros(3), np.zeros(3)
+            return zero, zero, zero
         s %= self._perimeter
         for i, length in enumerate(self._lengths):
             if s <= length:
                 start, end = self._corners[i], self._corners[i + 1]
                 direction = (end - start) / length
-                return start + direction * s, direction * self.speed
+                return start + direction * s, direction * self.speed, zero
             s -= length
-        return np.zeros(3), np.zeros(3)
+        return zero, zero, zero
 
     def done(self, t: float) -> bool:
         return self.speed * t >= self._perimeter * self.loops
@@ -131,9 +153,9 @@ class LinePath:
             raise ConfigurationError("line direction must be nonzero, length and speed > 0")
         self._d = d / np.linalg.norm(d)
 
-    def sample(self, t: float) -> tuple[Array, Array]:
+    def sample(self, t: float) -> tuple[Array, Array, Array]:
         s = min(self.speed * t, self.length)
-        return self._d * s, self._d * (self.speed if s < self.length else 0.0)
+        return self._d * s, self._d * (self.speed if s < self.length else 0.0), np.zeros(3)
 
     def done(self, t: float) -> bool:
         return self.speed * t >= self.length

@@ -12,11 +12,13 @@ import numpy as np
 
 from wbcf.controller import Controller, Solver, make_solver
 from wbcf.description import Description
+from wbcf.filters import LowPass
 from wbcf.graph.model import OUTCOMES, Context, Phase, TaskGraph
 from wbcf.loop import Log
 from wbcf.robot import Robot
 from wbcf.sim import MujocoPlant, VideoRecorder
 from wbcf.stack import Stack
+from wbcf.tasks import Task
 
 
 @dataclass
@@ -50,6 +52,8 @@ class RunResult:
     phase_index: list[int] = field(default_factory=list)
     robot: Robot | None = None
     plant: MujocoPlant | None = None
+    seed: int = 0
+    metrics: dict[str, Any] = field(default_factory=dict)
 
     @property
     def duration(self) -> float:
@@ -63,6 +67,7 @@ class RunResult:
         return {
             "outcome": self.outcome,
             "reason": self.reason,
+            "seed": self.seed,
             "duration_s": self.duration,
             "phases": [
                 {"name": v.name, "start_s": v.start, "end_s": v.end, "exit": v.exit}
@@ -72,6 +77,7 @@ class RunResult:
                 k: (np.asarray(v).tolist() if not isinstance(v, float) else v)
                 for k, v in self.store.items()
             },
+            "metrics": _plain(self.metrics),
         }
 
     def save(self, out: str | Path) -> list[Path]:
@@ -89,21 +95,42 @@ class RunResult:
         return [out / "log.npz", out / "summary.json"]
 
 
+def _plain(value: Any) -> Any:
+    """A value JSON can write (numpy numbers and arrays as Python ones)."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
 class GraphRunner:
     """Runs a :class:`TaskGraph` in MuJoCo.
 
     Args:
         graph: the task graph.
         solver: a solver name overriding the graph's (and the phases').
-        scene: an MJCF string overriding the graph's scene (e.g. built per seed).
+        scene: an MJCF string overriding the graph's scene.
+        seed: the run's seed, for a scene built per seed (``graph.scene_builder``).
     """
 
     def __init__(
-        self, graph: TaskGraph, solver: str | None = None, scene: str | None = None
+        self,
+        graph: TaskGraph,
+        solver: str | None = None,
+        scene: str | None = None,
+        seed: int = 0,
     ) -> None:
         self.graph = graph
         self.solver_override = solver
-        self.description = Description(graph.robot, tool=graph.tool, scene=scene or graph.scene)
+        self.seed = seed
+        self.description = Description(
+            graph.robot, tool=graph.tool, scene=scene or graph.scene_for(seed)
+        )
         self.robot = Robot(self.description)
         self.plant = MujocoPlant(
             self.description, control_dt=graph.control_dt, physics_dt=graph.physics_dt
@@ -124,9 +151,22 @@ class GraphRunner:
         plant.reset(graph.q0)
         if render:
             plant.viewer()
-        recorder = VideoRecorder(plant, video) if video is not None else None
+        recorder = None
+        if video is not None:
+            camera = graph.camera
+            if camera is None and any(
+                plant.model.camera(i).name == "overview" for i in range(plant.model.ncam)
+            ):
+                camera = "overview"
+            recorder = VideoRecorder(plant, video, camera=camera)
         log = Log(joint_names=list(plant.joint_names))
-        ctx = Context(robot=robot, dt=graph.control_dt)
+        ctx = Context(robot=robot, dt=graph.control_dt, store=dict(graph.values))
+        sensor = (
+            LowPass(graph.sensor_cutoff, graph.control_dt)
+            if graph.sensor_cutoff is not None
+            else None
+        )
+        metrics = graph.metrics() if graph.metrics is not None else None
         visits: list[PhaseVisit] = []
         counts: dict[str, int] = {}
         phase_index: list[int] = []
@@ -138,6 +178,13 @@ class GraphRunner:
             bar = tqdm(total=ticks, unit="tick", file=sys.stderr, desc=graph.name)
         state = plant.state()
         has_wrench = plant.has_wrench_sensor
+
+        def read_wrench() -> Any:
+            if not has_wrench:
+                return None
+            wrench = plant.wrench(gravity_compensated=True)
+            return wrench if sensor is None else sensor(wrench)
+
         outcome, reason = "failure", f"no outcome within max_duration = {graph.max_duration:g} s"
         phase: Phase | None = None
         controller: Controller | None = None
@@ -154,8 +201,20 @@ class GraphRunner:
                     f"phase {name!r} started more than max_visits = {target.max_visits} times",
                 )
             robot.update(state.q, state.v, wrench)
-            ctx.phase_t, ctx.entry_poses, ctx.paths = 0.0, {}, []
-            stack = Stack(*target.stack(ctx))
+            ctx.leave()
+            ctx.phase, ctx.phase_t, ctx.entry_poses = name, 0.0, {}
+            levels = target.stack(ctx)
+            tasks = {}
+            for item in (
+                i for level in levels for i in (level if isinstance(level, list) else [level])
+            ):
+                if isinstance(item, Task):
+                    previous = ctx.tasks.get(item.name)
+                    if previous is not None and type(previous) is type(item):
+                        item.carry_over(previous)
+                    tasks[item.name] = item
+            ctx.tasks = tasks
+            stack = Stack(*levels)
             for tr in target.transitions:
                 if hasattr(tr.condition, "start"):
                     tr.condition.start(ctx)
@@ -164,7 +223,7 @@ class GraphRunner:
             return target, Controller(robot, stack, self._solver(target), dt=graph.control_dt), None
 
         try:
-            wrench = plant.wrench(gravity_compensated=True) if has_wrench else None
+            wrench = read_wrench()
             phase, controller, failed = enter(graph.start, state.t, wrench)
             if failed:
                 outcome, reason = "failure", failed
@@ -173,19 +232,17 @@ class GraphRunner:
                     break
                 t = state.t
                 ctx.t, ctx.phase_t = t, t - visits[-1].start
-                for task, path, start in ctx.paths:
-                    offset, velocity = path.sample(ctx.phase_t)
-                    target = start.copy()
-                    target.translation = start.translation + offset
-                    task.set_target(target)
-                    task.set_target_motion(np.concatenate((velocity, np.zeros(3))), None)
-                wrench = plant.wrench(gravity_compensated=True) if has_wrench else None
+                for active in ctx.paths:
+                    active.drive(ctx.phase_t)
+                wrench = read_wrench()
                 command = controller.step(state.q, state.v, wrench)
                 ctx.errors = command.errors
                 before = state
                 state = plant.step(command.tau)
                 log.append(before.t, before.q, before.v, command, plant.tau_applied, wrench)
                 phase_index.append(len(visits) - 1)
+                if metrics is not None:
+                    metrics.record(ctx, plant)
                 if bar is not None:
                     bar.update(1)
                     if k % 100 == 0:
@@ -210,7 +267,12 @@ class GraphRunner:
                 recorder.close()
         if visits and not np.isfinite(visits[-1].end):
             visits[-1].end = state.t
-        return RunResult(outcome, reason, visits, dict(ctx.store), log, phase_index, robot, plant)
+        result = RunResult(
+            outcome, reason, visits, dict(ctx.store), log, phase_index, robot, plant, self.seed
+        )
+        if metrics is not None:
+            result.metrics = metrics.score(result)
+        return result
 
 
 __all__ = ["GraphRunner", "PhaseVisit", "RunResult"]

@@ -144,7 +144,10 @@ def parse_value(
                 return None
             return number
         if kind == "vector":
-            if not isinstance(value, list) or (param.size is not None and len(value) != param.size):
+            has_ref = isinstance(value, list) and any(_ref(v, path) for v in value)
+            if not isinstance(value, list) or (
+                param.size is not None and len(value) != param.size and not has_ref
+            ):
                 size = f"{param.size} " if param.size else ""
                 problems.append(
                     source.problem(

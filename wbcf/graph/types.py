@@ -63,6 +63,11 @@ def target_pose(spec: TargetSpec, frame: str, ctx: Context) -> pin.SE3:
     )
     if position.shape == (2,):  # a stored xy keeps the start height
         position = np.array([position[0], position[1], start.translation[2]])
+    if position.shape != (3,):
+        raise ConfigurationError(
+            f"target position of {frame!r}: expected x, y, z (or a stored x, y), "
+            f"got {position.tolist()}"
+        )
     rotation = (
         start.rotation.copy()
         if spec.rpy is None
@@ -74,8 +79,10 @@ def target_pose(spec: TargetSpec, frame: str, ctx: Context) -> pin.SE3:
 
 
 # ---------------------------------------------------------------------------------- paths
-def _spiral(pitch: float, speed: float, max_radius: float, normal: Any) -> SpiralPath:
-    return SpiralPath(pitch, speed, max_radius, np.asarray(normal, dtype=float))
+def _spiral(
+    pitch: float, speed: float, max_radius: float, normal: Any, max_rate: float
+) -> SpiralPath:
+    return SpiralPath(pitch, speed, max_radius, np.asarray(normal, dtype=float), max_rate)
 
 
 def _rectangle(size: Any, speed: float, loops: int, normal: Any) -> RectanglePath:
@@ -91,6 +98,12 @@ def _line(direction: Any, length: float, speed: float) -> LinePath:
 _NORMAL = Param(
     "normal", "vector", "none", default=[0.0, 0.0, 1.0], size=3, doc="plane normal (world)"
 )
+_RESUME = Param(
+    "resume",
+    "bool",
+    default=False,
+    doc="on a later visit of the phase, go on from where the path was left",
+)
 REGISTRY.add(
     EntryType(
         "spiral",
@@ -100,6 +113,15 @@ REGISTRY.add(
             Param("speed", dimension="speed", low=1e-6, high=1.0),
             Param("max_radius", dimension="length", low=1e-6, high=1.0),
             _NORMAL,
+            Param(
+                "max_rate",
+                dimension="angular_speed",
+                default=4 * np.pi,
+                low=1e-3,
+                high=1e3,
+                doc="bound on the angular rate near the centre",
+            ),
+            _RESUME,
         ),
         _spiral,
         "Archimedean spiral from the frame's start position",
@@ -114,6 +136,7 @@ REGISTRY.add(
             Param("speed", dimension="speed", low=1e-6, high=1.0),
             Param("loops", "int", default=1, low=1),
             _NORMAL,
+            _RESUME,
         ),
         _rectangle,
         "rectangle with the start position as a corner",
@@ -127,6 +150,7 @@ REGISTRY.add(
             Param("direction", "vector", "none", size=3),
             Param("length", dimension="length", low=1e-6),
             Param("speed", dimension="speed", low=1e-6, high=1.0),
+            _RESUME,
         ),
         _line,
         "straight segment from the start position",
@@ -157,12 +181,14 @@ class PathSpec:
     params: dict[str, Any]
 
     def build(self, ctx: Context) -> Any:
-        return self.entry.build(**{k: resolve(v, ctx) for k, v in self.params.items()})
+        return self.entry.build(
+            **{k: resolve(v, ctx) for k, v in self.params.items() if k != "resume"}
+        )
 
 
 def _with_path(task: Any, path: PathSpec | None, frame: str, ctx: Context) -> Any:
     if path is not None:
-        ctx.paths.append((task, path.build(ctx), task.target.copy()))
+        ctx.follow(task, path.build(ctx), resume=bool(path.params.get("resume")))
     return task
 
 
@@ -350,6 +376,73 @@ REGISTRY.add(
         (Param("scale", default=1.0, low=1e-3, high=1.0),),
         _torque_limits,
         "actuator torque limits",
+    )
+)
+
+
+# ---------------------------------------------------------------------------------- scenes
+def _peg_board(
+    hole_diameter: float, nominal: Any, surface_height: float, offset_radius: float
+) -> Any:
+    from wbcf.apps.peg_board import peg_board_xml
+    from wbcf.apps.peg_in_hole import hole_offset
+
+    nominal_xy = np.asarray(nominal, dtype=float)
+
+    def build(seed: int) -> str:
+        position = nominal_xy + hole_offset(seed, offset_radius)
+        return peg_board_xml(hole_diameter, position, surface_height)
+
+    return build
+
+
+REGISTRY.add(
+    EntryType(
+        "peg_board",
+        "scene",
+        (
+            Param("hole_diameter", dimension="length", low=1e-3, high=0.1),
+            Param("nominal", "vector", "length", default=[0.640, 0.050], size=2),
+            Param("surface_height", dimension="length", default=0.490, low=0.1, high=1.5),
+            Param(
+                "offset_radius",
+                dimension="length",
+                default=0.010,
+                low=0.0,
+                high=0.05,
+                doc="the hole is offset from nominal, uniform in this disk, by the run's seed",
+            ),
+        ),
+        _peg_board,
+        "task board with a chamfer-free round hole (built from boxes) at a seeded offset",
+    )
+)
+
+
+# ---------------------------------------------------------------------------------- metrics
+def _peg_metrics(**params: Any) -> Any:
+    from wbcf.apps.peg_in_hole import InsertionMetrics
+
+    return lambda: InsertionMetrics(**params)
+
+
+REGISTRY.add(
+    EntryType(
+        "peg_in_hole",
+        "metrics",
+        (
+            Param("frame", "text", default="tool/tip"),
+            Param("hole_site", "text", default="hole", doc="the scene's site at the hole's top"),
+            Param("depth", dimension="length", default=0.020, low=0.0),
+            Param("lateral", dimension="length", default=0.001, low=0.0),
+            Param("tilt", dimension="angle", default=np.radians(5.0), low=0.0),
+            Param("force", dimension="force", default=5.0, doc="the push while searching"),
+            Param("surface", "text", default="surface_z", doc="stored value: surface height"),
+            Param("search_phases", "names", default=["search", "confirm"]),
+            Param("insert_phase", "text", default="insert"),
+        ),
+        _peg_metrics,
+        "inserted (depth, lateral error, tilt against the true hole) and the search force",
     )
 )
 

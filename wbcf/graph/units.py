@@ -82,10 +82,29 @@ def to_si(value: object, dimension: str) -> float:
     return number * units[unit]
 
 
+def to_si_any(value: object) -> tuple[float, str]:
+    """The SI value of a number or quantity string of any dimension, and the dimension
+    (``"none"`` for a plain number): for a graph's named values, whose use decides their
+    meaning."""
+    if isinstance(value, str):
+        match = _DEG_CALL.match(value)
+        if match:
+            return to_si(value, "angle"), "angle"
+        match = _QUANTITY.match(value)
+        if match and match.group(2):
+            unit = match.group(2)
+            for dimension, units in UNITS.items():
+                if unit in units:
+                    return to_si(value, dimension), dimension
+            known = sorted({u for us in UNITS.values() for u in us if u})
+            raise UnitError(f"unknown unit {unit!r} in {value!r}; units: {known}")
+    return to_si(value, "none"), "none"
+
+
 def describe(dimension: str) -> str:
     """'length [m]' and the like, for messages."""
     unit = SI.get(dimension, "")
     return f"{dimension.replace('_', ' ')} [{unit}]" if unit else "number"
 
 
-__all__ = ["SI", "UNITS", "UnitError", "describe", "to_si"]
+__all__ = ["SI", "UNITS", "UnitError", "describe", "to_si", "to_si_any"]

@@ -1,0 +1,43 @@
+"""Signal filters of the control loop."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+from wbcf.errors import ConfigurationError
+
+Array = npt.NDArray[np.float64]
+
+
+class LowPass:
+    """First-order low-pass filter y += α (x − y), α = dt / (dt + 1 / (2π f_c)), as the
+    electronics of a force/torque sensor apply it; starts at the first sample.
+
+    Args:
+        cutoff: cut-off frequency f_c [Hz].
+        dt: sampling period [s].
+    """
+
+    def __init__(self, cutoff: float, dt: float) -> None:
+        if not (cutoff > 0 and dt > 0):
+            raise ConfigurationError(f"low-pass cutoff and dt must be > 0, got {cutoff}, {dt}")
+        self.cutoff, self.dt = cutoff, dt
+        self.alpha = dt / (dt + 1.0 / (2 * math.pi * cutoff))
+        self.value: Array | None = None
+
+    def reset(self) -> None:
+        self.value = None
+
+    def __call__(self, sample: npt.ArrayLike) -> Array:
+        x = np.asarray(sample, dtype=np.float64)
+        if self.value is None:
+            self.value = x.copy()
+        else:
+            self.value = self.value + self.alpha * (x - self.value)
+        return self.value
+
+
+__all__ = ["LowPass"]
