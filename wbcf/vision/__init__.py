@@ -4,7 +4,10 @@ of the classical schemes (IBVS, PBVS, 2½D), the orthogonal-camera models, and t
 controllers (nominal reference with a second-order sliding surface, adaptive torque law).
 
 The TX90 scene and the chapter 6 comparison are in :mod:`wbcf.vision.scenario` and
-:mod:`wbcf.vision.compare` (not imported here).
+:mod:`wbcf.vision.compare` (not imported here). :class:`RenderedMarkerSensor`
+(:mod:`wbcf.vision.render`) is the rendered path: MuJoCo images of both cameras and ArUco
+detection, delivering the same frames; it needs OpenCV (``pip install "wbcf[render]"``),
+imported when a sensor is made.
 
 Frames: the left camera's frame :math:`O_{C_l}` (OpenCV axes: z forward, x right, y down) is
 the rig's reference; the robot base is the world. ``R_base_to_left`` is :math:`R_{C_l}^b`.
@@ -51,6 +54,7 @@ from wbcf.vision.geometry import (
 )
 from wbcf.vision.orthogonal import OrthogonalMeasurement, OrthogonalPair, OrthogonalRig
 from wbcf.vision.pose import PoseFit, pose_from_pixels, refine_stereo_pose
+from wbcf.vision.render import RenderedMarkerSensor
 from wbcf.vision.schemes import (
     SCHEMES,
     FeatureScheme,
@@ -92,6 +96,7 @@ __all__ = [
     "PBVSFeatures",
     "PinholeCamera",
     "PoseFit",
+    "RenderedMarkerSensor",
     "RepresentationSingularity",
     "RigRotationEstimator",
     "RigidFit",
