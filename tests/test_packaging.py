@@ -45,6 +45,8 @@ PACKAGE_DATA = [
     "wbcf/models/tx90.xml",
     "wbcf/models/scenes/floor.xml",
     "wbcf/models/tools/peg.xml",
+    "wbcf/apps/peg_in_hole.yaml",
+    "wbcf/apps/peg_in_hole_12.yaml",
 ]
 
 # Not copied to the build tree: caches, environments, earlier builds, version control.

@@ -29,6 +29,8 @@ def test_readme_example_runs_and_reaches_the_target() -> None:
 
 def test_readme_commands_exist() -> None:
     text = README.read_text()
+    assert "bash .ci/install && .venv/bin/wbcf run peg_in_hole --out out/peg --video" in text
     assert "wbcf demo --out out/demo" in text
     assert "bash .ci/run" in text
     assert (README.parent / ".ci" / "run").is_file()
+    assert (README.parent / ".ci" / "install").is_file()
