@@ -12,7 +12,7 @@ import pinocchio as pin
 from wbcf.errors import ConfigurationError
 from wbcf.robot import Robot, as_vector
 from wbcf.tasks.frame import LINEAR_AXES, FrameTask
-from wbcf.tasks.task import Array, Task, TaskTerms
+from wbcf.tasks.task import Array, Gains, Task, TaskTerms
 
 
 class ContactForceTask(FrameTask):
@@ -52,6 +52,11 @@ class ContactForceTask(FrameTask):
             exceeds this [N] (no wind-up while approaching a surface).
         dt: control period, for the integral [s].
         kp, kd, max_linear_speed, max_angular_speed, weight, name: as for FrameTask.
+        kp_angular: stiffness of the orientation axes [1/s²] (None: ``kp``); kd_angular: their
+            damping [1/s] (None: ``kd`` if ``kp_angular`` is None, else 2√kp_angular). The
+            apparent inertia of a light tool about its tip is small, so the same kp holds its
+            orientation far more loosely than its position: a flat tool dragged with friction
+            (erasing) rocks on its face unless the orientation is stiffer.
     """
 
     kind = "contact"
@@ -77,6 +82,8 @@ class ContactForceTask(FrameTask):
         max_angular_speed: float | None = None,
         weight: float | Sequence[float] = 1.0,
         name: str | None = None,
+        kp_angular: float | None = None,
+        kd_angular: float | None = None,
     ) -> None:
         rotation = np.eye(3) if task_rotation is None else task_rotation
         super().__init__(
@@ -91,6 +98,12 @@ class ContactForceTask(FrameTask):
             weight=weight,
             name=name,
         )
+        if kp_angular is not None or kd_angular is not None:
+            self.angular_gains = Gains(
+                kp if kp_angular is None else kp_angular,
+                (kd if kp_angular is None else None) if kd_angular is None else kd_angular,
+                max_angular_speed,
+            )
         force_axes = tuple(force_axes)
         if (
             not force_axes

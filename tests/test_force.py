@@ -87,3 +87,19 @@ def test_contact_force_task_on_a_subset_of_axes() -> None:
     assert terms.force_ref is not None and terms.force_ref[2] == pytest.approx(-7.5)
     with pytest.raises(ConfigurationError, match="must be among its axes"):
         ContactForceTask("tool/tip", axes=("x", "y"), force_axes=("z",))
+
+
+def test_contact_force_task_orientation_gains() -> None:
+    # default: the orientation axes use kp, kd (the old behaviour)
+    task = ContactForceTask("tool/tip", kp=2500.0)
+    assert task.angular_gains.kp == task.linear_gains.kp == 2500.0
+    assert task.angular_gains.kd == task.linear_gains.kd == pytest.approx(100.0)
+    # a stiffer orientation, critically damped unless kd_angular is given
+    stiff = ContactForceTask("tool/tip", kp=2500.0, kp_angular=10000.0, max_angular_speed=1.0)
+    assert (stiff.linear_gains.kp, stiff.linear_gains.kd) == (2500.0, pytest.approx(100.0))
+    assert (stiff.angular_gains.kp, stiff.angular_gains.kd) == (10000.0, pytest.approx(200.0))
+    assert stiff.angular_gains.v_max == 1.0
+    damped = ContactForceTask("tool/tip", kp=2500.0, kd=80.0, kd_angular=150.0)
+    assert (damped.angular_gains.kp, damped.angular_gains.kd) == (2500.0, 150.0)
+    with pytest.raises(ConfigurationError, match="kp"):
+        ContactForceTask("tool/tip", kp_angular=-1.0)

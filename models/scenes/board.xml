@@ -1,9 +1,21 @@
 <!--
   A horizontal board to erase: top surface at z = 0.535 m (world frame), centred at
   (0.60, 0.05, ·), 0.5 × 0.6 m, with the low friction of felt on a whiteboard (μ = 0.3).
-  Stiff contact (solref time constant 5 ms at a 1 ms physics step).
+  Contact: solref time constant 20 ms, solimp 0.9-0.95 over 1 mm (at 10 N the eraser sinks
+  ≈ 30 µm into the board).
+
+  The eraser (tools/eraser.xml, geom "tool/eraser_geom") touches the board through the explicit
+  <pair> below, so this scene is meant for that tool (it does not compile without it). The pair
+  sets, on top of the board's contact parameters, elliptic friction cones (the <option>) and a
+  soft frictional reference, solreffriction 1 s: with MuJoCo's defaults (pyramidal cones, or
+  elliptic cones with the friction rows as stiff as the normal one) the flat eraser sliding at
+  20-50 mm/s under 10 N hops, its normal force 0-40 N (std 11 N); with them the sliding
+  friction is still μ N (measured 0.30) and the normal force stays within ±0.3 N of 10 N (see
+  apps/erasing_study.py). Dynamic contacts between the board and the eraser are excluded (the
+  pair replaces them); everything else collides with the board as usual.
 -->
 <mujoco model="board">
+  <option cone="elliptic"/>
   <visual>
     <global offwidth="640" offheight="480"/>
   </visual>
@@ -23,4 +35,10 @@
     </body>
     <camera name="overview" pos="1.9 -1.6 1.3" xyaxes="0.64 0.77 0 -0.3 0.25 0.92"/>
   </worldbody>
+  <contact>
+    <pair geom1="board_top" geom2="tool/eraser_geom" condim="3"
+          friction="0.3 0.3 0.005 0.0001 0.0001" solref="0.02 1" solimp="0.9 0.95 0.001"
+          solreffriction="1 1"/>
+    <exclude body1="board" body2="tool/eraser"/>
+  </contact>
 </mujoco>
