@@ -108,15 +108,29 @@ def plot_graph_run(result: object, robot: Robot, path: str | Path, frame: str) -
             robot.update(qk, np.zeros(robot.nv))
             applied.append(-(robot.rotation(robot.sensor_frame) @ np.asarray(wk)[:3]))
         force = np.asarray(applied)
-        ax_f.plot(t, -force[:, 2], color="k", label="pushing down (−z) [N]")
+        push = -force[:, 2]
+        ax_f.plot(t, push, color="k", lw=0.6, label="pushing down (−z) [N]")
+        if len(t) > 1:
+            window = max(1, round(0.05 / (t[1] - t[0])))
+            if len(t) > window:
+                mean = np.convolve(push, np.ones(window) / window, mode="same")
+                ax_f.plot(t, mean, color="tab:red", lw=1.2, label="pushing down, 50 ms mean [N]")
         ax_f.plot(
             t, np.linalg.norm(force[:, :2], axis=1), color="0.5", lw=1, label="sideways |xy| [N]"
         )
-    for i, visit in enumerate(result.visits):
-        ax_f.axvspan(visit.start, visit.end, color=colors(i % 10), alpha=0.12)
+    names = list(dict.fromkeys(v.name for v in result.visits))  # one colour per phase
+    span = max(t[-1] - t[0], 1e-9) if len(t) else 1.0
+    labelled_at = -np.inf
+    for visit in result.visits:
+        ax_f.axvspan(visit.start, visit.end, color=colors(names.index(visit.name) % 10), alpha=0.12)
+        middle = (visit.start + visit.end) / 2
+        if middle - labelled_at < 0.06 * span:  # too close to the last label: one row higher
+            row = 1
+        else:
+            row, labelled_at = 0, middle
         ax_f.text(
-            (visit.start + visit.end) / 2,
-            1.0,
+            middle,
+            1.0 + 0.045 * row,
             visit.name,
             transform=ax_f.get_xaxis_transform(),
             ha="center",
@@ -142,18 +156,25 @@ def plot_graph_run(result: object, robot: Robot, path: str | Path, frame: str) -
         owner.append(phases[k] if k < len(phases) else phases[-1])
     p = np.asarray(points)
     owner_arr = np.asarray(owner)
+    labelled: set[str] = set()
     for i, visit in enumerate(result.visits):
         mask = owner_arr == i
         if mask.any():
             ax_p.plot(
-                p[mask, 0], p[mask, 1], p[mask, 2], color=colors(i % 10), lw=2, label=visit.name
+                p[mask, 0],
+                p[mask, 1],
+                p[mask, 2],
+                color=colors(names.index(visit.name) % 10),
+                lw=2,
+                label=None if visit.name in labelled else visit.name,
             )
+            labelled.add(visit.name)
     _equal_axes(ax_p, p)
     ax_p.set_title(f"path of {frame!r} (world frame) — outcome: {result.outcome}")
     ax_p.set_xlabel("x [m]")
     ax_p.set_ylabel("y [m]")
     ax_p.set_zlabel("z [m]")
-    ax_p.legend(fontsize=8)
+    ax_p.legend(fontsize=8, loc="upper left")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
