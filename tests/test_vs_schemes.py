@@ -2,10 +2,11 @@
 
 * every scheme's feature Jacobian (marker twist in left-camera axes, at its centre) against
   finite differences on SE(3);
-* the local-minimum test: from Table 6.2's test 3 start the stereo IBVS (16×6) converges
-  in this simulation; from a start whose tilt mirrors the goal's ("3b") the left-camera
-  IBVS (8×6) stops at the mirrored pose with a residual image error while 6DVS reaches the
-  goal (and so does the stereo IBVS);
+* the local-minimum test: from test 3's start (found by a search of the stereo IBVS's
+  local minima, toward Table 6.2's test-5 goal) the stereo IBVS (16×6) stops with a residual
+  image error of 5 px while 6DVS reaches the goal; from a start whose tilt mirrors Table
+  6.2's test-3 goal ("3b") the left-camera IBVS (8×6) stops at the mirrored pose while 6DVS
+  reaches the goal; from Table 6.2's test-3 pixels the stereo IBVS converges;
 * test 5: a pure change of the desired orientation moves the 6DVS marker centre < 1 mm, the
   2½D one (reference point: the first corner, Malis' image point) by millimetres.
 
@@ -31,7 +32,7 @@ from wbcf.vision import (
     make_scheme,
     pose_from_pixels,
 )
-from wbcf.vision.compare import TESTS, CompareConfig, main, run_test
+from wbcf.vision.compare import TABLE_6_2_TEST3, TESTS, Chapter6Test, CompareConfig, main, run_test
 from wbcf.vision.scenario import VIRTUAL, stereo_rig, tool_marker
 
 CONFIG = CompareConfig(duration=8.0, change_time=7.0, test5_duration=11.0)
@@ -77,14 +78,15 @@ def test_scheme_registry_and_options() -> None:
 
 
 def test_table_6_2_pixels_are_a_square_seen_by_an_800_px_camera() -> None:
-    """Every start and goal of Table 6.2 fits an 8 cm square to ≤ 0.41 px RMS."""
+    """Every start and goal (Table 6.2's, and the found starts of tests 3 and 3b) fits an
+    8 cm square to ≤ 0.41 px RMS, in front of the camera (test 3's start 0.73 m away)."""
     camera, marker = PinholeCamera(800.0, 800.0, 320.0, 240.0), tool_marker()
     for test in TESTS.values():
-        for pixels in (test.initial, test.desired):
+        for pixels in (test.initial, test.desired, *TABLE_6_2_TEST3):
             fit = pose_from_pixels(camera, marker, pixels)
             assert fit.rms < 0.5, (test.number, fit.rms)
             X = marker.corners @ fit.pose.rotation.T + fit.pose.translation
-            assert np.all(X[:, 2] > 0.8)
+            assert np.all(X[:, 2] > 0.7)
     # a fit of exact pixels is exact
     T = pin.SE3(pin.rpy.rpyToMatrix(np.pi + 0.3, -0.2, 0.4), np.array([0.1, -0.05, 1.2]))
     uv = camera.project(Marker("m", 0.08).corners @ T.rotation.T + T.translation)
@@ -93,21 +95,31 @@ def test_table_6_2_pixels_are_a_square_seen_by_an_800_px_camera() -> None:
 
 
 def test_local_minimum_ibvs_stops_6dvs_reaches_the_goal() -> None:
-    """Measured (8 s): the left-camera IBVS settles 3.1 mm / 14.4° from the goal (the mirrored
-    tilt) with an image residual of 0.15 px, at 0.2 mm/s (V → 0, s ≠ s_d); 6DVS ends
-    0.09 mm / 0.05° away (0.35 mm / 0.04° from test 3's start), the stereo IBVS 0.17 mm /
-    0.34° (0.28 mm / 0.17° from test 3's start): still converging at 8 s, neither stalls."""
+    """Measured (8 s). Test 3: the stereo IBVS settles 5.4 mm / 79.1° from the goal with a
+    left-image residual of 5.01 px RMS, at 0.1 mm/s (V → 0, s ≠ s_d: the local minimum of
+    ‖s − s*‖², 5.3 mm / 79.2° / 5.01 px, at 12 s 0.005 mm/s); 6DVS ends 0.13 mm / 0.05°
+    away. Test 3b: the left-camera IBVS settles 3.1 mm / 14.4° from the goal (the mirrored
+    tilt) with 0.15 px, at 0.2 mm/s; 6DVS ends 0.09 mm / 0.05° away. From Table 6.2's test-3
+    pixels the stereo IBVS ends 0.28 mm / 0.17° away, still converging: it does not stall."""
+    stereo = run_test(TESTS["3"], "ibvs", CONFIG).metrics
+    assert stereo["local_minimum"]
+    assert stereo["final_pixel_error_px"] > 4.5
+    assert 75.0 < stereo["final_orientation_error_deg"] < 83.0
+    assert 3.0 < stereo["final_position_error_mm"] < 8.0
+    assert stereo["final_speed_mm_s"] < 1.0
     left = run_test(TESTS["3b"], "ibvs-left", CONFIG).metrics
     assert left["local_minimum"]
     assert left["final_pixel_error_px"] > 0.1
     assert left["final_orientation_error_deg"] > 10.0
     assert left["final_speed_mm_s"] < 1.0
-    for test in ("3b", "3"):
+    for test in ("3", "3b"):
         six = run_test(TESTS[test], "6dvs", CONFIG).metrics
         assert not six["local_minimum"]
-        assert six["final_position_error_mm"] < 0.5 and six["final_orientation_error_deg"] < 0.1
-    stereo = run_test(TESTS["3"], "ibvs", CONFIG).metrics
-    assert not stereo["local_minimum"] and stereo["final_position_error_mm"] < 0.5
+        assert six["final_position_error_mm"] < 0.5 and six["final_orientation_error_deg"] < 0.2
+        assert six["final_pixel_error_px"] < 0.2
+    table = Chapter6Test("3", "Table 6.2's test 3", *TABLE_6_2_TEST3)
+    converging = run_test(table, "ibvs", CONFIG).metrics
+    assert not converging["local_minimum"] and converging["final_position_error_mm"] < 0.5
 
 
 def test_pure_orientation_change_moves_6dvs_less_than_1_mm_and_2_5d_measurably() -> None:

@@ -6,14 +6,34 @@ on the TX90 in MuJoCo, the stereo sensor at 30 Hz one frame late.
 
 The tests (§6.2) start and end at the marker poses whose left-image corners are those of
 Table 6.2 (fitted with :func:`~wbcf.vision.pose.pose_from_pixels` for the 8 cm marker and
-the 800 px cameras; the fits leave at most 0.4 px RMS). The desired features are taught by
-showing: what each scheme measures, with the controller's rig model, at the desired pose.
+the 800 px cameras; the fits leave at most 0.41 px RMS), except the starts of tests 3 and 3b
+(below). The desired features are taught by showing: what each scheme measures, with the
+controller's rig model, at the desired pose.
 
-* test 1: large translation and rotation; test 2: 90° about the optical axis; test 3: the
-  local-minimum case (from its Table 6.2 start no scheme stalls in this simulation);
-  test 3b (added): test 3's goal from a start tilted to the mirror side, where the
-  left-camera IBVS (8×6, the textbook case, run as an extra column) settles at the mirrored
-  pose; test 4: test 1 with :math:`\\hat f = 1.1 f` (both cameras) and
+* test 1: large translation and rotation; test 2: 90° about the optical axis;
+* test 3: the local minimum: the stereo IBVS (16×6) stops with a residual feature error,
+  6DVS reaches the goal. From Table 6.2's test-3 pixels (:data:`TABLE_6_2_TEST3`) the
+  stereo IBVS has no local minimum at all, so the test runs to Table 6.2's test-5 goal from a
+  start found by a search. The IBVS velocity :math:`-k_p L^+ e` (current L, true depths;
+  :math:`e = s - s^*`) vanishes where :math:`L^T e = 0`, and there the Jacobian of the
+  closed loop in the 6 pose coordinates is :math:`-k_p (L^T L)^{-1} \\nabla^2 (\\tfrac12
+  \\lVert e\\rVert^2)`: the attracting equilibria are the local minima of
+  :math:`\\lVert s - s^*\\rVert^2` (the integral of the reference does not change this).
+  Levenberg-Marquardt from 21 000 poses (every rotation, 0.7-2 m) and the IBVS flow from
+  36 000 poses seen by both cameras find none but the goal for Table 6.2's test-3 goal (nor
+  for test 1's); for test 5's (the marker 45° from the line of sight) they find one: the
+  marker turned 79.2° about an axis in its plane, 5.3 mm off, 5.0 px RMS left (4.1 px
+  right) of residual, Hessian positive definite, eigenvalues of the linearization
+  −0.89 … −1.02 :math:`k_p`, reachable and seen by both cameras, with an index-1 saddle
+  (6.5 px, 44.7°) between it and the goal. Half of the starts in view flow to it; the start
+  here is one (90° from the goal about that axis, 19 cm away; 95 % of ±3 px perturbations
+  of its pixels flow there too), chosen so that 6DVS's straight path in
+  :math:`\\theta_s` keeps the marker facing both cameras (≤ 51°), given by its left pixels;
+* test 3b (added): Table 6.2's test-3 goal from a start tilted to the mirror side, where the
+  left-camera IBVS (8×6, the textbook case, run as an extra column in tests 3 and 3b; in
+  test 3 it turns the marker out of view) settles at the mirrored pose (the stereo IBVS
+  does not: the right image removes that minimum once it weighs 1.4 % of the left one);
+* test 4: test 1 with :math:`\\hat f = 1.1 f` (both cameras) and
   :math:`\\hat T_c^b = 1.1\\,T_c^b` read as a 10 % error of :math:`R_{C_l}^b`
   (:func:`~wbcf.vision.scenario.perturbed_rotation`: 7.0°; the controllers use no
   translation of the rig); test 5: test 5's pixels, then at ``change_time`` (30 s in the
@@ -92,7 +112,8 @@ class Chapter6Test:
 
     Attributes:
         number, title: as in the source.
-        initial, desired: left-image corner pixels (Table 6.2), shape (4, 2) [px].
+        initial, desired: left-image corner pixels (Table 6.2; the starts of tests 3 and 3b
+            are found, see the module), shape (4, 2) [px].
         focal_error: relative error of the controller's focal lengths (test 4: 0.1).
         rotation_error: relative error of the controller's :math:`R_{C_l}^b` (test 4: 0.1).
         orientation_change: rotation vector of the change of the desired orientation, in the
@@ -110,7 +131,13 @@ class Chapter6Test:
 
 _TEST1_I = ((207, 254), (194, 212), (213, 200), (225, 238))
 _TEST1_D = ((422, 379), (406, 307), (471, 290), (486, 360))
-_TEST3_D = ((226, 228), (200, 184), (244, 159), (269, 203))
+_TEST5_D = ((291, 444), (304, 382), (367, 376), (354, 434))
+#: Table 6.2's test 3 (initial, desired left pixels): no scheme stalls from it here; its goal
+#: is test 3b's.
+TABLE_6_2_TEST3: tuple[tuple[tuple[float, float], ...], tuple[tuple[float, float], ...]] = (
+    ((318, 224), (304, 191), (312, 177), (325, 208)),
+    ((226, 228), (200, 184), (244, 159), (269, 203)),
+)
 
 TESTS: dict[str, Chapter6Test] = {
     "1": Chapter6Test("1", "large translation and rotation", _TEST1_I, _TEST1_D),
@@ -120,24 +147,22 @@ TESTS: dict[str, Chapter6Test] = {
         ((195, 177), (236, 153), (260, 195), (219, 219)),
         ((219, 219), (195, 177), (236, 153), (260, 195)),
     ),
+    # the start found by the search of the stereo IBVS's local minima (module docstring)
     "3": Chapter6Test(
-        "3",
-        "local minimum",
-        ((318, 224), (304, 191), (312, 177), (325, 208)),
-        _TEST3_D,
+        "3", "local minimum", ((285, 263), (347, 251), (360, 331), (298, 349)), _TEST5_D
     ),
     "3b": Chapter6Test(
         "3b",
         "local minimum, mirrored tilt",
         ((280, 201), (242, 178), (264, 160), (302, 184)),
-        _TEST3_D,
+        TABLE_6_2_TEST3[1],
     ),
     "4": Chapter6Test("4", "calibration errors f̂ = 1.1 f, T̂ = 1.1 T", _TEST1_I, _TEST1_D, 0.1, 0.1),
     "5": Chapter6Test(
         "5",
         "pure orientation change",
         _TEST1_I,
-        ((291, 444), (304, 382), (367, 376), (354, 434)),
+        _TEST5_D,
         orientation_change=(0.0, 0.0, 0.8),
     ),
 }
@@ -694,6 +719,7 @@ __all__ = [
     "RIG_EYE",
     "RIG_LOOK_AT",
     "SCHEME_ORDER",
+    "TABLE_6_2_TEST3",
     "TESTS",
     "Chapter6Test",
     "CompareConfig",
