@@ -34,10 +34,17 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from wbcf.errors import ConfigurationError, ShapeError
+from wbcf.errors import ConfigurationError
 from wbcf.robot import Robot
 from wbcf.tasks.task import Task, TaskTerms, weights
-from wbcf.vision.control import NominalReference, SlidingGains, SlidingReference, VisualTarget
+from wbcf.vision.control import (
+    NominalReference,
+    SlidingGains,
+    SlidingReference,
+    VisualTarget,
+    checked_target,
+    tracked_target,
+)
 from wbcf.vision.sensor import StereoFrame
 from wbcf.vision.tracking import FeatureTracker, TrackedFeatures
 
@@ -124,42 +131,17 @@ class VisualServoTask(Task):
             restart: restart the sliding reference (default: for a new set-point, i.e. when
                 no velocity is given and the features changed).
         """
-        arrays: list[Array | None] = []
-        for what, value in (
-            ("features", features),
-            ("velocity", velocity),
-            ("acceleration", acceleration),
-        ):
-            if value is None:
-                arrays.append(None)
-                continue
-            a = np.asarray(value, dtype=np.float64)
-            if a.shape != (self.dim,) or not np.isfinite(a).all():
-                raise ShapeError(
-                    f"task {self.name!r}: target {what} must be {self.dim} finite numbers, "
-                    f"got shape {a.shape}"
-                )
-            arrays.append(a)
-        s_d = arrays[0]
-        assert s_d is not None
-        if restart is None:
-            restart = velocity is None and (
-                self.target is None or not np.array_equal(self.target.features, s_d)
-            )
+        self.target, restart = checked_target(
+            self.dim, features, velocity, acceleration, self.target, restart, f"task {self.name!r}"
+        )
         if restart:
             self.sliding.reset()
-        self.target = VisualTarget(s_d, arrays[1], arrays[2])
 
     def set_target_pose(self, transform_marker_to_left: pin.SE3) -> None:
         """Desired features of a marker pose in the left camera frame (a set-point)."""
         self.set_target(self.tracker.scheme.from_pose(transform_marker_to_left))
 
     # ------------------------------------------------------------------ terms
-    def _current_target(self, state: TrackedFeatures) -> VisualTarget | None:
-        if self.tracker.target is not None:
-            return None if state.target_features is None else VisualTarget(state.target_features)
-        return self.target
-
     def compute(self, robot: Robot) -> TaskTerms:
         state = self.tracker.update(robot)
         self.state = state
@@ -176,7 +158,7 @@ class VisualServoTask(Task):
                 weight=np.ones(robot.nv),
             )
         scheme = self.tracker.scheme
-        target = self._current_target(state)
+        target = tracked_target(self.tracker, state, self.target)
         error = (
             np.zeros(self.dim) if target is None else scheme.difference(target.features, state.s)
         )

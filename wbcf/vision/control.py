@@ -197,6 +197,52 @@ class VisualTarget:
     acceleration: Array | None = None
 
 
+def checked_target(
+    dim: int,
+    features: npt.ArrayLike,
+    velocity: npt.ArrayLike | None,
+    acceleration: npt.ArrayLike | None,
+    previous: VisualTarget | None,
+    restart: bool | None,
+    owner: str = "visual servo",
+) -> tuple[VisualTarget, bool]:
+    """A new target, checked (``dim`` finite numbers each), and whether the sliding reference
+    restarts: as asked, or by default for a new set-point (no velocity given and features
+    other than ``previous``'s); a trajectory fed every tick with its velocity does not."""
+    arrays: list[Array | None] = []
+    for what, value in (
+        ("features", features),
+        ("velocity", velocity),
+        ("acceleration", acceleration),
+    ):
+        if value is None:
+            arrays.append(None)
+            continue
+        a = np.asarray(value, dtype=np.float64)
+        if a.shape != (dim,) or not np.isfinite(a).all():
+            raise ShapeError(
+                f"{owner}: target {what} must be {dim} finite numbers, got shape {a.shape}"
+            )
+        arrays.append(a)
+    s_d = arrays[0]
+    assert s_d is not None
+    if restart is None:
+        restart = velocity is None and (
+            previous is None or not np.array_equal(previous.features, s_d)
+        )
+    return VisualTarget(s_d, arrays[1], arrays[2]), restart
+
+
+def tracked_target(
+    tracker: FeatureTracker, state: TrackedFeatures, target: VisualTarget | None
+) -> VisualTarget | None:
+    """The target this tick: the tracked target marker's features when the tracker follows
+    one (None while it is not seen), else the set target."""
+    if tracker.target is not None:
+        return None if state.target_features is None else VisualTarget(state.target_features)
+    return target
+
+
 class VisualServoController:
     """The 6DVS torque controller (5.54-5.64) for any feature scheme, outside a stack.
 
@@ -259,28 +305,11 @@ class VisualServoController:
                 rest along a straight feature path). Default: for a new set-point (no velocity
                 given); a trajectory fed every tick with its velocity does not restart.
         """
-        if restart is None:
-            restart = velocity is None and (
-                self.target is None or not np.array_equal(self.target.features, features)
-            )
+        self.target, restart = checked_target(
+            self.tracker.scheme.dim, features, velocity, acceleration, self.target, restart
+        )
         if restart:
             self.reference.reset()
-        dim = self.tracker.scheme.dim
-        arrays: list[Array | None] = []
-        for what, value in (
-            ("features", features),
-            ("velocity", velocity),
-            ("acceleration", acceleration),
-        ):
-            if value is None:
-                arrays.append(None)
-                continue
-            a = np.asarray(value, dtype=np.float64)
-            if a.shape != (dim,):
-                raise ShapeError(f"target {what}: expected shape ({dim},), got {a.shape}")
-            arrays.append(a)
-        assert arrays[0] is not None
-        self.target = VisualTarget(arrays[0], arrays[1], arrays[2])
 
     def set_target_pose(self, transform_marker_to_left: pin.SE3) -> None:
         """Desired features of a desired marker pose in the left camera frame (at rest)."""
@@ -290,19 +319,12 @@ class VisualServoController:
         """The sensor's latest frame and the current time [s] (every tick)."""
         self.tracker.set_measurement(frame, t)
 
-    def _target(self, state: TrackedFeatures) -> VisualTarget | None:
-        if self.tracker.target is not None:
-            if state.target_features is None:
-                return None
-            return VisualTarget(state.target_features)
-        return self.target
-
     def torque(self) -> Array:
         """The torque at the robot's current state (after ``robot.update``) [N·m]."""
         robot = self.robot
         state = self.tracker.update(robot)
         self.state = state
-        target = None if state is None else self._target(state)
+        target = None if state is None else tracked_target(self.tracker, state, self.target)
         if state is None or target is None or not state.seen:
             if not self.holding:
                 self.reference.reset()
@@ -351,4 +373,6 @@ __all__ = [
     "SlidingReference",
     "VisualServoController",
     "VisualTarget",
+    "checked_target",
+    "tracked_target",
 ]
