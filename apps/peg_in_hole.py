@@ -199,7 +199,7 @@ def hole_offset(seed: int, radius: float = 0.010) -> Array:
     return np.array([r * math.cos(phi), r * math.sin(phi)])
 
 
-def _contact_force_z(data: mujoco.MjData) -> float:
+def contact_force_z(data: mujoco.MjData) -> float:
     """Vertical part of MuJoCo's normal contact forces, summed (elliptic cones) [N]."""
     n = data.ncon
     if not n:
@@ -403,7 +403,7 @@ class PegInHole:
             ok &= command.status.ok
             d = plant.data
             self.penetration.append(float(-d.contact.dist[: d.ncon].min()) if d.ncon else 0.0)
-            self.contact_force.append(_contact_force_z(d))
+            self.contact_force.append(contact_force_z(d))
             self._update_phase(state.t)  # robot holds the state of `before`: one tick late
         res = self.result
         if self.phase not in ("done", "failed"):
@@ -529,7 +529,7 @@ class InsertionMetrics(Metrics):
         self.push.append(-float(ctx.applied_force()[2]))
         self.tip_z.append(float(ctx.robot.position(self.frame)[2]))
         self.penetration.append(float(-d.contact.dist[: d.ncon].min()) if d.ncon else 0.0)
-        self.contact_force.append(_contact_force_z(d))
+        self.contact_force.append(contact_force_z(d))
 
     def score(self, result: Any) -> dict[str, Any]:
         depth, lateral, tilt = insertion_error(result.plant, self.frame, self.hole_site)
@@ -747,6 +747,7 @@ __all__ = [
     "PegInHoleResult",
     "PegSize",
     "campaign",
+    "contact_force_z",
     "format_run",
     "format_summary",
     "hole_offset",

@@ -64,6 +64,17 @@ def test_application_meets_its_criteria(app: str, solver: str, seed: int) -> Non
         assert plant is not None
         hole = plant.data.site("hole").xpos[:2]
         assert np.linalg.norm(r.store["hole_xy"] - hole) < clearance / 2 + 50e-6
+    elif app == "erasing":
+        # 10 N on the straight segments after settling: RMS error < 0.3 N, peak < 1.5 N (wrist
+        # sensor as read, and MuJoCo's contact force); path error < 1 mm; tilt < 1°
+        assert m["force_mean_N"] == pytest.approx(10.0, abs=0.05)
+        assert m["force_rms_error_N"] < 0.3 and m["force_peak_error_N"] < 1.5, m
+        assert m["contact_rms_error_N"] < 0.3 and m["contact_peak_error_N"] < 1.5, m
+        assert m["path_error_mm"] < 1.0 and m["tilt_deg"] < 1.0, m
+        assert m["straight_fraction"] > 0.6  # most of the wipe is measured
+        assert m["force_peak_error_whole_N"] < 1.5  # corners and ramps included: no lift-off
+    else:
+        raise AssertionError(f"no criteria for {app}")
 
 
 @pytest.mark.parametrize(("app", "solver", "seed"), RUNS)
@@ -73,9 +84,9 @@ def test_application_metrics_match_their_reference(app: str, solver: str, seed: 
     off = {
         key: (measured[key], value)
         for key, value in reference.items()
-        if not math.isclose(measured[key], value, rel_tol=0.0, abs_tol=TOLERANCE[key])
+        if not math.isclose(measured[key], value, rel_tol=0.0, abs_tol=TOLERANCE[app][key])
     }
-    assert not off, f"(measured, reference) beyond {TOLERANCE}: {off}"
+    assert not off, f"(measured, reference) beyond {TOLERANCE[app]}: {off}"
 
 
 def test_peg_in_hole_file_and_python_reference_agree() -> None:

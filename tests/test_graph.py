@@ -223,18 +223,31 @@ def test_paths_velocity_and_acceleration_are_the_derivatives_of_their_offset() -
     from wbcf.graph.paths import LinePath, RectanglePath, SpiralPath
 
     dt = 1e-4
-    for make in (
-        lambda: SpiralPath(0.0005, 0.02, 0.015),
-        lambda: RectanglePath(np.array([0.2, 0.1]), 0.05),
-        lambda: LinePath(np.array([1.0, 1.0, 0.0]), 0.1, 0.05),
+    for make, times in (
+        (lambda: SpiralPath(0.0005, 0.02, 0.015), (0.3, 1.1, 2.7)),
+        (lambda: RectanglePath(np.array([0.2, 0.1]), 0.05), (0.3, 1.1, 2.7)),
+        (lambda: LinePath(np.array([1.0, 1.0, 0.0]), 0.1, 0.05), (0.3, 1.1, 1.9)),
+        # rounded corners and speed ramps: on the first ramp, a side, the first and the third
+        # arc, the last ramp
+        (
+            lambda: RectanglePath(np.array([0.2, 0.1]), 0.03, corner_radius=0.01, ramp=0.5),
+            (0.3, 3.0, 6.7, 16.8, 19.9),
+        ),
     ):
         a, b, c = make(), make(), make()
-        for t in (0.3, 1.1, 2.7):  # on straight sides and well into the spiral
+        for t in times:
             p0, v0, _ = a.sample(t - dt)
             _, v1, _ = b.sample(t)
             p2, v2, _ = c.sample(t + dt)
             assert np.allclose((p2 - p0) / (2 * dt), v1, atol=1e-4 * max(1.0, norm(v1)))
             assert np.allclose((v2 - v0) / (2 * dt), b.sample(t)[2], rtol=2e-2, atol=2e-3)
+    rounded = RectanglePath(np.array([0.2, 0.1]), 0.03, corner_radius=0.01, ramp=0.5)
+    assert rounded.length == pytest.approx(0.6 - 6 * 0.01 + 1.5 * np.pi * 0.01)
+    assert rounded.duration == pytest.approx(rounded.length / 0.03 + 0.5)
+    assert norm(rounded.sample(0.0)[1]) == 0.0 and norm(rounded.sample(rounded.duration)[1]) == 0
+    assert norm(rounded.sample(6.7)[2]) == pytest.approx(0.03**2 / 0.01, rel=1e-9)  # v² / r
+    with pytest.raises(wbcf.ConfigurationError, match="corner_radius"):
+        RectanglePath(np.array([0.2, 0.1]), 0.03, corner_radius=0.06)
     spiral = SpiralPath(0.0005, 0.02, 0.015, max_rate=2.0)
     spiral.sample(0.5)
     assert spiral.theta == pytest.approx(1.0, rel=1e-9)  # bounded near the centre

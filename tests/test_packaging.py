@@ -47,6 +47,7 @@ PACKAGE_DATA = [
     "wbcf/models/tools/peg.xml",
     "wbcf/apps/peg_in_hole.yaml",
     "wbcf/apps/peg_in_hole_12.yaml",
+    "wbcf/apps/erasing.yaml",
 ]
 
 # Not copied to the build tree: caches, environments, earlier builds, version control.

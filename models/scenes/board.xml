@@ -9,9 +9,10 @@
   sets, on top of the board's contact parameters, elliptic friction cones (the <option>) and a
   soft frictional reference, solreffriction 1 s: with MuJoCo's defaults (pyramidal cones, or
   elliptic cones with the friction rows as stiff as the normal one) the flat eraser sliding at
-  20-50 mm/s under 10 N hops, its normal force 0-40 N (std 11 N); with them the sliding
-  friction is still μ N (measured 0.30) and the normal force stays within ±0.3 N of 10 N (see
-  apps/erasing_study.py). Dynamic contacts between the board and the eraser are excluded (the
+  20-50 mm/s under 10 N hops, its normal force 0-40 N (std 10 N); with them the sliding
+  friction is still μ N (measured 0.30), and with the orientation held stiffly (ContactForceTask
+  kp_angular 10000) the normal force stays within 0.4 N of 10 N over a whole wipe at 30 mm/s
+  (apps/erasing.yaml, tests/test_app_graphs.py). Dynamic contacts between the board and the eraser are excluded (the
   pair replaces them); everything else collides with the board as usual.
 -->
 <mujoco model="board">

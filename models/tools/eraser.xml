@@ -5,6 +5,7 @@
   Site "tip" is the centre of the contact face (0.03 m from the flange), z pointing out of
   the tool (into the surface being erased).
   Inertia: solid box about its centre of mass [kg·m²].
+  scenes/board.xml names the geom ("tool/eraser_geom" once attached) in its contact <pair>.
 -->
 <mujoco model="eraser">
   <compiler angle="radian" inertiafromgeom="false"/>

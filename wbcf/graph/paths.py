@@ -94,49 +94,124 @@ class SpiralPath:
         return self.radius >= self.max_radius
 
 
+def cosine_ramp_profile(t: float, length: float, speed: float, ramp: float) -> tuple[float, ...]:
+    """Arc length, speed and acceleration at time t of a rest-to-rest move of ``length`` [m]
+    at ``speed`` [m/s], with cosine speed ramps of ``ramp`` [s] at both ends (0: none, the
+    speed jumps): ṡ = v (1 − cos(π τ / T)) / 2 on a ramp, τ the time from its end at rest."""
+    total = length / speed + ramp
+    t = min(max(t, 0.0), total)
+    if ramp <= 0.0:
+        return speed * t, speed if t < total else 0.0, 0.0
+    w = math.pi / ramp
+    if t < ramp:
+        return (
+            0.5 * speed * (t - math.sin(w * t) / w),
+            0.5 * speed * (1.0 - math.cos(w * t)),
+            0.5 * speed * w * math.sin(w * t),
+        )
+    if t <= total - ramp:
+        return speed * (t - 0.5 * ramp), speed, 0.0
+    tau = total - t
+    return (
+        length - 0.5 * speed * (tau - math.sin(w * tau) / w),
+        0.5 * speed * (1.0 - math.cos(w * tau)),
+        -0.5 * speed * w * math.sin(w * tau),
+    )
+
+
 @dataclass
 class RectanglePath:
     """A rectangle of ``size`` (along u, v of the plane normal to ``normal``) from the start
     point as a corner, run ``loops`` times at ``speed``.
+
+    With ``corner_radius`` r > 0 the three corners the path turns at are quarter circles of
+    radius r tangent to both sides (the speed stays constant through them); with ``ramp`` T > 0
+    each loop starts and ends at rest at the start corner, the speed ramped up and down over T
+    seconds (cosine profile). Both keep a pressed tool in contact: at a sharp corner the
+    target's velocity turns instantly, and a flat eraser at 30 mm/s loses contact there.
 
     Args:
         size: side lengths [m, m].
         speed: speed along the sides [m/s].
         loops: how many times round.
         normal: normal of the rectangle's plane (world frame).
+        corner_radius: radius of the rounded corners [m] (0: sharp).
+        ramp: duration of the speed ramps at each loop's start and end [s] (0: none).
     """
 
     size: Array
     speed: float
     loops: int = 1
     normal: Array = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+    corner_radius: float = 0.0
+    ramp: float = 0.0
 
     def __post_init__(self) -> None:
         if np.any(np.asarray(self.size) <= 0) or not self.speed > 0 or self.loops < 1:
             raise ConfigurationError("rectangle size and speed must be > 0, loops ≥ 1")
         u, v = _plane_axes(self.normal)
         a, b = float(self.size[0]), float(self.size[1])
-        self._corners = [np.zeros(3), a * u, a * u + b * v, b * v, np.zeros(3)]
-        self._lengths = [a, b, a, b]
-        self._perimeter = 2 * (a + b)
+        r = float(self.corner_radius)
+        if not 0.0 <= r <= 0.5 * min(a, b):
+            raise ConfigurationError(
+                f"rectangle corner_radius must be in [0, {0.5 * min(a, b):g}] m (half the "
+                f"shorter side), got {r:g}"
+            )
+        corners = [np.zeros(3), a * u, a * u + b * v, b * v]
+        directions = [u, v, -u, -v]
+        # pieces of one loop: (start, direction, length, arc centre or None, next direction)
+        self._pieces: list[tuple[Array, Array, float, Array | None, Array]] = []
+        for i, (corner, d) in enumerate(zip(corners, directions, strict=True)):
+            lead = r if i > 0 else 0.0
+            trail = r if i < 3 else 0.0
+            length = (a if i % 2 == 0 else b) - lead - trail
+            self._pieces.append((corner + lead * d, d, length, None, d))
+            if i < 3 and r > 0:
+                following = directions[i + 1]
+                end = corners[i + 1]
+                self._pieces.append(
+                    (end - r * d, d, 0.5 * math.pi * r, end - r * d + r * following, following)
+                )
+        self.length = sum(piece[2] for piece in self._pieces)  # one loop [m]
+        if self.ramp < 0 or self.speed * self.ramp > self.length:
+            raise ConfigurationError(
+                f"rectangle ramp must be in [0, {self.length / self.speed:g}] s (a loop's "
+                f"length over the speed), got {self.ramp:g}"
+            )
+        self._loop_time = self.length / self.speed + self.ramp
+
+    @property
+    def duration(self) -> float:
+        """Time to run every loop [s]."""
+        return self.loops * self._loop_time
+
+    def geometry(self, s: float) -> tuple[Array, Array, Array]:
+        """Point [m], unit tangent and curvature vector [1/m] at arc length s of one loop."""
+        for start, d, length, centre, following in self._pieces:
+            if s <= length or start is self._pieces[-1][0]:
+                s = min(s, length)
+                if centre is None:
+                    return start + s * d, d, np.zeros(3)
+                r = float(self.corner_radius)
+                phi = s / r
+                radial = -following * math.cos(phi) + d * math.sin(phi)  # from the centre
+                tangent = d * math.cos(phi) + following * math.sin(phi)
+                return centre + r * radial, tangent, -radial / r
+            s -= length
+        raise AssertionError("unreachable: the last piece takes the rest")
 
     def sample(self, t: float) -> tuple[Array, Array, Array]:
-        """Displacement [m], velocity [m/s] and acceleration (zero: the corners are sharp)."""
+        """Displacement [m], velocity [m/s] and acceleration [m/s²] at time t."""
         zero = np.zeros(3)
-        s = min(self.speed * t, self._perimeter * self.loops)
-        if s >= self._perimeter * self.loops:
+        if t >= self.duration:
             return zero, zero, zero
-        s %= self._perimeter
-        for i, length in enumerate(self._lengths):
-            if s <= length:
-                start, end = self._corners[i], self._corners[i + 1]
-                direction = (end - start) / length
-                return start + direction * s, direction * self.speed, zero
-            s -= length
-        return zero, zero, zero
+        loop_t = t - self._loop_time * math.floor(t / self._loop_time)
+        s, ds, dds = cosine_ramp_profile(loop_t, self.length, self.speed, self.ramp)
+        point, tangent, curvature = self.geometry(s)
+        return point, tangent * ds, tangent * dds + curvature * ds * ds
 
     def done(self, t: float) -> bool:
-        return self.speed * t >= self._perimeter * self.loops
+        return t >= self.duration
 
 
 @dataclass
@@ -163,4 +238,4 @@ class LinePath:
 
 Path = SpiralPath | RectanglePath | LinePath
 
-__all__ = ["LinePath", "Path", "RectanglePath", "SpiralPath"]
+__all__ = ["LinePath", "Path", "RectanglePath", "SpiralPath", "cosine_ramp_profile"]

@@ -85,9 +85,16 @@ def _spiral(
     return SpiralPath(pitch, speed, max_radius, np.asarray(normal, dtype=float), max_rate)
 
 
-def _rectangle(size: Any, speed: float, loops: int, normal: Any) -> RectanglePath:
+def _rectangle(
+    size: Any, speed: float, loops: int, normal: Any, corner_radius: float, ramp: float
+) -> RectanglePath:
     return RectanglePath(
-        np.asarray(size, dtype=float), speed, loops, np.asarray(normal, dtype=float)
+        np.asarray(size, dtype=float),
+        speed,
+        loops,
+        np.asarray(normal, dtype=float),
+        corner_radius,
+        ramp,
     )
 
 
@@ -136,6 +143,22 @@ REGISTRY.add(
             Param("speed", dimension="speed", low=1e-6, high=1.0),
             Param("loops", "int", default=1, low=1),
             _NORMAL,
+            Param(
+                "corner_radius",
+                dimension="length",
+                default=0.0,
+                low=0.0,
+                high=1.0,
+                doc="round the corners the path turns at",
+            ),
+            Param(
+                "ramp",
+                dimension="time",
+                default=0.0,
+                low=0.0,
+                high=60.0,
+                doc="speed ramps at each loop's start and end",
+            ),
             _RESUME,
         ),
         _rectangle,
@@ -290,6 +313,9 @@ def _contact(
     force_damping: float,
     axes: list[str],
     kp: float,
+    kp_angular: float | None,
+    kd_angular: float | None,
+    integral_limit: float,
     max_linear_speed: float | None,
     max_angular_speed: float | None,
     weight: float,
@@ -306,6 +332,9 @@ def _contact(
         force_damping=force_damping,
         axes=axes,
         kp=kp,
+        kp_angular=kp_angular,
+        kd_angular=kd_angular,
+        integral_limit=integral_limit,
         max_linear_speed=max_linear_speed,
         max_angular_speed=max_angular_speed,
         weight=weight,
@@ -334,6 +363,30 @@ REGISTRY.add(
             Param("force_damping", dimension="rate", default=60.0, low=0.0, high=1e4),
             Param("axes", "names", default=list(_AXES6), choices=_AXES6),
             Param("kp", dimension="stiffness", default=100.0, low=0.0, high=1e5),
+            Param(
+                "kp_angular",
+                dimension="stiffness",
+                default=None,
+                low=0.0,
+                high=1e6,
+                doc="stiffness of the orientation axes (default kp)",
+            ),
+            Param(
+                "kd_angular",
+                dimension="rate",
+                default=None,
+                low=0.0,
+                high=1e4,
+                doc="their damping (default critical)",
+            ),
+            Param(
+                "integral_limit",
+                dimension="force",
+                default=20.0,
+                low=0.0,
+                high=1e3,
+                doc="anti-windup bound of the force integral",
+            ),
             Param("max_linear_speed", dimension="speed", default=None, low=1e-6, high=10.0),
             Param(
                 "max_angular_speed", dimension="angular_speed", default=None, low=1e-6, high=50.0
@@ -443,6 +496,39 @@ REGISTRY.add(
         ),
         _peg_metrics,
         "inserted (depth, lateral error, tilt against the true hole) and the search force",
+    )
+)
+
+
+def _wiping_metrics(**params: Any) -> Any:
+    from wbcf.apps.erasing import WipingMetrics
+
+    return lambda: WipingMetrics(**params)
+
+
+REGISTRY.add(
+    EntryType(
+        "wiping",
+        "metrics",
+        (
+            Param("frame", "text", default="tool/tip"),
+            Param("phase", "text", default="wipe", doc="the phase that runs the rectangle"),
+            Param("force", dimension="force", default=10.0, doc="the push on the surface"),
+            Param("settle", dimension="time", default=1.0, low=0.0, doc="left out at the start"),
+            Param(
+                "corner_margin",
+                dimension="length",
+                default=0.010,
+                low=0.0,
+                doc="left out beyond each corner's rounding",
+            ),
+            Param("max_force_rms", dimension="force", default=0.3, low=0.0),
+            Param("max_force_peak", dimension="force", default=1.5, low=0.0),
+            Param("max_path_error", dimension="length", default=0.001, low=0.0),
+            Param("max_tilt", dimension="angle", default=np.radians(1.0), low=0.0),
+        ),
+        _wiping_metrics,
+        "normal force on the straight segments, path error and tool tilt of a wipe",
     )
 )
 
