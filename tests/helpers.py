@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import numpy.typing as npt
+import pinocchio as pin
 
 import wbcf
 
@@ -26,3 +29,53 @@ def random_state(
 def relative_error(a: Array, b: Array) -> float:
     """‖a − b‖ / max(1, ‖b‖)."""
     return float(np.linalg.norm(a - b) / max(1.0, float(np.linalg.norm(b))))
+
+
+def regulation_scene() -> tuple[Any, pin.SE3, Array, Array]:
+    """§5.6.2's regulation: the vision scene (rig 1.4 m from the goal), the goal pose of the
+    marker W_bd, the start (356 mm and 0.32 rad away) and goal joint positions."""
+    from wbcf.vision.scenario import (
+        MARKER_PLACEMENT,
+        REGULATION_TARGET,
+        VisionScene,
+        inverse_kinematics,
+        pose_from_euler,
+        rig_facing,
+    )
+
+    goal = pose_from_euler(REGULATION_TARGET) * MARKER_PLACEMENT
+    scene = VisionScene.create(rig_facing(goal, distance=1.4, lift=0.3))
+    q_goal = inverse_kinematics(scene.robot, scene.marker, goal)
+    start = pose_from_euler(REGULATION_TARGET + REGULATION_START_OFFSET) * MARKER_PLACEMENT
+    q0 = inverse_kinematics(scene.robot, scene.marker, start, seed=q_goal)
+    return scene, goal, q0, q_goal
+
+
+#: §5.6.2's start, offset from W_bd [m, rad] (356 mm and 0.32 rad from the goal).
+REGULATION_START_OFFSET = np.array([0.25, 0.2, 0.15, -0.3, 0.2, -0.4])
+
+
+def six_dvs_controller(scene: Any, goal: pin.SE3) -> Any:
+    """The 6DVS controller of the regulation tests (adaptive torque law, kp = 1.5 /s), its
+    target the goal pose."""
+    from wbcf.vision import (
+        AdaptiveTorqueLaw,
+        FeatureTracker,
+        SlidingGains,
+        VisualServoController,
+        make_scheme,
+    )
+    from wbcf.vision.scenario import VIRTUAL
+
+    scheme = make_scheme("6dvs", scene.rig, scene.marker, virtual=VIRTUAL)
+    tracker = FeatureTracker(
+        scheme, scene.marker, R_base_to_left=scene.transform_left_to_world.rotation.T
+    )
+    controller = VisualServoController(
+        scene.robot,
+        tracker,
+        SlidingGains(kp=1.5, k1=0.5, k2=0.05, kappa=2.0, mu=10.0),
+        AdaptiveTorqueLaw(scene.robot),
+    )
+    controller.set_target_pose(scene.pose_in_left(goal))
+    return controller

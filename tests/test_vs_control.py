@@ -29,7 +29,6 @@ from wbcf.vision import (
 )
 from wbcf.vision.scenario import (
     MARKER_PLACEMENT,
-    REGULATION_TARGET,
     VIRTUAL,
     VisionScene,
     inverse_kinematics,
@@ -40,6 +39,8 @@ from wbcf.vision.scenario import (
     simulate,
     tracking_trajectory,
 )
+
+from .helpers import regulation_scene, six_dvs_controller
 
 SCHEMES = ("6dvs", "ibvs", "pbvs", "2.5d")
 
@@ -95,18 +96,9 @@ def test_gains_are_validated() -> None:
 
 
 # ---------------------------------------------------------------------------------- tracker
-def _regulation_scene() -> tuple[VisionScene, pin.SE3, np.ndarray, np.ndarray]:
-    goal = pose_from_euler(REGULATION_TARGET) * MARKER_PLACEMENT
-    scene = VisionScene.create(rig_facing(goal, distance=1.4, lift=0.3))
-    q_goal = inverse_kinematics(scene.robot, scene.marker, goal)
-    start = pose_from_euler(REGULATION_TARGET + np.array([0.25, 0.2, 0.15, -0.3, 0.2, -0.4]))
-    q0 = inverse_kinematics(scene.robot, scene.marker, start * MARKER_PLACEMENT, seed=q_goal)
-    return scene, goal, q0, q_goal
-
-
 @pytest.fixture(scope="module")
 def regulation() -> tuple[VisionScene, pin.SE3, np.ndarray, np.ndarray]:
-    return _regulation_scene()
+    return regulation_scene()
 
 
 @pytest.mark.parametrize("name", SCHEMES)
@@ -168,17 +160,7 @@ def test_6dvs_regulation_to_W_bd_is_exact_and_straight(
     (kp = 1.5 /s); the marker centre's path is 0.07 mm (0.02 % of its 0.356 m) off its chord;
     43 % of the largest torque limit used."""
     scene, goal, q0, q_goal = regulation
-    scheme = make_scheme("6dvs", scene.rig, scene.marker, virtual=VIRTUAL)
-    tracker = FeatureTracker(
-        scheme, scene.marker, R_base_to_left=scene.transform_left_to_world.rotation.T
-    )
-    controller = VisualServoController(
-        scene.robot,
-        tracker,
-        SlidingGains(kp=1.5, k1=0.5, k2=0.05, kappa=2.0, mu=10.0),
-        AdaptiveTorqueLaw(scene.robot),
-    )
-    controller.set_target_pose(scene.pose_in_left(goal))
+    controller = six_dvs_controller(scene, goal)
     log = simulate(scene, controller, scene.sensor(), 8.0, q0=q0)
     start = float(np.linalg.norm(log.position[0] - goal.translation))
     assert start > 0.3

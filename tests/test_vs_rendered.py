@@ -19,45 +19,32 @@ import pytest
 
 import wbcf
 from wbcf.vision import (
-    AdaptiveTorqueLaw,
-    FeatureTracker,
     Marker,
     MarkerSensor,
     PinholeCamera,
     RenderedMarkerSensor,
-    SlidingGains,
     StereoRig,
     Visibility,
-    VisualServoController,
     look_at,
-    make_scheme,
 )
 from wbcf.vision.scenario import (
     MARKER_PLACEMENT,
     REGULATION_TARGET,
-    VIRTUAL,
     VisionScene,
     inverse_kinematics,
     pose_from_euler,
-    rig_facing,
     rotation_angle,
     simulate,
 )
 
-pytest.importorskip("cv2")  # the rendered sensor's detector; CI installs it (dev extra)
+from .helpers import REGULATION_START_OFFSET, regulation_scene, six_dvs_controller
 
-#: The §5.6.2 start offset of test_vs_control [m, rad] (356 mm and 0.32 rad from the goal).
-START_OFFSET = np.array([0.25, 0.2, 0.15, -0.3, 0.2, -0.4])
+pytest.importorskip("cv2")  # the rendered sensor's detector; CI installs it (dev extra)
 
 
 @pytest.fixture(scope="module")
 def regulation() -> tuple[VisionScene, pin.SE3, np.ndarray, np.ndarray]:
-    goal = pose_from_euler(REGULATION_TARGET) * MARKER_PLACEMENT
-    scene = VisionScene.create(rig_facing(goal, distance=1.4, lift=0.3))
-    q_goal = inverse_kinematics(scene.robot, scene.marker, goal)
-    start = pose_from_euler(REGULATION_TARGET + START_OFFSET) * MARKER_PLACEMENT
-    q0 = inverse_kinematics(scene.robot, scene.marker, start, seed=q_goal)
-    return scene, goal, q0, q_goal
+    return regulation_scene()
 
 
 def _camera_frame_pose(
@@ -140,8 +127,8 @@ TARGETS = [
 #: Tool marker poses: offsets from the §5.6.2 goal, W_b [m, rad].
 TOOL_OFFSETS = [
     np.zeros(6),
-    0.5 * START_OFFSET,
-    START_OFFSET,
+    0.5 * REGULATION_START_OFFSET,
+    REGULATION_START_OFFSET,
     np.array([-0.15, 0.1, -0.1, 0.2, -0.2, 0.3]),
     np.array([0.1, -0.2, 0.2, 0.1, 0.3, 0.0]),
     np.array([0.0, 0.15, -0.15, 0.0, 0.0, 0.6]),
@@ -284,17 +271,7 @@ def test_6dvs_regulation_with_rendered_images_converges(
     equals the goal. The marker is detected in every frame (no holding after the first
     frame's latency); 43 % of the largest torque limit."""
     scene, goal, q0, _ = regulation
-    scheme = make_scheme("6dvs", scene.rig, scene.marker, virtual=VIRTUAL)
-    tracker = FeatureTracker(
-        scheme, scene.marker, R_base_to_left=scene.transform_left_to_world.rotation.T
-    )
-    controller = VisualServoController(
-        scene.robot,
-        tracker,
-        SlidingGains(kp=1.5, k1=0.5, k2=0.05, kappa=2.0, mu=10.0),
-        AdaptiveTorqueLaw(scene.robot),
-    )
-    controller.set_target_pose(scene.pose_in_left(goal))
+    controller = six_dvs_controller(scene, goal)
     log = simulate(scene, controller, rendered_sensor, 6.0, q0=q0)
     start = float(np.linalg.norm(log.position[0] - goal.translation))
     at_2s = float(np.linalg.norm(log.position[log.index(2.0)] - goal.translation))
