@@ -77,6 +77,22 @@ def test_broken_files_print_one_clear_message_without_traceback() -> None:
     assert BROKEN[0].name in result.stderr and "unknown type" in result.stderr
 
 
+@pytest.mark.parametrize("path", BROKEN, ids=[p.stem for p in BROKEN])
+def test_every_broken_file_is_one_message_from_the_command_line(path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    from wbcf.cli import main
+
+    expect = re.match(r"# expect: (\d+):(\d+) (\S+): ", path.read_text().splitlines()[1])
+    assert expect
+    line, column, field = expect.groups()
+    for command in ("validate", "run", "graph"):
+        assert main([command, str(path)]) == 2  # an uncaught exception would fail the test
+        err = capsys.readouterr().err
+        assert err.startswith("wbcf: error: ") and "Traceback" not in err
+        assert f"{path.name}:{line}:{column}: {field}: " in err or (
+            field == "(syntax)" and f"{path.name}:{line}:{column}" in err
+        )
+
+
 def test_valid_file_validates_and_exports() -> None:
     graph = load_graph(GRAPHS / "press.yaml")
     assert set(graph.phases) == {"approach", "hold"} and graph.start == "approach"
@@ -403,4 +419,5 @@ def test_wbcf_list_shows_every_type_with_its_parameters(capsys) -> None:  # type
             assert f"  {name} — " in out
             for param in entry.params:  # type: ignore[union-attr]
                 assert param.describe() in out
-    assert "peg_in_hole" in out  # the apps
+    assert "peg_in_hole — " in out and "clearance: 0.5 mm" in out  # the apps and their values
+    assert "erasing — " in out and "push: [-10 N]" in out

@@ -129,6 +129,22 @@ def _list(args: argparse.Namespace) -> int:
         constraints = [n for n in wbcf.constraints.__all__ if not n.startswith("Constraint")]
         print("Python tasks: ", ", ".join(t for t in tasks if t != "FrameTask"))
         print("Python constraints:", ", ".join(constraints))
+    if what in (None, "apps"):
+        from wbcf.graph.source import load
+
+        print("\napplications (wbcf run <app>; tune with --set values.<name>=<value>):")
+        for name in apps.available():
+            file = apps.path(name)
+            first = next(
+                (line.lstrip("# ").strip() for line in file.read_text().splitlines() if line),
+                "",
+            )
+            data = load(file).data
+            print(f"  {name} — {first}")
+            print(f"      robot {data.get('robot')}, tool {data.get('tool')}, file {file}")
+            for key, value in (data.get("values") or {}).items():
+                shown = f"[{', '.join(map(str, value))}]" if isinstance(value, list) else value
+                print(f"      {key}: {shown}")
     for kind, title in _KINDS.items():
         if what not in (None, kind, title):
             continue
@@ -261,7 +277,10 @@ def build_parser() -> argparse.ArgumentParser:
         "their parameters",
     )
     lister.add_argument(
-        "what", nargs="?", choices=["models", *_KINDS], help="only this part (default all)"
+        "what",
+        nargs="?",
+        choices=["models", "apps", *_KINDS],
+        help="only this part (default all)",
     )
     lister.set_defaults(func=_list)
     runner = sub.add_parser("run", help="run a task-graph file (or an app by name) in MuJoCo")
