@@ -421,3 +421,49 @@ def test_wbcf_list_shows_every_type_with_its_parameters(capsys) -> None:  # type
                 assert param.describe() in out
     assert "peg_in_hole — " in out and "clearance: 0.5 mm" in out  # the apps and their values
     assert "erasing — " in out and "push: [-10 N]" in out
+
+
+_BOX_EDGE = """
+name: reach past a box edge
+robot: tx90
+tool: probe
+scene: box_edge
+q0: [0.0, 0.4, 1.2, 0.0, 0.8, 0.0]
+start: reach
+max_duration: 5 s
+phases:
+  reach:
+    stack:
+      - [{type: joint_limits}, {type: torque_limits}, {type: singularity},
+         {type: obstacle_avoidance, safety_distance: 2 cm, influence_distance: 15 cm}]
+      - {type: pose, name: tip, frame: tool/tip, target: {position: [0.5, 0.55, 0.5]},
+         kp: 100, max_linear_speed: 0.5 m/s, max_angular_speed: 1 rad/s}
+      - {type: posture, kp: 10}
+    transitions:
+      - when: {error_below: {task: tip, value: 0.001, dwell: 0.2 s}}
+        to: success
+"""
+
+
+@pytest.mark.parametrize("solver", ["nullspace", "hqp"])
+def test_a_file_keeps_the_robot_off_the_scene_with_fcl_distances(solver: str) -> None:
+    """tests/test_avoidance.py's reach past a box edge, written as a file: every distance of
+    the robot and tool to the box ≥ 2 cm at every tick (measured on the plant's states with a
+    separate FCL world), no MuJoCo contact, the target behind the edge reached."""
+    from wbcf.collision import CollisionModel
+
+    graph = load_graph(text=_BOX_EDGE)
+    result = GraphRunner(graph, solver=solver).run()
+    assert result.outcome == "success", result.reason
+    robot, plant = result.robot, result.plant
+    assert robot is not None and plant is not None
+    monitor = CollisionModel.from_description(
+        robot.description, influence_distance=0.3, self_collision=False
+    )
+    closest = np.inf
+    for q in result.log.q[::5]:
+        robot.update(q, np.zeros(robot.nv))
+        distances = [d for (_, b), d in monitor.measure(robot).items() if b != "floor"]
+        closest = min([closest, *distances])
+    assert 0.02 - 1e-3 <= closest < 0.03, closest  # the constraint was active, and held
+    assert plant.data.ncon == 0

@@ -105,6 +105,19 @@ class Context:
     paths: list[ActivePath] = field(default_factory=list)
     left_paths: dict[tuple[str, str], ActivePath] = field(default_factory=dict)
     tasks: dict[str, Any] = field(default_factory=dict)
+    _worlds: dict[tuple[bool, bool], Any] = field(default_factory=dict, repr=False)
+
+    def world(self, *, obstacles: bool = True, self_collision: bool = False) -> Any:
+        """The python-fcl collision world of the robot (with its scene's geoms as obstacles,
+        and / or its self-collision pairs), built once per run and shared by the phases."""
+        key = (obstacles, self_collision)
+        if key not in self._worlds:
+            from wbcf.collision import CollisionModel
+
+            self._worlds[key] = CollisionModel.from_description(
+                self.robot.description, scene_obstacles=obstacles, self_collision=self_collision
+            )
+        return self._worlds[key]
 
     def follow(self, task: Any, path: Path, resume: bool = False) -> None:
         """Drive a task's target along a path from its current target (or, for a path that

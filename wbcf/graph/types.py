@@ -13,7 +13,13 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from wbcf.constraints import JointLimits, TorqueLimits
+from wbcf.constraints import (
+    JointLimits,
+    ObstacleAvoidance,
+    SelfCollisionAvoidance,
+    SingularityAvoidance,
+    TorqueLimits,
+)
 from wbcf.errors import ConfigurationError
 from wbcf.graph.model import (
     Context,
@@ -429,6 +435,94 @@ REGISTRY.add(
         (Param("scale", default=1.0, low=1e-3, high=1.0),),
         _torque_limits,
         "actuator torque limits",
+    )
+)
+
+
+def _obstacle_avoidance(
+    ctx: Context,
+    safety_distance: float,
+    influence_distance: float,
+    obstacles: list[str] | None,
+    name: str | None = None,
+) -> ObstacleAvoidance:
+    return ObstacleAvoidance(
+        ctx.world(obstacles=True),
+        safety_distance,
+        influence_distance,
+        obstacles=obstacles,
+        name=name,
+    )
+
+
+def _self_collision(
+    ctx: Context, margin: float, influence_distance: float, name: str | None = None
+) -> SelfCollisionAvoidance:
+    return SelfCollisionAvoidance(
+        ctx.world(obstacles=False, self_collision=True), margin, influence_distance, name=name
+    )
+
+
+def _singularity(
+    ctx: Context, threshold: float, min_manipulability: float | None, name: str | None = None
+) -> SingularityAvoidance:
+    return SingularityAvoidance(
+        threshold=threshold, min_manipulability=min_manipulability, name=name
+    )
+
+
+REGISTRY.add(
+    EntryType(
+        "obstacle_avoidance",
+        "constraint",
+        (
+            Param("safety_distance", dimension="length", default=0.02, low=0.0, high=1.0),
+            Param("influence_distance", dimension="length", default=0.15, low=1e-3, high=2.0),
+            Param(
+                "obstacles",
+                "names",
+                default=None,
+                doc="the scene's geoms to avoid (default: all of them)",
+            ),
+        ),
+        _obstacle_avoidance,
+        "keep the robot and tool this far from the scene's geoms (python-fcl distances)",
+    )
+)
+REGISTRY.add(
+    EntryType(
+        "self_collision",
+        "constraint",
+        (
+            Param("margin", dimension="length", default=0.01, low=0.0, high=0.5),
+            Param("influence_distance", dimension="length", default=0.1, low=1e-3, high=1.0),
+        ),
+        _self_collision,
+        "keep non-adjacent links of the robot apart",
+    )
+)
+REGISTRY.add(
+    EntryType(
+        "singularity",
+        "constraint",
+        (
+            Param(
+                "threshold",
+                dimension="angle",
+                default=0.2,
+                low=1e-3,
+                high=1.5,
+                doc="band around the elbow and wrist singular joint positions",
+            ),
+            Param(
+                "min_manipulability",
+                default=None,
+                low=0.0,
+                doc="a floor on the manipulability (default none)",
+            ),
+        ),
+        _singularity,
+        "keep the elbow and wrist out of their singular configurations",
     )
 )
 
