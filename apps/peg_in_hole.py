@@ -22,21 +22,20 @@ to the controller. The phases are a small state machine over two stacks (one Con
 
 Each phase reads only the plant's joint state and its wrist wrench
 (``plant.wrench(gravity_compensated=True)``); the board's ground truth (site ``hole``) is read
-only to score the result. Run the campaign with::
+only to score the result.
 
-    python -m wbcf.apps.peg_in_hole --seeds 20
+The application itself is the task graph ``apps/peg_in_hole.yaml`` (run over seeds with
+``wbcf campaign peg_in_hole --seeds 20``); this module is its independent reference in plain
+Python (tests/test_app_graphs.py checks that both find the same hole in the same time), and
+holds the scoring both use (:func:`insertion_error`, :func:`search_force_statistics`,
+:class:`InsertionMetrics`).
 """
 
 from __future__ import annotations
 
-import argparse
-import dataclasses
-import json
 import math
-import sys
 import time
-from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -585,90 +584,6 @@ def run_peg_in_hole(
     return PegInHole(size, solver, seed, config).run()
 
 
-def _run(args: tuple[str, str, int, PegInHoleConfig | None]) -> PegInHoleResult:
-    return run_peg_in_hole(*args)
-
-
-def campaign(
-    sizes: Sequence[str] = ("16", "12"),
-    solvers: Sequence[str] = ("nullspace", "hqp"),
-    seeds: Sequence[int] = range(20),
-    config: PegInHoleConfig | None = None,
-    jobs: int = 1,
-) -> list[PegInHoleResult]:
-    """Every (size, solver, seed) run, in ``jobs`` processes."""
-    work = [(s, v, k, config) for s in sizes for v in solvers for k in seeds]
-    if jobs <= 1:
-        return [_run(w) for w in work]
-    with ProcessPoolExecutor(jobs) as pool:
-        return list(pool.map(_run, work))
-
-
-@dataclass(frozen=True)
-class CampaignRow:
-    """Statistics of the runs of one (size, solver) pair (lengths [m], times [s], forces [N]).
-
-    ``force_rms_error_*`` are per-run RMS errors of the search force (wrist sensor);
-    ``contact_rms_error_10ms_max`` the worst from MuJoCo's contact forces (10 ms means).
-    """
-
-    size: str
-    solver: str
-    runs: int
-    inserted: int
-    search_time_median: float
-    search_time_max: float
-    force_mean: float
-    force_rms_error_median: float
-    force_rms_error_max: float
-    contact_rms_error_10ms_max: float
-    depth_min: float
-    lateral_max: float
-    tilt_max: float
-    penetration_max: float
-    penetration_surface_max: float
-    insert_force_max: float
-    wall_time_median: float
-    sim_time_median: float
-
-
-def summary(results: Sequence[PegInHoleResult]) -> list[CampaignRow]:
-    """One row per (size, solver): successes and the statistics of the campaign."""
-    rows = []
-    keys = sorted({(r.size, r.solver) for r in results}, key=lambda k: (-float(k[0]), k[1]))
-    for size, solver in keys:
-        group = [r for r in results if (r.size, r.solver) == (size, solver)]
-        found = [r.search_time for r in group if math.isfinite(r.search_time)]
-
-        def stat(values: Sequence[float], reduce: Callable[..., Any] = np.max) -> float:
-            finite = [v for v in values if math.isfinite(v)]
-            return float(reduce(finite)) if finite else math.nan
-
-        rows.append(
-            CampaignRow(
-                size=size,
-                solver=solver,
-                runs=len(group),
-                inserted=sum(r.inserted for r in group),
-                search_time_median=stat(found, np.median),
-                search_time_max=stat(found),
-                force_mean=stat([r.force_mean for r in group], np.mean),
-                force_rms_error_median=stat([r.force_rms_error for r in group], np.median),
-                force_rms_error_max=stat([r.force_rms_error for r in group]),
-                contact_rms_error_10ms_max=stat([r.contact_rms_error_10ms for r in group]),
-                depth_min=stat([r.depth for r in group], np.min),
-                lateral_max=stat([r.lateral for r in group]),
-                tilt_max=stat([r.tilt for r in group]),
-                penetration_max=stat([r.penetration for r in group]),
-                penetration_surface_max=stat([r.penetration_surface for r in group]),
-                insert_force_max=stat([r.insert_force_max for r in group]),
-                wall_time_median=stat([r.wall_time for r in group], np.median),
-                sim_time_median=stat([r.sim_time for r in group], np.median),
-            )
-        )
-    return rows
-
-
 def format_run(r: PegInHoleResult) -> str:
     """One line for a run."""
     offset = 1e3 * math.hypot(*r.hole_offset)
@@ -682,82 +597,19 @@ def format_run(r: PegInHoleResult) -> str:
     )
 
 
-def format_summary(rows: Sequence[CampaignRow]) -> str:
-    """The campaign's table (mm, µm, degrees)."""
-    header = (
-        f"{'size':>4} {'solver':>9} {'inserted':>8} {'t_search med/max [s]':>20} "
-        f"{'F mean [N]':>10} {'F RMS err med/max [N]':>21} {'contact 10ms max':>16} "
-        f"{'depth min [mm]':>14} {'lateral max [mm]':>16} {'tilt max [°]':>12} "
-        f"{'pen max/surface [µm]':>20} {'F insert max':>12} {'wall med [s]':>12}"
-    )
-    lines = [header]
-    for r in rows:
-        lines.append(
-            f"{r.size:>4} {r.solver:>9} {r.inserted:>5}/{r.runs:<2} "
-            f"{r.search_time_median:>10.2f} /{r.search_time_max:>7.2f}  "
-            f"{r.force_mean:>10.3f} {r.force_rms_error_median:>12.3f} "
-            f"/{r.force_rms_error_max:>6.3f} {r.contact_rms_error_10ms_max:>16.3f} "
-            f"{1e3 * r.depth_min:>14.2f} "
-            f"{1e3 * r.lateral_max:>16.3f} {math.degrees(r.tilt_max):>12.4f} "
-            f"{1e6 * r.penetration_max:>12.1f} /{1e6 * r.penetration_surface_max:>6.1f} "
-            f"{r.insert_force_max:>12.2f} "
-            f"{r.wall_time_median:>12.1f}"
-        )
-    return "\n".join(lines)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m wbcf.apps.peg_in_hole", description="peg-in-hole campaign over seeds"
-    )
-    parser.add_argument("--seeds", type=int, default=20, help="number of seeds (0..N-1)")
-    parser.add_argument("--sizes", nargs="+", default=["16", "12"], choices=sorted(SIZES))
-    parser.add_argument("--solvers", nargs="+", default=["nullspace", "hqp"])
-    parser.add_argument("--jobs", type=int, default=2, help="worker processes")
-    parser.add_argument("--json", help="write every run and the summary to this file")
-    parser.add_argument("--verbose", action="store_true", help="one line per run")
-    args = parser.parse_args(argv)
-    results = campaign(args.sizes, args.solvers, range(args.seeds), jobs=args.jobs)
-    if args.verbose:
-        for r in results:
-            print(format_run(r))
-    rows = summary(results)
-    print(format_summary(rows))
-    if args.json:
-        with open(args.json, "w") as handle:
-            json.dump(
-                {
-                    "summary": [dataclasses.asdict(r) for r in rows],
-                    "runs": [dataclasses.asdict(r) for r in results],
-                },
-                handle,
-                indent=1,
-            )
-    return 0
-
-
 __all__ = [
     "Q0",
     "SIZES",
     "TOOL_DOWN",
-    "CampaignRow",
     "InsertionMetrics",
     "PegInHole",
     "PegInHoleConfig",
     "PegInHoleResult",
     "PegSize",
-    "campaign",
     "contact_force_z",
     "format_run",
-    "format_summary",
     "hole_offset",
     "insertion_error",
-    "main",
     "run_peg_in_hole",
     "search_force_statistics",
-    "summary",
 ]
-
-
-if __name__ == "__main__":
-    sys.exit(main())

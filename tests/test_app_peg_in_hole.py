@@ -1,9 +1,9 @@
-"""Peg-in-hole with a spiral search (apps/peg_in_hole.py): the board, and a fixed subset of the
-seeded campaign with both solvers.
+"""Peg-in-hole with a spiral search, the reference in plain Python (apps/peg_in_hole.py): the
+board, and a fixed subset of seeds with both solvers.
 
-The whole campaign (20 seeds per size and solver) runs with
-``python -m wbcf.apps.peg_in_hole --seeds 20``; CI runs the seeds below, whose hole offsets
-(2.9 to 5.0 mm from nominal, in different directions) keep the runs short.
+The application is the task graph apps/peg_in_hole.yaml (tests/test_app_graphs.py; the whole
+campaign: ``wbcf campaign peg_in_hole --seeds 20``); the seeds below, whose hole offsets (2.9
+to 5.0 mm from nominal, in different directions) keep the runs short, check the reference.
 """
 
 from __future__ import annotations
