@@ -21,7 +21,7 @@ sensor_cutoff: 50 Hz
 max_duration: 40 s
 q0: &q0 [-0.153544, 0.525068, 1.47205, 0.0, 1.144474, -0.153544]   # eraser down, 5 mm above
 start: approach
-camera: overview
+camera: closeup                 # for videos (the board also has "overview")
 metrics: {type: wiping, phase: wipe, force: 10 N, settle: 1 s, corner_margin: 10 mm,
           max_force_rms: 0.3 N, max_force_peak: 1.5 N, max_path_error: 1 mm, max_tilt: 1 deg}
 

@@ -35,6 +35,7 @@
       <site name="board_surface" pos="0 0 0.2675"/>
     </body>
     <camera name="overview" pos="1.9 -1.6 1.3" xyaxes="0.64 0.77 0 -0.3 0.25 0.92"/>
+    <camera name="closeup" pos="1.05 -0.45 0.95" xyaxes="0.743 0.669 0 -0.351 0.390 0.851"/>
   </worldbody>
   <contact>
     <pair geom1="board_top" geom2="tool/eraser_geom" condim="3"
