@@ -24,7 +24,7 @@ from wbcf.graph import (
 )
 from wbcf.graph.export import to_dot, to_mermaid
 from wbcf.graph.units import UnitError, to_si
-from wbcf.tasks import ContactForceTask, PostureTask
+from wbcf.tasks import ContactForceTask, CylinderRimTask, PostureTask
 
 GRAPHS = Path(__file__).parent / "graphs"
 BROKEN = sorted((GRAPHS / "broken").glob("*.yaml"))
@@ -467,3 +467,124 @@ def test_a_file_keeps_the_robot_off_the_scene_with_fcl_distances(solver: str) ->
         closest = min([closest, *distances])
     assert 0.02 - 1e-3 <= closest < 0.03, closest  # the constraint was active, and held
     assert plant.data.ncon == 0
+
+
+_WELD = """
+name: plane then seam
+robot: tx90
+tool: probe
+q0: [0.2, 0.3, 1.6, 0.1, 0.55, 0.0]   # tip at (0.692, 0.203, 0.578), tilted 40° from down
+start: to_plane
+max_duration: 15 s
+values: {normal: [0, 0, 1], direction: [0, -1, 0]}
+phases:
+  to_plane:                # Fig. 8.4 (1): down to z = 0.45 m, then turn about the tip
+    stack:
+      - [{type: joint_limits}, {type: torque_limits}]
+      - {type: plane, name: table, frame: tool/tip, point: [0.6, 0.1, 0.45],
+         normal: "${normal}", max_speed: 0.3 m/s}
+      - {type: plane_alignment, plane: table, max_angular_speed: 1 rad/s}
+      - {type: posture}
+    transitions:
+      - when: {timeout: {after: 3.5 s}}
+        to: seam
+        store: {start: tool/tip.position}
+  seam:                    # §8.6.2: 0.2 m along -y at 40 mm/s on the line
+    stack:
+      - [{type: joint_limits}, {type: torque_limits}]
+      - {type: point_on_line, name: on_line, frame: tool/tip, point: "${start}",
+         direction: "${direction}"}
+      - {type: orientation, frame: tool/tip, kp: 25}
+      - {type: line_velocity, name: along, frame: tool/tip, point: "${start}",
+         direction: "${direction}", speed: 40 mm/s, length: 0.2 m}
+      - {type: posture}
+    transitions:
+      - when: {error_below: {task: along, value: 0.0002, dwell: 0.2 s}}
+        to: success
+      - when: {timeout: {after: 8 s}}
+        to: failure
+"""
+
+
+@pytest.mark.parametrize("solver", ["nullspace", "hqp"])
+def test_a_file_moves_to_a_plane_aligns_and_welds_a_seam(solver: str) -> None:
+    """The geometric tasks of §8.4-8.6 from a file: reach the plane z = 0.45 m and turn the
+    probe onto its normal about the tip, then run 0.2 m along a line at 40 mm/s."""
+    result = GraphRunner(load_graph(text=_WELD), solver=solver).run()
+    assert result.outcome == "success", result.reason
+    robot = result.robot
+    assert robot is not None
+    phases = np.asarray(result.phase_index)
+    tips, axes = [], []
+    for q in result.log.q:
+        robot.update(q, np.zeros(robot.nv))
+        tips.append(robot.position("tool/tip").copy())
+        axes.append(robot.rotation("tool/tip")[:, 2].copy())
+    tip, axis = np.asarray(tips), np.asarray(axes)
+    end_of_plane = np.flatnonzero(phases == 0)[-1]
+    assert abs(tip[end_of_plane, 2] - 0.45) < 5e-4  # on the plane
+    assert np.degrees(np.arccos(-axis[end_of_plane, 2])) < 0.5  # perpendicular to it
+    seam = phases == 1
+    start = result.store["start"]
+    offset = tip[seam] - start
+    assert np.abs(offset[:, [0, 2]]).max() < 5e-4  # on the line all along
+    assert offset[-1, 1] == pytest.approx(-0.2, abs=5e-4)  # to its end
+    t = np.asarray(result.log.t)[seam]
+    cruise = (-offset[:, 1] > 0.05) & (-offset[:, 1] < 0.15)
+    speed = -np.gradient(offset[:, 1], t)[cruise]
+    assert np.abs(speed - 0.04).max() < 0.04 * 0.01  # 40 mm/s within 1 %
+
+
+def test_a_plane_alignment_names_a_plane_task_above_it() -> None:
+    broken = _WELD.replace("plane: table,", "plane: tabel,")
+    with pytest.raises(TaskGraphError, match="'tabel' is not a plane task above it") as error:
+        load_graph(text=broken)
+    assert error.value.problems[0].field == "phases.to_plane.stack[2].plane"
+
+
+_RIM = """
+name: rim then point
+robot: tx90
+tool: probe
+q0: [0.2, 0.3, 1.6, 0.1, 0.55, 0.0]
+start: rim
+max_duration: 5 s
+phases:
+  rim:                     # §8.6.1: a 16 cm cylinder whose top face is 12 cm below the tip
+    stack:
+      - [{type: joint_limits}, {type: torque_limits}]
+      - {type: cylinder_rim, frame: tool/tip, center: [0.64174, 0.32295, 0.45771],
+         axis: [0, 0, 1], radius: 8 cm, max_speed: 0.3 m/s, max_angular_speed: 1 rad/s}
+      - {type: posture}
+    transitions:
+      - when: {timeout: {after: 2 s}}
+        to: point
+  point:                   # point welding: the tip onto a point, the orientation free
+    stack:
+      - [{type: joint_limits}, {type: torque_limits}]
+      - {type: coincident_point, name: weld, frame: tool/tip, target: [0.65, 0.25, 0.55],
+         max_speed: 0.2 m/s}
+      - {type: posture}
+    transitions:
+      - when: {error_below: {task: weld, value: 0.0001, dwell: 0.2 s}}
+        to: success
+      - when: {timeout: {after: 3 s}}
+        to: failure
+"""
+
+
+@pytest.mark.parametrize("solver", ["nullspace", "hqp"])
+def test_a_file_grasps_a_rim_then_welds_a_point(solver: str) -> None:
+    result = GraphRunner(load_graph(text=_RIM), solver=solver).run()
+    assert result.outcome == "success", result.reason
+    robot = result.robot
+    assert robot is not None
+    end_of_rim = np.flatnonzero(np.asarray(result.phase_index) == 0)[-1]
+    robot.update(result.log.q[end_of_rim], np.zeros(robot.nv))
+    rim = CylinderRimTask("tool/tip", [0.64174, 0.32295, 0.45771], [0, 0, 1], 0.08)
+    errors = rim.constraint_errors(robot)  # measured by an independent instance
+    for key in ("line_plane", "radius", "height"):
+        assert errors[key] < 5e-4, (key, errors[key])
+    assert np.degrees(errors["parallel"]) < 0.5
+    robot.update(result.log.q[-1], np.zeros(robot.nv))
+    assert np.linalg.norm(robot.position("tool/tip") - [0.65, 0.25, 0.55]) < 1e-4

@@ -274,6 +274,7 @@ def build(
                 if checked is not None:
                     entries.append((*checked, item.get("name")))
             levels.append(entries)
+        _check_references(levels, path, source, chk)
         transitions: list[Transition] = []
         for k, raw_tr in enumerate(raw_phase.get("transitions") or []):
             tr_path = (*path, "transitions", k)
@@ -370,6 +371,33 @@ def build(
     return graph
 
 
+def _check_references(levels: list, path: Path_, source: Source, chk: _Checker) -> None:
+    """Entries of a phase that name another: a plane_alignment names a plane task above it;
+    a cylinder_rim's two gripper axes differ."""
+    planes: list[str] = []
+    for i, level in enumerate(levels):
+        for j, (entry, params, item_name) in enumerate(level):
+            where = (*path, "stack", i) if len(level) == 1 else (*path, "stack", i, j)
+            if entry.name == "plane":
+                planes.append(item_name or f"plane:{params.get('frame')}")
+            elif entry.name == "plane_alignment" and params.get("plane") not in planes:
+                chk.problems.append(
+                    source.problem(
+                        (*where, "plane"),
+                        f"{params.get('plane')!r} is not a plane task above it in this phase; "
+                        f"plane tasks: {planes}",
+                    )
+                )
+            elif entry.name == "cylinder_rim" and params.get("along_axis") == params.get(
+                "radial_axis"
+            ):
+                chk.problems.append(
+                    source.problem(
+                        (*where, "radial_axis"), "along_axis and radial_axis must differ"
+                    )
+                )
+
+
 def _values(raw: dict[str, Any], source: Source, chk: _Checker) -> dict[str, Any]:
     """The graph's named constants in SI units (numbers, quantity strings, or lists of them)."""
     values: dict[str, Any] = {}
@@ -395,10 +423,14 @@ def _make_phase(
 ) -> Phase:
     def stack(ctx: Context) -> list[list[Any]]:
         built = []
+        ctx.building = {}
         for level in levels:
-            built.append(
-                [entry.build(ctx, **params, name=item_name) for entry, params, item_name in level]
-            )
+            items = []
+            for entry, params, item_name in level:
+                item = entry.build(ctx, **params, name=item_name)
+                ctx.building[getattr(item, "name", item_name)] = item
+                items.append(item)
+            built.append(items)
         return built
 
     return Phase(

@@ -92,6 +92,8 @@ class Context:
         left_paths: paths of phases left earlier, by (phase, task), for those that resume.
         tasks: the current phase's tasks by name (a new phase's task of the same name and type
             takes over their state, see :meth:`wbcf.tasks.Task.carry_over`).
+        building: while a phase's stack is built, the entries built so far, by name (a
+            plane_alignment finds its plane task there).
     """
 
     robot: Robot
@@ -105,6 +107,7 @@ class Context:
     paths: list[ActivePath] = field(default_factory=list)
     left_paths: dict[tuple[str, str], ActivePath] = field(default_factory=dict)
     tasks: dict[str, Any] = field(default_factory=dict)
+    building: dict[str, Any] = field(default_factory=dict)
     _worlds: dict[tuple[bool, bool], Any] = field(default_factory=dict, repr=False)
 
     def world(self, *, obstacles: bool = True, self_collision: bool = False) -> Any:

@@ -32,7 +32,19 @@ from wbcf.graph.model import (
 )
 from wbcf.graph.paths import LinePath, RectanglePath, SpiralPath
 from wbcf.graph.schema import EntryType, Param, Ref, Registry, TargetSpec
-from wbcf.tasks import ContactForceTask, OrientationTask, PoseTask, PositionTask, PostureTask
+from wbcf.tasks import (
+    CoincidentPointTask,
+    ContactForceTask,
+    CylinderRimTask,
+    LineVelocityTask,
+    OrientationTask,
+    PlaneAlignmentTask,
+    PlaneTask,
+    PointOnLineTask,
+    PoseTask,
+    PositionTask,
+    PostureTask,
+)
 
 REGISTRY = Registry()
 
@@ -402,6 +414,289 @@ REGISTRY.add(
         ),
         _contact,
         "hybrid force/motion: force along force_axes, pose on the others",
+    )
+)
+
+
+# ---------------------------------------------------------------------- geometric tasks (§8.4-8.6)
+_KP = Param("kp", dimension="stiffness", default=100.0, low=0.0, high=1e5)
+_KD = Param("kd", dimension="rate", default=None, low=0.0, high=1e4, doc="default 2√kp")
+_MAX_SPEED = Param("max_speed", dimension="speed", default=None, low=1e-6, high=10.0)
+_WEIGHT = Param("weight", default=1.0, low=1e-9)
+_POINT = Param("point", "vector", "length", size=3, doc="a point of it, world frame")
+_UNIT = "unit vector, world frame"
+
+
+def _vector(value: Any, ctx: Context) -> Any:
+    return None if value is None else np.asarray(resolve(value, ctx), dtype=float)
+
+
+def _plane(
+    ctx: Context,
+    frame: str,
+    point: Any,
+    normal: Any,
+    mode: str,
+    target: Any,
+    kp: float,
+    kd: float | None,
+    max_speed: float | None,
+    weight: float,
+    name: str | None = None,
+) -> PlaneTask:
+    return PlaneTask(
+        frame,
+        _vector(point, ctx),
+        _vector(normal, ctx),
+        mode=mode,  # type: ignore[arg-type]
+        target=_vector(target, ctx),
+        kp=kp,
+        kd=kd,
+        max_speed=max_speed,
+        weight=weight,
+        name=name,
+    )
+
+
+def _plane_alignment(
+    ctx: Context,
+    plane: str,
+    tool_axis: str,
+    kp: float,
+    kd: float | None,
+    max_angular_speed: float | None,
+    weight: float,
+    name: str | None = None,
+) -> PlaneAlignmentTask:
+    task = ctx.building.get(plane)
+    if not isinstance(task, PlaneTask):
+        planes = [n for n, t in ctx.building.items() if isinstance(t, PlaneTask)]
+        raise ConfigurationError(
+            f"plane_alignment: {plane!r} is not a plane task above it in this phase; "
+            f"plane tasks: {planes}"
+        )
+    return PlaneAlignmentTask(
+        task,
+        tool_axis=tool_axis,  # type: ignore[arg-type]
+        kp=kp,
+        kd=kd,
+        max_angular_speed=max_angular_speed,
+        weight=weight,
+        name=name,
+    )
+
+
+def _point_on_line(
+    ctx: Context,
+    frame: str,
+    point: Any,
+    direction: Any,
+    kp: float,
+    kd: float | None,
+    max_speed: float | None,
+    weight: float,
+    name: str | None = None,
+) -> PointOnLineTask:
+    return PointOnLineTask(
+        frame,
+        _vector(point, ctx),
+        _vector(direction, ctx),
+        kp=kp,
+        kd=kd,
+        max_speed=max_speed,
+        weight=weight,
+        name=name,
+    )
+
+
+def _line_velocity(
+    ctx: Context,
+    frame: str,
+    point: Any,
+    direction: Any,
+    speed: float,
+    length: float | None,
+    kd: float,
+    kp: float | None,
+    weight: float,
+    name: str | None = None,
+) -> LineVelocityTask:
+    return LineVelocityTask(
+        frame,
+        _vector(point, ctx),
+        _vector(direction, ctx),
+        resolve(speed, ctx),
+        length=resolve(length, ctx),
+        kd=kd,
+        kp=kp,
+        weight=weight,
+        name=name,
+    )
+
+
+def _coincident_point(
+    ctx: Context,
+    frame: str,
+    target: Any,
+    offset: Any,
+    kp: float,
+    kd: float | None,
+    max_speed: float | None,
+    weight: float,
+    name: str | None = None,
+) -> CoincidentPointTask:
+    return CoincidentPointTask(
+        frame,
+        _vector(target, ctx),
+        offset=_vector(offset, ctx),
+        kp=kp,
+        kd=kd,
+        max_speed=max_speed,
+        weight=weight,
+        name=name,
+    )
+
+
+def _cylinder_rim(
+    ctx: Context,
+    frame: str,
+    center: Any,
+    axis: Any,
+    radius: float,
+    along_axis: str,
+    radial_axis: str,
+    rim_angle: float | None,
+    kp: float,
+    kd: float | None,
+    max_speed: float | None,
+    max_angular_speed: float | None,
+    weight: float,
+    name: str | None = None,
+) -> CylinderRimTask:
+    return CylinderRimTask(
+        frame,
+        _vector(center, ctx),
+        _vector(axis, ctx),
+        resolve(radius, ctx),
+        along_axis=along_axis,
+        radial_axis=radial_axis,
+        rim_angle=resolve(rim_angle, ctx),
+        kp=kp,
+        kd=kd,
+        max_speed=max_speed,
+        max_angular_speed=max_angular_speed,
+        weight=weight,
+        name=name,
+    )
+
+
+REGISTRY.add(
+    EntryType(
+        "plane",
+        "task",
+        (
+            Param("frame", "text"),
+            _POINT,
+            Param("normal", "vector", "none", size=3, doc=_UNIT),
+            Param("mode", "text", default="to", choices=("to", "on"), doc="move to it / on it"),
+            Param("target", "vector", "length", default=None, size=3, doc="mode 'on': where to go"),
+            _KP,
+            _KD,
+            _MAX_SPEED,
+            _WEIGHT,
+        ),
+        _plane,
+        "move a frame to a plane then hold the point reached, or on a plane to a target",
+    )
+)
+REGISTRY.add(
+    EntryType(
+        "plane_alignment",
+        "task",
+        (
+            Param("plane", "text", doc="the name of a plane task above it in the phase"),
+            Param("tool_axis", "text", default="into", choices=("into", "out")),
+            _KP,
+            _KD,
+            Param("max_angular_speed", dimension="angular_speed", default=None, low=1e-6),
+            _WEIGHT,
+        ),
+        _plane_alignment,
+        "the frame's z axis onto the plane's normal (into or out of it), turning about its point",
+    )
+)
+REGISTRY.add(
+    EntryType(
+        "point_on_line",
+        "task",
+        (
+            Param("frame", "text"),
+            _POINT,
+            Param("direction", "vector", "none", size=3, doc=_UNIT),
+            _KP,
+            _KD,
+            _MAX_SPEED,
+            _WEIGHT,
+        ),
+        _point_on_line,
+        "keep a frame's origin on a line (a seam)",
+    )
+)
+REGISTRY.add(
+    EntryType(
+        "line_velocity",
+        "task",
+        (
+            Param("frame", "text"),
+            Param("point", "vector", "length", size=3, doc="the start of the seam"),
+            Param("direction", "vector", "none", size=3, doc="the sense of travel"),
+            Param("speed", dimension="speed", low=1e-6, high=10.0),
+            Param("length", dimension="length", default=None, low=0.0, doc="stop there"),
+            Param("kd", dimension="rate", default=20.0, low=0.0, high=1e4),
+            Param("kp", dimension="stiffness", default=None, low=0.0, doc="default kd²/4"),
+            _WEIGHT,
+        ),
+        _line_velocity,
+        "move along a line at a constant speed (below a point_on_line on the same line)",
+    )
+)
+REGISTRY.add(
+    EntryType(
+        "coincident_point",
+        "task",
+        (
+            Param("frame", "text"),
+            Param("target", "vector", "length", default=None, size=3, doc="default: where it is"),
+            Param("offset", "vector", "length", default=None, size=3, doc="in the frame's axes"),
+            _KP,
+            _KD,
+            _MAX_SPEED,
+            _WEIGHT,
+        ),
+        _coincident_point,
+        "bring a tool point onto a target point, orientation left free (point welding)",
+    )
+)
+REGISTRY.add(
+    EntryType(
+        "cylinder_rim",
+        "task",
+        (
+            Param("frame", "text"),
+            Param("center", "vector", "length", size=3, doc="centre of the top face"),
+            Param("axis", "vector", "none", size=3, doc="out of the top face, " + _UNIT),
+            Param("radius", dimension="length", low=1e-6),
+            Param("along_axis", "text", default="z", choices=("x", "y", "z")),
+            Param("radial_axis", "text", default="x", choices=("x", "y", "z")),
+            Param("rim_angle", dimension="angle", default=None, doc="default: the nearest"),
+            _KP,
+            _KD,
+            _MAX_SPEED,
+            Param("max_angular_speed", dimension="angular_speed", default=None, low=1e-6),
+            _WEIGHT,
+        ),
+        _cylinder_rim,
+        "grasp a cylinder at its rim (§8.6.1)",
     )
 )
 
