@@ -5,7 +5,8 @@ A constraint speaks to both solvers:
 * to the null-space solver (WBCF, §8.2) through ``locks``: the rows that are active this tick,
   as a top-priority task (e.g. a joint in its activation zone held by an attractor, 8.11-8.15),
   marked unilateral so that the solver releases a row the rest of the stack would pull away
-  from the limit anyway;
+  from the limit anyway (``release="motion"``), or, for a damper row, whose reference the rest
+  of the stack meets anyway (``release="reference"``);
 * to the stacked QP through inequalities on the joint accelerations q̈: bounds
   ``acc_lower ≤ q̈ ≤ acc_upper``, general rows ``lower ≤ C q̈ ≤ upper``, and torque bounds
   ``tau_lower ≤ τ ≤ tau_upper`` (the solver writes them on q̈ through τ = M q̈ + h).
@@ -33,6 +34,9 @@ Array = npt.NDArray[np.float64]
 #: given in every form).
 Form = Literal["locks", "inequalities", "potentials"]
 
+#: How the null-space solver releases a lock's unilateral rows (see ConstraintTerms).
+Release = Literal["motion", "reference"]
+
 
 @dataclass(frozen=True)
 class ConstraintTerms:
@@ -41,6 +45,12 @@ class ConstraintTerms:
     Attributes:
         name: the constraint's name.
         locks: null-space mode: the active rows as a task (None when nothing is active).
+        release: null-space mode: when the solver drops a unilateral row of ``locks`` (sign
+            s = ``locks.unilateral``, the limit toward s; ÿ_free = J q̈ + J̇q̇ of the command
+            without any lock). "motion": when s ÿ_free ≤ 0 and s ẏ ≤ 0 (the rest of the stack
+            pulls away from the limit and the row does not move toward it). "reference": when
+            s (ÿ_free − ÿ*) ≤ 0, the command without locks meets the row's reference anyway,
+            so the row acts as the inequality s ÿ ≤ s ÿ* (a damper's, as in the stacked QP).
         acc_lower, acc_upper: bounds on q̈ [rad/s²], shape (nv,), ±inf where free.
         C, lower, upper: general inequalities lower ≤ C q̈ ≤ upper, C of shape (m, nv).
         tau_lower, tau_upper: bounds on τ [N·m], shape (nv,).
@@ -50,6 +60,7 @@ class ConstraintTerms:
 
     name: str
     locks: TaskTerms | None = None
+    release: Release = "motion"
     acc_lower: Array | None = None
     acc_upper: Array | None = None
     C: Array | None = None
@@ -115,4 +126,4 @@ class Constraint(abc.ABC):
         return self.describe()
 
 
-__all__ = ["Constraint", "ConstraintTerms", "Form", "lock_law"]
+__all__ = ["Constraint", "ConstraintTerms", "Form", "Release", "lock_law"]

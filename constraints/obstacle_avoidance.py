@@ -7,7 +7,7 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-from wbcf.collision import CollisionModel, Proximity
+from wbcf.collision import Box, CollisionModel, Cylinder, Proximity, Shape
 from wbcf.constraints.constraint import Array, Constraint, ConstraintTerms, Form
 from wbcf.errors import ConfigurationError
 from wbcf.robot import Robot
@@ -15,6 +15,39 @@ from wbcf.tasks.task import Gains, TaskTerms, pd_reference
 
 #: Default stiffness of the distance damper [1/s²]: ω = √k_p = 10 rad/s (see DistanceConstraint).
 DEFAULT_KP = 100.0
+#: Sample points on each cap rim of a cylinder robot geom (see DistanceConstraint, patch rows).
+RIM_POINTS = 4
+
+
+def _cross(a: Array, b: Array) -> Array:
+    """a × b of two 3-vectors (np.cross costs ~10 µs on 3-vectors, this ~1 µs)."""
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
+def _cross_rows(r: Array, b: Array) -> Array:
+    """r_k × b for every row r_k of r (m × 3)."""
+    x, y, z = r[:, 0], r[:, 1], r[:, 2]
+    return np.stack([y * b[2] - z * b[1], z * b[0] - x * b[2], x * b[1] - y * b[0]], axis=1)
+
+
+def patch_points(shape: Shape) -> Array | None:
+    """The body-fixed sample points of a flat robot geom, in its own frame [m], or None.
+
+    A cylinder: :data:`RIM_POINTS` points evenly spaced on each cap's rim; a box: its eight
+    corners. Other shapes (spheres, capsules, ellipsoids, meshes) have no flat feature.
+    """
+    if isinstance(shape, Cylinder):
+        angles = 2.0 * np.pi * np.arange(RIM_POINTS) / RIM_POINTS
+        ring = np.stack([np.cos(angles), np.sin(angles), np.zeros(RIM_POINTS)], axis=1)
+        ring *= shape.radius
+        cap = np.array([0.0, 0.0, shape.half_length])
+        return np.concatenate([ring - cap, ring + cap])
+    if isinstance(shape, Box):
+        signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+        return signs * np.asarray(shape.half_extents, dtype=float)
+    return None
 
 
 class DistanceConstraint(Constraint):
@@ -46,22 +79,30 @@ class DistanceConstraint(Constraint):
     Defaults: k_p = 100 /s², k_v = 20 /s (ω = 10 rad/s: 1.3 m/s for d_i − d_t = 0.13 m; the
     discretization at a 2 ms period, ω Δt = 0.02, is covered by the 2 mm buffer).
 
-    Null-space solver: the same rows, as a lock at the top of the constraint's level, but only
-    the rows whose reference pushes away (d̈* > 0: the pair approaches faster than the damper
-    allows, or is inside d_t), so the lock never pulls a geom toward an obstacle. A pair that
-    becomes active there then follows the critically damped law above from
-    :math:`\\dot e = -\\tfrac{\\omega}{2} e`, along which d̈* stays > 0: the row stays on while
-    the rest of the stack pushes in. The rows are unilateral with sign −1: the limit lies
-    toward decreasing d (the null-space solver's convention, as for a joint's lower limit), so
-    it releases a row when the command without locks moves the pair apart anyway.
+    Null-space solver: the same rows, as a lock at the top of the constraint's level, each
+    row taken when its reference pushes away (d̈* > 0: the pair approaches faster than the
+    damper allows) or the pair is inside d_t. The rows are unilateral with sign −1 (the limit
+    lies toward decreasing d, the null-space solver's convention, as for a joint's lower limit)
+    and released by the damper's rule (``ConstraintTerms.release = "reference"``): the solver
+    keeps a row only while the command without locks falls short of its reference,
+    J q̈ + drift < d̈*, so a row acts as the QP's inequality d̈ ≥ d̈* and never pulls a geom
+    toward an obstacle. A pair that becomes active outside d_t then follows the critically
+    damped law above from :math:`\\dot e = -\\tfrac{\\omega}{2} e`; inside d_t its row stays a
+    candidate whatever the sign of d̈*, so the rest of the stack cannot push it in while it
+    moves out.
 
-    Limits. One row per pair sees one witness point: a flat feature lying nearly parallel to a
-    face (the TX90's flange disk sliding flat along a box face, or onto its base's top) can turn
-    about that point and bring its far rim down within a tick. The look-ahead drift of the
-    world anticipates it, and the stacked QP, whose rows are inequalities, holds d ≥ d_safe in
-    the cases tried; the null-space lock, whose rows are equalities, can then saturate the
-    torques and let such a pair through to contact. Capsules and spheres against any shape
-    behave.
+    Flat robot geoms (cylinders, boxes): contact-patch rows. One witness point per pair cannot
+    hold a flat cap lying nearly parallel to a face (the TX90's flange disk on a box face):
+    the cap turns about that point, its far rim comes down, and within a tick the closest
+    point jumps across the cap. The pair's measured look-ahead drift is then the kink of d,
+    not an acceleration of the witness point, and the single row asked for ~100 m/s²
+    (torques saturated, the disk through to contact, −1.4 mm). So for the lock each such pair
+    also gets a row for every body-fixed sample point of the geom (:func:`patch_points`: four
+    points on each cap's rim, a box's corners) against the pair's separating plane, and each
+    of its rows, the witness point's included, uses its own point's drift
+    (:meth:`_patch_rows`). The stacked QP keeps one row per pair: as an inequality with the
+    look-ahead drift it holds d ≥ d_safe in the cases tried (patch rows would cost it ~30 %
+    of its tick there).
 
     Args:
         world: the collision world (shared by the constraints that read it).
@@ -72,7 +113,8 @@ class DistanceConstraint(Constraint):
         max_speed: saturation of the allowed approach and push-out speed [m/s], or None.
         buffer: the rows aim this far above ``distance`` [m], for the difference between the
             controller's one-tick model and the plant, and for the null-space lock's rows
-            switching on and off at the limit (measured: up to 0.3 mm below d_t).
+            switching on and off at the limit (measured: up to 1.5 mm below d_t, a flat
+            flange sliding on a box face).
         lock_cosine: null-space lock only: a row whose direction (in the inertia metric,
             J M⁻¹ Jᵀ) is closer than this cosine to a more urgent row's is merged into it, since
             two nearly parallel rows with different references ask for large accelerations.
@@ -130,6 +172,7 @@ class DistanceConstraint(Constraint):
             else float(potential_alpha)
         )
         self.potential_damping = float(potential_damping)
+        self._patches: dict[str, Array | None] = {}
         world.require_influence(self.influence_distance)
 
     @property
@@ -137,15 +180,110 @@ class DistanceConstraint(Constraint):
         """d_t = safety distance + buffer [m], the distance the rows hold."""
         return self.distance + self.buffer
 
-    def proximities(self, robot: Robot, dt: float | None = None) -> list[Proximity]:
+    def proximities(
+        self, robot: Robot, dt: float | None = None, patches: bool = False
+    ) -> list[Proximity]:
         """This constraint's pairs within its influence distance, at the robot's state.
 
         Args:
             robot: the robot, updated for this tick.
             dt: control period [s], the look-ahead of the drift (default: the world's).
+            patches: also the contact-patch rows of flat robot geoms against obstacles
+                (:meth:`_patch_rows`; the null-space lock's rows), each pair's own row first.
         """
         self.world.update(robot, horizon=dt)
-        return [p for p in self._candidates() if p.distance < self.influence_distance]
+        rows = [p for p in self._candidates() if p.distance < self.influence_distance]
+        if not patches or not any(
+            p.kind == "obstacle" and self._patch(p.a) is not None for p in rows
+        ):
+            return rows
+        out: list[Proximity] = []
+        for p in rows:
+            out.extend(self._patch_rows(robot, p) if p.kind == "obstacle" else (p,))
+        return out
+
+    def _patch(self, geom: str) -> Array | None:
+        """The sample points of a robot geom (its frame), None when it has no flat feature."""
+        if geom not in self._patches:
+            self._patches[geom] = patch_points(self.world.geom(geom).shape)
+        return self._patches[geom]
+
+    def _patch_rows(self, robot: Robot, p: Proximity) -> list[Proximity]:
+        """A robot-obstacle row, and for a flat robot geom the rows of its contact patch.
+
+        The patch: the geom's body-fixed sample points x_k (:func:`patch_points`) against the
+        separating plane of the pair (through the obstacle's witness point p_b, normal n):
+        s_k = nᵀ(x_k − p_b) ≤ dist(x_k, obstacle) for a convex obstacle, so holding s_k ≥ d_t
+        holds the points. Each row is its point's own: J = nᵀ J_p(x_k), ṡ, and the drift
+        nᵀ(J̇_p q̇) − nᵀ a_o(x_k) with the plane fixed to the obstacle (the terms of an
+        obstacle's rotation acting on the relative velocity are left out). The pair's own row
+        gets the same point drift in place of the measured look-ahead, which at a switch of
+        the closest feature (the witness jumping across a cap) is the kink of the pair's
+        distance, not an acceleration of its witness point (see :class:`DistanceConstraint`).
+        """
+        local = self._patch(p.a)
+        if local is None:
+            return [p]
+        g = self.world.geom(p.a)
+        obstacle = self.world.obstacles[p.b]
+        n = p.normal
+        R, t = g.pose.rotation, g.pose.translation
+        points = local @ R.T + t
+        s = (points - p.point_b) @ n
+        near = s < self.influence_distance
+        points = np.vstack([p.point_a, points[near]])  # the witness point first
+        s = np.concatenate([[p.distance], s[near]])
+        fid = g.frame_id
+        r = points - robot.data.oMf[fid].translation
+        J6 = robot.jacobian(fid)
+        J = (n @ J6[:3])[None, :] + _cross_rows(r, n) @ J6[3:]  # nᵀ J_lin + (r × n)ᵀ J_ang
+        acc = robot.drift(fid)
+        w = J6[3:] @ robot.v
+        # nᵀ(a + α × r + ω × (ω × r)) of every point (point_acceleration, vectorized)
+        drift = float(n @ acc[:3]) + r @ _cross(acc[3:], n) + float(n @ w) * (r @ w)
+        drift -= float(w @ w) * (r @ n)
+        velocity = J @ robot.v
+        if obstacle.moves:  # minus the obstacle-fixed point's velocity and acceleration
+            ro = points - obstacle.pose.translation
+            vo, wo = obstacle.velocity[:3], obstacle.velocity[3:]
+            ao, alpha = obstacle.acceleration[:3], obstacle.acceleration[3:]
+            velocity -= float(n @ vo) + ro @ _cross(wo, n)
+            drift -= float(n @ ao) + ro @ _cross(alpha, n) + float(n @ wo) * (ro @ wo)
+            drift += float(wo @ wo) * (ro @ n)
+        # the lock takes a row inside d_t or pushing (d̈* > 0, which needs ṡ < 0 outside d_t)
+        lockable = np.flatnonzero((s < self.target_distance) | (velocity < 0.0))
+        rows = [
+            Proximity(
+                kind=p.kind,
+                a=p.a,
+                b=p.b,
+                distance=p.distance,
+                point_a=p.point_a,
+                point_b=p.point_b,
+                normal=n,
+                J=J[0],
+                drift=float(drift[0]),
+                velocity=p.velocity,
+                penetrating=p.penetrating,
+            )
+        ]
+        for k in lockable[lockable > 0]:
+            rows.append(
+                Proximity(
+                    kind=p.kind,
+                    a=p.a,
+                    b=p.b,
+                    distance=float(s[k]),
+                    point_a=points[k],
+                    point_b=p.point_b,
+                    normal=n,
+                    J=J[k],
+                    drift=float(drift[k]),
+                    velocity=float(velocity[k]),
+                    penetrating=bool(s[k] <= 0.0),
+                )
+            )
+        return rows
 
     def _candidates(self) -> Iterable[Proximity]:
         return self.world.obstacle_proximities
@@ -161,7 +299,7 @@ class DistanceConstraint(Constraint):
         )
 
     def compute(self, robot: Robot, dt: float, form: Form = "inequalities") -> ConstraintTerms:
-        rows = self.proximities(robot, dt)
+        rows = self.proximities(robot, dt, patches=form == "locks")
         if not rows:
             return ConstraintTerms(name=self.name)
         if form == "potentials":  # (7.7-7.9): F = K (e^{α (D − d)} − 1) − B ḋ along n, ≥ 0
@@ -176,13 +314,16 @@ class DistanceConstraint(Constraint):
             )
         acc = self.references(rows)
         if form == "locks":
-            return ConstraintTerms(name=self.name, locks=self._lock(robot, rows, acc))
+            return ConstraintTerms(
+                name=self.name, locks=self._lock(robot, rows, acc), release="reference"
+            )
         C = np.array([p.J for p in rows])
         lower = acc - np.array([p.drift for p in rows])
         return ConstraintTerms(name=self.name, C=C, lower=lower, upper=np.full(len(rows), np.inf))
 
     def _lock(self, robot: Robot, rows: Sequence[Proximity], acc: Array) -> TaskTerms | None:
-        """The null-space lock: the rows that push (d̈* > 0), most urgent first.
+        """The null-space lock: the rows that push (d̈* > 0) or lie inside d_t, most urgent
+        first (the solver then releases those the rest of the stack meets anyway).
 
         The lock's rows are equalities, the damper's are inequalities: so each row asks for
         the larger of what it needs and what the least command of the more urgent rows gives
@@ -190,7 +331,12 @@ class DistanceConstraint(Constraint):
         against each other. A row parallel to one taken (cos > ``lock_cosine``) is merged into
         it, which then asks for the larger of the two requirements, scaled to its own row.
         """
-        push = [int(k) for k in np.argsort(-acc, kind="stable") if acc[k] > 0.0]
+        target = self.target_distance
+        push = [
+            int(k)
+            for k in np.argsort(-acc, kind="stable")
+            if acc[k] > 0.0 or rows[k].distance < target
+        ]
         if not push:
             return None
         J = np.array([rows[k].J for k in push])

@@ -190,7 +190,7 @@ def reach_past_box_edge(solver: str, avoid: bool = True) -> tuple[Watch, pin.SE3
 @pytest.mark.parametrize("solver", ["nullspace", "hqp"])
 def test_reach_past_a_box_edge_keeps_the_safety_distance(solver: str) -> None:
     """Every robot-obstacle distance ≥ 2 cm at every tick, no contact, and the target behind
-    the box edge reached (measured: min 2.20 cm null-space, 2.46 cm stacked QP)."""
+    the box edge reached (measured: min 2.57 cm null-space, 2.46 cm stacked QP)."""
     watch, target = reach_past_box_edge(solver)
     assert watch.minimum >= SAFETY, (watch.minimum, watch.closest[np.argmin(watch.distances)])
     assert watch.minimum < SAFETY + 0.01  # the constraint was active: it went round the edge
@@ -202,6 +202,58 @@ def test_reach_past_a_box_edge_keeps_the_safety_distance(solver: str) -> None:
 def test_the_same_reach_without_avoidance_hits_the_box() -> None:
     watch, _ = reach_past_box_edge("hqp", avoid=False)
     assert watch.minimum < 0.0 and watch.contacts > 0
+
+
+def slide_flange_on_box_top(solver: str) -> tuple[wbcf.loop.Log, Watch]:
+    """TX90 without a tool: its flange turns face down and goes for a target 1 cm inside the
+    top face of the box (z = 0.70 m), at its edge, then slides 0.25 m along it at 0.1 m/s: the
+    flange disk (a cylinder, r = 3.7 cm) lies flat on the face at the safety distance and
+    arrives over the edge still tilted."""
+    description = wbcf.Description("tx90", scene="box_edge")
+    robot = wbcf.Robot(description)
+    plant = wbcf.MujocoPlant(description, control_dt=DT, physics_dt=0.001)
+    plant.reset(TX90_START)
+    robot.update(TX90_START, np.zeros(6))
+    down = np.diag([1.0, -1.0, -1.0])
+    start, speed, length = np.array([0.60, 0.40, 0.69]), 0.1, 0.25
+    task = PoseTask(
+        "flange", pin.SE3(down, start), kp=100.0, max_linear_speed=0.5, max_angular_speed=1.0
+    )
+    world = CollisionModel.from_description(description, self_collision=False)
+    monitor = CollisionModel.from_description(
+        description, influence_distance=0.3, self_collision=False
+    )
+
+    def slide(t: float) -> None:
+        moving = 1.5 < t < 1.5 + length / speed
+        s = min(max(t - 1.5, 0.0) * speed, length)
+        task.set_target(pin.SE3(down, start + np.array([s, 0.0, 0.0])))
+        task.set_target_motion([speed, 0, 0, 0, 0, 0] if moving else None)
+
+    stack = wbcf.Stack(
+        [JointLimits(), TorqueLimits(), ObstacleAvoidance(world)],
+        task,
+        PostureTask(TX90_START, kp=10.0),
+    )
+    controller = wbcf.Controller(robot, stack, solver, dt=DT)
+    return watched_run(controller, plant, 4.0, monitor, "obstacle", before=slide)
+
+
+@pytest.mark.parametrize("solver", ["nullspace", "hqp"])
+def test_a_flat_flange_sliding_on_a_box_face_keeps_the_safety_distance(solver: str) -> None:
+    """The flat cap turns about its closest point within a tick: one witness row per pair let
+    the null-space lock through to −1.0 mm and 68 MuJoCo contacts, with the torques saturated
+    (the stacked QP: 2.197 cm). With the contact-patch rows (rim points against the separating
+    plane) and the damper release rule: ≥ 2 cm at every tick, no contact, torques within their
+    limits (measured: min 2.054 cm null-space, 2.197 cm stacked QP). Tolerance: none below d_safe,
+    i.e. the constraint's own 2 mm buffer below the rows' target d_t = 2.2 cm; the lock's rows
+    switching on and off cost up to 1.5 mm of it here."""
+    log, watch = slide_flange_on_box_top(solver)
+    assert watch.minimum >= SAFETY, (watch.minimum, watch.closest[np.argmin(watch.distances)])
+    assert watch.minimum < SAFETY + 0.005  # it did press onto the face
+    assert watch.contacts == 0
+    # torque saturated at 1 tick of 2000 null-space (30 before), none stacked QP
+    assert np.mean(log.ok) >= 0.999, [m for m in log.messages if m[1] != "ok"][:3]
 
 
 def sphere_toward_forearm(solver: str, avoid: bool = True) -> tuple[Watch, pin.SE3]:

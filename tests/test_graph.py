@@ -465,7 +465,7 @@ def test_a_file_keeps_the_robot_off_the_scene_with_fcl_distances(solver: str) ->
         robot.update(q, np.zeros(robot.nv))
         distances = [d for (_, b), d in monitor.measure(robot).items() if b != "floor"]
         closest = min([closest, *distances])
-    assert 0.02 - 1e-3 <= closest < 0.03, closest  # the constraint was active, and held
+    assert 0.02 - 1e-3 <= closest < 0.04, closest  # the constraint was active, and held
     assert plant.data.ncon == 0
 
 

@@ -38,9 +38,9 @@ look-ahead h (the control period),
 which is d̈ at q̈ = 0 to O(h) where d is smooth and, at a kink within the next period, the
 mean d̈ it causes over that period. What one witness point per pair cannot give is the far
 end of a flat feature lying nearly parallel to a face (a cylinder's cap, a box's face): turning
-about the witness point brings the far rim down at once, and d has a kink there. Rows for
-sampled sub-features (end spheres, rim points) were tried and left out: they fixed little and,
-as equalities in the null-space lock, made it stiff enough to saturate the torques.
+about the witness point brings the far rim down at once, and d has a kink there. The
+null-space lock adds rows for such geoms' body-fixed rim points or corners, with their own
+point drifts (:class:`wbcf.constraints.DistanceConstraint`, contact-patch rows).
 
 Units. The fcl objects live in millimetres (:data:`FCL_SCALE`); everything this module hands
 out is in metres. python-fcl does not expose FCL's GJK tolerance, and its GJK stops when an

@@ -7,6 +7,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from wbcf.constraints.constraint import Release
 from wbcf.linalg import RowSpace, singular_damping, whitened_rows
 from wbcf.robot import Robot
 from wbcf.solvers.command import (
@@ -59,8 +60,10 @@ class NullspaceSolver:
 
     Constraints: their active rows (``ConstraintTerms.locks``) form a level just above the
     tasks of their own level. Unilateral rows are released when the stack without locks would
-    move the joint or point away from the limit. Torque bounds cannot be imposed by a
-    projection: τ is saturated to them afterwards and ``status.saturated`` says so.
+    move the joint away from the limit (joint limits, singularity guards) or, for distance
+    dampers, would meet the row's reference anyway (``ConstraintTerms.release``). Torque
+    bounds cannot be imposed by a projection: τ is saturated to them afterwards and
+    ``status.saturated`` says so.
 
     Args:
         rcond: relative singular-value threshold of the rank-revealing inverse.
@@ -133,13 +136,17 @@ class NullspaceSolver:
         return np.concatenate(motion), np.concatenate(force)
 
     @staticmethod
-    def _released(lock: TaskTerms, qdd_free: Array) -> TaskTerms | None:
-        """Keep the unilateral rows that the lock-free command would push toward their limit."""
+    def _released(lock: TaskTerms, qdd_free: Array, release: Release) -> TaskTerms | None:
+        """Keep the unilateral rows the lock-free command would need them for: "motion", those
+        it pushes toward their limit (or that move toward it); "reference", those whose
+        reference it falls short of (see :class:`~wbcf.constraints.ConstraintTerms`)."""
         if lock.unilateral is None:
             return lock
-        toward = lock.unilateral * (lock.J @ qdd_free + lock.drift)
-        moving = lock.unilateral * lock.velocity
-        keep = (toward > 0) | (moving > 0)
+        free = lock.J @ qdd_free + lock.drift
+        if release == "reference":
+            keep = lock.unilateral * (free - lock.acc_ref) > 0
+        else:
+            keep = (lock.unilateral * free > 0) | (lock.unilateral * lock.velocity > 0)
         if keep.all():
             return lock
         if not keep.any():
@@ -174,7 +181,7 @@ class NullspaceSolver:
             level_locks = []
             for c in lt.constraints:
                 if c.locks is not None:
-                    kept = self._released(c.locks, qdd_free)
+                    kept = self._released(c.locks, qdd_free, c.release)
                     if kept is not None:
                         level_locks.append(kept)
                         active.append(f"{kept.name}[{kept.dim}]")
