@@ -100,9 +100,12 @@ class DistanceConstraint(Constraint):
     also gets a row for every body-fixed sample point of the geom (:func:`patch_points`: four
     points on each cap's rim, a box's corners) against the pair's separating plane, and each
     of its rows, the witness point's included, uses its own point's drift
-    (:meth:`_patch_rows`). The stacked QP keeps one row per pair: as an inequality with the
-    look-ahead drift it holds d ≥ d_safe in the cases tried (patch rows would cost it ~30 %
-    of its tick there).
+    (:meth:`_patch_rows`). A cylinder's rows (rim points and witness point) follow the
+    cylinder as a set, not its body (:meth:`_rim_rows`): with body-fixed rim points the lock
+    met a row by spinning the flange about its own axis (joint 6 at 49 rad/s in a
+    position-only reach past a box edge), which moves no part of the disk. The stacked QP
+    keeps one row per pair: as an inequality with the look-ahead drift it holds d ≥ d_safe in
+    the cases tried (patch rows would cost it ~30 % of its tick there).
 
     Args:
         world: the collision world (shared by the constraints that read it).
@@ -220,6 +223,8 @@ class DistanceConstraint(Constraint):
         gets the same point drift in place of the measured look-ahead, which at a switch of
         the closest feature (the witness jumping across a cap) is the kink of the pair's
         distance, not an acceleration of its witness point (see :class:`DistanceConstraint`).
+        A cylinder's points move with it as a set, without its spin about its own axis
+        (:meth:`_rim_rows`).
         """
         local = self._patch(p.a)
         if local is None:
@@ -236,19 +241,23 @@ class DistanceConstraint(Constraint):
         fid = g.frame_id
         r = points - robot.data.oMf[fid].translation
         J6 = robot.jacobian(fid)
-        J = (n @ J6[:3])[None, :] + _cross_rows(r, n) @ J6[3:]  # nᵀ J_lin + (r × n)ᵀ J_ang
         acc = robot.drift(fid)
         w = J6[3:] @ robot.v
-        # nᵀ(a + α × r + ω × (ω × r)) of every point (point_acceleration, vectorized)
-        drift = float(n @ acc[:3]) + r @ _cross(acc[3:], n) + float(n @ w) * (r @ w)
-        drift -= float(w @ w) * (r @ n)
+        if isinstance(self.world.geom(p.a).shape, Cylinder):
+            rc = t - robot.data.oMf[fid].translation
+            J, drift = self._rim_rows(rc, R[:, 2], points - t, n, J6, acc, w)
+        else:
+            J = (n @ J6[:3])[None, :] + _cross_rows(r, n) @ J6[3:]  # nᵀ J_lin + (r × n)ᵀ J_ang
+            # nᵀ(a + α × r + ω × (ω × r)) of every point, nᵀ(α × r) = (r × n)ᵀ α
+            drift = float(n @ acc[:3]) + _cross_rows(r, n) @ acc[3:] + float(n @ w) * (r @ w)
+            drift -= float(w @ w) * (r @ n)
         velocity = J @ robot.v
         if obstacle.moves:  # minus the obstacle-fixed point's velocity and acceleration
             ro = points - obstacle.pose.translation
             vo, wo = obstacle.velocity[:3], obstacle.velocity[3:]
             ao, alpha = obstacle.acceleration[:3], obstacle.acceleration[3:]
-            velocity -= float(n @ vo) + ro @ _cross(wo, n)
-            drift -= float(n @ ao) + ro @ _cross(alpha, n) + float(n @ wo) * (ro @ wo)
+            velocity -= float(n @ vo) + _cross_rows(ro, n) @ wo
+            drift -= float(n @ ao) + _cross_rows(ro, n) @ alpha + float(n @ wo) * (ro @ wo)
             drift += float(wo @ wo) * (ro @ n)
         # the lock takes a row inside d_t or pushing (d̈* > 0, which needs ṡ < 0 outside d_t)
         lockable = np.flatnonzero((s < self.target_distance) | (velocity < 0.0))
@@ -284,6 +293,39 @@ class DistanceConstraint(Constraint):
                 )
             )
         return rows
+
+    @staticmethod
+    def _rim_rows(
+        rc: Array,
+        axis: Array,
+        rho: Array,
+        n: Array,
+        J6: Array,
+        acc: Array,
+        w: Array,
+    ) -> tuple[Array, Array]:
+        """Rows and drifts of points on a cylinder (centre c = o + rc, axis a, points c + ρ_k)
+        that move with the cylinder as a set, not with its body: a spin about its own axis
+        maps the cylinder onto itself and changes no distance, so the points turn with
+        ω' = ω − (ωᵀa) a about the centre (ω̇' = P α − (ωᵀa)(ω × a), P = I − a aᵀ).
+
+        Body-fixed rim points would let the lock meet a row by spinning the cylinder about
+        its axis (the cheapest direction in the inertia metric when it is the last joint's
+        flange), which moves the sample along the rim and does not move the rim.
+        """
+        P = np.eye(3) - np.outer(axis, axis)
+        J_ang = J6[3:]
+        centre = (n @ J6[:3]) + _cross(rc, n) @ J_ang  # nᵀ J of the centre
+        J = centre[None, :] + _cross_rows(rho, n) @ (P @ J_ang)
+        alpha = acc[3:]
+        spin = float(w @ axis)
+        wp = w - spin * axis
+        dwp = P @ alpha - spin * _cross(w, axis)
+        a_c = float(n @ acc[:3]) + float(_cross(rc, n) @ alpha)
+        a_c += float(n @ w) * float(rc @ w) - float(w @ w) * float(rc @ n)
+        drift = a_c + _cross_rows(rho, n) @ dwp + float(n @ wp) * (rho @ wp)
+        drift -= float(wp @ wp) * (rho @ n)
+        return J, drift
 
     def _candidates(self) -> Iterable[Proximity]:
         return self.world.obstacle_proximities

@@ -15,10 +15,16 @@ import pytest
 
 import wbcf
 from wbcf.collision import CollisionModel, ObstacleNotFound, Sphere
-from wbcf.constraints import JointLimits, ObstacleAvoidance, SelfCollisionAvoidance, TorqueLimits
+from wbcf.constraints import (
+    JointLimits,
+    ObstacleAvoidance,
+    SelfCollisionAvoidance,
+    SingularityAvoidance,
+    TorqueLimits,
+)
 from wbcf.errors import ConfigurationError
 from wbcf.loop import run
-from wbcf.tasks import JointTask, PoseTask, PostureTask
+from wbcf.tasks import JointTask, PoseTask, PositionTask, PostureTask
 
 DT = 0.002
 TX90_START = np.array([0.0, 0.4, 1.2, 0.0, 0.8, 0.0])
@@ -197,6 +203,48 @@ def test_reach_past_a_box_edge_keeps_the_safety_distance(solver: str) -> None:
     assert watch.contacts == 0
     position, angle = pose_errors(watch.flange[-1], target)
     assert position < 1e-3 and angle < 1e-2, (position, angle)
+
+
+def reach_past_box_edge_position_only(solver: str) -> tuple[wbcf.loop.Log, Watch]:
+    """The reach past the box edge with a position task (3 rows: the tool's orientation is
+    free) and a singularity guard, as tests/test_graph.py's file with a position task."""
+    description = wbcf.Description("tx90", tool="probe", scene="box_edge")
+    robot = wbcf.Robot(description)
+    plant = wbcf.MujocoPlant(description, control_dt=DT, physics_dt=0.001)
+    plant.reset(TX90_START)
+    robot.update(TX90_START, np.zeros(6))
+    world = CollisionModel.from_description(description, self_collision=False)
+    stack = wbcf.Stack(
+        [JointLimits(), TorqueLimits(), SingularityAvoidance(), ObstacleAvoidance(world)],
+        PositionTask("tool/tip", np.array([0.5, 0.55, 0.5]), kp=100.0, max_linear_speed=0.5),
+        PostureTask(TX90_START, kp=10.0),
+    )
+    monitor = CollisionModel.from_description(
+        description, influence_distance=0.3, self_collision=False
+    )
+    controller = wbcf.Controller(robot, stack, solver, dt=DT)
+    return watched_run(controller, plant, 3.5, monitor, "obstacle", frame="tool/tip")
+
+
+@pytest.mark.parametrize("solver", ["nullspace", "hqp"])
+def test_a_position_only_reach_past_a_box_edge_keeps_the_safety_distance(solver: str) -> None:
+    """With the orientation free the null-space lock went to −0.83 mm with 17 MuJoCo contacts
+    and stopped 0.75 m from the target (the file's run: −1.4 mm, −11.5 mm before the
+    contact-patch rows). Causes: the patch rows' drift had the α × r term with the wrong sign
+    (alone it fixes the distance: 2.31 cm), and their rim points, fixed to the flange disk's
+    body, let the lock meet a row by spinning joint 6 about the disk's own axis, which moves
+    no part of the disk (48.8 rad/s; now 1.1 rad/s). Now ≥ 2 cm at every tick, no contact, the
+    tip at the target (measured: min 2.200 cm null-space, 2.104 cm stacked QP). Tolerance:
+    none below d_safe (the rows aim 2 mm above it, at d_t = 2.2 cm)."""
+    log, watch = reach_past_box_edge_position_only(solver)
+    assert watch.minimum >= SAFETY, (watch.minimum, watch.closest[np.argmin(watch.distances)])
+    assert watch.minimum < SAFETY + 0.015  # the constraint was active
+    assert watch.contacts == 0
+    error = np.linalg.norm(watch.flange[-1].translation - np.array([0.5, 0.55, 0.5]))
+    assert error < 1e-3, error
+    if solver == "nullspace":  # the lock does not spin the flange disk (the stacked QP,
+        # whose cylinder rows are the pair's own, turns joint 6 up to 13 rad/s, orientation free)
+        assert np.abs(np.asarray(log.v)[:, 5]).max() < 5.0
 
 
 def test_the_same_reach_without_avoidance_hits_the_box() -> None:
