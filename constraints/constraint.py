@@ -72,6 +72,14 @@ class ConstraintTerms:
     potential_force: Array | None = None
 
 
+def lock_zone(
+    y: Array, approach: Array, margin: float | Array, a_brake: Array
+) -> npt.NDArray[np.bool_]:
+    """The rows :func:`lock_law` activates, from y ≥ 0 and ``approach`` = min(ẏ, 0): inside
+    the zone y < ``margin``, or too fast to stop at ``a_brake`` before it."""
+    return (y < margin) | (y - approach * approach / (2.0 * a_brake) < margin)
+
+
 def lock_law(
     y: Array, yd: Array, margin: float | Array, a_brake: Array, gains: Gains, dt: float
 ) -> tuple[npt.NDArray[np.bool_], Array, Array]:
@@ -86,9 +94,8 @@ def lock_law(
     period; past the limit, y ≤ 0, the attractor alone pushes back).
     """
     approach = np.minimum(yd, 0.0)
-    stop = approach * approach / (2.0 * a_brake)
     inside = y < margin
-    active = inside | (y - stop < margin)
+    active = lock_zone(y, approach, margin, a_brake)
     room = np.maximum(np.maximum(y - 0.5 * margin, 0.5 * y), 1e-9)
     brake = np.where(y > 0.0, np.minimum(approach * approach / (2.0 * room), -approach / dt), 0.0)
     error = np.maximum(margin - y, 0.0)
@@ -126,4 +133,4 @@ class Constraint(abc.ABC):
         return self.describe()
 
 
-__all__ = ["Constraint", "ConstraintTerms", "Form", "Release", "lock_law"]
+__all__ = ["Constraint", "ConstraintTerms", "Form", "Release", "lock_law", "lock_zone"]

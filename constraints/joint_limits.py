@@ -5,7 +5,14 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from wbcf.constraints.constraint import Array, Constraint, ConstraintTerms, Form, lock_law
+from wbcf.constraints.constraint import (
+    Array,
+    Constraint,
+    ConstraintTerms,
+    Form,
+    lock_law,
+    lock_zone,
+)
 from wbcf.errors import ConfigurationError
 from wbcf.robot import Robot, as_vector
 from wbcf.tasks.task import Gains, TaskTerms
@@ -143,10 +150,13 @@ class JointLimits(Constraint):
         upper = q - self._mid > 0
         side = np.where(upper, -1.0, 1.0)
         y = np.where(upper, self.q_max - q, q - self.q_min)
-        near, ref, error = lock_law(y, side * v, self.margin, self.a_max, self.gains, dt)
-        fast = (np.abs(v) > self._fast) & ~near
+        yd = side * v
+        near = lock_zone(y, np.minimum(yd, 0.0), self.margin, self.a_max)
+        fast = np.abs(v) > self._fast
         if not (near.any() or fast.any()):
-            return None
+            return None  # the common case: every joint far from its limits, and slow enough
+        fast &= ~near
+        near, ref, error = lock_law(y, yd, self.margin, self.a_max, self.gains, dt)
         active = np.flatnonzero(near | fast)
         refs, errors, signs = [], [], []
         for i in active:

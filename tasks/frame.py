@@ -93,8 +93,10 @@ class FrameTask(Task):
             )
         self.axes = tuple(a for a in AXES if a in axes)
         self._rows = np.array([AXES.index(a) for a in self.axes])
-        self._linear = np.array([i for i, r in enumerate(self._rows) if r < 3], dtype=int)
-        self._angular = np.array([i for i, r in enumerate(self._rows) if r >= 3], dtype=int)
+        # the selected rows keep AXES' order: the linear ones first, then the angular ones
+        n_linear = sum(1 for r in self._rows if r < 3)
+        self._linear = slice(0, n_linear) if n_linear else None
+        self._angular = slice(n_linear, len(self.axes)) if n_linear < len(self.axes) else None
         self._axes_fixed: Array | None = None
         if not isinstance(axes_frame, str):
             self._axes_fixed = as_transform(
@@ -176,7 +178,7 @@ class FrameTask(Task):
         return np.asarray(robot.transform(self._axes_fid).rotation)
 
     def compute(self, robot: Robot) -> TaskTerms:
-        fid = self.frame_index(robot)
+        fid = self._fid if self._fid is not None else self.frame_index(robot)
         current = robot.transform(fid)
         if self.target is None:
             self.target = current.copy()
@@ -222,19 +224,27 @@ class FrameTask(Task):
     ) -> TaskTerms:
         """Terms from the selected rows: velocity, and the PD reference per unit group."""
         velocity = J @ robot.v
+        linear, angular = self.linear_gains, self.angular_gains
+        if (
+            linear.v_max is None
+            and angular.v_max is None
+            and linear.kp == angular.kp
+            and linear.kd == angular.kd
+        ):  # the same law for every row (the saturation alone is per group): one call
+            return self.terms(
+                J, drift, pd_reference(error, velocity, linear, fv, fa), error, velocity
+            )
         acc_ref = np.empty(error.shape[0])
-        for group, gains in (
-            (self._linear, self.linear_gains),
-            (self._angular, self.angular_gains),
-        ):
-            if group.size:
-                acc_ref[group] = pd_reference(
-                    error[group],
-                    velocity[group],
-                    gains,
-                    None if fv is None else fv[group],
-                    None if fa is None else fa[group],
-                )
+        for rows, gains in ((self._linear, linear), (self._angular, angular)):
+            if rows is None:
+                continue
+            acc_ref[rows] = pd_reference(
+                error[rows],
+                velocity[rows],
+                gains,
+                None if fv is None else fv[rows],
+                None if fa is None else fa[rows],
+            )
         return self.terms(J, drift, acc_ref, error, velocity)
 
     def describe(self) -> str:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 
 import mujoco
@@ -29,7 +30,7 @@ def as_vector(value: npt.ArrayLike, size: int, what: str) -> Array:
         type(value) is np.ndarray
         and value.shape == (size,)
         and value.dtype == np.float64
-        and np.isfinite(value).all()
+        and math.isfinite(value @ value)  # finite iff every entry is (or an overflow: below)
     ):
         return value  # the common case in the control loop, checked cheaply
     try:
@@ -83,7 +84,6 @@ class Robot:
         self.limits: JointLimits = description.limits
         self.joint_names: list[str] = list(description.joint_names)
         self._frame_names = [f.name for f in self.model.frames if f.name != "universe"]
-        self._zero = np.zeros(self.nv)
         self._upper = np.triu(np.ones((self.nv, self.nv), dtype=bool))
         self.q = pin.neutral(self.model)
         self.v = np.zeros(self.nv)
@@ -139,8 +139,8 @@ class Robot:
         v = as_vector(v, self.nv, "joint velocities v")
         self.wrench = None if wrench is None else as_vector(wrench, 6, "wrench")
         model, data = self.model, self.data
+        # also leaves data.a at q̈ = 0 (what forwardKinematics(q, v, 0) would, to the bit)
         pin.computeAllTerms(model, data, q, v)
-        pin.forwardKinematics(model, data, q, v, self._zero)  # data.a: accelerations at q̈ = 0
         pin.updateFramePlacements(model, data)
         self.q, self.v = q, v
         self.M = _symmetric_from_upper(data.M, self._upper)

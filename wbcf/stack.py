@@ -106,8 +106,8 @@ class Stack:
         self.bind(robot)
         return [
             LevelTerms(
-                tasks=tuple(t.compute(robot) for t in level.tasks),
-                constraints=tuple(c.compute(robot, dt, form) for c in level.constraints),
+                tasks=tuple([t.compute(robot) for t in level.tasks]),
+                constraints=tuple([c.compute(robot, dt, form) for c in level.constraints]),
             )
             for level in self.levels
         ]

@@ -112,18 +112,24 @@ def task_errors(levels: Sequence[LevelTerms]) -> dict[str, float]:
 
 
 def torque_bounds(levels: Sequence[LevelTerms], n: int) -> tuple[Array, Array] | None:
-    """Intersection of every constraint's torque bounds, or None when there are none."""
-    lower, upper = np.full(n, -np.inf), np.full(n, np.inf)
-    found = False
+    """Intersection of every constraint's torque bounds, or None when there are none.
+
+    With a single constraint the arrays are that constraint's own: read them, don't write.
+    """
+    lower: Array | None = None
+    upper: Array | None = None
     for lt in levels:
         for c in lt.constraints:
             if c.tau_lower is not None:
-                lower = np.maximum(lower, c.tau_lower)
-                found = True
+                lower = c.tau_lower if lower is None else np.maximum(lower, c.tau_lower)
             if c.tau_upper is not None:
-                upper = np.minimum(upper, c.tau_upper)
-                found = True
-    return (lower, upper) if found else None
+                upper = c.tau_upper if upper is None else np.minimum(upper, c.tau_upper)
+    if lower is None and upper is None:
+        return None
+    return (
+        np.full(n, -np.inf) if lower is None else lower,
+        np.full(n, np.inf) if upper is None else upper,
+    )
 
 
 __all__ = [

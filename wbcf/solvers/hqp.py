@@ -160,15 +160,16 @@ class HQPSolver:
         message = "ok"
         ineq = _Inequalities(n)
         for k, lt in enumerate(levels):
+            if kept.full:  # the levels above left no freedom: this one keeps their command
+                if lt.tasks:  # (and no QP below reads the inequalities any more)
+                    statuses.append(LevelStatus(k + 1, True, "ok (no freedom left)"))
+                continue
             if qdd is not None:
                 # what the levels above achieved stays feasible below, even on a bound's edge
                 ineq.widen_to(qdd)
             if lt.constraints:
                 ineq.add(robot, h, lt.constraints)
             if not lt.tasks:
-                continue
-            if kept.full:  # the levels above left no freedom: this one keeps their command
-                statuses.append(LevelStatus(k + 1, True, "ok (no freedom left)"))
                 continue
             J, r, w = stack_rows(lt.tasks)
             s = np.sqrt(w)
@@ -191,10 +192,10 @@ class HQPSolver:
             ineq = _Inequalities(n)
             for lt in levels[: fallback - 1]:
                 ineq.add(robot, h, lt.constraints)
-        if qdd is not None:
-            ineq.widen_to(qdd)
         x, note = None, "no freedom left"
         if not kept.full or qdd is None:
+            if qdd is not None:
+                ineq.widen_to(qdd)
             A, b = self._kept(kept, qdd)
             x, note = self._solve(-1, QPProblem(H=M, g=h, A=A, b=b, **ineq.as_dict()))
         if x is not None:

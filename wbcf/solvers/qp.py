@@ -49,12 +49,12 @@ class QPProblem:
 
     def violation(self, x: Array) -> float:
         """Largest violation of the constraints by x."""
-        worst = max(float((self.lb - x).max()), float((x - self.ub).max()), 0.0)
+        worst = max(float(np.maximum(self.lb - x, x - self.ub).max()), 0.0)
         if self.A.shape[0]:
             worst = max(worst, float(np.abs(self.A @ x - self.b).max()))
         if self.C.shape[0]:
             Cx = self.C @ x
-            worst = max(worst, float((self.l - Cx).max()), float((Cx - self.u).max()))
+            worst = max(worst, float(np.maximum(self.l - Cx, Cx - self.u).max()))
         return worst
 
 
