@@ -7,6 +7,7 @@ on SE(3) minimizes the reprojection error.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
@@ -31,6 +32,28 @@ class PoseFit(NamedTuple):
 
     pose: pin.SE3
     rms: float
+
+
+def _gauss_newton(
+    residual: Callable[[pin.SE3], Array],
+    T: pin.SE3,
+    iterations: int,
+    step_tolerance: float,
+) -> pin.SE3:
+    """Gauss-Newton on SE(3) (steps on the right, T exp(dx)), the Jacobian of the residual by
+    forward differences (ε = 1e-7); stops after ``iterations`` or a step shorter than
+    ``step_tolerance``."""
+    eps = 1e-7
+    for _ in range(iterations):
+        r = residual(T)
+        J = np.column_stack(
+            [(residual(T * pin.exp6(pin.Motion(eps * e))) - r) / eps for e in np.eye(6)]
+        )
+        dx = -np.linalg.lstsq(J, r, rcond=None)[0]
+        T = T * pin.exp6(pin.Motion(dx))
+        if np.linalg.norm(dx) < step_tolerance:
+            break
+    return T
 
 
 def pose_from_pixels(
@@ -73,16 +96,7 @@ def pose_from_pixels(
         )
         return (projected - uv).ravel()
 
-    eps = 1e-7
-    for _ in range(iterations):
-        r = residual(T)
-        J = np.column_stack(
-            [(residual(T * pin.exp6(pin.Motion(eps * e))) - r) / eps for e in np.eye(6)]
-        )
-        dx = -np.linalg.lstsq(J, r, rcond=None)[0]
-        T = T * pin.exp6(pin.Motion(dx))
-        if np.linalg.norm(dx) < 1e-12:
-            break
+    T = _gauss_newton(residual, T, iterations, step_tolerance=1e-12)
     X = corners @ np.asarray(T.rotation).T + np.asarray(T.translation)
     if np.any(X[:, 2] <= 0.0):
         raise WbcfError("pose_from_pixels: the fitted marker is not in front of the camera")
@@ -135,17 +149,7 @@ def refine_stereo_pose(
         right = np.column_stack((out[2], out[3])).ravel()
         return np.concatenate((left, right)) - uv
 
-    T = initial
-    eps = 1e-7
-    for _ in range(iterations):
-        r = residual(T)
-        J = np.column_stack(
-            [(residual(T * pin.exp6(pin.Motion(eps * e))) - r) / eps for e in np.eye(6)]
-        )
-        dx = -np.linalg.lstsq(J, r, rcond=None)[0]
-        T = T * pin.exp6(pin.Motion(dx))
-        if np.linalg.norm(dx) < 1e-10:
-            break
+    T = _gauss_newton(residual, initial, iterations, step_tolerance=1e-10)
     return PoseFit(T, float(np.sqrt(np.mean(residual(T) ** 2))))
 
 
