@@ -7,6 +7,7 @@ import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -145,4 +146,18 @@ def run(
     return log
 
 
-__all__ = ["Log", "TickHook", "run"]
+def jsonable(value: Any) -> Any:
+    """A value ``json`` can write: numpy arrays and scalars as Python lists and numbers,
+    dictionaries (keys as texts), lists and tuples converted throughout."""
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+__all__ = ["Log", "TickHook", "jsonable", "run"]

@@ -14,7 +14,7 @@ from wbcf.controller import Controller, Solver, make_solver
 from wbcf.description import Description
 from wbcf.filters import LowPass
 from wbcf.graph.model import OUTCOMES, Context, Phase, TaskGraph
-from wbcf.loop import Log
+from wbcf.loop import Log, jsonable
 from wbcf.robot import Robot
 from wbcf.sim import MujocoPlant, VideoRecorder
 from wbcf.stack import Stack
@@ -73,11 +73,8 @@ class RunResult:
                 {"name": v.name, "start_s": v.start, "end_s": v.end, "exit": v.exit}
                 for v in self.visits
             ],
-            "store": {
-                k: (np.asarray(v).tolist() if not isinstance(v, float) else v)
-                for k, v in self.store.items()
-            },
-            "metrics": _plain(self.metrics),
+            "store": jsonable(self.store),
+            "metrics": jsonable(self.metrics),
         }
 
     def save(self, out: str | Path) -> list[Path]:
@@ -93,19 +90,6 @@ class RunResult:
         np.savez_compressed(out / "log.npz", **arrays)
         (out / "summary.json").write_text(json.dumps(self.summary(), indent=2))
         return [out / "log.npz", out / "summary.json"]
-
-
-def _plain(value: Any) -> Any:
-    """A value JSON can write (numpy numbers and arrays as Python ones)."""
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_plain(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
 
 
 class GraphRunner:

@@ -66,6 +66,7 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from wbcf.errors import ConfigurationError
+from wbcf.loop import jsonable
 from wbcf.vision.adaptive import AdaptiveTorqueLaw
 from wbcf.vision.camera import PinholeCamera, look_at
 from wbcf.vision.control import SlidingGains, VisualServoController
@@ -593,18 +594,6 @@ def plot_test(result: Comparison, test: str, path: str | Path) -> Path:
     return path
 
 
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.floating | np.integer | np.bool_):
-        return value.item()
-    return value
-
-
 def write_json(result: Comparison, path: str | Path) -> Path:
     """Every measured figure, the table and the setup as JSON."""
     c = result.config
@@ -620,7 +609,7 @@ def write_json(result: Comparison, path: str | Path) -> Path:
             "change_time_s": c.change_time,
             "test5_duration_s": c.test5_duration,
             "gains": {
-                k: _jsonable(getattr(c.gains, k))
+                k: jsonable(getattr(c.gains, k))
                 for k in ("kp", "k1", "k2", "kappa", "mu", "kv", "hold_kd")
             },
             "noise_px": c.noise_px,
@@ -632,7 +621,7 @@ def write_json(result: Comparison, path: str | Path) -> Path:
     }
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(_jsonable(data), indent=2, ensure_ascii=False))
+    path.write_text(json.dumps(jsonable(data), indent=2, ensure_ascii=False))
     return path
 
 
