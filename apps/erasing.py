@@ -29,7 +29,7 @@ import numpy.typing as npt
 
 from wbcf.apps.peg_in_hole import contact_force_z
 from wbcf.graph.model import ActivePath, Context, Metrics
-from wbcf.graph.paths import RectanglePath
+from wbcf.graph.paths import RectanglePath, plane_axes
 
 Array = npt.NDArray[np.float64]
 
@@ -103,9 +103,7 @@ class WipingMetrics(Metrics):
         assert isinstance(path, RectanglePath)
         start = self.path.start.translation
         normal = np.asarray(path.normal, dtype=float) / np.linalg.norm(path.normal)
-        u = np.cross(normal, [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0])
-        u /= np.linalg.norm(u)
-        v = np.cross(normal, u)
+        u, v = plane_axes(normal)
         plane = np.stack((u, v), axis=1)  # world → in-plane coordinates
         s = np.linspace(0.0, path.length, max(2, int(path.length / 2e-4)))
         polyline = np.array([path.geometry(si)[0] for si in s]) @ plane

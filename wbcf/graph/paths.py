@@ -17,7 +17,9 @@ from wbcf.errors import ConfigurationError
 Array = npt.NDArray[np.float64]
 
 
-def _plane_axes(normal: Array) -> tuple[Array, Array]:
+def plane_axes(normal: Array) -> tuple[Array, Array]:
+    """Unit axes u, v of the plane normal to ``normal`` (u, v, n right-handed): the axes the
+    paths are laid out on."""
     n = np.asarray(normal, dtype=float)
     n = n / np.linalg.norm(n)
     helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
@@ -52,7 +54,7 @@ class SpiralPath:
         for name in ("pitch", "speed", "max_radius", "max_rate"):
             if not getattr(self, name) > 0:
                 raise ConfigurationError(f"spiral {name} must be > 0, got {getattr(self, name)}")
-        self._u, self._v = _plane_axes(self.normal)
+        self._u, self._v = plane_axes(self.normal)
         self._b = self.pitch / (2 * math.pi)
         self.theta, self._t = 0.0, 0.0
 
@@ -149,7 +151,7 @@ class RectanglePath:
     def __post_init__(self) -> None:
         if np.any(np.asarray(self.size) <= 0) or not self.speed > 0 or self.loops < 1:
             raise ConfigurationError("rectangle size and speed must be > 0, loops ≥ 1")
-        u, v = _plane_axes(self.normal)
+        u, v = plane_axes(self.normal)
         a, b = float(self.size[0]), float(self.size[1])
         r = float(self.corner_radius)
         if not 0.0 <= r <= 0.5 * min(a, b):
@@ -238,4 +240,11 @@ class LinePath:
 
 Path = SpiralPath | RectanglePath | LinePath
 
-__all__ = ["LinePath", "Path", "RectanglePath", "SpiralPath", "cosine_ramp_profile"]
+__all__ = [
+    "LinePath",
+    "Path",
+    "RectanglePath",
+    "SpiralPath",
+    "cosine_ramp_profile",
+    "plane_axes",
+]
