@@ -246,6 +246,9 @@ class GraphRunner:
                         break
         finally:
             if bar is not None:
+                # the bar's total is max_duration: a run that ends early ends the bar there
+                bar.total = bar.n
+                bar.set_postfix_str(outcome)
                 bar.close()
             if recorder is not None:
                 recorder.close()
