@@ -10,6 +10,7 @@ from __future__ import annotations
 import ast
 import importlib
 import math
+import re
 import runpy
 from collections.abc import Callable
 from pathlib import Path
@@ -119,3 +120,14 @@ def test_example(script: Path, capsys: pytest.CaptureFixture[str]) -> None:
     check = CHECKS.get(script.stem)
     if check is not None:
         check(figures)
+
+
+def test_every_example_is_in_the_docs_index_and_the_links_resolve() -> None:
+    docs = EXAMPLES.parent / "docs"
+    index = (docs / "README.md").read_text()
+    unlisted = [s.name for s in SCRIPTS if f"../examples/{s.name}" not in index]
+    assert not unlisted, f"docs/README.md does not list {unlisted}"
+    for page in (docs / "README.md", docs / "design.md", EXAMPLES.parent / "README.md"):
+        for target in re.findall(r"\]\(([^)#]+)(?:#[^)]*)?\)", page.read_text()):
+            if "://" not in target:
+                assert (page.parent / target).exists(), f"{page.name} links to {target}"
