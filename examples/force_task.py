@@ -40,7 +40,7 @@ def main(solver: str = "nullspace", duration: float = 2.0) -> dict[str, float]:
     robot.update(Q0, np.zeros(6))
     start = robot.transform("tool/tip").copy()
     # task frame = world (the table's normal is +z): the robot pushes with −10 N along z
-    press = ContactForceTask("tool/tip", start, force_axes=("z",), force=(-10.0,), dt=DT)
+    press = ContactForceTask("tool/tip", start, force_axes=("z",), force=(-10.0,))
     stack = wbcf.Stack([JointLimits(), TorqueLimits()], press, PostureTask(Q0))
     controller = wbcf.Controller(robot, stack, solver=solver, dt=DT)
 

@@ -52,7 +52,7 @@ def main(duration: float = 8.0) -> dict[str, float]:
     scheme = make_scheme("6dvs", rig, marker, virtual=VirtualCamera(f_beta=5.0e4, lam=50.0))
     guess = pin.exp3(np.radians(10.0) * np.array([1.0, 1.0, 1.0]) / np.sqrt(3.0))
     tracker = FeatureTracker(scheme, marker, R_base_to_left=guess @ left_to_world.rotation.T)
-    task = VisualServoTask(tracker, gains=SlidingGains(kp=1.0, k1=0.5, kv=10.0), dt=DT)
+    task = VisualServoTask(tracker, gains=SlidingGains(kp=1.0, k1=0.5, kv=10.0))
     task.set_target_pose(left_to_world.inverse() * goal)  # desired features W_s*
     stack = wbcf.Stack([JointLimits(), TorqueLimits()], task)
     controller = wbcf.Controller(robot, stack, solver="nullspace", dt=DT)
