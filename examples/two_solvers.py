@@ -34,7 +34,8 @@ def worst_difference(robot: wbcf.Robot, last_level: object, states: int = 100) -
         q, v = Q0 + rng.uniform(-0.3, 0.3, 7), rng.normal(scale=0.2, size=7)
         a, b = nullspace.step(q, v), hqp.step(q, v)
         assert a.status.ok and not a.status.locks and b.status.ok  # no inequality active
-        worst = max(worst, np.linalg.norm(a.tau - b.tau) / max(1.0, np.linalg.norm(a.tau)))
+        difference = float(np.linalg.norm(a.tau - b.tau))
+        worst = max(worst, difference / max(1.0, float(np.linalg.norm(a.tau))))
     return float(worst)
 
 
