@@ -16,7 +16,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from wbcf.errors import WbcfError
+from wbcf.errors import ConfigurationError, WbcfError
 
 if TYPE_CHECKING:
     from wbcf.graph.model import TaskGraph
@@ -282,37 +282,71 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _campaign(args: argparse.Namespace) -> int:
-    from wbcf.graph.campaign import format_runs, format_summary, run_campaign, summarize
+    from wbcf.graph.campaign import (
+        RunStore,
+        format_runs,
+        format_summary,
+        plot_campaign,
+        run_campaign,
+        runs_csv,
+        summarize,
+    )
     from wbcf.outputs import check_file, write_text
 
     file = _file(args.file)
     if args.json:
         check_file(args.json, "--json")
+    if args.resume and not args.out:
+        raise ConfigurationError("--resume: give the campaign's folder with --out")
     seeds = range(args.first, args.first + args.seeds)
     solvers = args.solver or [None]
+    header = {"file": str(Path(file).resolve()), "sets": args.set or []}
+    store = RunStore(args.out, header, args.resume, args.overwrite) if args.out else None
+    if store is not None and store.runs and not args.quiet:
+        print(f"resuming {args.out}: {len(store.runs)} runs finished before", file=sys.stderr)
     start = time.perf_counter()
 
     def report(run: dict, done: int, total: int) -> None:
         if not args.quiet:
             elapsed = time.perf_counter() - start
+            setting = f" [{', '.join(run['setting'])}]" if run["setting"] else ""
             print(
-                f"[{done}/{total} {elapsed:6.0f} s] {run['solver']} seed {run['seed']}: "
-                f"{run['outcome']} after {run['duration_s']:.2f} s",
+                f"[{done}/{total} {elapsed:6.0f} s] {run['solver']} seed {run['seed']}"
+                f"{setting}: {run['outcome']} after {run['duration_s']:.2f} s",
                 file=sys.stderr,
                 flush=True,
             )
 
-    runs = run_campaign(file, seeds, solvers, args.set or [], jobs=args.jobs, on_run=report)
+    try:
+        runs = run_campaign(
+            file,
+            seeds,
+            solvers,
+            args.set or [],
+            jobs=args.jobs,
+            on_run=report,
+            sweeps=args.sweep or [],
+            ray=args.ray,
+            store=store,
+        )
+    except KeyboardInterrupt:
+        kept = f"; the finished runs are in {store.path} (--resume goes on)" if store else ""
+        print(f"interrupted{kept}", file=sys.stderr)
+        return EXIT_INTERRUPTED
     rows = summarize(runs)
     if args.verbose:
         print(format_runs(runs))
     print(format_summary(rows))
+    document = json.dumps({"file": file, "summary": rows, "runs": runs}, indent=1, default=str)
     if args.json:
-        write_text(
-            args.json,
-            json.dumps({"file": file, "summary": rows, "runs": runs}, indent=1, default=str),
-        )
+        write_text(args.json, document)
         print(f"wrote {args.json}")
+    if args.out:
+        out = Path(args.out)
+        write_text(out / "campaign.json", document)
+        write_text(out / "campaign.csv", runs_csv(runs))
+        plot_campaign(runs, out / "campaign.png")
+        print(f"wrote {out}/campaign.json, campaign.csv, campaign.png ({len(runs)} runs)")
     return 0 if all(r["passed"] == r["runs"] for r in rows) else 1
 
 
@@ -465,7 +499,37 @@ def build_parser() -> argparse.ArgumentParser:
         help="one or more solvers (default the file's)",
     )
     campaign.add_argument("--set", action="append", metavar="KEY.PATH=VALUE")
-    campaign.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    campaign.add_argument(
+        "--sweep",
+        action="append",
+        metavar="KEY.PATH=V1,V2,...",
+        help="run every seed again with each value (repeat for a grid), e.g. "
+        "--sweep 'values.push=5 N,10 N'",
+    )
+    campaign.add_argument(
+        "--jobs", type=int, default=2, help="worker processes, or a local Ray's CPUs (default 2)"
+    )
+    campaign.add_argument(
+        "--ray",
+        nargs="?",
+        const="local",
+        default=None,
+        metavar="ADDRESS",
+        help="run on Ray: a local instance, or the cluster at ADDRESS (needs wbcf[ray])",
+    )
+    campaign.add_argument(
+        "--out",
+        default=None,
+        help="folder for the runs as they finish (runs.jsonl), campaign.json/.csv and a plot",
+    )
+    campaign.add_argument(
+        "--resume",
+        action="store_true",
+        help="go on with the campaign in --out: finished runs are not run again",
+    )
+    campaign.add_argument(
+        "--overwrite", action="store_true", help="replace an earlier campaign in --out"
+    )
     campaign.add_argument("--json", default=None, help="write the runs and the summary here")
     campaign.add_argument("--verbose", action="store_true", help="one line per run")
     campaign.add_argument("--quiet", action="store_true", help="no line per finished run")
