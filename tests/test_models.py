@@ -279,9 +279,9 @@ def test_unknown_robot_lists_valid_names() -> None:
 
 def test_unknown_tool_lists_valid_names() -> None:
     with pytest.raises(ModelNotFound) as error:
-        Description("tx90", tool="gripper")
+        Description("tx90", tool="vacuum_cup")
     message = str(error.value)
-    assert "'gripper'" in message
+    assert "'vacuum_cup'" in message
     for name in TOOLS:
         assert f"'{name}'" in message
 

@@ -354,7 +354,10 @@ class Description:
         robot: a shipped robot name (see ``wbcf.models.available()``), an MJCF or URDF path,
             an MJCF or URDF string, or an ``MjSpec``.
         tool: optional tool (name, path, string or spec), attached at the robot's
-            ``attachment`` site with the prefix ``"tool/"``.
+            ``attachment`` site with the prefix ``"tool/"``. A tool with joints of its own (a
+            gripper's fingers, each driven by its own actuator) is simulated whole, while the
+            controller's model has it rigid, its bodies at the joints' reference positions:
+            see :attr:`tool_joints`.
         scene: optional scene (name, path, string or spec) the robot is placed in, its base at
             the scene's world origin. Scene bodies are simulated but not part of the
             controller's pinocchio model.
@@ -385,6 +388,11 @@ class Description:
             )
         if tool_frame is not None:
             self._place_attachment(tool_frame)
+        #: The tool's own joints (a gripper's fingers), "tool/"-prefixed, simulated by the
+        #: plant but welded at their reference positions in the controller's model.
+        self.tool_joints: list[str] = []
+        self._plant_robot_spec: mujoco.MjSpec | None = None
+        self._tool_spec: mujoco.MjSpec | None = None
         if tool is not None:
             tool_spec = _spec_from(tool, "tool")
             site = self.robot_spec.site(ATTACHMENT_SITE)
@@ -394,6 +402,9 @@ class Description:
                     "name the frame to attach it at with tool_frame (wbcf list frames "
                     f"{self.name} shows them)"
                 )
+            if tool_spec.joints:
+                tool_spec = self._split_tool(tool_spec)
+                site = self.robot_spec.site(ATTACHMENT_SITE)
             with _quiet_attach():
                 site.attach_body(_root_body(tool_spec), "tool/", "")
         # MuJoCo and pinocchio both read the same text (MjSpec.to_xml rounds numbers).
@@ -422,6 +433,53 @@ class Description:
             return site
         body = self.robot_spec.body(frame)
         return body if body is not None and body.name != "world" else None
+
+    def _split_tool(self, tool_spec: mujoco.MjSpec) -> mujoco.MjSpec:
+        """A tool with joints of its own (a gripper's fingers): the plant's robot gets it whole
+        (a copy of the robot with the tool attached, joints and actuators included), and the
+        rigid copy returned, for the controller's model, has the tool's joints and actuators
+        removed, so each of its bodies stays welded where the file draws it: at the joints'
+        reference positions (``ref``, MuJoCo's ``qpos0``).
+
+        The controller then neither sees nor commands the tool's joints, and its model carries
+        the tool's whole mass. For fingers that open symmetrically about the tool's axis (as a
+        parallel gripper's do) the lumped model is exact in mass and centre of mass at every
+        opening, so in gravity; only the fingers' share of the rotational inertia about the
+        tool, a few 1e-5 kg·m², depends on the opening.
+        """
+        where = f"tool {tool_spec.modelname or 'tool'!r}"
+        joints = list(tool_spec.joints)
+        for joint in joints:
+            if joint.type not in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE):
+                kind = mujoco.mjtJoint(int(joint.type)).name.removeprefix("mjJNT_").lower()
+                raise ConfigurationError(
+                    f"{where}: joint {joint.name!r} is a {kind} joint; a tool's joints (a "
+                    "gripper's fingers) must be hinge or slide joints"
+                )
+        if tool_spec.tendons or tool_spec.equalities:
+            raise ConfigurationError(
+                f"{where} has tendons or equality constraints: a tool's joints must be "
+                "independent, each driven by its own actuator"
+            )
+        names = {j.name for j in joints}
+        for actuator in tool_spec.actuators:
+            if actuator.trntype != mujoco.mjtTrn.mjTRN_JOINT or actuator.target not in names:
+                raise ConfigurationError(
+                    f"{where}: actuator {actuator.name!r} must drive one of the tool's joints "
+                    f"{sorted(names)}"
+                )
+        self.tool_joints = [f"tool/{j.name}" for j in joints]
+        rigid = mujoco.MjSpec.from_string(_mujoco_call(tool_spec.to_xml, where))
+        plant_robot = mujoco.MjSpec.from_string(_mujoco_call(self.robot_spec.to_xml, where))
+        with _quiet_attach():
+            plant_robot.site(ATTACHMENT_SITE).attach_body(_root_body(tool_spec), "tool/", "")
+        self._plant_robot_spec = plant_robot
+        self._tool_spec = tool_spec  # the attached body's spec must outlive the attachment
+        for actuator in list(rigid.actuators):
+            rigid.delete(actuator)
+        for joint in list(rigid.joints):
+            rigid.delete(joint)
+        return rigid
 
     def _place_attachment(self, frame: str) -> None:
         spec = self.robot_spec
@@ -638,7 +696,8 @@ class Description:
         return JointLimits(q_min=q_min, q_max=q_max, v_max=v_max, tau_max=tau_max)
 
     def _compose_scene(self, scene: str | os.PathLike[str] | mujoco.MjSpec | None) -> mujoco.MjSpec:
-        robot_copy = mujoco.MjSpec.from_string(self.robot_spec.to_xml())
+        source = self.robot_spec if self._plant_robot_spec is None else self._plant_robot_spec
+        robot_copy = mujoco.MjSpec.from_string(_mujoco_call(source.to_xml, f"robot {self.name!r}"))
         if scene is None:
             return robot_copy
         scene_spec = _spec_from(scene, "scene")

@@ -317,6 +317,11 @@ class MujocoPlant:
             (in position mode: the servo's force saturated at its ``forcerange``).
         q_des, v_des: in position mode, the desired joint positions [rad or m] and
             velocities [rad/s or m/s] of the torque-to-position model, as last sent.
+        tool_joint_names: the tool's own joints (``description.tool_joints``: a gripper's
+            fingers), which are not robot joints: the controller's torques never reach them,
+            their actuators are driven by :meth:`set_gripper` and :meth:`grip`.
+        gripper_force_command: the grip force of the last :meth:`grip` [N], or None when the
+            fingers are position-controlled (:meth:`set_gripper`).
 
     Raises:
         ConfigurationError: inconsistent periods, or a robot joint without (or with several, or
@@ -349,12 +354,14 @@ class MujocoPlant:
         self.data = mujoco.MjData(self.model)
         self._map_joints()
         self.actuation = self._map_actuators(actuation)
+        self._map_tool_joints()
         self._map_sensors(force_sensor, torque_sensor)
         n = len(self.joint_names)
         self.tau_applied: npt.NDArray[np.float64] = np.zeros(n)
         self.tau_clipped: npt.NDArray[np.bool_] = np.zeros(n, dtype=bool)
         self.q_des: npt.NDArray[np.float64] = np.zeros(n)
         self.v_des: npt.NDArray[np.float64] = np.zeros(n)
+        self.gripper_force_command: float | None = None
         self._dynamics: Robot | None = Robot(description) if self.actuation == "position" else None
         self._hooks: list[StepHook] = []
         self._viewer: Any = None
@@ -445,6 +452,41 @@ class MujocoPlant:
             limits = self.description.limits
             self._q_des_min, self._q_des_max = limits.q_min, limits.q_max
         return mode
+
+    def _map_tool_joints(self) -> None:
+        """The tool's own joints (a gripper's fingers) and the position servo of each."""
+        m = self.model
+        self.tool_joint_names: list[str] = list(self.description.tool_joints)
+        ids, actuators = [], []
+        for name in self.tool_joint_names:
+            j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
+            if j < 0:
+                raise JointNotFound(name, [m.joint(i).name for i in range(m.njnt)], "the plant")
+            found = [
+                a
+                for a in range(m.nu)
+                if int(m.actuator_trntype[a]) in _JOINT_TRANSMISSIONS
+                and int(m.actuator_trnid[a, 0]) == j
+            ]
+            ids.append(j)
+            actuators.append(found[0] if len(found) == 1 else -1)
+        self._tool_joint_ids = np.array(ids, dtype=int)
+        self._tool_actuator_ids = np.array(actuators, dtype=int)
+        self._tool_force_range = np.zeros((len(ids), 2))
+        if self._is_gripper():
+            self._tool_force_range = m.actuator_forcerange[self._tool_actuator_ids].copy()
+
+    def _is_gripper(self) -> bool:
+        """Two slide joints, each driven by one force-limited position servo."""
+        m, a = self.model, self._tool_actuator_ids
+        return (
+            len(a) == 2
+            and bool(np.all(a >= 0))
+            and all(int(m.jnt_type[j]) == mujoco.mjtJoint.mjJNT_SLIDE for j in self._tool_joint_ids)
+            and all(_actuator_kind(m, int(i)) == "position" for i in a)
+            and bool(np.all(m.actuator_forcelimited[a]))
+            and bool(np.all(m.jnt_limited[self._tool_joint_ids]))
+        )
 
     def _map_sensors(self, force_sensor: str, torque_sensor: str) -> None:
         m = self.model
@@ -554,6 +596,9 @@ class MujocoPlant:
         self.q_des, self.v_des = q.copy(), v.copy()
         if self.actuation == "position":
             self.data.ctrl[self.actuator_ids] = self._servo_ctrl(self.q_des, self.v_des)
+        if self.has_gripper:  # back at the opening of the file (the joints' ref), full force
+            j = self._tool_joint_ids
+            self.set_gripper(float(np.sum(self.model.qpos0[self.model.jnt_qposadr[j]])))
         self._last_clip_warning = -math.inf
         self._stale = True
         self.forward()
@@ -669,6 +714,83 @@ class MujocoPlant:
         """Stop calling ``hook`` after each step (no error if it was not registered)."""
         if hook in self._hooks:
             self._hooks.remove(hook)
+
+    # ------------------------------------------------------------------ gripper
+    @property
+    def has_gripper(self) -> bool:
+        """Whether the tool is a parallel gripper the plant drives: two fingers on slide
+        joints (:attr:`tool_joint_names`), each with a force-limited position servo whose
+        joint coordinate is the finger's distance from the gripper's centre plane [m]."""
+        return self._is_gripper()
+
+    def _require_gripper(self) -> None:
+        if not self.has_gripper:
+            raise ConfigurationError(
+                f"the plant's tool has no gripper: it needs two slide joints, each driven by a "
+                f"force-limited position servo; its own joints are {self.tool_joint_names} "
+                "(models/tools/gripper.xml is one)"
+            )
+
+    @property
+    def gripper_max_force(self) -> float:
+        """The largest grip force of one finger [N]: the servos' force limit in the file."""
+        self._require_gripper()
+        return float(np.min(np.abs(self._tool_force_range)))
+
+    def gripper_range(self) -> tuple[float, float]:
+        """The smallest and largest opening the finger joints allow [m]."""
+        self._require_gripper()
+        ranges = self.model.jnt_range[self._tool_joint_ids]
+        return float(np.sum(ranges[:, 0])), float(np.sum(ranges[:, 1]))
+
+    def set_gripper(self, width: float) -> None:
+        """Move the fingers to an opening ``width`` [m], each to ``width / 2`` from the centre
+        plane, with the servos' full force (:attr:`gripper_max_force`). Held until the next
+        :meth:`set_gripper` or :meth:`grip`; :meth:`reset` sets the file's opening.
+
+        Raises:
+            ConfigurationError: no gripper, or a width outside :meth:`gripper_range`.
+        """
+        self._require_gripper()
+        low, high = self.gripper_range()
+        if not (math.isfinite(width) and low - 1e-12 <= width <= high + 1e-12):
+            raise ConfigurationError(
+                f"gripper width {width!r} m is outside the fingers' range [{low:g}, {high:g}] m"
+            )
+        a = self._tool_actuator_ids
+        self.model.actuator_forcerange[a] = self._tool_force_range
+        self.data.ctrl[a] = width / 2.0
+        self.gripper_force_command = None
+
+    def grip(self, force: float) -> None:
+        """Close the fingers until they meet something, each pressing with ``force`` [N].
+
+        Each finger's servo aims at the lowest target it accepts (its ``ctrlrange``, past the
+        fingers' stop) with its force limited to ``force``: a finger on an object presses on it
+        with exactly that force, as an electric gripper's force setting does. Held until the
+        next :meth:`set_gripper` or :meth:`grip`.
+
+        Raises:
+            ConfigurationError: no gripper, or a force outside (0, :attr:`gripper_max_force`].
+        """
+        self._require_gripper()
+        limit = self.gripper_max_force
+        if not (math.isfinite(force) and 0.0 < force <= limit):
+            raise ConfigurationError(f"grip force {force!r} N must be in (0, {limit:g}] N")
+        a = self._tool_actuator_ids
+        self.model.actuator_forcerange[a] = [-force, force]
+        self.data.ctrl[a] = self.model.actuator_ctrlrange[a, 0]
+        self.gripper_force_command = float(force)
+
+    def gripper_width(self) -> float:
+        """The fingers' measured opening [m]."""
+        self._require_gripper()
+        return float(np.sum(self.data.qpos[self.model.jnt_qposadr[self._tool_joint_ids]]))
+
+    def finger_forces(self) -> npt.NDArray[np.float64]:
+        """Each finger's drive force, closing positive [N] (at the last physics step)."""
+        self._require_gripper()
+        return -self.data.actuator_force[self._tool_actuator_ids].copy()
 
     # ------------------------------------------------------------------ sensing
     def tool_weight(self) -> npt.NDArray[np.float64]:
