@@ -76,8 +76,8 @@ CUP_RANGES: dict[str, tuple[float, float]] = {
     "y": (-0.08, 0.0),
     "yaw": (-math.pi, math.pi),
 }
-#: Contact of the cup's wall with the fingers (as the pads': stiff, 4 ms, 1 mm transition).
-_SOLID = 'solref="0.004 1" solimp="0.95 0.99 0.001"'
+#: Contact of the cup and the table (as the pads': 4 ms time constant, MuJoCo's solimp).
+_SOLID = 'solref="0.004 1"'
 #: Physics options of the cell (see the module docstring).
 OPTION = 'cone="elliptic" impratio="10"'
 #: Tool axes by name.

@@ -14,8 +14,10 @@
   * Drives: one position servo per finger, kp 5000 N/m, forcelimited to ±60 N (the gripper's
     grip force), the target within −0.02 to 0.045 m (a target below the 0.001 m stop closes
     the finger onto whatever it meets, pressing with the force limit: MujocoPlant.grip). Joint
-    damping 60 N·s/m (the drive's back-EMF and the guide's friction: a free finger closes at
-    ≤ 1 m/s at 60 N) and armature 0.05 kg (the motor's inertia reflected at the jaw).
+    damping 200 N·s/m (the drive's back-EMF and the guide's friction: a free finger closes at
+    force / 200 N·s/m, 0.1 m/s at 20 N, 0.3 m/s at 60 N, so it meets a part without a blow)
+    and armature 0.05 kg (the motor's inertia reflected at the jaw). Stiff joint limits
+    (solreflimit 2 ms): a grip on nothing stops at the 0.001 m stop, < 0.1 mm past it.
   * Site "tcp", the tool-centre point: on the centre plane between the fingers, 25 mm above
     the fingertips (z = 0.12 m): the top of the 25 mm the jaws grip. Axes: z along the fingers
     (out of the tool), x the closing direction, y normal to the fingers' plane.
@@ -34,19 +36,21 @@
       <site name="tcp" pos="0 0 0.12" group="4"/>
       <body name="finger_a" pos="0.02 0 0.08">
         <joint name="finger_a" type="slide" axis="1 0 0" ref="0.02" range="0.001 0.045"
-               limited="true" damping="200" armature="0.05"/>
+               limited="true" damping="200" armature="0.05"
+               solreflimit="0.002 1" solimplimit="0.95 0.99 0.0005"/>
         <inertial pos="0.004 0 0.0325" mass="0.05" diaginertia="1.93e-05 1.79e-05 1.93e-06"/>
         <geom name="finger_a_pad" type="box" pos="0.004 0 0.0325" size="0.004 0.01 0.0325"
               rgba="0.75 0.75 0.78 1" friction="1.0 0.01 0.001" contype="1" conaffinity="1"
-              solref="0.004 1" solimp="0.95 0.99 0.001"/>
+              solref="0.004 1"/>
       </body>
       <body name="finger_b" pos="-0.02 0 0.08">
         <joint name="finger_b" type="slide" axis="-1 0 0" ref="0.02" range="0.001 0.045"
-               limited="true" damping="200" armature="0.05"/>
+               limited="true" damping="200" armature="0.05"
+               solreflimit="0.002 1" solimplimit="0.95 0.99 0.0005"/>
         <inertial pos="-0.004 0 0.0325" mass="0.05" diaginertia="1.93e-05 1.79e-05 1.93e-06"/>
         <geom name="finger_b_pad" type="box" pos="-0.004 0 0.0325" size="0.004 0.01 0.0325"
               rgba="0.75 0.75 0.78 1" friction="1.0 0.01 0.001" contype="1" conaffinity="1"
-              solref="0.004 1" solimp="0.95 0.99 0.001"/>
+              solref="0.004 1"/>
       </body>
     </body>
   </worldbody>
