@@ -133,7 +133,8 @@ class CupLayout:
 
     def cylinder(self) -> Cylinder:
         """The cup's rim cylinder as placed (standing upright, before anything moves it)."""
-        return Cylinder(self.base + [0.0, 0.0, self.height], np.array([0.0, 0.0, 1.0]), self.radius)
+        up = np.array([0.0, 0.0, 1.0])
+        return Cylinder(self.base + self.height * up, up, self.radius)
 
 
 def cup_layout(seed: int, ranges: dict[str, tuple[float, float]] | None = None) -> CupLayout:
@@ -461,7 +462,7 @@ def run_rim_grasp(
     start = pin.SE3(site.xmat.reshape(3, 3).copy(), site.xpos.copy())
     grasp = rim_grasp(cylinder, start)
     pre = pin.SE3(grasp.pose.rotation, grasp.pose.translation + s.approach_height * cylinder.axis)
-    lifted = pin.SE3(grasp.pose.rotation, grasp.pose.translation + [0.0, 0.0, s.lift])
+    lifted = pin.SE3(grasp.pose.rotation, grasp.pose.translation + np.array([0.0, 0.0, s.lift]))
 
     def safety() -> list[Any]:
         return [JointLimits(), TorqueLimits()]
@@ -544,7 +545,8 @@ def grasp_metrics(
         grasp_rotation_deg=math.degrees(turn),
     )
     closed, held, end = record.last("close"), record.first("hold"), len(record.t) - 1
-    out["height_gain_mm"] = 1e3 * float(record.cup[end].translation[2] - record.cup[closed].translation[2])
+    rise = record.cup[end].translation[2] - record.cup[closed].translation[2]
+    out["height_gain_mm"] = 1e3 * float(rise)
 
     def slip(since: int) -> float:
         # the cup point at the TCP at `since`, in the cup's frame, then in the TCP's at the end
@@ -560,8 +562,8 @@ def grasp_metrics(
 
 __all__ = [
     "CUP_RANGES",
-    "Cylinder",
     "CupLayout",
+    "Cylinder",
     "GraspRecord",
     "GraspSettings",
     "RimGrasp",

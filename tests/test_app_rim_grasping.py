@@ -1,0 +1,238 @@
+"""Rim grasping (§8.6.1, apps/grasping.py): the cup cell, the grasp target against independent
+computations and against what CylinderRimTask converges to, and the closed-loop grasp in
+MuJoCo with both solvers, scored on the plant's ground truth."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+import pytest
+from scipy.optimize import minimize_scalar
+
+import wbcf
+from wbcf.apps import grasping
+from wbcf.apps.grasping import CUP_RANGES, WALL, Cylinder, rim_errors, rim_grasp
+from wbcf.constraints import JointLimits, TorqueLimits
+from wbcf.errors import ConfigurationError
+from wbcf.loop import run
+from wbcf.tasks import CylinderRimTask, PostureTask
+
+#: The issue's tolerances: grasp pose within 1 mm and 1° of the constraint set, the cup risen by
+#: the lift ± 5 mm, slip in the fingers < 2 mm over the hold.
+GRASP_MM, GRASP_DEG, LIFT_MM, SLIP_MM = 1.0, 1.0, 5.0, 2.0
+
+
+# ------------------------------------------------------------------------------- the cell
+def test_cup_layouts_stay_within_their_ranges_and_differ_per_seed() -> None:
+    layouts = [grasping.cup_layout(seed) for seed in range(30)]
+    for layout in layouts:
+        for name, value in (
+            ("radius", layout.radius),
+            ("height", layout.height),
+            ("mass", layout.mass),
+            ("x", layout.base[0]),
+            ("y", layout.base[1]),
+            ("yaw", layout.yaw),
+        ):
+            low, high = CUP_RANGES[name]
+            assert low <= value <= high, (name, value)
+        assert layout.base[2] == grasping.TABLE_TOP
+    radii = [layout.radius for layout in layouts]
+    assert max(radii) - min(radii) > 0.5 * (CUP_RANGES["radius"][1] - CUP_RANGES["radius"][0])
+    assert grasping.cup_layout(7).radius == grasping.cup_layout(7).radius  # one seed, one cup
+    with pytest.raises(ConfigurationError, match=r"\['colour'\] are not among"):
+        grasping.cup_layout(0, {"colour": (0, 1)})
+    with pytest.raises(ConfigurationError, match="no room inside for a finger"):
+        grasping.cup_layout(0, {"radius": (0.02, 0.02)})
+
+
+def test_cup_stands_still_on_the_table_with_its_drawn_mass_and_rim() -> None:
+    layout = grasping.cup_layout(3)
+    model = mujoco.MjModel.from_xml_string(grasping.cup_scene_xml(layout))
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    assert model.body("cup").mass[0] == pytest.approx(layout.mass)
+    top = data.site("cup_top").xpos.copy()
+    np.testing.assert_allclose(top, layout.base + np.array([0.0, 0.0, layout.height]), atol=1e-12)
+    # the wall: outer and inner faces at r ± WALL/2 from the axis (at the segments' middles)
+    wall = [g for g in range(model.ngeom) if model.geom(g).name.startswith("cup_wall_")]
+    assert len(wall) == grasping.SEGMENTS
+    radial = np.linalg.norm(data.geom_xpos[wall][:, :2] - layout.base[:2], axis=1)
+    np.testing.assert_allclose(radial, layout.radius, atol=1e-12)
+    np.testing.assert_allclose(model.geom_size[wall][:, 0], WALL / 2)
+    mujoco.mj_step(model, data, nstep=1000)  # 1 s at MuJoCo's 2 ms
+    assert np.linalg.norm(data.site("cup_top").xpos - top) < 1e-4
+    assert np.linalg.norm(data.qvel) < 1e-3
+
+
+def test_thin_walled_cup_inertia() -> None:
+    """Against a fine discretisation of the wall (rings) and the bottom (annuli)."""
+    r, h, m = 0.04, 0.1, 0.3
+    com, inertia = grasping.cup_inertia(r, h, m)
+    area = 2 * math.pi * r * h + math.pi * r * r
+    sigma = m / area  # mass per area
+    zs = (np.arange(2000) + 0.5) * h / 2000
+    rings = sigma * 2 * math.pi * r * (h / 2000) * np.ones_like(zs)
+    rs = (np.arange(2000) + 0.5) * r / 2000
+    annuli = sigma * 2 * math.pi * rs * (r / 2000)
+    total = rings.sum() + annuli.sum()
+    z_com = (rings @ zs + annuli.sum() * WALL / 2) / total
+    i_zz = rings.sum() * r * r + annuli @ rs**2
+    i_xx = (
+        rings @ (r * r / 2 + (zs - z_com) ** 2)
+        + annuli @ (rs**2 / 2)
+        + annuli.sum() * (WALL / 2 - z_com) ** 2
+    )
+    assert total == pytest.approx(m, rel=1e-9)
+    assert com == pytest.approx(z_com, rel=1e-6)
+    assert inertia[2] == pytest.approx(i_zz, rel=1e-5)
+    assert inertia[0] == pytest.approx(i_xx, rel=1e-4) and inertia[1] == inertia[0]
+
+
+# ------------------------------------------------------------------------------- the target
+def _random_case(rng: np.random.Generator) -> tuple[Cylinder, pin.SE3]:
+    axis = rng.normal(size=3)
+    axis[2] = abs(axis[2]) + 1.0  # mostly upright, any tilt up to ~60°
+    axis /= np.linalg.norm(axis)
+    cylinder = Cylinder(rng.uniform(-0.5, 0.5, 3), axis, float(rng.uniform(0.02, 0.08)))
+    tool = pin.SE3(pin.exp3(rng.normal(size=3)), cylinder.center + rng.uniform(-0.3, 0.3, 3))
+    return cylinder, tool
+
+
+def _brute_force(cylinder: Cylinder, tool: pin.SE3) -> tuple[float, np.ndarray, np.ndarray]:
+    """The closest rim point by a minimisation over φ (grid, then Brent), and of every signed
+    permutation of (axis, radial, tangential) that satisfies the constraints, the rotation
+    nearest the tool's."""
+    b = cylinder.basis()
+
+    def point(phi: float) -> np.ndarray:
+        return cylinder.center + cylinder.radius * (np.cos(phi) * b[0] + np.sin(phi) * b[1])
+
+    def distance(phi: float) -> float:
+        return float(np.linalg.norm(tool.translation - point(phi)))
+
+    grid = np.linspace(-math.pi, math.pi, 3601)
+    k = int(np.argmin([distance(p) for p in grid]))
+    best = minimize_scalar(
+        distance, bounds=(grid[max(k - 1, 0)], grid[min(k + 1, 3600)]), method="bounded",
+        options={"xatol": 1e-12},
+    )  # fmt: skip
+    phi = float(best.x)
+    radial = (point(phi) - cylinder.center) / cylinder.radius
+    frame = np.column_stack([cylinder.axis, radial, np.cross(cylinder.axis, radial)])
+    candidates = []
+    for perm in [(0, 1, 2), (0, 2, 1), (1, 0, 2), (1, 2, 0), (2, 0, 1), (2, 1, 0)]:
+        for signs in np.ndindex(2, 2, 2):
+            P = np.zeros((3, 3))
+            for row, (col, sign) in enumerate(zip(perm, signs, strict=True)):
+                P[col, row] = 1.0 if sign else -1.0
+            R = frame @ P
+            if np.linalg.det(R) < 0:
+                continue
+            pose = pin.SE3(R, point(phi))
+            e = rim_errors(cylinder, pose)
+            radial_ok = abs(abs(float(R[:, 0] @ radial)) - 1.0) < 1e-12
+            if e["parallel"] < 1e-6 and e["line_plane"] < 1e-12 and radial_ok:
+                candidates.append(R)
+    assert len(candidates) == 4  # fingers ±axis × closing ±radial
+    turns = [np.linalg.norm(pin.log3(tool.rotation.T @ R)) for R in candidates]
+    return phi, point(phi), candidates[int(np.argmin(turns))]
+
+
+def test_rim_grasp_matches_a_brute_force_minimisation() -> None:
+    rng = np.random.default_rng(861)
+    for _ in range(40):
+        cylinder, tool = _random_case(rng)
+        target = rim_grasp(cylinder, tool)
+        phi, point, rotation = _brute_force(cylinder, tool)
+        assert math.remainder(target.angle - phi, math.tau) == pytest.approx(0.0, abs=1e-7)
+        np.testing.assert_allclose(target.pose.translation, point, atol=1e-8)
+        np.testing.assert_allclose(target.pose.rotation, rotation, atol=1e-7)
+        errors = rim_errors(cylinder, target.pose)
+        for name in ("line_plane", "radius", "height", "parallel"):
+            assert errors[name] < 1e-7, (name, errors)
+    with pytest.raises(ConfigurationError, match="on the cylinder's axis"):
+        cylinder, _ = _random_case(rng)
+        rim_grasp(cylinder, pin.SE3(np.eye(3), cylinder.center + 0.1 * cylinder.axis))
+
+
+def test_rim_errors_measure_each_constraint() -> None:
+    cylinder = Cylinder(np.array([0.6, 0.0, 0.4]), np.array([0.0, 0.0, 1.0]), 0.04)
+    target = grasping.rim_pose(cylinder, 0.3, -1.0, 1.0)
+    R = target.rotation
+    moved = pin.SE3(R, target.translation + 0.002 * R[:, 1])  # along the plane's normal
+    assert rim_errors(cylinder, moved)["line_plane"] == pytest.approx(0.002)
+    moved = pin.SE3(R, target.translation + 0.003 * R[:, 0])  # radially
+    assert rim_errors(cylinder, moved)["radius"] == pytest.approx(0.003)
+    moved = pin.SE3(R, target.translation - 0.001 * cylinder.axis)
+    assert rim_errors(cylinder, moved)["height"] == pytest.approx(0.001)
+    tilted = pin.SE3(R @ pin.exp3(np.array([0.0, 0.02, 0.0])), target.translation)
+    assert rim_errors(cylinder, tilted)["parallel"] == pytest.approx(0.02)
+    assert rim_errors(cylinder, target)["angle"] == pytest.approx(0.3)
+
+
+@pytest.mark.parametrize("solver", ["nullspace", "hqp"])
+def test_cylinder_rim_task_converges_to_the_closest_rim_pose(solver: str) -> None:
+    """CylinderRimTask with no rim angle (the closest rim point, re-resolved every tick) at
+    the top of the stack, in MuJoCo: the gripper ends at rim_grasp's target for its start
+    pose (within 0.05 mm and 0.05°), and the task's own constraint errors agree with
+    rim_errors."""
+    description = wbcf.Description("tx90", tool="gripper")
+    robot = wbcf.Robot(description)
+    plant = wbcf.MujocoPlant(description)
+    plant.reset(grasping.Q0)
+    site = plant.data.site(grasping.TCP)
+    start = pin.SE3(site.xmat.reshape(3, 3).copy(), site.xpos.copy())
+    # a virtual cup (no geometry) below and in front of the gripper, its axis tilted by 10°
+    axis = pin.exp3(np.array([0.1, 0.12, 0.0])) @ np.array([0.0, 0.0, 1.0])
+    cylinder = Cylinder(np.array([0.70, -0.05, 0.45]), axis, 0.045)
+    expected = rim_grasp(cylinder, start)
+    task = CylinderRimTask(
+        grasping.TCP, cylinder.center, cylinder.axis, cylinder.radius, kp=100.0,
+        max_speed=0.2, max_angular_speed=1.0,
+    )  # fmt: skip
+    stack = wbcf.Stack([JointLimits(), TorqueLimits()], task, PostureTask(grasping.Q0, kp=10.0))
+    robot.update(plant.state().q, plant.state().v)
+    log = run(wbcf.Controller(robot, stack, solver), plant, 4.0)
+    assert log.outcome == "completed" and all(log.ok)
+    plant.forward()
+    site = plant.data.site(grasping.TCP)
+    final = pin.SE3(site.xmat.reshape(3, 3).copy(), site.xpos.copy())
+    travel, turn = grasping.pose_error(start, expected.pose)
+    assert travel > 0.15 and turn > 0.3  # a real move
+    distance, angle = grasping.pose_error(final, expected.pose)
+    # measured: 1.1 µm and 0.0011° after a 0.19 m, 50° move (the damped rim row lets φ drift)
+    assert distance < 5e-5 and math.degrees(angle) < 0.05, (distance, math.degrees(angle))
+    errors = rim_errors(cylinder, final)
+    robot.update(plant.state().q, plant.state().v)
+    theirs = task.constraint_errors(robot)
+    for name in ("line_plane", "radius", "height", "parallel"):
+        assert errors[name] < 1e-5, (name, errors)
+        assert theirs[name] == pytest.approx(errors[name], abs=1e-9)
+
+
+# ------------------------------------------------------------------------------- the grasp
+@pytest.mark.parametrize(("solver", "seed"), [("nullspace", 0), ("hqp", 1)])
+def test_closed_loop_rim_grasp_lift_and_hold(solver: str, seed: int) -> None:
+    settings = grasping.GraspSettings()
+    metrics = grasping.run_rim_grasp(seed, solver, settings)
+    assert all(o == "completed" for o in metrics["outcomes"].values()), metrics["outcomes"]
+    assert set(metrics["outcomes"]) == {"approach", "descend", "close", "lift", "hold"}
+    for name in ("line_plane", "radius", "height", "position"):
+        assert metrics[f"grasp_{name}_mm"] < GRASP_MM, (name, metrics)
+    assert metrics["grasp_parallel_deg"] < GRASP_DEG
+    assert metrics["grasp_rotation_deg"] < GRASP_DEG
+    assert abs(metrics["grasp_rim_angle_deg"]) < GRASP_DEG
+    assert abs(metrics["height_gain_mm"] - 1e3 * settings.lift) < LIFT_MM, metrics
+    assert metrics["slip_mm"] < SLIP_MM, metrics
+    # the jaws are on the wall (its thickness, plus the flat inner jaw's sagitta on the
+    # concave inside), not closed on nothing
+    assert 1e3 * WALL - 0.5 < metrics["width_held_mm"] < 1e3 * WALL + 2.0, metrics
+    record = metrics["record"]
+    first, last = record.tcp[0], record.tcp[record.last("descend")]
+    assert grasping.pose_error(first, last)[0] > 0.15  # the gripper came from afar
+    cup_start = record.cup[0].translation
+    assert np.linalg.norm(record.cup[record.last("descend")].translation - cup_start) < 1e-4
