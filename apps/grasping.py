@@ -184,8 +184,8 @@ def cup_inertia(radius: float, height: float, mass: float) -> tuple[float, Array
 
 def cup_body_xml(layout: CupLayout) -> str:
     """MJCF of the cup: a free body ``cup`` at its base centre, the wall ring ``cup_wall_*``,
-    the base plate, and the site ``cup_top`` at the rim's centre (z along the axis, x at the
-    yaw)."""
+    the base plate, and the site ``cup_top``: the rim circle (a flat cylinder of the rim's
+    radius, centred on the top face, z along the axis, x at the yaw)."""
     r, h, m = layout.radius, layout.height, layout.mass
     outer = r + WALL / 2
     half_width = outer * math.tan(math.pi / SEGMENTS)
@@ -211,7 +211,10 @@ def cup_body_xml(layout: CupLayout) -> str:
             f'quat="{_fmt(qc, 0, 0, qs)}" size="{_fmt(WALL / 2, half_width, wall_half)}" '
             f'material="cup" {_SOLID}/>'
         )
-    lines.append(f'      <site name="cup_top" pos="{_fmt(0, 0, h)}" size="0.003" group="4"/>')
+    lines.append(  # the rim circle as a flat disk: its size is the perceived radius
+        f'      <site name="cup_top" type="cylinder" pos="{_fmt(0, 0, h)}" '
+        f'size="{_fmt(r, 0.0002)}" group="4"/>'
+    )
     lines.append("    </body>")
     return "\n".join(lines)
 
@@ -256,11 +259,20 @@ def cup_scene(seed: int, ranges: dict[str, tuple[float, float]] | None = None) -
     return cup_scene_xml(cup_layout(seed, ranges))
 
 
-def cylinder_of(model: mujoco.MjModel, data: mujoco.MjData, radius: float) -> Cylinder:
-    """The cup's rim cylinder where the plant has it now (its site ``cup_top``): the
-    perception of the cell (the controller's tasks are given this, never the seed)."""
-    site = data.site("cup_top")
-    return Cylinder(site.xpos.copy(), site.xmat.reshape(3, 3)[:, 2].copy(), float(radius))
+def cylinder_of(model: mujoco.MjModel, data: mujoco.MjData) -> Cylinder:
+    """The cup's rim cylinder where the plant has it now (its site ``cup_top``: centre, axis,
+    radius): what the cell's perception would report; the tasks are given this, never the
+    seed's layout.
+
+    Raises:
+        ConfigurationError: the model has no site ``cup_top``.
+    """
+    site_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "cup_top")
+    if site_id < 0:
+        raise ConfigurationError("the scene has no site 'cup_top' (the rim of a cup_scene)")
+    site = data.site(site_id)
+    radius = float(model.site_size[site_id, 0])
+    return Cylinder(site.xpos.copy(), site.xmat.reshape(3, 3)[:, 2].copy(), radius)
 
 
 # ------------------------------------------------------------------------------- the target
@@ -456,7 +468,7 @@ def run_rim_grasp(
     plant.set_gripper(s.open_width)
     record = GraspRecord()
     # the cell perceives the cup once, standing (its pose in the plant, not the seed's layout)
-    cylinder = cylinder_of(plant.model, plant.data, layout.radius)
+    cylinder = cylinder_of(plant.model, plant.data)
     plant.forward()
     site = plant.data.site(TCP)
     start = pin.SE3(site.xmat.reshape(3, 3).copy(), site.xpos.copy())
@@ -523,6 +535,8 @@ def grasp_metrics(
     * ``grasp_*``: the TCP at the end of ``descend`` (the jaws about to close) against the
       constraint set (:func:`rim_errors`) and against the target pose at the chosen rim angle
       (:func:`pose_error`) [mm, deg];
+    * ``closed_*``: the TCP against the target once the jaws have closed (end of ``close``),
+      and ``cup_pushed_mm``: how far the cup moved on the table until then [mm, deg];
     * ``height_gain_mm``: the cup's rise from the end of ``close`` to the end of ``hold``;
     * ``slip_mm``: over ``hold``, how far the cup point that was at the TCP when the hold began
       moved relative to the TCP; ``slip_lift_mm``: the same from the end of ``close``.
@@ -545,6 +559,10 @@ def grasp_metrics(
         grasp_rotation_deg=math.degrees(turn),
     )
     closed, held, end = record.last("close"), record.first("hold"), len(record.t) - 1
+    distance, turn = pose_error(record.tcp[closed], grasp.pose)
+    out["closed_position_mm"], out["closed_rotation_deg"] = 1e3 * distance, math.degrees(turn)
+    pushed = record.cup[closed].translation - record.cup[0].translation
+    out["cup_pushed_mm"] = 1e3 * float(np.linalg.norm(pushed))
     rise = record.cup[end].translation[2] - record.cup[closed].translation[2]
     out["height_gain_mm"] = 1e3 * float(rise)
 

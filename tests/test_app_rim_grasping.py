@@ -57,6 +57,12 @@ def test_cup_stands_still_on_the_table_with_its_drawn_mass_and_rim() -> None:
     assert model.body("cup").mass[0] == pytest.approx(layout.mass)
     top = data.site("cup_top").xpos.copy()
     np.testing.assert_allclose(top, layout.base + np.array([0.0, 0.0, layout.height]), atol=1e-12)
+    perceived = grasping.cylinder_of(model, data)
+    np.testing.assert_allclose(perceived.center, top, atol=1e-12)
+    np.testing.assert_allclose(perceived.axis, [0.0, 0.0, 1.0], atol=1e-12)
+    assert perceived.radius == pytest.approx(layout.radius, abs=1e-12)
+    with pytest.raises(ConfigurationError, match="no site 'cup_top'"):
+        grasping.cylinder_of(mujoco.MjModel.from_xml_string("<mujoco/>"), data)
     # the wall: outer and inner faces at r ± WALL/2 from the axis (at the segments' middles)
     wall = [g for g in range(model.ngeom) if model.geom(g).name.startswith("cup_wall_")]
     assert len(wall) == grasping.SEGMENTS

@@ -7,6 +7,12 @@ A :class:`Description` is an MJCF or URDF robot, optionally with a tool attached
 same text: the same bodies and inertias, the same joint armature (in the mass matrix), joint
 damping and springs (the passive forces, :class:`JointPassive`) and limits.
 
+A tool with joints of its own (a gripper's fingers, each with its own actuator) is the one
+exception to "the same text": the plant simulates it whole, while the controller's model has
+it rigid, its joints and actuators removed and its bodies welded at the joints' reference
+positions, so that the controller never commands the tool's joints but carries its mass (see
+:attr:`Description.tool_joints`; the plant drives them, :meth:`wbcf.MujocoPlant.set_gripper`).
+
 A URDF is read by MuJoCo's own URDF parser (static links kept as bodies, visual geometry
 dropped, collision geometry kept); each moving joint gets a torque motor limited to its
 ``<limit effort>``, and the ``<limit velocity>`` values become the velocity limits.
