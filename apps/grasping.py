@@ -532,6 +532,8 @@ def grasp_metrics(
 ) -> dict[str, Any]:
     """The grasp scored on the plant's ground truth.
 
+    * ``rim_angle_deg``: the chosen rim angle; ``approach_*``: how far the TCP started from the
+      target [mm, deg];
     * ``grasp_*``: the TCP at the end of ``descend`` (the jaws about to close) against the
       constraint set (:func:`rim_errors`) and against the target pose at the chosen rim angle
       (:func:`pose_error`) [mm, deg];
@@ -549,7 +551,11 @@ def grasp_metrics(
     tcp = record.tcp[k]
     errors = rim_errors(cylinder, tcp)
     distance, turn = pose_error(tcp, grasp.pose)
+    travel, swing = pose_error(record.tcp[0], grasp.pose)
     out.update(
+        rim_angle_deg=math.degrees(grasp.angle),
+        approach_distance_mm=1e3 * travel,
+        approach_turn_deg=math.degrees(swing),
         grasp_line_plane_mm=1e3 * errors["line_plane"],
         grasp_radius_mm=1e3 * errors["radius"],
         grasp_height_mm=1e3 * errors["height"],

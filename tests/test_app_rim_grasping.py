@@ -178,6 +178,10 @@ def test_rim_errors_measure_each_constraint() -> None:
     tilted = pin.SE3(R @ pin.exp3(np.array([0.0, 0.02, 0.0])), target.translation)
     assert rim_errors(cylinder, tilted)["parallel"] == pytest.approx(0.02)
     assert rim_errors(cylinder, target)["angle"] == pytest.approx(0.3)
+    with pytest.raises(ConfigurationError, match="both 'x'"):
+        grasping.rim_pose(cylinder, 0.3, 1.0, 1.0, along_axis="x", radial_axis="x")
+    with pytest.raises(ConfigurationError, match="along_axis"):
+        grasping.rim_pose(cylinder, 0.3, 1.0, 1.0, along_axis="w")
 
 
 @pytest.mark.parametrize("solver", ["nullspace", "hqp"])
@@ -232,13 +236,15 @@ def test_closed_loop_rim_grasp_lift_and_hold(solver: str, seed: int) -> None:
     assert metrics["grasp_parallel_deg"] < GRASP_DEG
     assert metrics["grasp_rotation_deg"] < GRASP_DEG
     assert abs(metrics["grasp_rim_angle_deg"]) < GRASP_DEG
+    # and still once the jaws have closed on the wall, which barely moved the cup
+    assert metrics["closed_position_mm"] < GRASP_MM and metrics["closed_rotation_deg"] < GRASP_DEG
+    assert metrics["cup_pushed_mm"] < 1.0, metrics
     assert abs(metrics["height_gain_mm"] - 1e3 * settings.lift) < LIFT_MM, metrics
     assert metrics["slip_mm"] < SLIP_MM, metrics
     # the jaws are on the wall (its thickness, plus the flat inner jaw's sagitta on the
     # concave inside), not closed on nothing
     assert 1e3 * WALL - 0.5 < metrics["width_held_mm"] < 1e3 * WALL + 2.0, metrics
     record = metrics["record"]
-    first, last = record.tcp[0], record.tcp[record.last("descend")]
-    assert grasping.pose_error(first, last)[0] > 0.15  # the gripper came from afar
+    assert metrics["approach_distance_mm"] > 150.0  # the gripper came from afar
     cup_start = record.cup[0].translation
     assert np.linalg.norm(record.cup[record.last("descend")].translation - cup_start) < 1e-4
