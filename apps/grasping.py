@@ -15,9 +15,15 @@ corner contacts, a stable stand), a visual disk draws the bottom. The cup is a f
 drawn mass, with the inertia of a thin-walled cup (wall and bottom of one thickness).
 
 **The cell.** A table (top at :data:`TABLE_TOP`) in front of the TX90, the cup standing on it.
+Its physics options (:data:`OPTION`) set elliptic friction cones with ``impratio`` 10: with
+MuJoCo's default pyramidal cones a cup held by friction creeps down the jaws (measured, seed
+0: 1.3 mm over the 2 s hold, 2.8 mm from closing to the end), with these 0.1-0.3 mm.
+Contacts of the cup and table are those of the jaws' pads (solref 4 ms, MuJoCo's solimp).
 Per seed (:func:`cup_layout`): radius, height, mass, the centre on the table and the yaw (the
 orientation of the ring about its axis, which the ideal cylinder of the constraints does not
-see), each uniform within the ranges of :data:`CUP_RANGES`.
+see), each uniform within the ranges of :data:`CUP_RANGES`. The ranges keep the start TCP
+(:data:`Q0`) off every cup's axis by more than its radius, so the nearest rim point is
+well defined and on the side facing the robot.
 
 **The grasp target** (:func:`rim_grasp`): the four constraints of §8.6.1 leave a circle of
 poses (and four discrete senses of the axes); the target is the one closest to the tool's
@@ -78,7 +84,7 @@ CUP_RANGES: dict[str, tuple[float, float]] = {
 }
 #: Contact of the cup and the table (as the pads': 4 ms time constant, MuJoCo's solimp).
 _SOLID = 'solref="0.004 1"'
-#: Physics options of the cell (see the module docstring).
+#: Physics options of the cell: elliptic cones, impratio 10 (see the module docstring).
 OPTION = 'cone="elliptic" impratio="10"'
 #: Tool axes by name.
 _AXES = ("x", "y", "z")

@@ -201,3 +201,19 @@ def test_tool_joint_kinds_and_actuators_are_checked() -> None:
                 '</actuator><equality><joint joint1="finger_a" joint2="finger_b"/></equality>',
             ),
         )
+
+
+@pytest.mark.parametrize("actuation", ["position", "torque"])
+def test_gripper_on_a_servo_driven_arm_keeps_its_own_servos(actuation: str) -> None:
+    """cobot6's joints have position servos: in either actuation mode the arm's actuators
+    change (torque-to-position model, or motors) and the fingers' servos stay servos."""
+    description = wbcf.Description("cobot6", tool="gripper")
+    plant = wbcf.MujocoPlant(description, actuation=actuation)
+    assert plant.actuation == actuation and plant.has_gripper
+    robot = wbcf.Robot(description)
+    q0 = description.robot_model.qpos0.copy()
+    plant.reset(q0)
+    plant.set_gripper(0.066)
+    _hold(plant, robot, q0, 300)
+    assert plant.gripper_width() == pytest.approx(0.066, abs=2e-4)
+    assert np.max(np.abs(plant.state().q - q0)) < 5e-4  # the arm held (measured ≤ 5e-5 rad)

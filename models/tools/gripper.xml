@@ -23,7 +23,11 @@
     (out of the tool), x the closing direction, y normal to the fingers' plane.
 
   The controller's model (pinocchio, wbcf.Description) sees the fingers welded at the joints'
-  reference opening; the plant simulates them on their joints (see wbcf/description.py).
+  reference opening; the plant simulates them on their joints (see wbcf/description.py) and
+  drives them with MujocoPlant.set_gripper(width) and grip(force). A part held by friction
+  stays put in the jaws with elliptic friction cones in the scene (apps/grasping.py: cone
+  elliptic, impratio 10, slip 0.1-0.3 mm over 2 s); MuJoCo's default pyramidal cones let it
+  creep (0.6 mm/s measured with a 0.3 kg cup).
 -->
 <mujoco model="gripper">
   <compiler angle="radian" inertiafromgeom="false"/>
