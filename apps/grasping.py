@@ -170,6 +170,19 @@ def cup_layout(seed: int, ranges: dict[str, tuple[float, float]] | None = None) 
     )
 
 
+def nominal_layout() -> CupLayout:
+    """The cup at the middle of every range of :data:`CUP_RANGES` (models/scenes/cup_table.xml
+    is its cell)."""
+    middle = {name: (low + high) / 2 for name, (low, high) in CUP_RANGES.items()}
+    return CupLayout(
+        base=np.array([middle["x"], middle["y"], TABLE_TOP]),
+        yaw=middle["yaw"],
+        radius=middle["radius"],
+        height=middle["height"],
+        mass=middle["mass"],
+    )
+
+
 def cup_inertia(radius: float, height: float, mass: float) -> tuple[float, Array]:
     """Centre of mass height above the base [m] and principal inertia (xx, yy, zz) about it
     [kg·m²] of a thin-walled cup (wall of mid-radius ``radius``, bottom disk, one thickness)."""
@@ -604,6 +617,7 @@ __all__ = [
     "cup_scene_xml",
     "cylinder_of",
     "grasp_metrics",
+    "nominal_layout",
     "pose_error",
     "rim_errors",
     "rim_grasp",

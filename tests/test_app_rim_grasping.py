@@ -5,6 +5,7 @@ MuJoCo with both solvers, scored on the plant's ground truth."""
 from __future__ import annotations
 
 import math
+import re
 
 import mujoco
 import numpy as np
@@ -248,3 +249,21 @@ def test_closed_loop_rim_grasp_lift_and_hold(solver: str, seed: int) -> None:
     assert metrics["approach_distance_mm"] > 150.0  # the gripper came from afar
     cup_start = record.cup[0].translation
     assert np.linalg.norm(record.cup[record.last("descend")].translation - cup_start) < 1e-4
+
+
+def test_shipped_cup_table_scene_is_the_nominal_cell() -> None:
+    shipped = wbcf.models.path("cup_table", kind="scene").read_text()
+    generated = grasping.cup_scene_xml(grasping.nominal_layout())
+
+    def without_comments(text: str) -> str:
+        return re.sub(r"\s*<!--.*?-->", "", text, flags=re.S).strip()
+
+    assert without_comments(shipped) == without_comments(generated)
+    layout = grasping.nominal_layout()
+    for name, (low, high) in CUP_RANGES.items():
+        value = {"radius": layout.radius, "height": layout.height, "mass": layout.mass,
+                 "x": layout.base[0], "y": layout.base[1], "yaw": layout.yaw}[name]  # fmt: skip
+        assert value == pytest.approx((low + high) / 2)
+    plant = wbcf.Description("tx90", tool="gripper", scene="cup_table").compile_plant()
+    assert plant.body("cup").mass[0] == pytest.approx(layout.mass)
+    assert plant.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
