@@ -37,7 +37,8 @@ a pose against the constraint set, independently of ``tasks/cylinder_rim.py``.
 1. ``approach`` (PoseTask): to the target raised by ``approach_height`` along the axis, the
    fingers open at ``open_width``;
 2. ``descend`` (CylinderRimTask at the target's rim angle): down onto the rim constraints;
-3. ``close`` (same task): ``grip(force)`` for ``close_time``;
+3. ``close`` (same task): ``grip(force)``, until both jaws are still and press with the grip
+   force (at most ``close_time``): the fingers close at force / damping (0.1 m/s at 20 N);
 4. ``lift`` (PoseTask): the grasp pose raised by ``lift``, at ≤ ``lift_speed``;
 5. ``hold``: ``hold_time`` at the lifted pose.
 
@@ -86,6 +87,8 @@ CUP_RANGES: dict[str, tuple[float, float]] = {
 _SOLID = 'solref="0.004 1"'
 #: Physics options of the cell: elliptic cones, impratio 10 (see the module docstring).
 OPTION = 'cone="elliptic" impratio="10"'
+#: A phase with an end condition checks it this often [s].
+_CHUNK = 0.05
 #: Tool axes by name.
 _AXES = ("x", "y", "z")
 
@@ -404,9 +407,10 @@ class GraspSettings:
     Attributes:
         open_width: opening while approaching [m]; approach_height: pre-grasp height of the
         TCP above the grasp pose, along the axis [m]; grip_force: per finger [N]; lift [m];
-        lift_speed [m/s]; approach_time, descend_time, close_time, lift_time, hold_time:
-        phase durations [s]; kp: stiffness of the pose and rim tasks [1/s²]; max_speed:
-        approach speed [m/s]; descend_speed [m/s]; control_dt, physics_dt [s].
+        lift_speed [m/s]; approach_time, descend_time, lift_time, hold_time: phase durations
+        [s]; close_time: the longest the jaws may take to close [s]; kp: stiffness of the pose
+        and rim tasks [1/s²]; max_speed: approach speed [m/s]; descend_speed [m/s];
+        control_dt, physics_dt [s].
     """
 
     open_width: float = 0.03
@@ -416,7 +420,7 @@ class GraspSettings:
     lift_speed: float = 0.1
     approach_time: float = 3.0
     descend_time: float = 2.0
-    close_time: float = 0.5
+    close_time: float = 2.0
     lift_time: float = 2.0
     hold_time: float = 2.0
     kp: float = 400.0
@@ -436,6 +440,7 @@ class GraspRecord:
     cup: list[pin.SE3] = field(default_factory=list)
     width: list[float] = field(default_factory=list)
     outcomes: dict[str, str] = field(default_factory=dict)
+    durations: dict[str, float] = field(default_factory=dict)
 
     def add(self, plant: Any, phase: str) -> None:
         plant.forward()
@@ -521,6 +526,14 @@ def run_rim_grasp(
         ("hold", s.hold_time, lambda: [safety(), pose_task(lifted, s.lift_speed), posture()],
          None),
     ]  # fmt: skip
+
+    def jaws_set() -> bool:
+        """Both fingers still (< 1 mm/s) and pressing with the grip force (±1 %)."""
+        speeds = plant.finger_speeds()
+        pressing = np.abs(plant.finger_forces() - s.grip_force) <= 0.01 * s.grip_force
+        return bool(np.all(np.abs(speeds) < 1e-3) and np.all(pressing))
+
+    until: dict[str, Callable[[], bool]] = {"close": jaws_set}
     for name, duration, levels, action in phases:
         if action is not None:
             action()
@@ -533,9 +546,18 @@ def run_rim_grasp(
         def hook(k: int, t: float, c: Any, phase: str = name) -> None:
             record.add(plant, phase)
 
-        log = run(controller, plant, duration, on_tick=hook)
-        record.outcomes[name] = log.outcome
-        if log.outcome != "completed":
+        done = until.get(name)
+        start_t, outcome = plant.time, "completed"
+        # a phase with an end condition runs in chunks until it holds (or its time is up)
+        chunk = duration if done is None else _CHUNK
+        while plant.time - start_t < duration - 1e-9:
+            log = run(controller, plant, min(chunk, duration - (plant.time - start_t)), hook)
+            outcome = log.outcome
+            if outcome != "completed" or (done is not None and done()):
+                break
+        record.outcomes[name] = outcome
+        record.durations[name] = plant.time - start_t
+        if outcome != "completed":
             break
     metrics = grasp_metrics(record, cylinder, grasp, s)
     metrics["layout"] = {
@@ -562,7 +584,7 @@ def grasp_metrics(
     * ``slip_mm``: over ``hold``, how far the cup point that was at the TCP when the hold began
       moved relative to the TCP; ``slip_lift_mm``: the same from the end of ``close``.
     """
-    out: dict[str, Any] = {"outcomes": dict(record.outcomes)}
+    out: dict[str, Any] = {"outcomes": dict(record.outcomes), "durations_s": dict(record.durations)}
     if any(o != "completed" for o in record.outcomes.values()) or "hold" not in record.outcomes:
         out["passed"] = False
         return out

@@ -4,6 +4,7 @@ MuJoCo with both solvers, scored on the plant's ground truth."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 
@@ -232,6 +233,7 @@ def test_closed_loop_rim_grasp_lift_and_hold(solver: str, seed: int) -> None:
     metrics = grasping.run_rim_grasp(seed, solver, settings)
     assert all(o == "completed" for o in metrics["outcomes"].values()), metrics["outcomes"]
     assert set(metrics["outcomes"]) == {"approach", "descend", "close", "lift", "hold"}
+    assert metrics["durations_s"]["close"] < settings.close_time  # the jaws set on the wall
     for name in ("line_plane", "radius", "height", "position"):
         assert metrics[f"grasp_{name}_mm"] < GRASP_MM, (name, metrics)
     assert metrics["grasp_parallel_deg"] < GRASP_DEG
@@ -267,3 +269,17 @@ def test_shipped_cup_table_scene_is_the_nominal_cell() -> None:
     plant = wbcf.Description("tx90", tool="gripper", scene="cup_table").compile_plant()
     assert plant.body("cup").mass[0] == pytest.approx(layout.mass)
     assert plant.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+
+
+def test_too_weak_a_grip_drops_the_cup_and_the_metrics_say_so() -> None:
+    """Seed 0's cup weighs 3.08 N; at 1.5 N per finger friction carries at most 2 μ F = 3 N
+    (μ = 1, the pads'), so the jaws slide up the wall and close on nothing (at 3 N the cup
+    tips in the jaws and slips 4.5 mm, 20 N holds it: measured). The ground truth shows it:
+    no height gain, the whole lift as slip."""
+    settings = dataclasses.replace(grasping.GraspSettings(), grip_force=1.5)
+    metrics = grasping.run_rim_grasp(0, "nullspace", settings)
+    assert metrics["layout"]["mass_kg"] * 9.81 > 2 * 1.0 * settings.grip_force
+    assert metrics["durations_s"]["close"] < settings.close_time  # the jaws did close
+    assert abs(metrics["height_gain_mm"]) < LIFT_MM
+    assert metrics["slip_lift_mm"] > 1e3 * settings.lift - LIFT_MM
+    assert metrics["width_held_mm"] < 1e3 * WALL - 1.0  # the jaws closed on nothing

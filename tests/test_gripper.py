@@ -121,7 +121,10 @@ def test_set_gripper_reaches_the_width_and_reset_restores_the_reference() -> Non
         assert plant.gripper_width() == pytest.approx(width, abs=2e-4)
         assert plant.gripper_force_command is None
     plant.grip(10.0)
+    _hold(plant, robot, q0, 20)  # closing at force / damping: 10 N / 200 N·s/m = 50 mm/s
+    np.testing.assert_allclose(plant.finger_speeds(), [-0.05, -0.05], rtol=0.02)
     _hold(plant, robot, q0, 300)
+    np.testing.assert_allclose(plant.finger_speeds(), 0.0, atol=1e-6)
     assert plant.gripper_width() == pytest.approx(0.002, abs=1e-4)  # closed on nothing: stops
     plant.reset(q0)
     assert plant.gripper_force_command is None

@@ -787,6 +787,11 @@ class MujocoPlant:
         self._require_gripper()
         return float(np.sum(self.data.qpos[self.model.jnt_qposadr[self._tool_joint_ids]]))
 
+    def finger_speeds(self) -> npt.NDArray[np.float64]:
+        """Each finger's joint velocity, opening positive [m/s]."""
+        self._require_gripper()
+        return self.data.qvel[self.model.jnt_dofadr[self._tool_joint_ids]].copy()
+
     def finger_forces(self) -> npt.NDArray[np.float64]:
         """Each finger's drive force, closing positive [N] (at the last physics step)."""
         self._require_gripper()
