@@ -303,6 +303,8 @@ class PegInHole:
         from wbcf.loop import Log  # here: validating a task-graph file needs no control loop
 
         self.log = Log(joint_names=list(self.plant.joint_names))
+        self.loop: Any = None  # the closed loop of the run (wbcf.loop.ClosedLoop)
+        self.max_time = math.inf
         self.phase_log: list[str] = []
         self.push: list[float] = []  # force applied along −z [N], per tick
         self.tip: list[Array] = []
@@ -387,42 +389,61 @@ class PegInHole:
 
     # ------------------------------------------------------------------ loop
     def run(self, max_time: float | None = None) -> PegInHoleResult:
-        """Run the phases to the end (done or failed) or ``max_time`` [s] of simulated time."""
+        """Run the phases to the end (done or failed) or ``max_time`` [s] of simulated time.
+
+        The run is a :class:`~wbcf.loop.ClosedLoop` whose hook is this object: its
+        :meth:`before` picks the phase's stack, :meth:`after` records, :meth:`stop` takes the
+        transitions. The wrist sensor is read through the loop's fault monitor, with the
+        sensor's low-pass (``sensor_cutoff``).
+        """
+        from wbcf.faults import FaultMonitor  # here: validating a task-graph file needs no
+        from wbcf.loop import ClosedLoop  # control loop
+
         cfg = self.config
         if max_time is None:
             search = math.pi * cfg.search_radius**2 / self.spiral.pitch
             max_time = 3.0 + search / cfg.search_speed + cfg.insert_timeout + cfg.settle + 2.0
         plant, robot = self.plant, self.robot
-        wall = time.perf_counter()
-        state = plant.state()
-        ok = True
         sensor = None if cfg.sensor_cutoff is None else LowPass(cfg.sensor_cutoff, cfg.control_dt)
-        while state.t < max_time and self.phase not in ("done", "failed"):
-            wrench = plant.wrench(gravity_compensated=True)
-            if sensor is not None:  # the F/T sensor's low-pass filter
-                wrench = sensor(wrench)
-            controller = self.controller()
-            command = controller.step(state.q, state.v, wrench)
-            self.phase_log.append(self.phase)
-            self.push.append(-_applied_force_z(robot))
-            self.tip.append(robot.position("tool/tip"))
-            before = state
-            state = plant.step(command.tau)
-            self.log.append(before.t, before.q, before.v, command, plant.tau_applied, wrench)
-            ok &= command.status.ok
-            d = plant.data
-            self.penetration.append(float(-d.contact.dist[: d.ncon].min()) if d.ncon else 0.0)
-            self.contact_force.append(contact_force_z(d))
-            self._update_phase(state.t)  # robot holds the state of `before`: one tick late
+        monitor = FaultMonitor(robot, cfg.control_dt, wrench_filter=sensor)
+        self.loop = ClosedLoop(self.controller(), plant, [self], monitor=monitor)
+        self.log = self.loop.log
+        wall = time.perf_counter()
+        self.max_time = max_time
+        self.loop.run(math.ceil((max_time - plant.time) / cfg.control_dt) + 1)
         res = self.result
-        if self.phase not in ("done", "failed"):
-            res.outcome = "timeout"
-        res.sim_time = state.t
+        if self.phase not in ("done", "failed"):  # "timeout", or how the loop ended the run
+            res.outcome = "timeout" if self.log.outcome == "completed" else self.log.outcome
+        res.sim_time = plant.time
         res.wall_time = time.perf_counter() - wall
         res.penetration = max(self.penetration, default=0.0)
-        res.solver_ok = ok
+        res.solver_ok = all(self.log.ok)
         self._score()
         return res
+
+    def before(self, tick: Any) -> None:
+        """The loop's hook before each command: the stack of the phase."""
+        assert self.loop is not None
+        self.loop.controller = self.controller()
+
+    def after(self, tick: Any) -> None:
+        """The loop's hook after each step: what the scoring reads (the robot holds the state
+        of the tick's start, the plant that of its end)."""
+        robot, d = self.robot, self.plant.data
+        self.phase_log.append(self.phase)
+        self.push.append(-_applied_force_z(robot))
+        self.tip.append(robot.position("tool/tip"))
+        self.penetration.append(float(-d.contact.dist[: d.ncon].min()) if d.ncon else 0.0)
+        self.contact_force.append(contact_force_z(d))
+
+    def stop(self, tick: Any) -> str | None:
+        """The loop's stop condition: the phase transitions, at the tick's end, from the state
+        the robot was updated with at its start (one tick late); the outcome once done or
+        failed, "timeout" at ``max_time``."""
+        self._update_phase(tick.after.t)
+        if self.phase in ("done", "failed"):
+            return self.result.outcome
+        return "timeout" if tick.after.t >= self.max_time else None
 
     def _score(self) -> None:
         """Depth, lateral error and tilt against the true hole axis; search force statistics."""

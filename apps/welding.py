@@ -467,10 +467,8 @@ class _TorchRecord(Metrics):
         self.store: dict[str, Any] = {}
 
     def record(self, ctx: Context, plant: Any) -> None:
-        # after mj_step the positions are those of the last substep's start: bring them to now
-        # (mj_forward; the trajectory is unchanged), or a tick where a video frame was drawn
-        # (which does the same) would be 1 ms ahead of the others
-        plant.forward()
+        # the loop brought MuJoCo's positions to the tick's end (mj_forward, see
+        # wbcf.loop.Hook.after): every tick reads the same state, video frames or not
         data = plant.data
         if not self.sites:
             model = plant.model
@@ -488,7 +486,8 @@ class _TorchRecord(Metrics):
         self.tip.append(site.xpos.copy())
         self.axis.append(site.xmat.reshape(3, 3)[:, 2].copy())
         limits = ctx.robot.description.limits
-        q, v = plant.state().q, plant.state().v
+        state = plant.state()
+        q, v = state.q, state.v
         tol = 1e-9
         self.violations["position"] += int(
             np.any(q < limits.q_min - tol) or np.any(q > limits.q_max + tol)

@@ -1,10 +1,27 @@
-"""Closing the loop: a controller driving a plant, with every signal logged."""
+"""Closing the loop: a controller driving a plant, one straight tick, hooks for the rest.
+
+Every closed loop of wbcf (:func:`run`, a task graph's :class:`~wbcf.graph.GraphRunner`, the
+peg-in-hole reference, the vision scenarios) is a :class:`ClosedLoop`; what an application
+adds to it is a :class:`Hook`. One tick (:meth:`ClosedLoop.tick`) reads::
+
+    reading = sense(plant)              # joint state, wrist wrench: guarded, low-pass filtered
+    hook.before(tick)                   # phase logic, path references, targets, which stack
+    command = controller.step(reading)  # through the fault monitor (safe stop, torque bounds)
+    plant.step(command.tau)             # one control period
+    log.append(...)                     # every signal
+    hook.after(tick)                    # recorders, metrics: the plant's state at the tick's end
+    outcome = stop conditions           # diverged, safe stop over, hook.stop(tick)
+    hook.frame(tick)                    # video frames, progress
+
+Ctrl-C ends a run with outcome "interrupted" and :class:`~wbcf.faults.RunInterrupted`, whose
+``partial`` is the log so far (every hook's :meth:`Hook.finish` has run).
+"""
 
 from __future__ import annotations
 
 import math
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,7 +38,7 @@ from wbcf.solvers.command import Command
 
 Array = npt.NDArray[np.float64]
 
-#: Called before each tick with (tick index, time [s], controller); may change targets.
+#: Called before each command with (tick index, time [s], controller); may change targets.
 TickHook = Callable[[int, float, Controller], None]
 
 
@@ -101,44 +118,229 @@ class Log:
         return save_arrays(path, arrays)
 
 
-@dataclass(frozen=True)
+@dataclass
 class Tick:
-    """One control period of a closed loop.
+    """One control period of a closed loop, as the hooks see it.
 
     Attributes:
-        before: the plant's state when the command was computed; reading: what the controller
-        read then (after the fault guards); command: what it sent; after: the plant's state
-        one period later, or None if the simulation diverged during the period.
+        index: the tick's number (0 first).
+        before: the plant's state when the command was computed.
+        reading: what the controller read then (after the fault guards and the wrist
+            sensor's filter).
+        command: what it sent (None until the command is computed: the ``before`` hooks).
+        after: the plant's state one period later, or None if the simulation diverged during
+            the period (or before the step).
+        outcome: how this tick ended the run, or None if the run goes on.
     """
 
+    index: int
     before: PlantState
     reading: Reading
-    command: Command
-    after: PlantState | None
+    command: Command | None = None
+    after: PlantState | None = None
+    outcome: str | None = None
+
+    @property
+    def t(self) -> float:
+        """Time at the tick's start [s]."""
+        return self.before.t
 
 
-def tick(
-    controller: Controller,
-    plant: MujocoPlant,
-    monitor: FaultMonitor,
-    injector: FaultInjector | None = None,
-) -> Tick:
-    """One control period: read the plant (through ``monitor``'s guards, with ``injector``'s
-    faults), command (the controller's, or the safe stop's), step the plant, check the limits.
+class Hook:
+    """What an application adds to the closed loop: phase logic, path references, filters,
+    recorders, stop conditions, video frames, a progress bar.
 
-    A simulation that diverges is a fault (kind "simulation") and ends the run: ``after`` is
-    None.
+    A hook overrides any of these methods (the loop calls only those a hook overrides, in the
+    order the hooks were given); see the module docstring for where each sits in a tick. Any
+    object with some of these methods is a hook too (a module that must not import the loop
+    at its own import, e.g. an application's, need not subclass this one).
     """
-    before = plant.state()
-    reading = sense(plant, monitor, injector, before)
-    command = monitor.command(controller, before.t, reading)
-    try:
-        after = plant.step(command.tau)
-    except WbcfError as error:
-        monitor.open("simulation", before.t, str(error))
-        return Tick(before, reading, command, None)
-    monitor.observe(after.t, after.q, after.v, plant.tau_applied, plant.tau_clipped)
-    return Tick(before, reading, command, after)
+
+    def start(self, loop: ClosedLoop) -> str | None:
+        """Before the first tick (the plant is where the run starts); an outcome ends the
+        run there, before any tick."""
+        return None
+
+    def before(self, tick: Tick) -> None:
+        """After the plant is read, before the command: phase logic, path references,
+        targets; may set ``loop.controller`` (a phase with another stack)."""
+
+    def after(self, tick: Tick) -> None:
+        """After the plant's step and the log: recorders and metrics. The plant's derived
+        quantities (contacts, site poses, sensors) are at the tick's end (``mj_forward``, once
+        per tick for every hook); ``tick.after`` is None if the simulation diverged."""
+
+    def stop(self, tick: Tick) -> str | None:
+        """A stop condition, checked after the loop's own (diverged, safe stop over): an
+        outcome ends the run after this tick."""
+        return None
+
+    def frame(self, tick: Tick) -> None:
+        """Last in every tick, the last one included: video frames, progress."""
+
+    def finish(self, loop: ClosedLoop) -> None:
+        """After the last tick, however the run ended (Ctrl-C and errors included);
+        ``loop.log.outcome`` says how."""
+
+
+def _implements(hook: Any, name: str) -> bool:
+    """Whether a hook has its own ``name`` method (a :class:`Hook` subclass that overrides
+    it, or any object with such a method)."""
+    method = getattr(type(hook), name, None)
+    return method is not None and method is not getattr(Hook, name)
+
+
+class ClosedLoop:
+    """A controller driving a plant through the fault monitor, with hooks; every signal
+    logged (:class:`Log`).
+
+    Faults are ridden through (:class:`~wbcf.faults.FaultMonitor`): a reading bad for longer
+    than the monitor's hold time starts a safe stop, and the run ends when the safe stop does
+    (outcome "safe stop"); a diverged simulation ends it too ("diverged"). Every fault is in
+    ``log.faults``.
+
+    Args:
+        controller: computes the commands (a :class:`~wbcf.Controller`, or anything with its
+            ``dt``, ``step`` and ``stack``); its ``dt`` must equal the plant's control period.
+            None: a hook sets :attr:`controller` before the first command.
+        plant: the simulated robot.
+        hooks: what the application adds (see :class:`Hook`), called in this order.
+        faults: faults to inject (tests, campaigns).
+        monitor: the fault monitor (default: one on the controller's robot with its default
+            hold and stop times, no wrist filter).
+
+    Attributes:
+        controller: the controller of the next command (hooks may replace it).
+        log: the run's log.
+    """
+
+    def __init__(
+        self,
+        controller: Any,
+        plant: MujocoPlant,
+        hooks: Sequence[Any] = (),
+        *,
+        faults: FaultInjector | None = None,
+        monitor: FaultMonitor | None = None,
+    ) -> None:
+        if monitor is None:
+            if controller is None:
+                raise ConfigurationError("a closed loop without a controller needs a monitor")
+            monitor = FaultMonitor(controller.robot, plant.control_dt)
+        self.controller = controller
+        self.plant, self.monitor, self.faults = plant, monitor, faults
+        self.hooks = list(hooks)
+        self.log = Log(joint_names=list(plant.joint_names))
+        self._has_wrench = plant.has_wrench_sensor
+        self._checked: Any = None
+        self._start, self._before, self._after, self._stop, self._frame, self._finish = (
+            [h for h in self.hooks if _implements(h, name)]
+            for name in ("start", "before", "after", "stop", "frame", "finish")
+        )
+
+    def _controller(self) -> Any:
+        """The controller of this tick, its period checked against the plant's (once)."""
+        controller = self.controller
+        if controller is not self._checked:
+            if controller is None:
+                raise ConfigurationError("no controller: a hook must set loop.controller")
+            if abs(controller.dt - self.plant.control_dt) > 1e-12:
+                raise ConfigurationError(
+                    f"controller dt={controller.dt} s differs from the plant's control period "
+                    f"{self.plant.control_dt} s"
+                )
+            self._checked = controller
+        return controller
+
+    def tick(self, index: int) -> Tick:
+        """One control period (see the module docstring): read the plant (through the
+        monitor's guards, with the injector's faults), the hooks before, the command (the
+        controller's, or the safe stop's), the plant's step, the limits checked, the log, the
+        hooks after, the stop conditions, the frame hooks."""
+        plant, monitor = self.plant, self.monitor
+        before = plant.state()
+        reading = sense(plant, monitor, self.faults, before)
+        tick = Tick(index, before, reading)
+        for hook in self._before:
+            hook.before(tick)
+        command = monitor.command(self._controller(), before.t, reading)
+        tick.command = command
+        try:
+            tick.after = after = plant.step(command.tau)
+        except WbcfError as error:
+            monitor.open("simulation", before.t, str(error))
+        else:
+            monitor.observe(after.t, after.q, after.v, plant.tau_applied, plant.tau_clipped)
+        self.log.append(
+            before.t,
+            before.q,
+            before.v,
+            command,
+            plant.tau_applied,
+            reading.wrench if self._has_wrench else None,
+        )
+        if self._after:
+            if tick.after is not None:
+                plant.forward()  # contacts, sites, sensors at the tick's end, for every hook
+            for hook in self._after:
+                hook.after(tick)
+        if tick.after is None:
+            tick.outcome = "diverged"
+        elif monitor.done:
+            tick.outcome = "safe stop"
+        else:
+            for hook in self._stop:
+                tick.outcome = hook.stop(tick)
+                if tick.outcome is not None:
+                    break
+        for hook in self._frame:
+            hook.frame(tick)
+        return tick
+
+    def run(self, ticks: int) -> Log:
+        """Run for at most ``ticks`` control periods (outcome "completed" if none ended it).
+
+        Raises:
+            RunInterrupted: Ctrl-C; its ``partial`` is the log so far (outcome
+                "interrupted").
+        """
+        log = self.log
+        try:
+            outcome = None
+            for hook in self._start:
+                outcome = hook.start(self)
+                if outcome is not None:
+                    break
+            index = 0
+            while outcome is None and index < ticks:
+                outcome = self.tick(index).outcome
+                index += 1
+            log.outcome = outcome or "completed"
+        except KeyboardInterrupt as interrupt:
+            log.outcome = "interrupted"
+            raise RunInterrupted(log) from interrupt
+        finally:
+            self.monitor.finish(self.plant.time)
+            log.faults = self.monitor.faults
+            for hook in self._finish:
+                hook.finish(self)
+        return log
+
+
+class OnTick(Hook):
+    """A function ``(tick, t, controller)`` called before each command (:data:`TickHook`)."""
+
+    def __init__(self, function: TickHook) -> None:
+        self.function = function
+        self.loop: ClosedLoop | None = None
+
+    def start(self, loop: ClosedLoop) -> str | None:
+        self.loop = loop
+        return None
+
+    def before(self, tick: Tick) -> None:
+        assert self.loop is not None
+        self.function(tick.index, tick.t, self.loop.controller)
 
 
 def progress_bar(total: int, desc: str) -> Any:
@@ -151,6 +353,68 @@ def progress_bar(total: int, desc: str) -> Any:
     return tqdm(total=total, unit="tick", file=sys.stderr, desc=desc)
 
 
+class Progress(Hook):
+    """A progress bar on stderr, if it is a terminal (:func:`progress_bar`): a step per tick,
+    ``label()`` beside it every 100 ticks, the outcome at the end; a run that ends early ends
+    the bar there.
+
+    Args:
+        total: the run's ticks at most.
+        desc: the bar's title.
+        label: what the run is doing (e.g. the phase), or None.
+    """
+
+    def __init__(self, total: int, desc: str, label: Callable[[], str] | None = None) -> None:
+        self.total, self.desc, self.label = total, desc, label
+        self.bar: Any = None
+
+    def start(self, loop: ClosedLoop) -> str | None:
+        self.bar = progress_bar(self.total, self.desc)
+        return None
+
+    def frame(self, tick: Tick) -> None:
+        if self.bar is None:
+            return
+        self.bar.update(1)
+        if self.label is not None and tick.index % 100 == 0:
+            self.bar.set_postfix_str(self.label())
+
+    def finish(self, loop: ClosedLoop) -> None:
+        if self.bar is None:
+            return
+        self.bar.total = self.bar.n
+        self.bar.set_postfix_str(loop.log.outcome)
+        self.bar.close()
+        self.bar = None
+
+
+class Video(Hook):
+    """An mp4 of the run, offscreen (:class:`~wbcf.sim.VideoRecorder`: a frame whenever a
+    video period has passed), from the state where the run starts; finished however the run
+    ends.
+
+    Args:
+        path: the file (``.mp4``).
+        camera: a camera of the plant's model, or None for MuJoCo's free camera.
+        fps: frame rate [1/s].
+    """
+
+    def __init__(self, path: str | Path, camera: str | None = None, fps: float = 30) -> None:
+        self.path, self.camera, self.fps = Path(path), camera, fps
+        self.recorder: Any = None
+
+    def start(self, loop: ClosedLoop) -> str | None:
+        from wbcf.sim import VideoRecorder
+
+        self.recorder = VideoRecorder(loop.plant, self.path, fps=self.fps, camera=self.camera)
+        return None
+
+    def finish(self, loop: ClosedLoop) -> None:
+        if self.recorder is not None:
+            self.recorder.close()
+            self.recorder = None
+
+
 def run(
     controller: Controller,
     plant: MujocoPlant,
@@ -159,14 +423,14 @@ def run(
     progress: bool = False,
     faults: FaultInjector | None = None,
     monitor: FaultMonitor | None = None,
+    hooks: Sequence[Hook] = (),
 ) -> Log:
-    """Run the closed loop for ``duration`` seconds of simulated time.
+    """Run the closed loop for ``duration`` seconds of simulated time (a :class:`ClosedLoop`).
 
     Each control period: read the plant's state, let ``on_tick`` move targets, compute the
-    command, apply it for one period (:func:`tick`). Faults are ridden through
-    (:class:`~wbcf.faults.FaultMonitor`): a reading bad for longer than the monitor's hold
-    time starts a safe stop, and the run ends when the safe stop does (``log.outcome`` "safe
-    stop"); a diverged simulation ends it too ("diverged"). Every fault is in ``log.faults``.
+    command, apply it for one period. The run ends early on a diverged simulation
+    ("diverged"), at the end of a safe stop ("safe stop", see :class:`ClosedLoop`) or when a
+    hook's stop condition says so (its outcome); else ``log.outcome`` is "completed".
 
     Args:
         controller: computes the commands; its ``dt`` must equal the plant's control period.
@@ -176,50 +440,19 @@ def run(
         progress: show a progress bar on stderr (tqdm), if stderr is a terminal.
         faults: faults to inject (tests, campaigns).
         monitor: the fault monitor (default: one with its default hold and stop times).
+        hooks: more hooks (see :class:`Hook`), after ``on_tick``.
 
     Raises:
         RunInterrupted: Ctrl-C; its ``partial`` is the log so far (outcome "interrupted").
     """
-    if abs(controller.dt - plant.control_dt) > 1e-12:
-        raise ConfigurationError(
-            f"controller dt={controller.dt} s differs from the plant's control period "
-            f"{plant.control_dt} s"
-        )
     ticks = round(duration / plant.control_dt)
-    log = Log(joint_names=list(plant.joint_names))
-    monitor = monitor or FaultMonitor(controller.robot, plant.control_dt)
-    has_wrench = plant.has_wrench_sensor
-    bar = progress_bar(ticks, "simulating") if progress else None
-    try:
-        for k in range(ticks):
-            if on_tick is not None:
-                on_tick(k, plant.time, controller)
-            step = tick(controller, plant, monitor, faults)
-            log.append(
-                step.before.t,
-                step.before.q,
-                step.before.v,
-                step.command,
-                plant.tau_applied,
-                step.reading.wrench if has_wrench else None,
-            )
-            if bar is not None:
-                bar.update(1)
-            if step.after is None:
-                log.outcome = "diverged"
-                break
-            if monitor.done:
-                log.outcome = "safe stop"
-                break
-    except KeyboardInterrupt as interrupt:
-        log.outcome = "interrupted"
-        raise RunInterrupted(log) from interrupt
-    finally:
-        if bar is not None:
-            bar.close()
-        monitor.finish(plant.time)
-        log.faults = monitor.faults
-    return log
+    extra: list[Hook] = [] if on_tick is None else [OnTick(on_tick)]
+    extra += hooks
+    if progress:
+        extra.append(Progress(ticks, "simulating"))
+    loop = ClosedLoop(controller, plant, extra, faults=faults, monitor=monitor)
+    loop._controller()  # a wrong period raises before anything runs
+    return loop.run(ticks)
 
 
 def save_arrays(path: str | Path, arrays: dict[str, Any]) -> Path:
@@ -243,4 +476,17 @@ def jsonable(value: Any) -> Any:
     return value
 
 
-__all__ = ["Log", "Tick", "TickHook", "jsonable", "progress_bar", "run", "save_arrays", "tick"]
+__all__ = [
+    "ClosedLoop",
+    "Hook",
+    "Log",
+    "OnTick",
+    "Progress",
+    "Tick",
+    "TickHook",
+    "Video",
+    "jsonable",
+    "progress_bar",
+    "run",
+    "save_arrays",
+]

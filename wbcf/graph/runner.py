@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -13,11 +14,11 @@ from wbcf.controller import Controller, Solver, make_solver
 from wbcf.description import Description
 from wbcf.faults import FaultInjector, FaultMonitor, Reading, RunInterrupted, sense
 from wbcf.filters import LowPass
-from wbcf.graph.model import OUTCOMES, Context, Phase, TaskGraph
-from wbcf.loop import Log, jsonable, progress_bar, save_arrays, tick
+from wbcf.graph.model import OUTCOMES, Context, Metrics, Phase, TaskGraph
+from wbcf.loop import ClosedLoop, Hook, Log, Progress, Tick, Video, jsonable, save_arrays
 from wbcf.outputs import write_text
 from wbcf.robot import Robot
-from wbcf.sim import MujocoPlant, VideoRecorder
+from wbcf.sim import MujocoPlant
 from wbcf.stack import Stack
 from wbcf.tasks import Task
 
@@ -97,8 +98,155 @@ class RunResult:
         return [out / "log.npz", out / "summary.json"]
 
 
+class GraphPhases(Hook):
+    """A task graph as a hook of the closed loop: it starts each phase (its stack, its
+    controller), drives the phase's paths before each command, records the metrics after each
+    step, and takes the transitions (the graph's stop conditions).
+
+    A safe stop (see :class:`~wbcf.faults.FaultMonitor`) is the phase "safe_stop"; no
+    transition is taken during it.
+
+    Args:
+        runner: the runner (graph, robot, solvers).
+        metrics: what scores the run, or None.
+
+    Attributes:
+        outcome, reason: how the run ended and why (see :class:`RunResult`).
+        visits: the phases in the order they ran; phase_index: for each tick, its visit.
+        ctx: what the phases see.
+    """
+
+    def __init__(self, runner: GraphRunner, metrics: Metrics | None) -> None:
+        graph = runner.graph
+        self.runner, self.graph, self.metrics = runner, graph, metrics
+        self.ctx = Context(robot=runner.robot, dt=graph.control_dt, store=dict(graph.values))
+        self.visits: list[PhaseVisit] = []
+        self.phase_index: list[int] = []
+        self.counts: dict[str, int] = {}
+        self.phase: Phase | None = None
+        self.outcome = "failure"
+        self.reason = f"no outcome within max_duration = {graph.max_duration:g} s"
+        self.loop: ClosedLoop | None = None
+        self._stopping = False
+
+    def start(self, loop: ClosedLoop) -> str | None:
+        self.loop = loop
+        state = loop.plant.state()
+        return self._enter(self.graph.start, state.t, sense(loop.plant, loop.monitor, None, state))
+
+    def _enter(self, name: str, t: float, reading: Reading) -> str | None:
+        """Start phase ``name`` at t [s] from ``reading``: its stack and its controller (the
+        tasks of the phase before, of the same name and type, carry over); "failure" if it
+        started more than its max_visits."""
+        assert self.loop is not None
+        ctx, robot = self.ctx, self.runner.robot
+        self.counts[name] = self.counts.get(name, 0) + 1
+        phase = self.graph.phases[name]
+        if phase.max_visits is not None and self.counts[name] > phase.max_visits:
+            self.phase = None
+            self.outcome = "failure"
+            self.reason = f"phase {name!r} started more than max_visits = {phase.max_visits} times"
+            return self.outcome
+        robot.update(reading.q, reading.v, reading.wrench)
+        ctx.leave()
+        ctx.phase, ctx.phase_t, ctx.entry_poses = name, 0.0, {}
+        levels = phase.stack(ctx)
+        tasks = {}
+        for item in (
+            i for level in levels for i in (level if isinstance(level, list) else [level])
+        ):
+            if isinstance(item, Task):
+                previous = ctx.tasks.get(item.name)
+                if previous is not None and type(previous) is type(item):
+                    item.carry_over(previous)
+                tasks[item.name] = item
+        ctx.tasks = tasks
+        for tr in phase.transitions:
+            if hasattr(tr.condition, "start"):
+                tr.condition.start(ctx)
+            tr.condition.reset()
+        self.visits.append(PhaseVisit(name, t))
+        self.phase = phase
+        self.loop.controller = Controller(
+            robot, Stack(*levels), self.runner._solver(phase), dt=self.graph.control_dt
+        )
+        return None
+
+    def before(self, tick: Tick) -> None:
+        ctx = self.ctx
+        ctx.t, ctx.phase_t = tick.t, tick.t - self.visits[-1].start
+        for active in ctx.paths:
+            active.drive(ctx.phase_t)
+
+    def after(self, tick: Tick) -> None:
+        assert self.loop is not None and tick.command is not None
+        ctx, monitor = self.ctx, self.loop.monitor
+        ctx.errors = tick.command.errors
+        if monitor.stopping is not None and not self._stopping:  # the safe stop begins
+            self._stopping = True
+            self.visits[-1].end, self.visits[-1].exit = tick.t, monitor.stop_reason
+            self.visits.append(PhaseVisit("safe_stop", tick.t))
+            ctx.phase = "safe_stop"
+        self.phase_index.append(len(self.visits) - 1)
+        if self.metrics is not None and tick.after is not None:
+            self.metrics.record(ctx, self.loop.plant)
+
+    def stop(self, tick: Tick) -> str | None:
+        if self._stopping or self.phase is None:
+            return None
+        assert self.loop is not None
+        ctx, t = self.ctx, self.loop.plant.time
+        for tr in self.phase.transitions:
+            if tr.condition.check(ctx):
+                for key, expression in tr.store.items():
+                    ctx.store[key] = ctx.value(expression)
+                why = tr.condition.describe()
+                self.visits[-1].end, self.visits[-1].exit = t, why
+                if tr.to in OUTCOMES:
+                    self.outcome, self.reason = tr.to, f"{self.phase.name}: {why}"
+                    self.phase = None
+                    return self.outcome
+                return self._enter(tr.to, t, tick.reading)
+        return None
+
+    def finish(self, loop: ClosedLoop) -> None:
+        """The outcome of a run the loop ended (diverged, safe stop over, Ctrl-C), the last
+        visit's end, and the graph's outcome in the log."""
+        t, visits = loop.plant.time, self.visits
+        ended = loop.log.outcome
+        if ended == "diverged":
+            self.outcome, self.reason = "failure", "the simulation diverged"
+            visits[-1].end, visits[-1].exit = t, self.reason
+        elif ended == "safe stop":
+            self.outcome, self.reason = "failure", f"safe stop: {loop.monitor.stop_reason}"
+            visits[-1].end, visits[-1].exit = t, "at rest"
+        elif ended == "interrupted":
+            self.outcome, self.reason = "interrupted", f"interrupted (Ctrl-C) at t = {t:.3f} s"
+        if visits and not np.isfinite(visits[-1].end):
+            visits[-1].end = t
+        loop.log.outcome = self.outcome
+
+    def result(self) -> RunResult:
+        """What the run recorded (after :meth:`finish`)."""
+        assert self.loop is not None
+        runner, loop = self.runner, self.loop
+        return RunResult(
+            self.outcome,
+            self.reason,
+            self.visits,
+            dict(self.ctx.store),
+            loop.log,
+            self.phase_index,
+            runner.robot,
+            runner.plant,
+            runner.seed,
+            faults=loop.log.faults,
+        )
+
+
 class GraphRunner:
-    """Runs a :class:`TaskGraph` in MuJoCo.
+    """Runs a :class:`TaskGraph` in MuJoCo: a closed loop (:class:`~wbcf.loop.ClosedLoop`)
+    whose hook is the graph (:class:`GraphPhases`).
 
     Args:
         graph: the task graph.
@@ -139,6 +287,7 @@ class GraphRunner:
         render: bool = False,
         faults: FaultInjector | None = None,
         monitor: FaultMonitor | None = None,
+        hooks: Sequence[Hook] = (),
     ) -> RunResult:
         """Run from the start phase until an outcome, or fail at the graph's max_duration.
 
@@ -154,6 +303,7 @@ class GraphRunner:
             render: MuJoCo's viewer (needs a display).
             faults: faults to inject (tests, campaigns).
             monitor: the fault monitor (default: one with the default hold and stop times).
+            hooks: more hooks of the loop (see :class:`~wbcf.loop.Hook`), after the graph's.
 
         Raises:
             RunInterrupted: Ctrl-C; its ``partial`` is the RunResult so far, outcome
@@ -163,16 +313,6 @@ class GraphRunner:
         plant.reset(graph.q0)
         if render:
             plant.viewer()
-        recorder = None
-        if video is not None:
-            camera = graph.camera
-            if camera is None and any(
-                plant.model.camera(i).name == "overview" for i in range(plant.model.ncam)
-            ):
-                camera = "overview"
-            recorder = VideoRecorder(plant, video, camera=camera)
-        log = Log(joint_names=list(plant.joint_names))
-        ctx = Context(robot=robot, dt=graph.control_dt, store=dict(graph.values))
         if monitor is None:
             sensor = (
                 LowPass(graph.sensor_cutoff, graph.control_dt)
@@ -180,143 +320,27 @@ class GraphRunner:
                 else None
             )
             monitor = FaultMonitor(robot, graph.control_dt, wrench_filter=sensor)
-        metrics = graph.metrics() if graph.metrics is not None else None
-        visits: list[PhaseVisit] = []
-        counts: dict[str, int] = {}
-        phase_index: list[int] = []
+        phases = GraphPhases(self, graph.metrics() if graph.metrics is not None else None)
         ticks = round(graph.max_duration / graph.control_dt)
-        bar = progress_bar(ticks, graph.name) if progress else None
-        has_wrench = plant.has_wrench_sensor
-
-        outcome, reason = "failure", f"no outcome within max_duration = {graph.max_duration:g} s"
-        phase: Phase | None = None
-        controller: Controller | None = None
-
-        def enter(
-            name: str, t: float, reading: Reading
-        ) -> tuple[Phase | None, Controller | None, str | None]:
-            counts[name] = counts.get(name, 0) + 1
-            target = graph.phases[name]
-            if target.max_visits is not None and counts[name] > target.max_visits:
-                return (
-                    None,
-                    None,
-                    f"phase {name!r} started more than max_visits = {target.max_visits} times",
-                )
-            robot.update(reading.q, reading.v, reading.wrench)
-            ctx.leave()
-            ctx.phase, ctx.phase_t, ctx.entry_poses = name, 0.0, {}
-            levels = target.stack(ctx)
-            tasks = {}
-            for item in (
-                i for level in levels for i in (level if isinstance(level, list) else [level])
+        chain: list[Hook] = [phases, *hooks]
+        if video is not None:
+            camera = graph.camera
+            if camera is None and any(
+                plant.model.camera(i).name == "overview" for i in range(plant.model.ncam)
             ):
-                if isinstance(item, Task):
-                    previous = ctx.tasks.get(item.name)
-                    if previous is not None and type(previous) is type(item):
-                        item.carry_over(previous)
-                    tasks[item.name] = item
-            ctx.tasks = tasks
-            stack = Stack(*levels)
-            for tr in target.transitions:
-                if hasattr(tr.condition, "start"):
-                    tr.condition.start(ctx)
-                tr.condition.reset()
-            visits.append(PhaseVisit(name, t))
-            return target, Controller(robot, stack, self._solver(target), dt=graph.control_dt), None
-
-        def result() -> RunResult:
-            if visits and not np.isfinite(visits[-1].end):
-                visits[-1].end = plant.time
-            monitor.finish(plant.time)
-            log.outcome, log.faults = outcome, monitor.faults
-            return RunResult(
-                outcome,
-                reason,
-                visits,
-                dict(ctx.store),
-                log,
-                phase_index,
-                robot,
-                plant,
-                self.seed,
-                faults=monitor.faults,
-            )
-
+                camera = "overview"
+            chain.append(Video(video, camera=camera))
+        if progress:
+            chain.append(Progress(ticks, graph.name, label=lambda: phases.visits[-1].name))
+        loop = ClosedLoop(None, plant, chain, faults=faults, monitor=monitor)
         try:
-            state = plant.state()
-            reading = sense(plant, monitor, None, state)
-            phase, controller, failed = enter(graph.start, state.t, reading)
-            if failed:
-                outcome, reason = "failure", failed
-            for k in range(ticks):
-                if phase is None or controller is None:
-                    break
-                t = plant.time
-                ctx.t, ctx.phase_t = t, t - visits[-1].start
-                for active in ctx.paths:
-                    active.drive(ctx.phase_t)
-                stopping = monitor.stopping is not None
-                step = tick(controller, plant, monitor, faults)
-                command = step.command
-                ctx.errors = command.errors
-                if monitor.stopping is not None and not stopping:  # the safe stop begins
-                    visits[-1].end, visits[-1].exit = t, monitor.stop_reason
-                    visits.append(PhaseVisit("safe_stop", t))
-                    ctx.phase = "safe_stop"
-                log.append(
-                    step.before.t,
-                    step.before.q,
-                    step.before.v,
-                    command,
-                    plant.tau_applied,
-                    step.reading.wrench if has_wrench else None,
-                )
-                phase_index.append(len(visits) - 1)
-                if bar is not None:
-                    bar.update(1)
-                    if k % 100 == 0:
-                        bar.set_postfix_str(visits[-1].name)
-                if step.after is None:
-                    outcome, reason = "failure", "the simulation diverged"
-                    visits[-1].end, visits[-1].exit = plant.time, reason
-                    break
-                if metrics is not None:
-                    metrics.record(ctx, plant)
-                if monitor.stopping is not None:
-                    if monitor.done:
-                        outcome, reason = "failure", f"safe stop: {monitor.stop_reason}"
-                        visits[-1].end, visits[-1].exit = plant.time, "at rest"
-                        break
-                    continue
-                for tr in phase.transitions:
-                    if tr.condition.check(ctx):
-                        for key, expression in tr.store.items():
-                            ctx.store[key] = ctx.value(expression)
-                        visits[-1].end, visits[-1].exit = plant.time, tr.condition.describe()
-                        if tr.to in OUTCOMES:
-                            outcome, reason = tr.to, f"{phase.name}: {tr.condition.describe()}"
-                            phase = None
-                        else:
-                            phase, controller, failed = enter(tr.to, plant.time, step.reading)
-                            if failed:
-                                outcome, reason = "failure", failed
-                        break
-        except KeyboardInterrupt as interrupt:
-            outcome, reason = "interrupted", f"interrupted (Ctrl-C) at t = {plant.time:.3f} s"
-            raise RunInterrupted(result()) from interrupt
-        finally:
-            if bar is not None:
-                # the bar's total is max_duration: a run that ends early ends the bar there
-                bar.total = bar.n
-                bar.set_postfix_str(outcome)
-                bar.close()
-            if recorder is not None:
-                recorder.close()
-        out = result()
-        if metrics is not None:
-            out.metrics = metrics.score(out)
+            loop.run(ticks)
+        except RunInterrupted as interrupt:
+            raise RunInterrupted(phases.result()) from interrupt
+        out = phases.result()
+        if phases.metrics is not None:
+            out.metrics = phases.metrics.score(out)
         return out
 
 
-__all__ = ["GraphRunner", "PhaseVisit", "RunResult"]
+__all__ = ["GraphPhases", "GraphRunner", "PhaseVisit", "RunResult"]
