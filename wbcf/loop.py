@@ -208,6 +208,8 @@ class ClosedLoop:
         faults: faults to inject (tests, campaigns).
         monitor: the fault monitor (default: one on the controller's robot with its default
             hold and stop times, no wrist filter).
+        wrench: read the wrist force/torque sensor (None: if the plant has one; False for a
+            controller that never uses it: the reading costs a gravity compensation a tick).
 
     Attributes:
         controller: the controller of the next command (hooks may replace it).
@@ -222,6 +224,7 @@ class ClosedLoop:
         *,
         faults: FaultInjector | None = None,
         monitor: FaultMonitor | None = None,
+        wrench: bool | None = None,
     ) -> None:
         if monitor is None:
             if controller is None:
@@ -231,7 +234,9 @@ class ClosedLoop:
         self.plant, self.monitor, self.faults = plant, monitor, faults
         self.hooks = list(hooks)
         self.log = Log(joint_names=list(plant.joint_names))
-        self._has_wrench = plant.has_wrench_sensor
+        self.wrench = plant.has_wrench_sensor if wrench is None else wrench
+        if self.wrench and not plant.has_wrench_sensor:
+            raise ConfigurationError("wrench=True: the plant has no wrist force/torque sensor")
         self._checked: Any = None
         self._start, self._before, self._after, self._stop, self._frame, self._finish = (
             [h for h in self.hooks if _implements(h, name)]
@@ -252,6 +257,19 @@ class ClosedLoop:
             self._checked = controller
         return controller
 
+    def _sense(self, state: PlantState) -> Reading:
+        """What the controller reads at ``state``, through the monitor's guards (with the
+        injector's faults): :func:`wbcf.faults.sense`, or without the wrist sensor the joint
+        state alone."""
+        if self.wrench:
+            return sense(self.plant, self.monitor, self.faults, state)
+        q: Array | None = state.q
+        v: Array | None = state.v
+        if self.faults is not None:
+            q, v = self.faults.state(state.t, state.q, state.v)
+            self.faults.push(self.plant, state.t)
+        return self.monitor.sense(state.t, q, v, None, has_wrench=False)
+
     def tick(self, index: int) -> Tick:
         """One control period (see the module docstring): read the plant (through the
         monitor's guards, with the injector's faults), the hooks before, the command (the
@@ -259,7 +277,7 @@ class ClosedLoop:
         hooks after, the stop conditions, the frame hooks."""
         plant, monitor = self.plant, self.monitor
         before = plant.state()
-        reading = sense(plant, monitor, self.faults, before)
+        reading = self._sense(before)
         tick = Tick(index, before, reading)
         for hook in self._before:
             hook.before(tick)
@@ -277,7 +295,7 @@ class ClosedLoop:
             before.v,
             command,
             plant.tau_applied,
-            reading.wrench if self._has_wrench else None,
+            reading.wrench if self.wrench else None,
         )
         if self._after:
             if tick.after is not None:

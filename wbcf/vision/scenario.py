@@ -393,6 +393,62 @@ class ServoLog:
 TickHook = Callable[[int, float, MujocoPlant], None]
 
 
+class _Unstacked:
+    """The stack of a controller outside one: no torque limits but the robot's own."""
+
+    constraints: tuple[Any, ...] = ()
+
+
+class _Servo:
+    """A servo controller as the closed loop's fault monitor drives it: its ``dt``, its
+    ``step`` and its stack's torque limits (a :class:`StackServo`'s, or none)."""
+
+    def __init__(self, servo: ServoController) -> None:
+        self.servo, self.dt = servo, servo.dt
+        controller = getattr(servo, "controller", None)
+        self.stack = getattr(controller, "stack", _Unstacked())
+
+    def step(
+        self, q: npt.ArrayLike, v: npt.ArrayLike, wrench: npt.ArrayLike | None = None
+    ) -> Command:
+        return self.servo.step(q, v, wrench)
+
+
+class VisionHooks:
+    """The vision scenario as a hook of the closed loop (:class:`wbcf.loop.Hook`): before each
+    command ``on_tick``, then the sensor observes the plant (and the world markers of
+    ``targets``) and the controller gets the latest frame; after each step ``after_tick`` and
+    whether the controller was holding."""
+
+    def __init__(
+        self,
+        scene: VisionScene,
+        controller: ServoController,
+        sensor: MarkerSensor,
+        targets: Mapping[str, Callable[[float], pin.SE3]] | None,
+        on_tick: TickHook | None,
+        after_tick: Callable[[int, float, Command], None] | None,
+    ) -> None:
+        self.scene, self.controller, self.sensor = scene, controller, sensor
+        self.targets, self.on_tick, self.after_tick = targets, on_tick, after_tick
+        self.holding: list[bool] = []
+
+    def before(self, tick: Any) -> None:
+        t, plant, marker = tick.t, self.scene.plant, self.scene.marker
+        if self.on_tick is not None:
+            self.on_tick(tick.index, t, plant)
+        source: Any = plant
+        if self.targets:
+            source = {marker.name: marker.transform_to_world(plant)}
+            source.update({name: pose(t) for name, pose in self.targets.items()})
+        self.controller.set_measurement(self.sensor.update(t, source), t)
+
+    def after(self, tick: Any) -> None:
+        if self.after_tick is not None:
+            self.after_tick(tick.index, tick.t, tick.command)
+        self.holding.append(tick.command.status.message.startswith("holding"))
+
+
 def simulate(
     scene: VisionScene,
     controller: ServoController,
@@ -404,11 +460,13 @@ def simulate(
     on_tick: TickHook | None = None,
     after_tick: Callable[[int, float, Command], None] | None = None,
 ) -> ServoLog:
-    """Run the visual loop in MuJoCo.
+    """Run the visual loop in MuJoCo: a :class:`wbcf.loop.ClosedLoop` with
+    :class:`VisionHooks`.
 
-    Each tick: ``on_tick`` (move the rig, change the target, ...), the sensor observes the
-    plant's current state (plus the world markers of ``targets`` at their poses at t), the
-    controller gets the latest frame and computes the torque, the plant steps.
+    Each tick: the joint state is read (through the loop's fault monitor), ``on_tick`` (move
+    the rig, change the target, ...), the sensor observes the plant's current state (plus the
+    world markers of ``targets`` at their poses at t), the controller gets the latest frame
+    and computes the torque, the plant steps, ``after_tick``.
 
     Args:
         scene: the scene (its plant is reset to q0 at rest).
@@ -420,41 +478,24 @@ def simulate(
         q0: initial configuration [rad].
         targets: world markers' poses as functions of time (marker name → t → pose).
         on_tick: hook before the sensor.
-        after_tick: hook after the command ``(tick, t, command)``.
+        after_tick: hook after the tick ``(tick, t, command)``, t the tick's start (the plant
+            is one period on).
     """
+    from wbcf.faults import FaultMonitor
+    from wbcf.loop import ClosedLoop
+
     if abs(controller.dt - scene.plant.control_dt) > 1e-12:
         raise ConfigurationError(
             f"controller dt={controller.dt} s differs from the plant's {scene.plant.control_dt} s"
         )
     plant, robot, marker = scene.plant, scene.robot, scene.marker
-    state = plant.reset(np.asarray(q0, dtype=np.float64))
+    plant.reset(np.asarray(q0, dtype=np.float64))
     sensor.reset()
-    ticks = round(duration / plant.control_dt)
-    rows: dict[str, list[Any]] = {k: [] for k in ("t", "q", "v", "tau", "holding")}
-    messages: list[tuple[int, str]] = []
-    for k in range(ticks):
-        t = state.t
-        if on_tick is not None:
-            on_tick(k, t, plant)
-        if targets:
-            source: Any = {marker.name: marker.transform_to_world(plant)}
-            source.update({name: pose(t) for name, pose in targets.items()})
-        else:
-            source = plant
-        frame = sensor.update(t, source)
-        controller.set_measurement(frame, t)
-        command = controller.step(state.q, state.v)
-        if after_tick is not None:
-            after_tick(k, t, command)
-        rows["t"].append(t)
-        rows["q"].append(state.q)
-        rows["v"].append(state.v)
-        rows["tau"].append(command.tau)
-        rows["holding"].append(command.status.message.startswith("holding"))
-        if not messages or messages[-1][1] != command.status.message:
-            messages.append((k, command.status.message))
-        state = plant.step(command.tau)
-    q = np.asarray(rows["q"])
+    hooks = VisionHooks(scene, controller, sensor, targets, on_tick, after_tick)
+    monitor = FaultMonitor(robot, plant.control_dt)
+    loop = ClosedLoop(_Servo(controller), plant, [hooks], monitor=monitor, wrench=False)
+    log = loop.run(round(duration / plant.control_dt))
+    q = np.asarray(log.q)
     positions, rotations, flanges, pixels = [], [], [], []
     fid = robot.frame_id("flange")
     model, data = robot.model, robot.model.createData()
@@ -467,16 +508,16 @@ def simulate(
         flanges.append(np.array(T_f.translation))
         pixels.append(scene.left_pixels(T))
     return ServoLog(
-        t=np.asarray(rows["t"]),
+        t=np.asarray(log.t),
         q=q,
-        v=np.asarray(rows["v"]),
-        tau=np.asarray(rows["tau"]),
+        v=np.asarray(log.v),
+        tau=np.asarray(log.tau),
         position=np.asarray(positions),
         rotation=np.asarray(rotations),
         flange=np.asarray(flanges),
         pixels=np.asarray(pixels),
-        holding=np.asarray(rows["holding"], dtype=bool),
-        messages=messages,
+        holding=np.asarray(hooks.holding, dtype=bool),
+        messages=log.messages,
     )
 
 
@@ -563,6 +604,7 @@ __all__ = [
     "ServoController",
     "ServoLog",
     "StackServo",
+    "VisionHooks",
     "VisionScene",
     "circle_trajectory",
     "follow_pose",
