@@ -183,6 +183,9 @@ class Hook:
         ``loop.log.outcome`` says how."""
 
 
+_UNCHECKED = object()  # no controller checked yet
+
+
 def _implements(hook: Any, name: str) -> bool:
     """Whether a hook has its own ``name`` method (a :class:`Hook` subclass that overrides
     it, or any object with such a method)."""
@@ -237,7 +240,7 @@ class ClosedLoop:
         self.wrench = plant.has_wrench_sensor if wrench is None else wrench
         if self.wrench and not plant.has_wrench_sensor:
             raise ConfigurationError("wrench=True: the plant has no wrist force/torque sensor")
-        self._checked: Any = None
+        self._checked: Any = _UNCHECKED
         self._start, self._before, self._after, self._stop, self._frame, self._finish = (
             [h for h in self.hooks if _implements(h, name)]
             for name in ("start", "before", "after", "stop", "frame", "finish")

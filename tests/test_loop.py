@@ -1,0 +1,257 @@
+"""The one closed loop (wbcf.loop.ClosedLoop): the order of a tick and of its hooks, stop
+conditions, a controller switched by a hook, the plant as the recorders read it, Ctrl-C.
+Real parts: the TX90 in MuJoCo, the null-space solver."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import wbcf
+from wbcf.constraints import JointLimits, TorqueLimits
+from wbcf.errors import ConfigurationError
+from wbcf.faults import RunInterrupted
+from wbcf.graph import GraphRunner, load_graph
+from wbcf.loop import ClosedLoop, Hook, Log, Tick, run
+from wbcf.tasks import PoseTask, PostureTask
+
+DT = 0.002
+Q0 = np.array([0.0, 0.4, 1.2, 0.0, 0.8, 0.0])
+GRAPHS = Path(__file__).parent / "graphs"
+
+
+def tx90(offset: tuple[float, float, float] = (0.0, 0.1, 0.05)) -> tuple[Any, Any, PoseTask]:
+    """A pose controller moving the flange by ``offset`` [m], and its plant at Q0."""
+    description = wbcf.Description("tx90")
+    robot = wbcf.Robot(description)
+    plant = wbcf.MujocoPlant(description, control_dt=DT, physics_dt=0.001)
+    plant.reset(Q0)
+    robot.update(Q0, np.zeros(6))
+    home = robot.transform("flange")
+    target = pin.SE3(home.rotation, home.translation + np.array(offset))
+    pose = PoseTask("flange", target, kp=100.0, max_linear_speed=0.4, name="pose")
+    stack = wbcf.Stack([JointLimits(), TorqueLimits()], pose, PostureTask(Q0, kp=10.0))
+    return wbcf.Controller(robot, stack, "nullspace", dt=DT), plant, pose
+
+
+class Recorder(Hook):
+    """Writes down every call (hook name, method, tick) and what the tick held then."""
+
+    def __init__(self, name: str, calls: list[tuple[str, str, int]]) -> None:
+        self.name, self.calls = name, calls
+        self.loop: ClosedLoop | None = None
+        self.seen: list[dict[str, Any]] = []
+
+    def start(self, loop: ClosedLoop) -> str | None:
+        self.loop = loop
+        self.calls.append((self.name, "start", -1))
+        return None
+
+    def before(self, tick: Tick) -> None:
+        assert self.loop is not None
+        self.calls.append((self.name, "before", tick.index))
+        self.seen.append(
+            {
+                "rows_before": len(self.loop.log.t),
+                "command_before": tick.command,
+                "plant_t_before": self.loop.plant.time,
+            }
+        )
+
+    def after(self, tick: Tick) -> None:
+        assert self.loop is not None and tick.after is not None
+        self.calls.append((self.name, "after", tick.index))
+        self.seen[-1].update(rows_after=len(self.loop.log.t), plant_t_after=self.loop.plant.time)
+
+    def stop(self, tick: Tick) -> str | None:
+        self.calls.append((self.name, "stop", tick.index))
+        return None
+
+    def frame(self, tick: Tick) -> None:
+        self.calls.append((self.name, "frame", tick.index))
+
+    def finish(self, loop: ClosedLoop) -> None:
+        self.calls.append((self.name, "finish", len(loop.log.t)))
+
+
+def test_a_tick_calls_the_hooks_in_order_around_the_command_the_step_and_the_log() -> None:
+    controller, plant, _ = tx90()
+    calls: list[tuple[str, str, int]] = []
+    a, b = Recorder("a", calls), Recorder("b", calls)
+    log = ClosedLoop(controller, plant, [a, b]).run(3)
+    per_tick = [
+        (hook, method, k)
+        for k in range(3)
+        for method in ("before", "after", "stop", "frame")
+        for hook in ("a", "b")
+    ]
+    assert calls == [("a", "start", -1), ("b", "start", -1), *per_tick, ("a", "finish", 3)] + [
+        ("b", "finish", 3)
+    ]
+    assert log.outcome == "completed" and len(log.t) == 3
+    for k, seen in enumerate(a.seen):
+        # before: the plant read at the tick's start, no command yet, the log without the tick
+        assert seen["command_before"] is None
+        assert seen["rows_before"] == k
+        assert seen["plant_t_before"] == pytest.approx(k * DT, abs=1e-12)
+        # after: the plant one period on, the tick logged
+        assert seen["rows_after"] == k + 1
+        assert seen["plant_t_after"] == pytest.approx((k + 1) * DT, abs=1e-12)
+    np.testing.assert_allclose(log.t, [0.0, DT, 2 * DT], atol=1e-12)
+
+
+def test_a_stop_condition_ends_the_run_after_its_tick() -> None:
+    """The hook ends the run once the flange is 2 cm along its 11 cm move: the last tick logged
+    is the first whose end state is that far, and the frame hooks saw it."""
+    controller, plant, _ = tx90()
+    robot = wbcf.Robot(controller.robot.description)
+    robot.update(Q0, np.zeros(6))
+    start = robot.position("flange").copy()
+    moved: list[float] = []
+    frames: list[int] = []
+
+    class Far(Hook):
+        def stop(self, tick: Tick) -> str | None:
+            assert tick.after is not None
+            robot.update(tick.after.q, tick.after.v)
+            moved.append(float(np.linalg.norm(robot.position("flange") - start)))
+            return "moved 2 cm" if moved[-1] >= 0.02 else None
+
+        def frame(self, tick: Tick) -> None:
+            frames.append(tick.index)
+
+    log = ClosedLoop(controller, plant, [Far()]).run(2000)
+    assert log.outcome == "moved 2 cm"
+    n = len(log.t)
+    assert 10 < n < 2000
+    assert len(moved) == n and moved[-1] >= 0.02 and moved[-2] < 0.02
+    assert frames == list(range(n))
+    assert plant.time == pytest.approx(n * DT, abs=1e-9)
+    # the log's last row is the state the last command was computed at
+    robot.update(log.q[-1], log.v[-1])
+    assert np.linalg.norm(robot.position("flange") - start) < 0.02
+
+
+def test_a_hook_switches_the_controller_and_the_log_shows_from_which_tick() -> None:
+    controller, plant, _ = tx90()
+    robot = controller.robot
+    hold = wbcf.Controller(
+        robot, wbcf.Stack([JointLimits(), TorqueLimits()], PostureTask(Q0, kp=50.0)), "nullspace"
+    )
+
+    class Switch(Hook):
+        def start(self, loop: ClosedLoop) -> str | None:
+            self.loop = loop
+            return None
+
+        def before(self, tick: Tick) -> None:
+            if tick.index == 10:
+                self.loop.controller = hold
+
+    log = ClosedLoop(controller, plant, [Switch()]).run(20)
+    pose = np.asarray(log.errors["pose"])
+    assert np.isfinite(pose[:10]).all() and pose[0] > 0.1
+    assert np.isnan(pose[10:]).all()  # the pose task is not in the second stack
+
+
+def test_after_hooks_read_the_plant_at_the_ticks_end() -> None:
+    """What a recorder reads from MuJoCo's data (site poses, contacts) is the state at the end
+    of the tick, as a fresh mj_forward of it gives, not the last substep's start."""
+    controller, plant, _ = tx90()
+    site = mujoco.mj_name2id(plant.model, mujoco.mjtObj.mjOBJ_SITE, "ft_sensor")
+    assert site >= 0
+    read: list[np.ndarray] = []
+    fresh: list[np.ndarray] = []
+
+    class Site(Hook):
+        def after(self, tick: Tick) -> None:
+            read.append(plant.data.site_xpos[site].copy())
+            data = copy.copy(plant.data)
+            mujoco.mj_forward(plant.model, data)
+            fresh.append(data.site_xpos[site].copy())
+
+    ClosedLoop(controller, plant, [Site()]).run(50)
+    np.testing.assert_array_equal(np.asarray(read), np.asarray(fresh))
+    assert np.linalg.norm(read[-1] - read[0]) > 1e-4  # the arm moved: stale would differ
+
+
+def test_ctrl_c_ends_the_run_with_the_partial_log(tmp_path: Path) -> None:
+    controller, plant, _ = tx90()
+    finished: list[str] = []
+
+    class CtrlC(Hook):
+        def before(self, tick: Tick) -> None:
+            if tick.index == 25:
+                raise KeyboardInterrupt
+
+        def finish(self, loop: ClosedLoop) -> None:
+            finished.append(loop.log.outcome)
+
+    with pytest.raises(RunInterrupted) as caught:
+        ClosedLoop(controller, plant, [CtrlC()]).run(100)
+    log = caught.value.partial
+    assert isinstance(log, Log)
+    assert log.outcome == "interrupted" and finished == ["interrupted"]
+    assert len(log.t) == 25 and len(log.errors["pose"]) == 25
+    saved = np.load(log.save(tmp_path / "log.npz"))
+    assert saved["q"].shape == (25, 6)
+    np.testing.assert_array_equal(saved["tau"], np.asarray(log.tau))
+
+
+def test_ctrl_c_in_a_task_graph_keeps_the_phases_so_far(tmp_path: Path) -> None:
+    graph = load_graph(GRAPHS / "press.yaml")
+
+    class CtrlC(Hook):
+        def before(self, tick: Tick) -> None:
+            if tick.index == 40:
+                raise KeyboardInterrupt
+
+    with pytest.raises(RunInterrupted) as caught:
+        GraphRunner(graph).run(hooks=[CtrlC()])
+    result = caught.value.partial
+    assert result.outcome == "interrupted" and "Ctrl-C" in result.reason
+    assert len(result.log.t) == 40 and len(result.phase_index) == 40
+    assert result.visits[0].name == graph.start
+    assert result.visits[-1].end == pytest.approx(40 * graph.control_dt, abs=1e-9)
+    files = result.save(tmp_path)
+    assert np.load(files[0])["phase_index"].shape == (40,)
+
+
+def test_run_with_on_tick_sees_every_tick_before_its_command() -> None:
+    controller, plant, pose = tx90()
+    target = pose.target
+    assert target is not None
+    seen: list[tuple[int, float]] = []
+
+    def on_tick(k: int, t: float, c: wbcf.Controller) -> None:
+        seen.append((k, t))
+        if k == 5:  # a new target: this tick's command already goes for it
+            pose.set_target(pin.SE3(target.rotation, target.translation + [0.0, 0.0, 0.1]))
+
+    log = run(controller, plant, 10 * DT, on_tick=on_tick)
+    assert [k for k, _ in seen] == list(range(10))
+    np.testing.assert_allclose([t for _, t in seen], DT * np.arange(10), atol=1e-12)
+    pose_error = np.asarray(log.errors["pose"])
+    assert pose_error[5] > pose_error[4] + 0.05  # the error jumps at the tick of the change
+
+
+def test_a_wrong_period_or_no_controller_is_refused() -> None:
+    controller, plant, _ = tx90()
+    other = wbcf.Controller(controller.robot, controller.stack, "nullspace", dt=0.001)
+    with pytest.raises(ConfigurationError, match="dt=0.001"):
+        run(other, plant, 0.01)
+
+    class Late(Hook):  # sets nothing
+        pass
+
+    monitor = wbcf.faults.FaultMonitor(controller.robot, DT)
+    with pytest.raises(ConfigurationError, match="loop.controller"):
+        ClosedLoop(None, plant, [Late()], monitor=monitor).run(1)
+    with pytest.raises(ConfigurationError, match="needs a monitor"):
+        ClosedLoop(None, plant)
