@@ -91,9 +91,8 @@ def test_a_tick_calls_the_hooks_in_order_around_the_command_the_step_and_the_log
         for method in ("before", "after", "stop", "frame")
         for hook in ("a", "b")
     ]
-    assert calls == [("a", "start", -1), ("b", "start", -1), *per_tick, ("a", "finish", 3)] + [
-        ("b", "finish", 3)
-    ]
+    starts = [("a", "start", -1), ("b", "start", -1)]
+    assert calls == [*starts, *per_tick, ("a", "finish", 3), ("b", "finish", 3)]
     assert log.outcome == "completed" and len(log.t) == 3
     for k, seen in enumerate(a.seen):
         # before: the plant read at the tick's start, no command yet, the log without the tick
@@ -232,7 +231,8 @@ def test_run_with_on_tick_sees_every_tick_before_its_command() -> None:
     def on_tick(k: int, t: float, c: wbcf.Controller) -> None:
         seen.append((k, t))
         if k == 5:  # a new target: this tick's command already goes for it
-            pose.set_target(pin.SE3(target.rotation, target.translation + [0.0, 0.0, 0.1]))
+            up = target.translation + np.array([0.0, 0.0, 0.1])
+            pose.set_target(pin.SE3(target.rotation, up))
 
     log = run(controller, plant, 10 * DT, on_tick=on_tick)
     assert [k for k, _ in seen] == list(range(10))
@@ -244,14 +244,14 @@ def test_run_with_on_tick_sees_every_tick_before_its_command() -> None:
 def test_a_wrong_period_or_no_controller_is_refused() -> None:
     controller, plant, _ = tx90()
     other = wbcf.Controller(controller.robot, controller.stack, "nullspace", dt=0.001)
-    with pytest.raises(ConfigurationError, match="dt=0.001"):
+    with pytest.raises(ConfigurationError, match=r"dt=0\.001"):
         run(other, plant, 0.01)
 
     class Late(Hook):  # sets nothing
         pass
 
     monitor = wbcf.faults.FaultMonitor(controller.robot, DT)
-    with pytest.raises(ConfigurationError, match="loop.controller"):
+    with pytest.raises(ConfigurationError, match=r"loop\.controller"):
         ClosedLoop(None, plant, [Late()], monitor=monitor).run(1)
     with pytest.raises(ConfigurationError, match="needs a monitor"):
         ClosedLoop(None, plant)
