@@ -193,3 +193,25 @@ def test_progress_is_drawn_only_on_a_terminal(tmp_path: Path) -> None:
     assert len(piped) < 300, piped  # the one line saying the run started
     on_terminal = _stderr_bytes_of_a_run(tmp_path / "tty", terminal=True)
     assert b"\r" in on_terminal and b"150/150" in on_terminal, on_terminal[-400:]
+
+
+def test_a_run_with_video_writes_it_from_a_worker_and_says_where_the_time_went(
+    tmp_path: Path,
+) -> None:
+    """0.3 s simulated: 1 + 9 frames (30 fps), drawn by the render worker, and the time
+    breakdown (simulate, render, plot) as the last line."""
+    import imageio.v2 as imageio
+
+    video = tmp_path / "press.mp4"
+    result = wbcf("run", str(PRESS), *SHORT, "--out", str(tmp_path / "r"), "--video", str(video))
+    assert result.returncode == 1, result.stderr  # no outcome within 0.3 s
+    reader = imageio.get_reader(video, format="FFMPEG")
+    try:
+        assert reader.count_frames() == 10
+    finally:
+        reader.close()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["press.mp4", "r"]  # no temporary
+    last = result.stdout.strip().splitlines()[-1]
+    assert last.startswith("time: simulate ") and ", render " in last and ", plot " in last, last
+    seconds = [float(word) for word in last.replace(",", " ").split() if word[0].isdigit()]
+    assert len(seconds) == 4 and all(s >= 0 for s in seconds), last

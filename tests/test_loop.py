@@ -26,9 +26,11 @@ Q0 = np.array([0.0, 0.4, 1.2, 0.0, 0.8, 0.0])
 GRAPHS = Path(__file__).parent / "graphs"
 
 
-def tx90(offset: tuple[float, float, float] = (0.0, 0.1, 0.05)) -> tuple[Any, Any, PoseTask]:
+def tx90(
+    offset: tuple[float, float, float] = (0.0, 0.1, 0.05), scene: str | None = None
+) -> tuple[Any, Any, PoseTask]:
     """A pose controller moving the flange by ``offset`` [m], and its plant at Q0."""
-    description = wbcf.Description("tx90")
+    description = wbcf.Description("tx90", scene=scene)
     robot = wbcf.Robot(description)
     plant = wbcf.MujocoPlant(description, control_dt=DT, physics_dt=0.001)
     plant.reset(Q0)
@@ -255,3 +257,75 @@ def test_a_wrong_period_or_no_controller_is_refused() -> None:
         ClosedLoop(None, plant, [Late()], monitor=monitor).run(1)
     with pytest.raises(ConfigurationError, match="needs a monitor"):
         ClosedLoop(None, plant)
+
+
+# ------------------------------------------------------------------------------------ video
+@pytest.fixture(scope="module")
+def gl() -> str:
+    from wbcf.sim import ensure_offscreen_gl
+
+    try:
+        return ensure_offscreen_gl()
+    except ConfigurationError as error:  # pragma: no cover - depends on the machine
+        pytest.skip(f"no offscreen OpenGL backend: {error}")
+
+
+def _frames(path: Path) -> np.ndarray:
+    import imageio.v2 as imageio
+
+    reader = imageio.get_reader(path, format="FFMPEG")
+    try:
+        return np.asarray([np.asarray(frame) for frame in reader])
+    finally:
+        reader.close()
+
+
+def test_video_frames_drawn_in_a_worker_are_the_recorders(gl: str, tmp_path: Path) -> None:
+    """The states captured by the frame hook, drawn in the worker process, give the video the
+    in-process VideoRecorder draws of the same run: as many frames, the same pictures."""
+    from wbcf.sim import VideoRecorder
+    from wbcf.video import VideoFrames
+
+    controller, plant, _ = tx90(offset=(0.0, 0.2, 0.1), scene="floor")
+    worker = VideoFrames(tmp_path / "worker.mp4", camera="overview", width=160, height=120)
+    ClosedLoop(controller, plant, [worker]).run(250)  # 0.5 s
+    assert worker.frames == 1 + 15  # the start, then one per 1/30 s
+    assert worker.timing["render_s"] > 0 and worker.timing["wait_s"] >= 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["worker.mp4"]  # no temporary left
+
+    controller, plant, _ = tx90(offset=(0.0, 0.2, 0.1), scene="floor")
+    with VideoRecorder(plant, tmp_path / "inline.mp4", camera="overview", width=160, height=120):
+        ClosedLoop(controller, plant).run(250)
+    drawn, inline = _frames(tmp_path / "worker.mp4"), _frames(tmp_path / "inline.mp4")
+    assert drawn.shape == inline.shape == (16, 120, 160, 3)
+    assert np.abs(drawn.astype(int) - inline.astype(int)).max() <= 2  # H.264 of equal images
+    assert np.abs(drawn[-1].astype(int) - drawn[0].astype(int)).mean() > 0.1  # the arm moved
+
+
+def test_ctrl_c_finishes_the_video_of_what_was_simulated(gl: str, tmp_path: Path) -> None:
+    from wbcf.video import VideoFrames
+
+    controller, plant, _ = tx90()
+
+    class CtrlC(Hook):
+        def before(self, tick: Tick) -> None:
+            if tick.index == 100:  # 0.2 s
+                raise KeyboardInterrupt
+
+    video = VideoFrames(tmp_path / "run.mp4", width=64, height=48)
+    with pytest.raises(RunInterrupted):
+        ClosedLoop(controller, plant, [video, CtrlC()]).run(1000)
+    assert video.frames == 1 + 6
+    assert _frames(tmp_path / "run.mp4").shape == (7, 48, 64, 3)
+
+
+def test_a_video_of_an_unknown_camera_is_refused_before_the_run(tmp_path: Path) -> None:
+    from wbcf.errors import NotFoundError
+    from wbcf.video import VideoFrames
+
+    controller, plant, _ = tx90(scene="floor")
+    with pytest.raises(NotFoundError, match="'overview'"):
+        ClosedLoop(controller, plant, [VideoFrames(tmp_path / "x.mp4", camera="overveiw")]).run(5)
+    assert len(plant.state().q) == 6 and plant.time == 0.0  # nothing simulated
+    with pytest.raises(ConfigurationError, match="even"):
+        VideoFrames(tmp_path / "x.mp4", width=641)

@@ -264,7 +264,9 @@ def _run(args: argparse.Namespace) -> int:
     frame = args.frame or next(
         (f for f in ("tool/tip", "flange") if f in runner.robot.frame_names), "flange"
     )
+    plotting = time.perf_counter()
     files.append(plot_graph_run(result, runner.robot, out / "run.png", frame))
+    plot_s = time.perf_counter() - plotting
     print(f"{graph.name}: {result.outcome} after {result.duration:.2f} s ({result.reason})")
     for visit in result.visits:
         print(f"  {visit.name:<16} {visit.start:8.3f} → {visit.end:8.3f} s  {visit.exit}")
@@ -276,6 +278,14 @@ def _run(args: argparse.Namespace) -> int:
     for fault in result.faults:
         print(f"  fault: {fault['detail']} ({fault['start']:.3f} s, {fault['ticks']} ticks)")
     print("wrote " + ", ".join(str(f) for f in files) + (f", {args.video}" if args.video else ""))
+    timing = result.timing
+    render = (
+        f", render {timing['render_s']:.1f} s (in a worker while simulating; "
+        f"{timing['wait_s']:.1f} s waited after)"
+        if "render_s" in timing
+        else ""
+    )
+    print(f"time: simulate {timing.get('simulate_s', 0.0):.1f} s{render}, plot {plot_s:.1f} s")
     if result.outcome == "interrupted":
         return EXIT_INTERRUPTED
     return 0 if result.outcome == "success" else 1

@@ -11,7 +11,7 @@ adds to it is a :class:`Hook`. One tick (:meth:`ClosedLoop.tick`) reads::
     log.append(...)                     # every signal
     hook.after(tick)                    # recorders, metrics: the plant's state at the tick's end
     outcome = stop conditions           # diverged, safe stop over, hook.stop(tick)
-    hook.frame(tick)                    # video frames, progress
+    hook.frame(tick)                    # video frames (wbcf.video), progress
 
 Ctrl-C ends a run with outcome "interrupted" and :class:`~wbcf.faults.RunInterrupted`, whose
 ``partial`` is the log so far (every hook's :meth:`Hook.finish` has run).
@@ -409,33 +409,6 @@ class Progress(Hook):
         self.bar = None
 
 
-class Video(Hook):
-    """An mp4 of the run, offscreen (:class:`~wbcf.sim.VideoRecorder`: a frame whenever a
-    video period has passed), from the state where the run starts; finished however the run
-    ends.
-
-    Args:
-        path: the file (``.mp4``).
-        camera: a camera of the plant's model, or None for MuJoCo's free camera.
-        fps: frame rate [1/s].
-    """
-
-    def __init__(self, path: str | Path, camera: str | None = None, fps: float = 30) -> None:
-        self.path, self.camera, self.fps = Path(path), camera, fps
-        self.recorder: Any = None
-
-    def start(self, loop: ClosedLoop) -> str | None:
-        from wbcf.sim import VideoRecorder
-
-        self.recorder = VideoRecorder(loop.plant, self.path, fps=self.fps, camera=self.camera)
-        return None
-
-    def finish(self, loop: ClosedLoop) -> None:
-        if self.recorder is not None:
-            self.recorder.close()
-            self.recorder = None
-
-
 def run(
     controller: Controller,
     plant: MujocoPlant,
@@ -505,7 +478,6 @@ __all__ = [
     "Progress",
     "Tick",
     "TickHook",
-    "Video",
     "jsonable",
     "progress_bar",
     "run",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -15,7 +16,7 @@ from wbcf.description import Description
 from wbcf.faults import FaultInjector, FaultMonitor, Reading, RunInterrupted, sense
 from wbcf.filters import LowPass
 from wbcf.graph.model import OUTCOMES, Context, Metrics, Phase, TaskGraph
-from wbcf.loop import ClosedLoop, Hook, Log, Progress, Tick, Video, jsonable, save_arrays
+from wbcf.loop import ClosedLoop, Hook, Log, Progress, Tick, jsonable, save_arrays
 from wbcf.outputs import write_text
 from wbcf.robot import Robot
 from wbcf.sim import MujocoPlant
@@ -46,6 +47,9 @@ class RunResult:
         log: every signal at every tick (see :class:`wbcf.loop.Log`).
         phase_index: for each tick, the index in ``visits`` of the phase it belonged to.
         faults: every fault of the run (:class:`~wbcf.faults.FaultEvent` as dictionaries).
+        timing: wall time [s]: ``simulate_s`` the closed loop (a video's capture included),
+            and with a video its ``render_s`` (in the worker, while the loop ran) and
+            ``wait_s`` (the run waiting for the worker at the end); not in the summary.
     """
 
     outcome: str
@@ -59,6 +63,7 @@ class RunResult:
     seed: int = 0
     metrics: dict[str, Any] = field(default_factory=dict)
     faults: list[dict[str, Any]] = field(default_factory=list)
+    timing: dict[str, float] = field(default_factory=dict)
 
     @property
     def duration(self) -> float:
@@ -322,25 +327,45 @@ class GraphRunner:
             monitor = FaultMonitor(robot, graph.control_dt, wrench_filter=sensor)
         phases = GraphPhases(self, graph.metrics() if graph.metrics is not None else None)
         ticks = round(graph.max_duration / graph.control_dt)
-        chain: list[Hook] = [phases, *hooks]
+        chain: list[Any] = [phases, *hooks]
+        frames = None
         if video is not None:
+            from wbcf.video import VideoFrames
+
             camera = graph.camera
             if camera is None and any(
                 plant.model.camera(i).name == "overview" for i in range(plant.model.ncam)
             ):
                 camera = "overview"
-            chain.append(Video(video, camera=camera))
+            frames = VideoFrames(video, camera=camera)
+            chain.append(frames)
         if progress:
             chain.append(Progress(ticks, graph.name, label=lambda: phases.visits[-1].name))
         loop = ClosedLoop(None, plant, chain, faults=faults, monitor=monitor)
+        start = time.perf_counter()
         try:
             loop.run(ticks)
         except RunInterrupted as interrupt:
-            raise RunInterrupted(phases.result()) from interrupt
-        out = phases.result()
+            raise RunInterrupted(self._timed(phases.result(), start, frames)) from interrupt
+        out = self._timed(phases.result(), start, frames)
         if phases.metrics is not None:
             out.metrics = phases.metrics.score(out)
         return out
+
+    @staticmethod
+    def _timed(result: RunResult, start: float, frames: Any) -> RunResult:
+        """The result with the run's wall times (see :attr:`RunResult.timing`)."""
+        wall = time.perf_counter() - start
+        if frames is None:
+            result.timing = {"simulate_s": wall}
+        else:
+            timing = frames.timing
+            result.timing = {
+                "simulate_s": wall - timing["wait_s"],
+                "render_s": timing["render_s"],
+                "wait_s": timing["wait_s"],
+            }
+        return result
 
 
 __all__ = ["GraphPhases", "GraphRunner", "PhaseVisit", "RunResult"]
