@@ -221,7 +221,8 @@ def _applied_force_z(robot: wbcf.Robot) -> float:
 
 
 class PegInHole:
-    """One peg-in-hole run: the scene, the two stacks and the phase machine.
+    """One peg-in-hole run: the scene, the two stacks and the phase machine, which is the
+    closed loop's hook (:class:`wbcf.loop.Hook`: :meth:`before`, :meth:`after`, :meth:`stop`).
 
     Args:
         size: "16" (16 mm peg, 16.5 mm hole) or "12" (12 mm, 12.2 mm), or a PegSize.
