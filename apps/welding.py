@@ -467,8 +467,10 @@ class _TorchRecord(Metrics):
         self.store: dict[str, Any] = {}
 
     def record(self, ctx: Context, plant: Any) -> None:
-        # the loop brought MuJoCo's positions to the tick's end (mj_forward, see
-        # wbcf.loop.Hook.after): every tick reads the same state, video frames or not
+        # the state at the tick's end: the loop brought MuJoCo's positions there already
+        # (mj_forward, see wbcf.loop.Hook.after; then this is a no-op), a caller outside the
+        # loop may not have
+        plant.forward()
         data = plant.data
         if not self.sites:
             model = plant.model
