@@ -467,9 +467,9 @@ class _TorchRecord(Metrics):
         self.store: dict[str, Any] = {}
 
     def record(self, ctx: Context, plant: Any) -> None:
-        # after mj_step the positions are those of the last substep's start: bring them to now
-        # (mj_forward; the trajectory is unchanged), or a tick where a video frame was drawn
-        # (which does the same) would be 1 ms ahead of the others
+        # the state at the tick's end: the loop brought MuJoCo's positions there already
+        # (mj_forward, see wbcf.loop.Hook.after; then this is a no-op), a caller outside the
+        # loop may not have
         plant.forward()
         data = plant.data
         if not self.sites:
@@ -488,7 +488,8 @@ class _TorchRecord(Metrics):
         self.tip.append(site.xpos.copy())
         self.axis.append(site.xmat.reshape(3, 3)[:, 2].copy())
         limits = ctx.robot.description.limits
-        q, v = plant.state().q, plant.state().v
+        state = plant.state()
+        q, v = state.q, state.v
         tol = 1e-9
         self.violations["position"] += int(
             np.any(q < limits.q_min - tol) or np.any(q > limits.q_max + tol)
