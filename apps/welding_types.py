@@ -1,6 +1,7 @@
 """The task-graph entry types of seam and point welding (apps/welding.py): two scenes built per
-seed, four torch tasks that read the scene's fixture, two metrics. wbcf/graph/types.py registers
-them; the builders are imported when first used (apps/welding.py imports the graph package).
+seed, four torch tasks that read the scene's fixture, two metrics. The registry finds them
+through the ``wbcf.graph_entries`` entry points (pyproject.toml); the builders are imported when
+first used (apps/welding.py imports the simulation).
 """
 
 from __future__ import annotations
@@ -9,24 +10,26 @@ import math
 from typing import Any
 
 from wbcf.graph.schema import REQUIRED, EntryType, Param
+from wbcf.tasks.line import SPEED, SPEED_GAIN
+from wbcf.tasks.task import KD as _KD
+from wbcf.tasks.task import KP as _KP
+from wbcf.tasks.task import MAX_ANGULAR_SPEED
+from wbcf.tasks.task import MAX_SPEED as _MAX_SPEED
+from wbcf.tasks.task import WEIGHT as _WEIGHT
 
 
-def _lazy(name: str) -> Any:
-    def build(*args: Any, **params: Any) -> Any:
-        from wbcf.apps import welding
+def _lazy(name: str) -> str:
+    return f"wbcf.apps.welding:{name}"
 
-        return getattr(welding, name)(*args, **params)
 
-    return build
+def _phase(ctx: Any, kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The torch tasks read the scene's fixture from the phase's context."""
+    return {"ctx": ctx}
 
 
 _FRAME = Param("frame", "text", default="tool/tip", doc="the torch's tool-centre point")
 _SEAM = Param("seam", "text", default="seam", doc="the scene's sites <seam>_start, <seam>_end")
 _SITE = Param("site", "text", doc="a site of the scene (the fixture's weld feature)")
-_KP = Param("kp", dimension="stiffness", default=100.0, low=0.0, high=1e5)
-_KD = Param("kd", dimension="rate", default=None, low=0.0, high=1e4, doc="default 2√kp")
-_MAX_SPEED = Param("max_speed", dimension="speed", default=None, low=1e-6, high=10.0)
-_WEIGHT = Param("weight", default=1.0, low=1e-9)
 
 
 def _angle(name: str, default: Any = REQUIRED, doc: str = "") -> Param:
@@ -98,6 +101,7 @@ ENTRIES = (
         (_FRAME, _SEAM, _KP, _KD, _MAX_SPEED, _WEIGHT),
         _lazy("seam_line"),
         "keep the tip on the scene's seam (point_on_line from the fixture)",
+        context=_phase,
     ),
     EntryType(
         "seam_travel",
@@ -105,13 +109,14 @@ ENTRIES = (
         (
             _FRAME,
             _SEAM,
-            Param("speed", dimension="speed", low=1e-6, high=10.0),
-            Param("kd", dimension="rate", default=20.0, low=0.0, high=1e4),
+            SPEED,
+            SPEED_GAIN,
             Param("kp", dimension="stiffness", default=None, low=0.0, doc="default kd²/4"),
             _WEIGHT,
         ),
         _lazy("seam_travel"),
         "travel the scene's seam to its end at a speed (line_velocity from the fixture)",
+        context=_phase,
     ),
     EntryType(
         "torch_angles",
@@ -124,11 +129,12 @@ ENTRIES = (
             _angle("jog", default=0.0, doc="an operator's tilt about the site's x"),
             _KP,
             _KD,
-            Param("max_angular_speed", dimension="angular_speed", default=None, low=1e-6),
+            MAX_ANGULAR_SPEED,
             _WEIGHT,
         ),
         _lazy("torch_angles"),
         "the torch's travel and work angles on a weld feature (orientation from the fixture)",
+        context=_phase,
     ),
     EntryType(
         "weld_point",
@@ -144,6 +150,7 @@ ENTRIES = (
         ),
         _lazy("weld_point"),
         "the tip onto a site of the scene, or standoff above it (coincident_point)",
+        context=_phase,
     ),
     EntryType(
         "seam_welding",
@@ -168,7 +175,7 @@ ENTRIES = (
             Param("max_distance", dimension="length", default=2e-4, low=0.0),
             Param("speed_tolerance", default=0.02, low=0.0, doc="relative"),
         ),
-        _lazy("seam_metrics"),
+        _lazy("SeamMetrics"),
         "tip-to-seam distance, travel speed, torch angles and safety violations (plant truth)",
     ),
     EntryType(
@@ -185,7 +192,7 @@ ENTRIES = (
             Param("max_distance", dimension="length", default=2e-4, low=0.0),
             Param("jog_tolerance", dimension="angle", default=math.radians(0.5), low=0.0),
         ),
-        _lazy("point_metrics"),
+        _lazy("PointMetrics"),
         "each point's tip error over its dwell, and the tip during the torch's jog (plant truth)",
     ),
 )

@@ -18,6 +18,7 @@ from wbcf.constraints.constraint import (
 )
 from wbcf.constraints.torque_limits import TorqueLimits
 from wbcf.errors import ConfigurationError
+from wbcf.graph.schema import Param, declare
 from wbcf.robot import Robot
 from wbcf.tasks.task import Gains, TaskTerms
 
@@ -312,5 +313,13 @@ class JointLimits(Constraint):
             unmet = f"{', '.join(joints)} cannot be kept within their limits by the torques"
         return ConstraintTerms(name=self.name, acc_lower=lower, acc_upper=upper, unmet=unmet)
 
+
+declare(
+    "constraint",
+    "joint_limits",
+    JointLimits,
+    "joint position and velocity limits",
+    Param("margin", dimension="angle", default=None, bounds=MARGIN, doc="activation zone"),
+)
 
 __all__ = ["JointLimits"]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -10,6 +11,7 @@ from wbcf import checks
 from wbcf.collision import Box, CollisionModel, Cylinder, Proximity, Shape
 from wbcf.constraints.constraint import Array, Constraint, ConstraintTerms, Form
 from wbcf.errors import ConfigurationError
+from wbcf.graph.schema import Param, declare
 from wbcf.robot import Robot
 from wbcf.tasks.task import Gains, TaskTerms, pd_reference
 
@@ -494,5 +496,31 @@ class ObstacleAvoidance(DistanceConstraint):
             return self.world.obstacle_proximities
         return (p for p in self.world.obstacle_proximities if p.b in self.obstacles)
 
+
+def _scene_world(ctx: Any, kwargs: dict[str, Any]) -> dict[str, Any]:
+    return {"world": ctx.world(obstacles=True)}
+
+
+declare(
+    "constraint",
+    "obstacle_avoidance",
+    ObstacleAvoidance,
+    "keep the robot and tool this far from the scene's geoms (python-fcl distances)",
+    # a file's safety distance is ≥ 0: the Python API also takes a tolerated penetration
+    Param("safety_distance", dimension="length", default=0.02, low=0.0, high=1.0),
+    Param(
+        "influence_distance",
+        dimension="length",
+        default=0.15,
+        bounds=ObstacleAvoidance.INFLUENCE,
+    ),
+    Param(
+        "obstacles",
+        "names",
+        default=None,
+        doc="the scene's geoms to avoid (default: all of them)",
+    ),
+    context=_scene_world,
+)
 
 __all__ = ["DEFAULT_KP", "DistanceConstraint", "ObstacleAvoidance"]

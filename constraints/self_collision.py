@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 from collections.abc import Iterable
+from typing import Any
 
 from wbcf import checks
 from wbcf.collision import CollisionModel, Proximity
 from wbcf.constraints.obstacle_avoidance import DEFAULT_KP, DistanceConstraint
 from wbcf.errors import ConfigurationError
+from wbcf.graph.schema import Param, declare
 
 
 class SelfCollisionAvoidance(DistanceConstraint):
@@ -69,5 +71,25 @@ class SelfCollisionAvoidance(DistanceConstraint):
     def _candidates(self) -> Iterable[Proximity]:
         return self.world.self_proximities
 
+
+def _self_world(ctx: Any, kwargs: dict[str, Any]) -> dict[str, Any]:
+    return {"world": ctx.world(obstacles=False, self_collision=True)}
+
+
+declare(
+    "constraint",
+    "self_collision",
+    SelfCollisionAvoidance,
+    "keep non-adjacent links of the robot apart",
+    # a file's margin is ≥ 0: the Python API also takes a tolerated penetration
+    Param("margin", dimension="length", default=0.01, low=0.0, high=0.5),
+    Param(
+        "influence_distance",
+        dimension="length",
+        default=0.1,
+        bounds=SelfCollisionAvoidance.INFLUENCE,
+    ),
+    context=_self_world,
+)
 
 __all__ = ["SelfCollisionAvoidance"]

@@ -28,6 +28,7 @@ import pinocchio as pin
 from wbcf import checks
 from wbcf.constraints.constraint import Array, Constraint, ConstraintTerms, Form, lock_law
 from wbcf.errors import ConfigurationError, ParameterTypeError
+from wbcf.graph.schema import Param, declare
 from wbcf.robot import Robot
 from wbcf.tasks.task import Gains, TaskTerms
 
@@ -459,5 +460,25 @@ class SingularityAvoidance(Constraint):
         w = "" if self.min_manipulability is None else f", w ≥ {self.min_manipulability:g}"
         return f"{type(self).__name__}({self.name!r}, joints={guards}{w})"
 
+
+declare(
+    "constraint",
+    "singularity",
+    SingularityAvoidance,
+    "keep the elbow and wrist out of their singular configurations",
+    Param(
+        "threshold",
+        dimension="angle",
+        default=0.2,
+        bounds=THRESHOLD,
+        doc="band around the elbow and wrist singular joint positions",
+    ),
+    Param(
+        "min_manipulability",
+        default=None,
+        bounds=checks.POSITIVE,
+        doc="a floor on the manipulability (default none)",
+    ),
+)
 
 __all__ = ["KNOWN_SINGULARITIES", "SingularityAvoidance", "manipulability_gradient"]

@@ -7,6 +7,7 @@ import numpy.typing as npt
 
 from wbcf import checks
 from wbcf.constraints.constraint import Constraint, ConstraintTerms, Form
+from wbcf.graph.schema import Param, declare
 from wbcf.robot import Robot
 
 #: The fraction of the limits used (the range task-graph files declare).
@@ -56,5 +57,13 @@ class TorqueLimits(Constraint):
         assert self.tau_max is not None
         return ConstraintTerms(name=self.name, tau_lower=-self.tau_max, tau_upper=self.tau_max)
 
+
+declare(
+    "constraint",
+    "torque_limits",
+    TorqueLimits,
+    "actuator torque limits",
+    Param("scale", default=1.0, bounds=SCALE),
+)
 
 __all__ = ["TorqueLimits"]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -11,14 +12,48 @@ import pinocchio as pin
 
 from wbcf import checks
 from wbcf.errors import ConfigurationError
+from wbcf.graph.schema import Param, declare
 from wbcf.robot import Robot
-from wbcf.tasks.frame import LINEAR_AXES, FrameTask
-from wbcf.tasks.task import Array, Gains, Task, TaskTerms
+from wbcf.tasks.frame import AXES, LINEAR_AXES, TARGET, FrameTask
+from wbcf.tasks.task import (
+    FRAME,
+    KD,
+    KP,
+    MAX_ANGULAR_SPEED,
+    MAX_LINEAR_SPEED,
+    PATH,
+    WEIGHT,
+    Array,
+    Gains,
+    Task,
+    TaskTerms,
+)
 
-#: Ranges the task-graph files declare for these parameters.
 _ANGULAR_STIFFNESS = checks.Range(0.0, 1e6, "1/s²")
-_KP_FORCE = checks.Range(0.0, 100.0)
-_INTEGRAL_LIMIT = checks.Range(0.0, 1e3, "N")
+KP_ANGULAR = Param(
+    "kp_angular",
+    dimension="stiffness",
+    default=None,
+    bounds=_ANGULAR_STIFFNESS,
+    doc="stiffness of the orientation axes (default kp)",
+)
+KD_ANGULAR = Param(
+    "kd_angular",
+    dimension="rate",
+    default=None,
+    bounds=checks.DAMPING,
+    doc="their damping (default critical)",
+)
+KP_FORCE = Param("kp_force", default=0.5, bounds=checks.Range(0.0, 100.0))
+KI_FORCE = Param("ki_force", dimension="rate", default=20.0, bounds=checks.RATE)
+FORCE_DAMPING = Param("force_damping", dimension="rate", default=60.0, bounds=checks.RATE)
+INTEGRAL_LIMIT = Param(
+    "integral_limit",
+    dimension="force",
+    default=20.0,
+    bounds=checks.Range(0.0, 1e3, "N"),
+    doc="anti-windup bound of the force integral",
+)
 
 
 class ContactForceTask(FrameTask):
@@ -120,12 +155,10 @@ class ContactForceTask(FrameTask):
                 speed=checks.ANGULAR_SPEED,
             )
         self.force_axes = checks.names(f"{owner} force_axes", force_axes, LINEAR_AXES)
-        self.kp_force = checks.number(f"{owner} kp_force", kp_force, _KP_FORCE)
-        self.ki_force = checks.number(f"{owner} ki_force", ki_force, checks.RATE)
-        self.force_damping = checks.number(f"{owner} force_damping", force_damping, checks.RATE)
-        self.integral_limit = checks.number(
-            f"{owner} integral_limit", integral_limit, _INTEGRAL_LIMIT
-        )
+        self.kp_force = KP_FORCE.check(owner, kp_force)
+        self.ki_force = KI_FORCE.check(owner, ki_force)
+        self.force_damping = FORCE_DAMPING.check(owner, force_damping)
+        self.integral_limit = INTEGRAL_LIMIT.check(owner, integral_limit)
         self.contact_threshold = checks.non_negative(
             f"{owner} contact_threshold", contact_threshold, "N"
         )
@@ -195,5 +228,42 @@ class ContactForceTask(FrameTask):
             terms, acc_ref=acc_ref, force_selection=self.force_selection, force_ref=force_ref
         )
 
+
+def _control_period(ctx: Any, kwargs: dict[str, Any]) -> dict[str, Any]:
+    return {"dt": ctx.dt}
+
+
+declare(
+    "task",
+    "contact_force",
+    ContactForceTask,
+    "hybrid force/motion: force along force_axes, pose on the others",
+    FRAME,
+    TARGET,
+    Param("force_axes", "names", default=("z",), choices=LINEAR_AXES),
+    Param(
+        "force",
+        "vector",
+        "force",
+        bounds=checks.PUSH,
+        doc="force the robot applies along force_axes [N] (world axes); the loader "
+        "also checks it against what the torque limits apply at q0",
+    ),
+    KP_FORCE,
+    KI_FORCE,
+    FORCE_DAMPING,
+    Param("axes", "names", default=None, choices=AXES, doc=f"default: {', '.join(AXES)}"),
+    KP,
+    KD,
+    KP_ANGULAR,
+    KD_ANGULAR,
+    INTEGRAL_LIMIT,
+    MAX_LINEAR_SPEED,
+    MAX_ANGULAR_SPEED,
+    WEIGHT,
+    PATH,
+    context=_control_period,
+    naming="contact:{frame}",
+)
 
 __all__ = ["ContactForceTask"]

@@ -4,19 +4,34 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from wbcf import checks
 from wbcf.errors import ConfigurationError
+from wbcf.graph.schema import Entry, Finding, Param, declare
 from wbcf.robot import Robot
 from wbcf.tasks.plane import complement_basis
-from wbcf.tasks.task import Array, Gains, Task, TaskTerms, pd_reference, weights
+from wbcf.tasks.task import (
+    FRAME,
+    KD,
+    KP,
+    MAX_ANGULAR_SPEED,
+    MAX_SPEED,
+    WEIGHT,
+    Array,
+    Gains,
+    Task,
+    TaskTerms,
+    pd_reference,
+    weights,
+)
 
 _AXES = ("x", "y", "z")
-#: The rim's radius (the bound task-graph files declare).
-_RADIUS = checks.Range(1e-6, unit="m")
+#: The rim's radius.
+RADIUS = Param("radius", dimension="length", bounds=checks.Range(1e-6, unit="m"))
 
 
 class CylinderRimTask(Task):
@@ -150,7 +165,7 @@ class CylinderRimTask(Task):
         owner = f"task {self.name!r}"
         center_ = checks.finite_vector(f"{owner} center", center, 3)
         axis_ = checks.unit_vector(f"{owner} axis", axis)
-        radius_ = checks.number(f"{owner} radius", radius, _RADIUS)
+        radius_ = RADIUS.check(owner, radius)
         self.center, self.axis, self.radius = center_.copy(), axis_, radius_
         self.basis = complement_basis(self.axis)
 
@@ -259,5 +274,32 @@ class CylinderRimTask(Task):
     def describe(self) -> str:
         return f"{type(self).__name__}({self.name!r}, radius={self.radius:g})"
 
+
+def _two_axes(params: dict[str, Any], above: Sequence[Entry]) -> list[Finding]:
+    """The gripper's two axes differ."""
+    if params.get("along_axis") == params.get("radial_axis"):
+        return [("radial_axis", "along_axis and radial_axis must differ")]
+    return []
+
+
+declare(
+    "task",
+    "cylinder_rim",
+    CylinderRimTask,
+    "grasp a cylinder at its rim (§8.6.1)",
+    FRAME,
+    Param("center", "vector", "length", size=3, doc="centre of the top face"),
+    Param("axis", "direction", size=3, doc="out of the top face, unit vector, world frame"),
+    RADIUS,
+    Param("along_axis", "text", default="z", choices=_AXES),
+    Param("radial_axis", "text", default="x", choices=_AXES),
+    Param("rim_angle", dimension="angle", default=None, doc="default: the nearest"),
+    KP,
+    KD,
+    MAX_SPEED,
+    MAX_ANGULAR_SPEED,
+    WEIGHT,
+    check=_two_axes,
+)
 
 __all__ = ["CylinderRimTask"]

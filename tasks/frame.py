@@ -10,8 +10,23 @@ import pinocchio as pin
 
 from wbcf import checks
 from wbcf.errors import ConfigurationError, ShapeError
+from wbcf.graph.schema import EntryType, Param, declare
 from wbcf.robot import Robot
-from wbcf.tasks.task import Array, Gains, Task, TaskTerms, pd_reference, weights
+from wbcf.tasks.task import (
+    FRAME,
+    KD,
+    KP,
+    MAX_ANGULAR_SPEED,
+    MAX_LINEAR_SPEED,
+    PATH,
+    WEIGHT,
+    Array,
+    Gains,
+    Task,
+    TaskTerms,
+    pd_reference,
+    weights,
+)
 
 AXES: tuple[str, ...] = ("x", "y", "z", "rx", "ry", "rz")
 LINEAR_AXES = AXES[:3]
@@ -242,4 +257,29 @@ class FrameTask(Task):
         return f"{type(self).__name__}({self.name!r}{axes}{frame}, kp={self.linear_gains.kp:g})"
 
 
-__all__ = ["ANGULAR_AXES", "AXES", "LINEAR_AXES", "FrameTask", "as_transform"]
+#: A pose target of a task-graph file, placed when the phase starts.
+TARGET = Param("target", "target", default=None, doc="'here' (default) or {position, rpy, offset}")
+
+
+def declare_frame_task(name: str, cls: type[FrameTask], doc: str) -> EntryType:
+    """The task-graph entry of a FrameTask class (its axes among the class's)."""
+    axes = Param(
+        "axes",
+        "names",
+        default=None,
+        choices=cls.default_axes,
+        doc=f"default: {', '.join(cls.default_axes)}",
+    )
+    params = (FRAME, TARGET, axes, KP, KD, MAX_LINEAR_SPEED, MAX_ANGULAR_SPEED, WEIGHT, PATH)
+    return declare("task", name, cls, doc, *params)
+
+
+__all__ = [
+    "ANGULAR_AXES",
+    "AXES",
+    "LINEAR_AXES",
+    "TARGET",
+    "FrameTask",
+    "as_transform",
+    "declare_frame_task",
+]

@@ -15,14 +15,41 @@ free to be jogged below them.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 import numpy.typing as npt
 
 from wbcf import checks
+from wbcf.graph.schema import Param, declare
 from wbcf.robot import Robot
-from wbcf.tasks.plane import complement_basis
-from wbcf.tasks.task import Array, Gains, Task, TaskTerms, pd_reference, weights
+from wbcf.tasks.plane import POINT, complement_basis
+from wbcf.tasks.task import (
+    FRAME,
+    KD,
+    KP,
+    MAX_SPEED,
+    WEIGHT,
+    Array,
+    Gains,
+    Task,
+    TaskTerms,
+    pd_reference,
+    weights,
+)
+
+#: The travel speed along a line [m/s].
+SPEED = Param("speed", dimension="speed", bounds=checks.LINEAR_SPEED)
+#: The end of a seam along its line [m].
+LENGTH = Param(
+    "length",
+    dimension="length",
+    default=None,
+    bounds=checks.POSITIVE.with_unit("m"),
+    doc="stop there",
+)
+#: The gain of a speed loop [1/s].
+SPEED_GAIN = replace(KD, default=20.0, doc="")
 
 
 class _LineTask(Task):
@@ -163,14 +190,12 @@ class LineVelocityTask(_LineTask):
     ) -> None:
         super().__init__(frame, point, direction, weight=weight, name=name)
         owner = f"task {self.name!r}"
-        kd = checks.number(f"{owner} kd", kd, checks.DAMPING)
+        kd = SPEED_GAIN.check(owner, kd)
         kp = kd * kd / 4.0 if kp is None else kp
         self.gains = Gains.checked(owner, kp, kd, None)
         self.speed = 0.0
         self.set_speed(speed)
-        self.length = checks.optional_number(
-            f"{owner} length", length, checks.POSITIVE.with_unit("m")
-        )
+        self.length = LENGTH.check_optional(owner, length)
         self._weights = weights(weight, 1, owner)
 
     def default_name(self) -> str:
@@ -178,7 +203,7 @@ class LineVelocityTask(_LineTask):
 
     def set_speed(self, speed: float) -> None:
         """Travel speed along the line's direction [m/s], > 0."""
-        self.speed = checks.number(f"task {self.name!r} speed", speed, checks.LINEAR_SPEED)
+        self.speed = SPEED.check(f"task {self.name!r}", speed)
         self.gains.v_max = self.speed
 
     def compute(self, robot: Robot) -> TaskTerms:
@@ -198,5 +223,35 @@ class LineVelocityTask(_LineTask):
         end = "" if self.length is None else f", length={self.length:g}"
         return f"{type(self).__name__}({self.name!r}, speed={self.speed:g}{end})"
 
+
+_DIRECTION = Param("direction", "direction", size=3, doc="unit vector, world frame")
+
+declare(
+    "task",
+    "point_on_line",
+    PointOnLineTask,
+    "keep a frame's origin on a line (a seam)",
+    FRAME,
+    POINT,
+    _DIRECTION,
+    KP,
+    KD,
+    MAX_SPEED,
+    WEIGHT,
+)
+declare(
+    "task",
+    "line_velocity",
+    LineVelocityTask,
+    "move along a line at a constant speed (below a point_on_line on the same line)",
+    FRAME,
+    replace(POINT, doc="the start of the seam"),
+    replace(_DIRECTION, doc="the sense of travel"),
+    SPEED,
+    LENGTH,
+    SPEED_GAIN,
+    replace(KP, default=None, doc="default kd²/4"),
+    WEIGHT,
+)
 
 __all__ = ["LineVelocityTask", "PointOnLineTask"]

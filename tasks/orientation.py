@@ -7,7 +7,7 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from wbcf import checks
-from wbcf.tasks.frame import ANGULAR_AXES, FrameTask
+from wbcf.tasks.frame import ANGULAR_AXES, FrameTask, declare_frame_task
 
 
 class OrientationTask(FrameTask):
@@ -30,5 +30,7 @@ class OrientationTask(FrameTask):
         """Target rotation (frame to world) of the frame."""
         self.set_target(rotation)
 
+
+declare_frame_task("orientation", OrientationTask, "orientation of a frame")
 
 __all__ = ["OrientationTask"]

@@ -10,15 +10,29 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
 
 from wbcf import checks
 from wbcf.errors import ConfigurationError
+from wbcf.graph.schema import Entry, Finding, Param, declare
 from wbcf.robot import Robot
-from wbcf.tasks.task import Array, Gains, Task, TaskTerms, pd_reference, weights
+from wbcf.tasks.task import (
+    FRAME,
+    KD,
+    KP,
+    MAX_ANGULAR_SPEED,
+    MAX_SPEED,
+    WEIGHT,
+    Array,
+    Gains,
+    Task,
+    TaskTerms,
+    pd_reference,
+    weights,
+)
 
 PlaneMode = Literal["to", "on"]
 ToolAxis = Literal["into", "out"]
@@ -311,4 +325,75 @@ class PlaneAlignmentTask(Task):
         return f"{type(self).__name__}({self.name!r}, tool_axis={self.tool_axis!r})"
 
 
-__all__ = ["PlaneAlignmentTask", "PlaneTask", "complement_basis"]
+#: A point of a plane or line, in the world frame [m].
+POINT = Param("point", "vector", "length", size=3, doc="a point of it, world frame")
+_UNIT = "unit vector, world frame"
+
+declare(
+    "task",
+    "plane",
+    PlaneTask,
+    "move a frame to a plane then hold the point reached, or on a plane to a target",
+    FRAME,
+    POINT,
+    Param("normal", "direction", size=3, doc=_UNIT),
+    Param("mode", "text", default="to", choices=tuple(_MODES), doc="move to it / on it"),
+    Param("target", "vector", "length", default=None, size=3, doc="mode 'on': where to go"),
+    KP,
+    KD,
+    MAX_SPEED,
+    WEIGHT,
+)
+
+
+def _planes_above(above: Sequence[Entry]) -> list[str]:
+    return [
+        name or entry.default_name(params, {})
+        for entry, params, name in above
+        if entry.target is PlaneTask
+    ]
+
+
+def _plane_above(params: dict[str, Any], above: Sequence[Entry]) -> list[Finding]:
+    """A plane_alignment names a plane task above it in its phase."""
+    planes = _planes_above(above)
+    if params.get("plane") in planes:
+        return []
+    return [
+        (
+            "plane",
+            f"{params.get('plane')!r} is not a plane task above it in this phase; "
+            f"plane tasks: {planes}",
+        )
+    ]
+
+
+def _the_plane_task(ctx: Any, kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The plane task of the phase that a plane_alignment names (built above it)."""
+    task = ctx.building.get(kwargs["plane"])
+    if not isinstance(task, PlaneTask):
+        planes = [n for n, t in ctx.building.items() if isinstance(t, PlaneTask)]
+        raise ConfigurationError(
+            f"plane_alignment: {kwargs['plane']!r} is not a plane task above it in this phase; "
+            f"plane tasks: {planes}"
+        )
+    return {"plane": task}
+
+
+declare(
+    "task",
+    "plane_alignment",
+    PlaneAlignmentTask,
+    "the frame's z axis onto the plane's normal (into or out of it), turning about its point",
+    Param("plane", "text", doc="the name of a plane task above it in the phase"),
+    Param("tool_axis", "text", default="into", choices=tuple(_TOOL_AXES)),
+    KP,
+    KD,
+    MAX_ANGULAR_SPEED,
+    WEIGHT,
+    context=_the_plane_task,
+    check=_plane_above,
+    naming=lambda params, frames: f"plane_alignment:{frames.get(str(params.get('plane')))}",
+)
+
+__all__ = ["POINT", "PlaneAlignmentTask", "PlaneTask", "complement_basis"]

@@ -8,8 +8,21 @@ import numpy as np
 import numpy.typing as npt
 
 from wbcf import checks
+from wbcf.graph.schema import Param, declare
 from wbcf.robot import Robot
-from wbcf.tasks.task import Array, Gains, Task, TaskTerms, pd_reference, weights
+from wbcf.tasks.task import (
+    FRAME,
+    KD,
+    KP,
+    MAX_SPEED,
+    WEIGHT,
+    Array,
+    Gains,
+    Task,
+    TaskTerms,
+    pd_reference,
+    weights,
+)
 
 
 def _skew(r: Array) -> Array:
@@ -113,5 +126,20 @@ class CoincidentPointTask(Task):
     def describe(self) -> str:
         return f"{type(self).__name__}({self.name!r}, kp={self.gains.kp:g})"
 
+
+declare(
+    "task",
+    "coincident_point",
+    CoincidentPointTask,
+    "bring a tool point onto a target point, orientation left free (point welding)",
+    FRAME,
+    Param("target", "vector", "length", default=None, size=3, doc="default: where it is"),
+    Param("offset", "vector", "length", default=None, size=3, doc="in the frame's axes"),
+    KP,
+    KD,
+    MAX_SPEED,
+    WEIGHT,
+    naming="point:{frame}",
+)
 
 __all__ = ["CoincidentPointTask"]

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from wbcf.tasks.frame import FrameTask
+from wbcf.tasks.frame import FrameTask, declare_frame_task
 
 
 class PoseTask(FrameTask):
@@ -10,5 +10,7 @@ class PoseTask(FrameTask):
 
     kind = "pose"
 
+
+declare_frame_task("pose", PoseTask, "6-D pose of a frame (or a subset of axes)")
 
 __all__ = ["PoseTask"]

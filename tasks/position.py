@@ -7,7 +7,7 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from wbcf import checks
-from wbcf.tasks.frame import LINEAR_AXES, FrameTask
+from wbcf.tasks.frame import LINEAR_AXES, FrameTask, declare_frame_task
 
 
 class PositionTask(FrameTask):
@@ -25,5 +25,7 @@ class PositionTask(FrameTask):
             return pin.SE3(np.eye(3), position)
         return super()._as_target(target)
 
+
+declare_frame_task("position", PositionTask, "position of a frame")
 
 __all__ = ["PositionTask"]

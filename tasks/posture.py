@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
+from typing import Any
 
 import numpy.typing as npt
 
 from wbcf import checks
+from wbcf.graph.schema import Param, declare
 from wbcf.tasks.joint import JointTask
+from wbcf.tasks.task import KP, WEIGHT
 
 
 class PostureTask(JointTask):
@@ -38,5 +42,24 @@ class PostureTask(JointTask):
     def default_name(self) -> str:
         return "posture"
 
+
+def _configuration_at_start(ctx: Any, kwargs: dict[str, Any]) -> dict[str, Any]:
+    """A file's posture without a target holds the configuration its phase starts in."""
+    return {"target": ctx.robot.q.copy()} if kwargs.get("target") is None else {}
+
+
+declare(
+    "task",
+    "posture",
+    PostureTask,
+    "all joints toward a reference configuration",
+    Param(
+        "target", "vector", "angle", default=None, doc="joint positions (default: at phase start)"
+    ),
+    replace(KP, default=10.0),
+    WEIGHT,
+    context=_configuration_at_start,
+    naming="posture",
+)
 
 __all__ = ["PostureTask"]

@@ -90,6 +90,10 @@ LINEAR_SPEED = Range(1e-6, 10.0, "m/s")
 ANGULAR_SPEED = Range(1e-6, 50.0, "rad/s")
 #: Weight of a task's rows inside its level.
 WEIGHT = Range(1e-9)
+#: Contact forces and force thresholds of task-graph files [N]: a manipulator's wrist pushes
+#: far less (the loader checks each push against what the torque limits apply at q0).
+MAX_PUSH = 1000.0
+PUSH = Range(-MAX_PUSH, MAX_PUSH, "N")
 
 
 def shown(value: Any, limit: int = 60) -> str:
@@ -359,8 +363,10 @@ __all__ = [
     "DAMPING",
     "FRACTION",
     "LINEAR_SPEED",
+    "MAX_PUSH",
     "NON_NEGATIVE",
     "POSITIVE",
+    "PUSH",
     "RATE",
     "STIFFNESS",
     "UNIT_TOLERANCE",

@@ -43,7 +43,7 @@ from wbcf.graph.source import (
     loads,
     show,
 )
-from wbcf.graph.types import REGISTRY, PathSpec, resolve
+from wbcf.graph.types import REGISTRY, PathSpec
 from wbcf.graph.units import UnitError, describe, to_si, to_si_any
 from wbcf.sim import _check_dt as physics_steps
 
@@ -78,7 +78,7 @@ TOP = EntryType(
         Param("metrics", "mapping", default=None, doc="how a run is scored: {type: ...}"),
         Param("camera", "text", default=None, doc="the scene's camera for videos"),
     ),
-    build=lambda **kw: kw,
+    target=dict,
 )
 PHASE = EntryType(
     "phase",
@@ -89,7 +89,7 @@ PHASE = EntryType(
         Param("max_visits", "int", default=None, low=1),
         Param("solver", "text", default=None, choices=SOLVER_NAMES),
     ),
-    build=lambda **kw: kw,
+    target=dict,
 )
 
 
@@ -351,7 +351,7 @@ class _Checker:
         frames: dict[str, Any] = {}  # of the entries by name (a plane_alignment's default)
         for i, level in enumerate(levels):
             for j, (entry, params, item_name) in enumerate(level):
-                name = item_name or _default_name(entry, params, frames)
+                name = item_name or entry.default_name(params, frames)
                 frames.setdefault(name, params.get("frame"))
                 where = (*path, "stack", i) if len(level) == 1 else (*path, "stack", i, j)
                 if name in names:
@@ -528,20 +528,6 @@ class _Checker:
                                     f"{max(most, 0.0):.0f} N along {axis} at {frame}",
                                 )
                             )
-
-
-#: The default name of an entry type's task is "<prefix>:<frame>" (its kind, in wbcf.tasks).
-_TASK_PREFIX = {"contact_force": "contact", "coincident_point": "point"}
-
-
-def _default_name(entry: EntryType, params: dict[str, Any], frames: dict[str, Any]) -> str:
-    """The name an unnamed entry runs under (its Python class's default); ``frames``: the
-    frames of the entries above it, by name."""
-    if entry.kind == "constraint" or entry.name == "posture":
-        return entry.name
-    if entry.name == "plane_alignment":  # named after its plane task's frame
-        return f"plane_alignment:{frames.get(str(params.get('plane')))}"
-    return f"{_TASK_PREFIX.get(entry.name, entry.name)}:{params.get('frame')}"
 
 
 def _sizes(param: Param) -> list[int]:
@@ -817,9 +803,9 @@ def _made_before_the_run(
     if checked is None:
         return None
     entry, params = checked
-    return entry.build(
-        **{k: resolve(v, values) if isinstance(v, Ref) else v for k, v in params.items()}
-    )
+    if entry.kind == "metrics":  # a fresh one for each run
+        return functools.partial(entry.build, values, params)
+    return entry.build(values, params)
 
 
 def _check_periods(top: dict[str, Any], source: Source, chk: _Checker) -> None:
@@ -868,30 +854,16 @@ def _check_q0(graph: TaskGraph, top: dict[str, Any], source: Source, chk: _Check
 
 
 def _check_references(levels: list, path: Path_, source: Source, chk: _Checker) -> None:
-    """Entries of a phase that name another: a plane_alignment names a plane task above it;
-    a cylinder_rim's two gripper axes differ."""
-    planes: list[str] = []
+    """What each entry of a phase's stack checks against the entries above it (its type's
+    ``check`` hook: a plane_alignment names a plane task above it, ...)."""
+    above: list[tuple[EntryType, dict[str, Any], str | None]] = []
     for i, level in enumerate(levels):
         for j, (entry, params, item_name) in enumerate(level):
             where = (*path, "stack", i) if len(level) == 1 else (*path, "stack", i, j)
-            if entry.name == "plane":
-                planes.append(item_name or f"plane:{params.get('frame')}")
-            elif entry.name == "plane_alignment" and params.get("plane") not in planes:
-                chk.problems.append(
-                    source.problem(
-                        (*where, "plane"),
-                        f"{params.get('plane')!r} is not a plane task above it in this phase; "
-                        f"plane tasks: {planes}",
-                    )
-                )
-            elif entry.name == "cylinder_rim" and params.get("along_axis") == params.get(
-                "radial_axis"
-            ):
-                chk.problems.append(
-                    source.problem(
-                        (*where, "radial_axis"), "along_axis and radial_axis must differ"
-                    )
-                )
+            if entry.check is not None:
+                for key, message in entry.check(params, above):
+                    chk.problems.append(source.problem((*where, key) if key else where, message))
+            above.append((entry, params, item_name))
 
 
 def _values(raw: dict[str, Any], source: Source, chk: _Checker) -> dict[str, Any]:
@@ -925,7 +897,7 @@ def _make_phase(
         for level in levels:
             items = []
             for entry, params, item_name in level:
-                item = entry.build(ctx, **params, name=item_name)
+                item = entry.build(ctx, params, item_name)
                 ctx.building[getattr(item, "name", item_name)] = item
                 items.append(item)
             built.append(items)
@@ -949,7 +921,7 @@ class _LazyCondition(Condition):
         self.condition: Condition | None = None
 
     def start(self, ctx: Context) -> None:
-        self.condition = self.entry.build(ctx, **self.params)
+        self.condition = self.entry.build(ctx, self.params)
 
     def holds(self, ctx: Context) -> bool:
         return self.condition is not None and self.condition.holds(ctx)

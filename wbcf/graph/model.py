@@ -23,8 +23,10 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
+from wbcf import checks
 from wbcf.errors import ConfigurationError
 from wbcf.graph.paths import Path
+from wbcf.graph.schema import Param, declare
 from wbcf.robot import Robot
 
 Array = npt.NDArray[np.float64]
@@ -295,6 +297,57 @@ class Not(Condition):
     def describe(self) -> str:
         held = f" for {self.dwell:g} s" if self.dwell else ""
         return f"not ({self.condition.describe()}){held}"
+
+
+# ------------------------------------------------------------------------- task-graph entries
+_DWELL = Param("dwell", dimension="time", default=0.0, low=0.0, high=3600.0)
+_AXIS = Param("axis", "text", default="-z", choices=("x", "y", "z", "-x", "-y", "-z"))
+_FORCE_VALUE = Param("value", dimension="force", bounds=checks.PUSH)
+declare(
+    "condition",
+    "timeout",
+    Timeout,
+    "the phase has lasted this long",
+    Param("after", dimension="time", low=0.0),
+)
+declare(
+    "condition",
+    "force_above",
+    ForceAbove,
+    "applied force along axis above value",
+    _FORCE_VALUE,
+    _AXIS,
+    _DWELL,
+)
+declare(
+    "condition",
+    "force_below",
+    ForceBelow,
+    "applied force along axis below value",
+    _FORCE_VALUE,
+    _AXIS,
+    _DWELL,
+)
+declare(
+    "condition",
+    "drop_below",
+    DropBelow,
+    "a frame drops below a reference height",
+    Param("frame", "text"),
+    Param("reference", dimension="length", doc="a height, e.g. ${surface_z}"),
+    Param("depth", dimension="length", low=0.0),
+    _DWELL,
+)
+declare(
+    "condition",
+    "error_below",
+    ErrorBelow,
+    "a task's error below value",
+    Param("task", "text", doc="a task's name in the phase"),
+    Param("value", dimension="length_or_angle", low=0.0, doc="in m, rad, or both"),
+    _DWELL,
+)
+declare("condition", "path_done", PathDone, "the phase's paths have ended")
 
 
 @dataclass

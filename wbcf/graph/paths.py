@@ -13,6 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from wbcf.errors import ConfigurationError
+from wbcf.graph.schema import Param, declare
 
 Array = npt.NDArray[np.float64]
 
@@ -239,6 +240,73 @@ class LinePath:
 
 
 Path = SpiralPath | RectanglePath | LinePath
+
+# ------------------------------------------------------------------------- task-graph entries
+_NORMAL = Param("normal", "direction", default=(0.0, 0.0, 1.0), size=3, doc="plane normal (world)")
+_SPEED = Param("speed", dimension="speed", low=1e-6, high=1.0)
+_RESUME = Param(
+    "resume",
+    "bool",
+    default=False,
+    argument=False,
+    doc="on a later visit of the phase, go on from where the path was left",
+)
+declare(
+    "path",
+    "spiral",
+    SpiralPath,
+    "Archimedean spiral from the frame's start position",
+    Param("pitch", dimension="length", low=1e-6, doc="distance between turns"),
+    _SPEED,
+    Param("max_radius", dimension="length", low=1e-6, high=1.0),
+    _NORMAL,
+    Param(
+        "max_rate",
+        dimension="angular_speed",
+        default=4 * math.pi,
+        low=1e-3,
+        high=1e3,
+        doc="bound on the angular rate near the centre",
+    ),
+    _RESUME,
+)
+declare(
+    "path",
+    "rectangle",
+    RectanglePath,
+    "rectangle with the start position as a corner",
+    Param("size", "vector", "length", size=2),
+    _SPEED,
+    Param("loops", "int", default=1, low=1),
+    _NORMAL,
+    Param(
+        "corner_radius",
+        dimension="length",
+        default=0.0,
+        low=0.0,
+        high=1.0,
+        doc="round the corners the path turns at",
+    ),
+    Param(
+        "ramp",
+        dimension="time",
+        default=0.0,
+        low=0.0,
+        high=60.0,
+        doc="speed ramps at each loop's start and end",
+    ),
+    _RESUME,
+)
+declare(
+    "path",
+    "line",
+    LinePath,
+    "straight segment from the start position",
+    Param("direction", "direction", size=3),
+    Param("length", dimension="length", low=1e-6),
+    _SPEED,
+    _RESUME,
+)
 
 __all__ = [
     "LinePath",

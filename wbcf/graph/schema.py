@@ -1,15 +1,21 @@
 """Typed parameters of task-graph entries: units, defaults, ranges, and checking them.
 
-Every task, constraint, condition and path type of a task-graph file is declared here by its
-parameters (:class:`Param`); :func:`parse` checks a mapping from the file against them and
-reports each problem with its location. The values come out in SI units. A value may also be
-a reference ``"${name}"`` to a value stored by an earlier phase (or a constant of the graph's
-``values:``), resolved when its phase starts; a reference may take the value's magnitude and
-scale and shift it (:class:`Ref`): ``"0.9 * |${push}|"``, ``"-${insert_depth} - 1 mm"``.
+Every task, constraint, condition and path type of a task-graph file is declared beside the
+constructor it calls (:func:`declare`, in ``tasks/*.py``, ``constraints/*.py``,
+``wbcf/graph/paths.py``, ``wbcf/graph/model.py``; the applications' in ``apps/*_types.py``) by
+its parameters (:class:`Param`): the one source of the loader, ``wbcf list``, the tables of
+docs/task-graphs.md and the ranges the constructors check. :func:`parse` checks a mapping from
+the file against them and reports each problem with its location; :meth:`EntryType.build`
+resolves the parsed values when the entry's phase starts and calls the constructor.
+
+The values come out in SI units. A value may also be a reference ``"${name}"`` to a value
+stored by an earlier phase (or a constant of the graph's ``values:``), resolved when its phase
+starts; a reference may take the value's magnitude and scale and shift it (:class:`Ref`): ``"0.9 * |${push}|"``, ``"-${insert_depth} - 1 mm"``.
 """
 
 from __future__ import annotations
 
+import importlib
 import math
 import re
 from collections.abc import Callable, Sequence
@@ -18,9 +24,10 @@ from typing import Any
 
 import numpy as np
 
+from wbcf import checks
 from wbcf.errors import ConfigurationError
 from wbcf.graph.source import Path_, Problem, Source, field_name, show
-from wbcf.graph.units import MAX_QUANTITY_CHARS, NUMBER, UnitError, describe, to_si
+from wbcf.graph.units import MAX_QUANTITY_CHARS, NUMBER, SI, UnitError, describe, to_si
 
 REQUIRED = object()
 #: [number *] or [-], then ${name} or |${name}|, then [* number], then [+|- quantity]
@@ -122,6 +129,11 @@ class Param:
         size: number of entries of a vector.
         choices: allowed texts (for "text" and "names").
         doc: one line for ``wbcf list``.
+        bounds: the range as the Python constructor checks it (a :class:`wbcf.checks.Range`,
+            shared with the constructor), which sets ``low``, ``high`` and ``low_open``.
+        low_open: the low bound itself is out of range.
+        argument: whether the constructor takes it (a path's ``resume``, a task's ``path``
+            are read by the loader).
     """
 
     name: str
@@ -133,6 +145,32 @@ class Param:
     size: int | None = None
     choices: tuple[str, ...] | None = None
     doc: str = ""
+    bounds: checks.Range | None = None
+    low_open: bool = False
+    argument: bool = True
+
+    def __post_init__(self) -> None:
+        if self.bounds is not None:
+            object.__setattr__(self, "low", self.bounds.low)
+            object.__setattr__(self, "high", self.bounds.high)
+            object.__setattr__(self, "low_open", self.bounds.low_open)
+
+    @property
+    def range(self) -> checks.Range:
+        """The parameter's range as :mod:`wbcf.checks` states it (with its SI unit)."""
+        if self.bounds is not None:
+            return self.bounds
+        unit = SI.get(self.dimension, "").replace("^2", "²")
+        return checks.Range(self.low, self.high, unit, low_open=self.low_open)
+
+    def check(self, owner: str, value: Any) -> float:
+        """A number given to the Python constructor, checked as a file's is (its range);
+        ``owner`` names the object in messages (raises a WbcfError)."""
+        return checks.number(f"{owner} {self.name}", value, self.range)
+
+    def check_optional(self, owner: str, value: Any) -> float | None:
+        """None, or a number checked as by :meth:`check`."""
+        return checks.optional_number(f"{owner} {self.name}", value, self.range)
 
     def describe(self) -> str:
         what = {
@@ -144,24 +182,129 @@ class Param:
         if self.low is not None or self.high is not None:
             low = "-inf" if self.low is None else self.low
             high = "inf" if self.high is None else self.high
-            rng = f" in [{low}, {high}]"
+            rng = f" in {'(' if self.low_open else '['}{low}, {high}]"
         default = "" if self.default is REQUIRED else f" = {self.default!r}"
         choices = f" one of {list(self.choices)}" if self.choices else ""
         return f"{self.name}: {what}{rng}{choices}{default}"
 
 
+#: Where a problem of an entry is (a parameter's name, or "" for the entry) and what it is.
+Finding = tuple[str, str]
+#: An entry of a phase's stack as the loader holds it: its type, parameters, given name.
+Entry = tuple["EntryType", dict[str, Any], "str | None"]
+
+
 @dataclass(frozen=True)
 class EntryType:
-    """A type of task-graph entry (task, constraint, condition or path) and how to build it."""
+    """A type of task-graph entry (task, constraint, condition, path, scene or metrics): its
+    parameters and the constructor it calls.
+
+    Attributes:
+        name: the ``type:`` of the file's entry.
+        kind: "task", "constraint", "condition", "path", "scene" or "metrics".
+        params: its parameters; those with ``argument`` are the constructor's keywords.
+        target: the class or function it calls, or ``"module:name"`` (imported when first
+            built: an application's builders bring the simulation).
+        doc: one line for ``wbcf list``.
+        context: hook, arguments only the phase knows when it starts (the robot's
+            configuration, a collision world, another entry of the stack): a function of the
+            Context and the resolved arguments, returning the arguments to replace or add.
+        check: hook, what the loader checks before the run against the entries above it
+            in its phase (a plane task a plane_alignment names): a function of the parsed
+            parameters and those entries, returning findings (parameter, message).
+        naming: the name an unnamed entry runs under (its constructor's default): a format of
+            its parameters (``"point:{frame}"``; default ``"{type}:{frame}"`` for a task with a
+            frame, else ``"{type}"``), or a function of the parameters and the frames of the
+            entries above it by name.
+    """
 
     name: str
     kind: str
     params: tuple[Param, ...]
-    build: Callable[..., Any]
+    target: Callable[..., Any] | str
     doc: str = ""
+    context: Callable[[Any, dict[str, Any]], dict[str, Any]] | None = None
+    check: Callable[[dict[str, Any], Sequence[Entry]], list[Finding]] | None = None
+    naming: str | Callable[[dict[str, Any], dict[str, Any]], str] = ""
 
     def param(self, name: str) -> Param:
         return next(p for p in self.params if p.name == name)
+
+    @property
+    def constructor(self) -> Callable[..., Any]:
+        """The class or function the entry calls (imported now if given by name)."""
+        if isinstance(self.target, str):
+            module, _, name = self.target.partition(":")
+            return getattr(importlib.import_module(module), name)  # type: ignore[no-any-return]
+        return self.target
+
+    def default_name(self, params: dict[str, Any], frames: dict[str, Any]) -> str:
+        """The name an unnamed entry runs under; ``frames``: those of the entries above it."""
+        if callable(self.naming):
+            return self.naming(params, frames)
+        naming = self.naming or (
+            "{type}:{frame}" if self.kind == "task" and "frame" in params else "{type}"
+        )
+        return naming.format_map(_Given({**params, "type": self.name}))
+
+    def build(self, ctx: Any, params: dict[str, Any], name: str | None = None) -> Any:
+        """The entry's object: each parameter resolved (``${name}`` read from ``ctx``, a
+        Context or a mapping of values; a target placed at the frame's pose when the phase
+        starts), the :attr:`context` hook's arguments added, the constructor called; a task
+        with a ``path`` follows it."""
+        kwargs: dict[str, Any] = {}
+        for param in self.params:
+            if not param.argument or param.name not in params:
+                continue
+            value = params[param.name]
+            if param.kind == "target":
+                value = target_pose(value, params["frame"], ctx)
+            elif param.kind in _REF_KINDS:
+                value = resolve(value, ctx)
+                if param.kind != "quantity" and value is not None:
+                    value = np.atleast_1d(np.asarray(value, dtype=float))
+            kwargs[param.name] = value
+        if self.context is not None:
+            kwargs.update(self.context(ctx, kwargs))
+        if name is not None:
+            kwargs["name"] = name
+        item = self.constructor(**kwargs)
+        path = params.get("path")
+        if path is not None:
+            ctx.follow(item, path.build(ctx), resume=bool(path.params.get("resume")))
+        return item
+
+
+class _Given(dict[str, Any]):
+    """Parameters for a name's format: one missing (a problem already) reads None."""
+
+    def __missing__(self, key: str) -> None:
+        return None
+
+
+@dataclass(frozen=True)
+class PathSpec:
+    """A path of a task-graph file, built anew each time its phase starts."""
+
+    entry: EntryType
+    params: dict[str, Any]
+
+    def build(self, ctx: Any) -> Any:
+        return self.entry.build(ctx, self.params)
+
+
+#: The entry types declared so far (by :func:`declare`), in the order their modules load.
+DECLARED: list[EntryType] = []
+
+
+def declare(
+    kind: str, name: str, target: Callable[..., Any] | str, doc: str, *params: Param, **hooks: Any
+) -> EntryType:
+    """Declare a task-graph entry type beside the constructor it calls: its kind and name,
+    the constructor, a line of doc, its parameters and hooks (see :class:`EntryType`)."""
+    entry = EntryType(name, kind, params, target, doc, **hooks)
+    DECLARED.append(entry)
+    return entry
 
 
 @dataclass
@@ -180,11 +323,19 @@ class Registry:
     def get(self, kind: str, name: str) -> EntryType | None:
         return self.types.get(kind, {}).get(name)
 
+    def entries(self) -> list[EntryType]:
+        """Every entry type, by kind then name."""
+        return [e for kind in self.types for e in sorted(self.types[kind].values(), key=_name)]
 
-def _range(low: float | None, high: float | None) -> str:
+
+def _name(entry: EntryType) -> str:
+    return entry.name
+
+
+def _range(low: float | None, high: float | None, low_open: bool = False) -> str:
     if low is not None and high is not None:
-        return f"in [{low:g}, {high:g}]"
-    return f"≥ {low:g}" if low is not None else f"≤ {high:g}"
+        return f"in {'(' if low_open else '['}{low:g}, {high:g}]"
+    return f"{'>' if low_open else '≥'} {low:g}" if low is not None else f"≤ {high:g}"
 
 
 def _ref(
@@ -247,13 +398,14 @@ def unit_vector(value: Any) -> np.ndarray:
 
 def out_of_range(param: Param, number: float, written: Any = None) -> str | None:
     """Why a number (``written`` so in the file) is out of a parameter's range, or None."""
-    if (param.low is not None and number < param.low) or (
+    low = param.low
+    if (low is not None and (number < low or (param.low_open and number == low))) or (
         param.high is not None and number > param.high
     ):
         shown = show(written) if written is not None else f"{number:g}"
         return (
             f"{shown} is out of range: expected a {describe(param.dimension)} "
-            f"{_range(param.low, param.high)}"
+            f"{_range(low, param.high, param.low_open)}"
         )
     return None
 
@@ -476,7 +628,7 @@ _TARGET_PARAMS = (
     Param("rpy", "vector", "angle", default=None, size=3),
     Param("offset", "vector", "length", default=None, size=3),
 )
-_TARGET_ENTRY = EntryType("target", "target", _TARGET_PARAMS, build=lambda **kw: kw)
+_TARGET_ENTRY = EntryType("target", "target", _TARGET_PARAMS, dict)
 
 
 def parse_target(
@@ -497,19 +649,76 @@ def parse_target(
     return TargetSpec(**parsed)
 
 
+def resolve(value: Any, ctx: Any) -> Any:
+    """A value with every ``${name}`` replaced by what it reads of the stored value (of
+    ``ctx.store``, or of a mapping of values), checked against the parameter it gives (its
+    range; one number for a quantity; a unit vector's norm)."""
+    store = ctx if isinstance(ctx, dict) else ctx.store
+    if isinstance(value, Ref):
+        if value.name not in store:
+            raise ConfigurationError(
+                f"${{{value.name}}} has not been stored yet; stored: {sorted(store)}"
+            )
+        return value.read(store[value.name])
+    if isinstance(value, list):
+        items = [resolve(v, store) for v in value]
+        return np.concatenate([np.atleast_1d(np.asarray(i, dtype=float)) for i in items])
+    if isinstance(value, TargetSpec):
+        return TargetSpec(
+            resolve(value.position, store),
+            resolve(value.rpy, store),
+            resolve(value.offset, store),
+        )
+    return value
+
+
+def target_pose(spec: TargetSpec, frame: str, ctx: Any) -> Any:
+    """The world placement (pin.SE3) a TargetSpec means for a frame, at the start of its
+    phase (``ctx``: the phase's Context)."""
+    import pinocchio as pin  # only when a phase starts: validating a file needs none
+
+    spec = resolve(spec, ctx)
+    start = ctx.pose(frame)
+    position = (
+        start.translation.copy()
+        if spec.position is None
+        else np.asarray(spec.position, dtype=float)
+    )
+    if position.shape == (2,):  # a stored xy keeps the start height
+        position = np.array([position[0], position[1], start.translation[2]])
+    if position.shape != (3,):
+        raise ConfigurationError(
+            f"target position of {frame!r}: expected x, y, z (or a stored x, y), "
+            f"got {position.tolist()}"
+        )
+    rotation = (
+        start.rotation.copy()
+        if spec.rpy is None
+        else pin.rpy.rpyToMatrix(*np.asarray(spec.rpy, dtype=float))
+    )
+    if spec.offset is not None:
+        position = position + np.asarray(spec.offset, dtype=float)
+    return pin.SE3(rotation, position)
+
+
 __all__ = [
+    "DECLARED",
     "REQUIRED",
     "TARGET_POSITION",
     "UNIT_TOLERANCE",
     "EntryType",
     "Param",
+    "PathSpec",
     "Ref",
     "Registry",
     "TargetSpec",
     "checked",
+    "declare",
     "out_of_range",
     "parse",
     "parse_target",
     "parse_value",
+    "resolve",
+    "target_pose",
     "unit_vector",
 ]
