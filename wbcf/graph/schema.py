@@ -10,7 +10,8 @@ resolves the parsed values when the entry's phase starts and calls the construct
 
 The values come out in SI units. A value may also be a reference ``"${name}"`` to a value
 stored by an earlier phase (or a constant of the graph's ``values:``), resolved when its phase
-starts; a reference may take the value's magnitude and scale and shift it (:class:`Ref`): ``"0.9 * |${push}|"``, ``"-${insert_depth} - 1 mm"``.
+starts; a reference may take the value's magnitude and scale and shift it (:class:`Ref`):
+``"0.9 * |${push}|"``, ``"-${insert_depth} - 1 mm"``.
 """
 
 from __future__ import annotations
