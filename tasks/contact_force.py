@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -91,7 +90,8 @@ class ContactForceTask(FrameTask):
         integral_limit: bound on the integral term k_i ∫e [N] (anti-windup).
         contact_threshold: the integral runs only while the measured force along an axis
             exceeds this [N] (no wind-up while approaching a surface).
-        dt: control period, for the integral [s].
+        dt: control period, for the integral [s]; None (the default) takes the controller's
+            when its stack is bound (a dt given must be the controller's).
         kp, kd, max_linear_speed, max_angular_speed, weight, name: as for FrameTask.
         kp_angular: stiffness of the orientation axes [1/s²] (None: ``kp``); kd_angular: their
             damping [1/s] (None: ``kd`` if ``kp_angular`` is None, else 2√kp_angular). The
@@ -101,6 +101,8 @@ class ContactForceTask(FrameTask):
     """
 
     kind = "contact"
+
+    uses_dt = True
 
     def __init__(
         self,
@@ -116,7 +118,7 @@ class ContactForceTask(FrameTask):
         force_damping: float = 60.0,
         integral_limit: float = 20.0,
         contact_threshold: float = 0.5,
-        dt: float = 0.002,
+        dt: float | None = None,
         kp: float = 100.0,
         kd: float | None = None,
         max_linear_speed: float | None = None,
@@ -162,7 +164,7 @@ class ContactForceTask(FrameTask):
         self.contact_threshold = checks.non_negative(
             f"{owner} contact_threshold", contact_threshold, "N"
         )
-        self.dt = checks.positive(f"{owner} dt", dt, "s")
+        self.dt = self._period(dt)
         missing = [a for a in self.force_axes if a not in self.axes]
         if missing:
             raise ConfigurationError(
@@ -229,10 +231,6 @@ class ContactForceTask(FrameTask):
         )
 
 
-def _control_period(ctx: Any, kwargs: dict[str, Any]) -> dict[str, Any]:
-    return {"dt": ctx.dt}
-
-
 declare(
     "task",
     "contact_force",
@@ -262,7 +260,6 @@ declare(
     MAX_ANGULAR_SPEED,
     WEIGHT,
     PATH,
-    context=_control_period,
     naming="contact:{frame}",
 )
 

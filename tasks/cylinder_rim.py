@@ -127,8 +127,7 @@ class CylinderRimTask(Task):
         weight: float | Sequence[float] = 1.0,
         name: str | None = None,
     ) -> None:
-        self.frame = checks.text("CylinderRimTask frame", frame)
-        super().__init__(name=name, weight=weight)
+        super().__init__(frame, name=name, weight=weight)
         owner = f"task {self.name!r}"
         along_axis = checks.one_of(f"{owner} along_axis", along_axis, _AXES)
         radial_axis = checks.one_of(f"{owner} radial_axis", radial_axis, _AXES)
@@ -154,7 +153,6 @@ class CylinderRimTask(Task):
         self.rim_angle: float | None = None
         if rim_angle is not None:
             self.set_rim_angle(rim_angle)
-        self._fid: int | None = None
 
     def default_name(self) -> str:
         return f"cylinder_rim:{self.frame}"
@@ -201,9 +199,6 @@ class CylinderRimTask(Task):
         }
 
     # ------------------------------------------------------------------ terms
-    def bind(self, robot: Robot) -> None:
-        self._fid = robot.frame_id(self.frame)
-
     def compute(self, robot: Robot) -> TaskTerms:
         fid = self.frame_index(robot)
         T = robot.transform(fid)

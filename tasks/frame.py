@@ -91,8 +91,7 @@ class FrameTask(Task):
         weight: float | Sequence[float] = 1.0,
         name: str | None = None,
     ) -> None:
-        self.frame = checks.text(f"{type(self).__name__} frame", frame)
-        super().__init__(name=name, weight=weight)
+        super().__init__(frame, name=name, weight=weight)
         owner = f"task {self.name!r}"
         allowed = self.default_axes
         axes = checks.names(f"{owner} axes", allowed if axes is None else axes, allowed)
@@ -122,7 +121,6 @@ class FrameTask(Task):
         self.target: pin.SE3 | None = None if target is None else self._as_target(target)
         self.target_velocity: Array | None = None
         self.target_acceleration: Array | None = None
-        self._fid: int | None = None
         self._axes_fid: int | None = None
 
     def default_name(self) -> str:
@@ -164,8 +162,8 @@ class FrameTask(Task):
         )
 
     # ------------------------------------------------------------------ terms
-    def bind(self, robot: Robot) -> None:
-        self._fid = robot.frame_id(self.frame)
+    def bind(self, robot: Robot, dt: float | None = None) -> None:
+        super().bind(robot, dt)
         if self.axes_frame not in ("world", "local", "target", "fixed"):
             self._axes_fid = robot.frame_id(self.axes_frame)
 

@@ -55,7 +55,6 @@ class JointTask(Task):
             owner, kp, kd, v_max, names=("kp", "kd", "v_max"), speed=_JOINT_SPEED
         )
         self.target_velocity: Array | None = None
-        self._weights: Array | None = None
         self._indices: npt.NDArray[np.intp] | None = None
         self._J: Array | None = None
         if self.joints is not None:
@@ -73,7 +72,8 @@ class JointTask(Task):
             raise WbcfError(f"task {self.name!r} controls every joint: bind it to a robot first")
         return len(self.joints)
 
-    def bind(self, robot: Robot) -> None:
+    def bind(self, robot: Robot, dt: float | None = None) -> None:
+        super().bind(robot, dt)
         if self.joints is None:
             self.joints = list(robot.joint_names)
         self._weights = weights(self.weight, len(self.joints), f"task {self.name!r}")
@@ -98,7 +98,7 @@ class JointTask(Task):
         if self._indices is None:
             self.bind(robot)
         idx, J, w = self._indices, self._J, self._weights
-        assert idx is not None and J is not None and w is not None
+        assert idx is not None and J is not None
         q = robot.q[idx]
         if self.target is None:
             self.target = q.copy()

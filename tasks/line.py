@@ -34,8 +34,6 @@ from wbcf.tasks.task import (
     Gains,
     Task,
     TaskTerms,
-    pd_reference,
-    weights,
 )
 
 #: The travel speed along a line [m/s].
@@ -63,14 +61,13 @@ class _LineTask(Task):
         *,
         weight: float | Sequence[float],
         name: str | None,
+        rows: int,
     ) -> None:
-        self.frame = checks.text(f"{type(self).__name__} frame", frame)
-        super().__init__(name=name, weight=weight)
+        super().__init__(frame, name=name, weight=weight, rows=rows)
         self.point = np.zeros(3)
         self.direction = np.array([1.0, 0.0, 0.0])
         self.basis = complement_basis(self.direction)
         self.set_line(point, direction)
-        self._fid: int | None = None
 
     def set_line(self, point: npt.ArrayLike, direction: npt.ArrayLike) -> None:
         """The line in the world frame: a point [m] and a unit direction."""
@@ -85,9 +82,6 @@ class _LineTask(Task):
     def abscissa(self, x: npt.ArrayLike) -> float:
         """Coordinate s = uᵀ(x − p) of a world point along the line [m]."""
         return float(self.direction @ (np.asarray(x, dtype=np.float64) - self.point))
-
-    def bind(self, robot: Robot) -> None:
-        self._fid = robot.frame_id(self.frame)
 
     def _kinematics(self, robot: Robot) -> tuple[Array, Array, Array]:
         """Frame origin x [m], linear Jacobian J_v and linear drift a_v, world-aligned."""
@@ -131,9 +125,8 @@ class PointOnLineTask(_LineTask):
         weight: float | Sequence[float] = 1.0,
         name: str | None = None,
     ) -> None:
-        super().__init__(frame, point, direction, weight=weight, name=name)
+        super().__init__(frame, point, direction, weight=weight, name=name, rows=2)
         self.gains = Gains.checked(f"task {self.name!r}", kp, kd, max_speed)
-        self._weights = weights(weight, 2, f"task {self.name!r}")
 
     def default_name(self) -> str:
         return f"point_on_line:{self.frame}"
@@ -144,7 +137,7 @@ class PointOnLineTask(_LineTask):
         J = B @ Jv
         error = B @ (self.point - x)
         velocity = J @ robot.v
-        return self.terms(J, B @ a, pd_reference(error, velocity, self.gains), error, velocity)
+        return self.terms(J, B @ a, self.acc_ref(error, velocity), error, velocity)
 
     def describe(self) -> str:
         return f"{type(self).__name__}({self.name!r}, kp={self.gains.kp:g})"
@@ -188,7 +181,7 @@ class LineVelocityTask(_LineTask):
         weight: float = 1.0,
         name: str | None = None,
     ) -> None:
-        super().__init__(frame, point, direction, weight=weight, name=name)
+        super().__init__(frame, point, direction, weight=weight, name=name, rows=1)
         owner = f"task {self.name!r}"
         kd = SPEED_GAIN.check(owner, kd)
         kp = kd * kd / 4.0 if kp is None else kp
@@ -196,7 +189,6 @@ class LineVelocityTask(_LineTask):
         self.speed = 0.0
         self.set_speed(speed)
         self.length = LENGTH.check_optional(owner, length)
-        self._weights = weights(weight, 1, owner)
 
     def default_name(self) -> str:
         return f"line_velocity:{self.frame}"
@@ -216,7 +208,7 @@ class LineVelocityTask(_LineTask):
             acc_ref = float(self.gains.kd) * error  # type: ignore[arg-type]
         else:
             error = np.array([self.length - float(u @ (x - self.point))])
-            acc_ref = pd_reference(error, velocity, self.gains)
+            acc_ref = self.acc_ref(error, velocity)
         return self.terms(J, np.array([u @ a]), acc_ref, error, velocity)
 
     def describe(self) -> str:

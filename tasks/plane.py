@@ -30,8 +30,6 @@ from wbcf.tasks.task import (
     Gains,
     Task,
     TaskTerms,
-    pd_reference,
-    weights,
 )
 
 PlaneMode = Literal["to", "on"]
@@ -123,8 +121,7 @@ class PlaneTask(Task):
         weight: float = 1.0,
         name: str | None = None,
     ) -> None:
-        self.frame = checks.text("PlaneTask frame", frame)
-        super().__init__(name=name, weight=weight)
+        super().__init__(frame, name=name, weight=weight, rows=3)
         owner = f"task {self.name!r}"
         self.mode: PlaneMode = checks.one_of(f"{owner} mode", mode, _MODES)
         if mode == "to" and target is not None:
@@ -135,7 +132,6 @@ class PlaneTask(Task):
         self.reach_speed = checks.positive(f"{owner} reach_speed", reach_speed, "m/s")
         self.hold_when_reached = checks.flag(f"{owner} hold_when_reached", hold_when_reached)
         self.gains = Gains.checked(owner, kp, kd, max_speed)
-        self._weights = weights(weight, 3, owner)
         self.hold: Array | None = None  # mode "to", step 2: the point where the plane was reached
         self.point = np.zeros(3)
         self.normal = np.array([0.0, 0.0, 1.0])
@@ -144,7 +140,6 @@ class PlaneTask(Task):
         self.target: Array | None = None
         if target is not None:
             self.set_target(target)
-        self._fid: int | None = None
 
     def default_name(self) -> str:
         return f"plane:{self.frame}"
@@ -186,9 +181,6 @@ class PlaneTask(Task):
         self.hold = None
 
     # ------------------------------------------------------------------ terms
-    def bind(self, robot: Robot) -> None:
-        self._fid = robot.frame_id(self.frame)
-
     def compute(self, robot: Robot) -> TaskTerms:
         fid = self.frame_index(robot)
         x = robot.transform(fid).translation
@@ -210,9 +202,9 @@ class PlaneTask(Task):
         J = axes @ Jv
         velocity = J @ robot.v
         acc_ref = np.empty(error.shape[0])
-        acc_ref[:1] = pd_reference(error[:1], velocity[:1], self.gains)
+        acc_ref[:1] = self.acc_ref(error[:1], velocity[:1])
         if error.shape[0] > 1:
-            acc_ref[1:] = pd_reference(error[1:], velocity[1:], self.gains)
+            acc_ref[1:] = self.acc_ref(error[1:], velocity[1:])
         return TaskTerms(
             name=self.name,
             J=J,
@@ -276,13 +268,10 @@ class PlaneAlignmentTask(Task):
         self.plane = checks.instance(
             "PlaneAlignmentTask plane", plane, PlaneTask, "the PlaneTask it aligns to"
         )
-        self.frame = plane.frame
-        super().__init__(name=name, weight=weight)
+        super().__init__(plane.frame, name=name, weight=weight, rows=2)
         owner = f"task {self.name!r}"
         self.tool_axis: ToolAxis = checks.one_of(f"{owner} tool_axis", tool_axis, _TOOL_AXES)
         self.gains = Gains.angular(owner, kp, kd, max_angular_speed)
-        self._weights = weights(weight, 2, owner)
-        self._fid: int | None = None
 
     def default_name(self) -> str:
         return f"plane_alignment:{self.plane.frame}"
@@ -297,9 +286,6 @@ class PlaneAlignmentTask(Task):
         z = robot.rotation(self.frame)[:, 2]
         a = self.axis_target
         return math.atan2(float(np.linalg.norm(np.cross(z, a))), float(z @ a))
-
-    def bind(self, robot: Robot) -> None:
-        self._fid = robot.frame_id(self.frame)
 
     def compute(self, robot: Robot) -> TaskTerms:
         fid = self.frame_index(robot)
@@ -316,7 +302,7 @@ class PlaneAlignmentTask(Task):
         J = B @ robot.jacobian(fid)[3:]
         velocity = J @ robot.v
         if self.plane.reached:
-            acc_ref = pd_reference(error, velocity, self.gains)
+            acc_ref = self.acc_ref(error, velocity)
         else:
             acc_ref = -float(self.gains.kd) * velocity  # type: ignore[arg-type]
         return self.terms(J, B @ robot.drift(fid)[3:], acc_ref, error, velocity)

@@ -20,8 +20,6 @@ from wbcf.tasks.task import (
     Gains,
     Task,
     TaskTerms,
-    pd_reference,
-    weights,
 )
 
 
@@ -69,11 +67,9 @@ class CoincidentPointTask(Task):
         weight: float | Sequence[float] = 1.0,
         name: str | None = None,
     ) -> None:
-        self.frame = checks.text("CoincidentPointTask frame", frame)
-        super().__init__(name=name, weight=weight)
+        super().__init__(frame, name=name, weight=weight, rows=3)
         owner = f"task {self.name!r}"
         self.gains = Gains.checked(owner, kp, kd, max_speed)
-        self._weights = weights(weight, 3, owner)
         self.offset: Array | None = None
         if offset is not None:
             self.offset = checks.finite_vector(f"{owner} offset", offset, 3).copy()
@@ -82,7 +78,6 @@ class CoincidentPointTask(Task):
         self.target: Array | None = None
         if target is not None:
             self.set_target(target)
-        self._fid: int | None = None
 
     def default_name(self) -> str:
         return f"point:{self.frame}"
@@ -90,9 +85,6 @@ class CoincidentPointTask(Task):
     def set_target(self, target: npt.ArrayLike) -> None:
         """Target point in the world frame [m]."""
         self.target = checks.finite_vector(f"task {self.name!r} target", target, 3).copy()
-
-    def bind(self, robot: Robot) -> None:
-        self._fid = robot.frame_id(self.frame)
 
     def point(self, robot: Robot) -> Array:
         """The tool point in the world frame [m]."""
@@ -121,7 +113,7 @@ class CoincidentPointTask(Task):
             self.target = np.array(x)
         error = self.target - x
         velocity = J @ robot.v
-        return self.terms(J, drift, pd_reference(error, velocity, self.gains), error, velocity)
+        return self.terms(J, drift, self.acc_ref(error, velocity), error, velocity)
 
     def describe(self) -> str:
         return f"{type(self).__name__}({self.name!r}, kp={self.gains.kp:g})"

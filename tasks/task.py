@@ -27,6 +27,10 @@ from wbcf.graph.schema import Param
 from wbcf.robot import Robot
 
 Array = npt.NDArray[np.float64]
+#: The control period [s] a task that uses one assumes until a controller binds it.
+DEFAULT_DT = 0.002
+#: A task on no frame passes none to Task.__init__.
+_NO_FRAME = object()
 
 # The parameters most tasks share, declared once (units, ranges, defaults) for the task-graph
 # files, ``wbcf list`` and the constructors' checks (the same ranges as checks.STIFFNESS, ...).
@@ -190,16 +194,47 @@ def weights(weight: float | Sequence[float] | Array, dim: int, what: str) -> Arr
 
 
 class Task(abc.ABC):
-    """Base of every operational task: a name, a weight inside its level, and :meth:`compute`.
+    """Base of every operational task: what it shares with the others, and :meth:`compute`.
+
+    The base holds the task's frame (bound to the robot's frame id by :meth:`bind`), its name,
+    the weight of its rows inside its level, its gains (:attr:`gains`, the PD law with
+    velocity saturation: :meth:`reference`) and the controller's period for a task whose law
+    integrates or filters over time (:attr:`dt`, given by ``Stack.bind(robot, dt)``). A
+    concrete task writes its error, Jacobian and drift in :meth:`compute` and hands them to
+    :meth:`terms`.
 
     Args:
+        frame: the controlled frame (a non-empty text); not given for a task on no frame
+            (joints, image features).
         name: unique name in a stack; a default is derived from the task's type and frame.
         weight: weight of the task's rows inside its level (scalar or one per row).
+        rows: the number of rows, when known before :meth:`bind` (checks the weights).
     """
 
-    def __init__(self, *, name: str | None = None, weight: float | Sequence[float] = 1.0) -> None:
+    #: The controlled frame (a task on none has no such attribute).
+    frame: str
+    #: Whether the task's law reads the control period :attr:`dt`.
+    uses_dt: bool = False
+    #: Gains of the task's law (:class:`Gains` for the PD law of :meth:`acc_ref`).
+    gains: Any
+    #: Weight of each row (set at construction or, where the rows depend on the robot, bind).
+    _weights: Array
+
+    def __init__(
+        self,
+        frame: Any = _NO_FRAME,
+        *,
+        name: str | None = None,
+        weight: float | Sequence[float] = 1.0,
+        rows: int | None = None,
+    ) -> None:
+        if frame is not _NO_FRAME:
+            self.frame = checks.text(f"{type(self).__name__} frame", frame)
         self.name = checks.optional_text(f"{type(self).__name__} name", name) or self.default_name()
         self.weight = weight
+        self._fid: int | None = None
+        if rows is not None:
+            self._weights = weights(weight, rows, f"task {self.name!r}")
 
     def default_name(self) -> str:
         return type(self).__name__
@@ -212,8 +247,46 @@ class Task(abc.ABC):
         """Take over the internal state (an integrator, a filter) of the task this one
         replaces when a task graph changes phase: same name and type. Nothing by default."""
 
-    def bind(self, robot: Robot) -> None:  # noqa: B027 - optional hook
-        """Resolve names against a robot (called once when a stack meets a robot)."""
+    def bind(self, robot: Robot, dt: float | None = None) -> None:
+        """Resolve names against a robot and take the controller's period ``dt`` [s] (None:
+        keep the task's); called once when a stack meets a robot, ``Stack.bind(robot, dt)``.
+
+        Raises:
+            FrameNotFound: the task's frame is not the robot's.
+            ConfigurationError: the task was given a ``dt`` other than the controller's.
+        """
+        frame = getattr(self, "frame", None)
+        if frame is not None:
+            self._fid = robot.frame_id(frame)
+        if dt is not None and self.uses_dt:
+            self._take_period(dt)
+
+    def _period(self, dt: Any) -> float:
+        """The ``dt`` a task that uses one was given (None: the controller's, ``DEFAULT_DT``
+        until it is bound), remembered to be checked against the controller's."""
+        self._dt_given = checks.optional_number(
+            f"task {self.name!r} dt", dt, checks.POSITIVE.with_unit("s")
+        )
+        return DEFAULT_DT if self._dt_given is None else self._dt_given
+
+    def _take_period(self, dt: float) -> None:
+        given = getattr(self, "_dt_given", None)
+        if given is not None and not math.isclose(given, dt, rel_tol=1e-9):
+            raise ConfigurationError(
+                f"task {self.name!r} was given dt = {given:g} s, but its controller runs at "
+                f"dt = {dt:g} s: leave dt out (the controller's is taken)"
+            )
+        self.dt = dt
+
+    def acc_ref(
+        self,
+        error: Array,
+        velocity: Array,
+        target_velocity: Array | None = None,
+        target_acceleration: Array | None = None,
+    ) -> Array:
+        """ẍ* of the PD law with velocity saturation (8.16-8.17) with the task's gains."""
+        return pd_reference(error, velocity, self.gains, target_velocity, target_acceleration)
 
     def frame_index(self, robot: Robot) -> int:
         """pinocchio id of the task's frame (``self._fid``, set by :meth:`bind`), bound on
@@ -236,7 +309,7 @@ class Task(abc.ABC):
             acc_ref=acc_ref,
             error=error,
             velocity=velocity,
-            weight=self._weights,  # type: ignore[attr-defined]
+            weight=self._weights,
         )
 
     def describe(self) -> str:
@@ -248,6 +321,7 @@ class Task(abc.ABC):
 
 
 __all__ = [
+    "DEFAULT_DT",
     "FRAME",
     "KD",
     "KP",

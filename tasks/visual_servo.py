@@ -35,7 +35,7 @@ import pinocchio as pin
 
 from wbcf import checks
 from wbcf.robot import Robot
-from wbcf.tasks.task import Task, TaskTerms, weights
+from wbcf.tasks.task import Task, TaskTerms
 from wbcf.vision.control import (
     NominalReference,
     SlidingGains,
@@ -64,7 +64,8 @@ class VisualServoTask(Task):
         gains: the nominal reference's gains and the feature damping ``kv`` (default
             :class:`~wbcf.vision.SlidingGains`: kp = 1 /s, k1 = 0.5 /s, kv = 10 /s).
         dt: control period [s], used for the first tick (later ticks use the time between
-            measurements).
+            measurements); None (the default) takes the controller's when its stack is bound
+            (a dt given must be the controller's).
         weight: weight inside its level (scalar or one per feature).
         name: unique name in a stack (default ``"visual_servo:<scheme>"``).
 
@@ -74,12 +75,14 @@ class VisualServoTask(Task):
         reference: the last nominal reference (None while holding).
     """
 
+    uses_dt = True
+
     def __init__(
         self,
         tracker: FeatureTracker,
         *,
         gains: SlidingGains | None = None,
-        dt: float = 0.002,
+        dt: float | None = None,
         weight: float | Sequence[float] = 1.0,
         name: str | None = None,
     ) -> None:
@@ -93,18 +96,22 @@ class VisualServoTask(Task):
                 "VisualServoTask gains", gains, SlidingGains, "a wbcf.vision.SlidingGains"
             )
         )
-        self.dt = checks.positive("VisualServoTask dt", dt, "s")
         self.dim = tracker.scheme.dim
         self._kv = self.gains.arrays(self.dim)["kv"]
         self.sliding = SlidingReference(self.gains, self.dim)
-        super().__init__(name=name, weight=weight)
-        self._weights = weights(weight, self.dim, f"task {self.name!r}")
+        super().__init__(name=name, weight=weight, rows=self.dim)
+        self.dt = self._period(dt)
         self.target: VisualTarget | None = None
         self.holding = True
         self.state: TrackedFeatures | None = None
         self.reference: NominalReference | None = None
         self._t_last: float | None = None
         self._step = self.dt
+
+    def _take_period(self, dt: float) -> None:
+        super()._take_period(dt)
+        if self._t_last is None:  # the first tick's step, until measurements time it
+            self._step = self.dt
 
     def default_name(self) -> str:
         return f"visual_servo:{self.tracker.scheme.name}"

@@ -2,15 +2,19 @@
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
 import wbcf
+from wbcf.graph.schema import REQUIRED
+from wbcf.stack import Stack
 from wbcf.tasks import JointTask, OrientationTask, PoseTask, PositionTask, PostureTask
-from wbcf.tasks.task import Gains, pd_reference
+from wbcf.tasks.task import Gains, Task, pd_reference
 
 from .helpers import random_state
 
@@ -171,3 +175,122 @@ def test_task_alone_converges(make: Callable[[], PoseTask]) -> None:
         norms.append(np.linalg.norm(t.error))
     assert norms[-1] < 1e-4 * norms[0]
     assert all(b <= a + 1e-12 for a, b in zip(norms[::50], norms[50::50], strict=False))
+
+
+# ------------------------------------------------------------------ every task, generically
+#: Tasks whose example cannot be made from a robot alone, and where their Jacobian is checked.
+NEEDS_MORE = {"VisualServoTask": "a camera rig's features: tests/test_vision_jacobians.py"}
+
+
+def _declared(cls: type) -> dict[str, Any]:
+    """The declared parameters (wbcf.graph.schema.Param) of a task class, by name."""
+    from wbcf.graph.types import REGISTRY
+
+    found: dict[str, Any] = {}
+    for entry in REGISTRY.entries():
+        if not isinstance(entry.target, str) and entry.target is cls:
+            found.update({p.name: p for p in entry.params})
+    return found
+
+
+def _example(cls: type, robot: wbcf.Robot, rng: np.random.Generator) -> Task | None:
+    """An instance of a task class from its constructor's signature and its declaration, on
+    the robot's "flange" at the current state, or None: its frame; a point, centre or other
+    required position near the frame; a required direction along the frame's −z (the tool's
+    approach: a plane alignment holds then); every declared quantity a value in its range
+    (an optional one too, so that a seam's end or a rim angle is set); a task argument an
+    example of its class; what may be None, None; the rest its default."""
+    declared = _declared(cls)
+    T = robot.transform("flange")
+    kwargs: dict[str, Any] = {}
+    for name, p in inspect.signature(cls).parameters.items():
+        param = declared.get(name)
+        annotation = str(p.annotation)
+        task_class = getattr(wbcf.tasks, annotation, None)
+        if name == "frame":
+            kwargs[name] = "flange"
+        elif isinstance(task_class, type) and issubclass(task_class, Task):
+            kwargs[name] = _example(task_class, robot, rng)
+        elif param is not None and param.kind == "quantity" and param.default in (None, REQUIRED):
+            low = 0.0 if param.low is None else param.low
+            kwargs[name] = min(max(low, 0.05), np.inf if param.high is None else param.high)
+        elif p.default is not inspect.Parameter.empty:
+            continue
+        elif param is not None and param.kind == "vector" and param.size == 3:
+            kwargs[name] = T.translation + rng.uniform(-0.02, 0.02, 3)
+        elif param is not None and param.kind == "direction":
+            kwargs[name] = -T.rotation[:, 2]
+        elif "None" in annotation:
+            kwargs[name] = None
+        else:
+            return None
+    return cls(**kwargs)  # type: ignore[no-any-return]
+
+
+TASK_CLASSES = [
+    name
+    for name in wbcf.tasks.__all__
+    if isinstance(getattr(wbcf.tasks, name), type)
+    and issubclass(getattr(wbcf.tasks, name), Task)
+    and not inspect.isabstract(getattr(wbcf.tasks, name))
+]
+
+
+@pytest.mark.parametrize("robot_name", ["tx90", "iiwa14"])
+@pytest.mark.parametrize("name", TASK_CLASSES)
+def test_every_task_jacobian_and_drift_match_finite_differences(
+    name: str, robot_name: str, rng: np.random.Generator
+) -> None:
+    """Each task of wbcf.tasks.__all__, made from its declaration (no list of tasks here), at
+    random states: velocity = J v; J δ = −(e(q + εδ) − e(q − εδ)) / 2ε with the targets the
+    task holds from the state (its error 0 there, or linear in the frame's position); the
+    drift the derivative of J(q) v along v."""
+    cls = getattr(wbcf.tasks, name)
+    robot = wbcf.Robot(robot_name)
+    for _ in range(5):
+        q, v = random_state(robot, rng)
+        robot.update(q, v)
+        task = _example(cls, robot, rng)
+        if task is None:
+            assert name in NEEDS_MORE, f"cannot make an example {name} from its declaration"
+            pytest.skip(f"{name} needs {NEEDS_MORE[name]}")
+        Stack(task).bind(robot, 0.002)
+        robot.update(q, v)
+        terms = task.compute(robot)
+        J = terms.J.copy()
+        np.testing.assert_allclose(terms.velocity, J @ v, atol=1e-12)
+
+        def at(qq: np.ndarray, vv: np.ndarray, task: Task = task) -> Any:
+            robot.update(qq, vv)
+            return task.compute(robot)
+
+        delta = rng.normal(size=robot.nv)
+        plus, minus = (pin.integrate(robot.model, q, s * EPS * delta) for s in (1.0, -1.0))
+        fd = -(at(plus, v).error - at(minus, v).error) / (2 * EPS)
+        np.testing.assert_allclose(J @ delta, fd, atol=1e-6, err_msg=f"{name} J")
+        ahead, behind = (pin.integrate(robot.model, q, s * EPS * v) for s in (1.0, -1.0))
+        fd_drift = (at(ahead, v).J @ v - at(behind, v).J @ v) / (2 * EPS)
+        np.testing.assert_allclose(terms.drift, fd_drift, atol=1e-6, err_msg=f"{name} drift")
+
+
+def test_the_controllers_period_reaches_the_tasks_that_use_one() -> None:
+    """Stack.bind(robot, dt) gives a contact task the controller's dt (its force integral
+    runs over it); a dt given that is not the controller's is refused, naming both."""
+    from wbcf.errors import ConfigurationError
+    from wbcf.tasks import ContactForceTask
+
+    robot = wbcf.Robot("tx90", tool="probe")
+    press = ContactForceTask("tool/tip", force=(-5.0,))
+    assert press.dt == 0.002  # DEFAULT_DT until a controller binds it
+    wbcf.Controller(robot, Stack(press), "hqp", dt=0.004)
+    assert press.dt == 0.004
+    robot.update(np.zeros(6), np.zeros(6), np.array([0.0, 0.0, 2.0, 0.0, 0.0, 0.0]))
+    press.compute(robot)  # one period of the force integral: ki (f_des − f) dt
+    assert press.measured_force[0] == pytest.approx(-2.0)  # the sensor's 2 N, pushing down
+    assert press.integral[0] == pytest.approx(20.0 * (-5.0 + 2.0) * 0.004, rel=1e-12)
+    mismatched = ContactForceTask("tool/tip", force=(-5.0,), dt=0.001)
+    with pytest.raises(ConfigurationError, match=r"dt = 0\.001 s.*controller runs at dt = 0\.004"):
+        wbcf.Controller(robot, Stack(mismatched), "hqp", dt=0.004)
+    same = ContactForceTask("tool/tip", force=(-5.0,), dt=0.004)
+    wbcf.Controller(robot, Stack(same), "hqp", dt=0.004)
+    assert same.dt == 0.004

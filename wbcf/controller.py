@@ -70,7 +70,7 @@ class Controller:
                 f"Controller solver must be a solver object (with a solve method) or one of the "
                 f"names {list(SOLVERS)}, got {checks.shown(solver)}"
             )
-        stack.bind(robot)
+        stack.bind(robot, self.dt)
 
     def step(
         self, q: npt.ArrayLike, v: npt.ArrayLike, wrench: npt.ArrayLike | None = None

@@ -87,6 +87,7 @@ class Stack:
                 "(pass name=... to tell them apart)"
             )
         self._robot: Robot | None = None
+        self._dt: float | None = None
 
     @property
     def tasks(self) -> list[Task]:
@@ -104,17 +105,23 @@ class Stack:
                     return entry
         raise TaskNotFound(name, [e.name for lv in self.levels for e in lv], where="stack")
 
-    def bind(self, robot: Robot) -> None:
-        """Resolve every frame and joint name against the robot (raises on unknown names)."""
-        if self._robot is robot:
+    def bind(self, robot: Robot, dt: float | None = None) -> None:
+        """Resolve every frame and joint name against the robot (raises on unknown names) and
+        give each task the controller's period ``dt`` [s] (``Task.bind(robot, dt)``; None:
+        the tasks keep theirs)."""
+        if self._robot is robot and (dt is None or dt == self._dt):
             return
         for level in self.levels:
             for entry in level:
-                entry.bind(robot)
+                if isinstance(entry, Task):
+                    entry.bind(robot, dt)
+                else:
+                    entry.bind(robot)
         constraints = self.constraints
         for constraint in constraints:
             constraint.bind_stack(constraints)
         self._robot = robot
+        self._dt = dt if dt is not None else self._dt
 
     def evaluate(self, robot: Robot, dt: float, form: Form = "inequalities") -> list[LevelTerms]:
         """Every level's terms at the robot's current state.
