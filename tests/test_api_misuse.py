@@ -45,6 +45,7 @@ from wbcf.errors import (
     SolverNotFound,
     WbcfError,
 )
+from wbcf.graph.schema import EntryType
 from wbcf.graph.types import REGISTRY
 from wbcf.solvers import available_backends
 from wbcf.tasks import (
@@ -1124,8 +1125,10 @@ def test_every_task_and_constraint_has_misuses() -> None:
         and issubclass(cls, base)
         and not inspect.isabstract(cls)
     ]
-    assert len(concrete) == 19
-    covered = {m.subject for m in MISUSES}
+    assert len(concrete) >= 19
+    # a task-graph entry type's class is covered by its declaration: the values out of its
+    # declared ranges and garbage in each argument (the tests below), with no line here
+    covered = {m.subject for m in MISUSES} | {c.__name__ for c in _declared_classes()}
     assert not [name for name in concrete if name not in covered]
 
 
@@ -1169,35 +1172,53 @@ def _torch(
     return torch_orientation(TIP, x, z, x, travel_angle, work_angle, jog, **kw)
 
 
+def _valid_arguments(entry: Any, env: Env) -> dict[str, Any] | None:
+    """Valid values of the arguments an entry type's constructor requires, made from its
+    declaration (a frame, a point, a unit vector, a quantity inside its range), the scene's
+    collision world, or an example plane task; None if one cannot be made so."""
+    declared = {p.name: p for p in entry.params}
+    args: dict[str, Any] = {}
+    for name, param in inspect.signature(entry.constructor).parameters.items():
+        if param.default is not inspect.Parameter.empty or param.kind is param.VAR_KEYWORD:
+            break
+        p = declared.get(name)
+        if name == "frame":
+            args[name] = TIP
+        elif name == "world":
+            args[name] = env.world
+        elif "PlaneTask" in str(param.annotation):
+            args[name] = _plane(env)
+        elif p is not None and p.kind == "vector" and p.size == 3:
+            args[name] = P
+        elif p is not None and p.kind == "direction":
+            args[name] = N
+        elif p is not None and p.kind == "quantity":
+            low = 0.0 if p.low is None else p.low
+            args[name] = min(max(low, 0.04), math.inf if p.high is None else p.high)
+        else:
+            return None
+    return args
+
+
 def _python_entry(kind: str, name: str, env: Env) -> Callable[..., object] | None:
-    """The Python constructor a task-graph entry type maps onto, with valid other arguments."""
-    return (
-        {
-            "pose": lambda **kw: PoseTask(TIP, **kw),
-            "position": lambda **kw: PositionTask(TIP, **kw),
-            "orientation": lambda **kw: OrientationTask(TIP, **kw),
-            "posture": lambda **kw: PostureTask(**kw),
-            "contact_force": lambda **kw: ContactForceTask(TIP, **kw),
-            "plane": lambda **kw: PlaneTask(TIP, P, N, **kw),
-            "plane_alignment": lambda **kw: PlaneAlignmentTask(_plane(env), **kw),
-            "point_on_line": lambda **kw: PointOnLineTask(TIP, P, N, **kw),
-            "line_velocity": lambda **kw: LineVelocityTask(TIP, P, N, **{"speed": 0.04, **kw}),
-            "coincident_point": lambda **kw: CoincidentPointTask(TIP, **kw),
-            "cylinder_rim": lambda **kw: CylinderRimTask(TIP, P, N, **{"radius": 0.05, **kw}),
-            # the welding entries (wbcf.apps.welding) build these at phase start
-            "seam_line": lambda **kw: PointOnLineTask(TIP, P, N, **kw),
-            "seam_travel": lambda **kw: LineVelocityTask(TIP, P, N, **{"speed": 0.04, **kw}),
-            "weld_point": lambda **kw: CoincidentPointTask(TIP, **kw),
-            "torch_angles": lambda **kw: _torch(**kw),
-            "joint_limits": lambda **kw: JointLimits(**kw),
-            "torque_limits": lambda **kw: TorqueLimits(**kw),
-            "obstacle_avoidance": lambda **kw: ObstacleAvoidance(env.world, **kw),
-            "self_collision": lambda **kw: SelfCollisionAvoidance(env.world, **kw),
-            "singularity": lambda **kw: SingularityAvoidance(**kw),
-        }.get(name)
-        if kind in ("task", "constraint")
-        else None
-    )
+    """The Python constructor a task-graph entry type maps onto, with valid other arguments
+    (from its declaration: a new entry type needs no line here)."""
+    welding = {
+        # the welding entries (wbcf.apps.welding) build these at phase start
+        "seam_line": lambda **kw: PointOnLineTask(TIP, P, N, **kw),
+        "seam_travel": lambda **kw: LineVelocityTask(TIP, P, N, **{"speed": 0.04, **kw}),
+        "weld_point": lambda **kw: CoincidentPointTask(TIP, **kw),
+        "torch_angles": lambda **kw: _torch(**kw),
+    }
+    entry = REGISTRY.get(kind, name)
+    if kind not in ("task", "constraint") or entry is None:
+        return None
+    if name in welding:
+        return welding[name]
+    args = _valid_arguments(entry, env)
+    if args is None:
+        return None
+    return functools.partial(entry.constructor, **args)
 
 
 #: Where the Python API deliberately accepts more than a task-graph file: a negative safety
@@ -1275,6 +1296,7 @@ GARBAGE: tuple[Any, ...] = (
 def _constructors(env: Env) -> dict[Any, tuple[tuple[Any, ...], Callable[..., object]]]:
     """Each class of the API with valid positional arguments."""
     return {
+        **_declared_constructors(env),
         PoseTask: ((TIP,), PoseTask),
         PositionTask: ((TIP,), PositionTask),
         OrientationTask: ((TIP,), OrientationTask),
@@ -1294,14 +1316,69 @@ def _constructors(env: Env) -> dict[Any, tuple[tuple[Any, ...], Callable[..., ob
         SingularityAvoidance: ((), SingularityAvoidance),
         wbcf.HQPSolver: ((), wbcf.HQPSolver),
         wbcf.NullspaceSolver: ((), wbcf.NullspaceSolver),
+        **_declared_constructors(env),
     }
 
 
-@pytest.mark.parametrize("position", range(19))
-def test_garbage_in_any_argument_raises_a_wbcf_error_or_builds(env: Env, position: int) -> None:
+def _declared_constructors(env: Env) -> dict[Any, tuple[tuple[Any, ...], Callable[..., object]]]:
+    """The other classes of the task-graph entry types, with arguments from their
+    declarations (a new task type is covered without a line here)."""
+    out: dict[Any, tuple[tuple[Any, ...], Callable[..., object]]] = {}
+    for kind in ("task", "constraint"):
+        for name in REGISTRY.names(kind):
+            entry = REGISTRY.get(kind, name)
+            if entry is None or isinstance(entry.target, str):
+                continue
+            args = _valid_arguments(entry, env)
+            if args is not None:  # the required arguments, in the constructor's order
+                out[entry.target] = (tuple(args.values()), entry.target)
+    return out
+
+
+def _declared_classes() -> list[type]:
+    return [
+        e.target
+        for kind in ("task", "constraint")
+        for name in REGISTRY.names(kind)
+        if isinstance((e := REGISTRY.get(kind, name)), EntryType) and isinstance(e.target, type)
+    ]
+
+
+#: The classes the garbage test calls: those listed with their arguments, and every class of
+#: a task-graph entry type (its arguments from its declaration).
+CONSTRUCTED = list(
+    dict.fromkeys(
+        [
+            PoseTask,
+            PositionTask,
+            OrientationTask,
+            ContactForceTask,
+            JointTask,
+            PostureTask,
+            PlaneTask,
+            PlaneAlignmentTask,
+            PointOnLineTask,
+            LineVelocityTask,
+            CoincidentPointTask,
+            CylinderRimTask,
+            JointLimits,
+            TorqueLimits,
+            ObstacleAvoidance,
+            SelfCollisionAvoidance,
+            SingularityAvoidance,
+            wbcf.HQPSolver,
+            wbcf.NullspaceSolver,
+            *_declared_classes(),
+        ]
+    )
+)
+
+
+@pytest.mark.parametrize("cls", CONSTRUCTED, ids=[c.__name__ for c in CONSTRUCTED])
+def test_garbage_in_any_argument_raises_a_wbcf_error_or_builds(env: Env, cls: type) -> None:
     """Every argument of every constructor, given each value of GARBAGE in turn: the call
     builds (and binds to the robot), or raises a WbcfError, never another exception."""
-    cls, (args, build) = list(_constructors(env).items())[position]
+    args, build = _constructors(env)[cls]
     bare = []
     for i, param in enumerate(p for p in inspect.signature(cls).parameters.values()):
         for value in GARBAGE:
