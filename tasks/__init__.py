@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING
 from wbcf._lazy import lazy_attributes
 from wbcf.tasks.contact_force import ContactForceTask
 from wbcf.tasks.cylinder_rim import CylinderRimTask
+from wbcf.tasks.distance import DistanceTask
 from wbcf.tasks.frame import AXES, FrameTask
 from wbcf.tasks.joint import JointTask
 from wbcf.tasks.line import LineVelocityTask, PointOnLineTask
@@ -33,6 +34,7 @@ __all__ = [
     "CoincidentPointTask",
     "ContactForceTask",
     "CylinderRimTask",
+    "DistanceTask",
     "FrameTask",
     "Gains",
     "JointTask",
