@@ -11,11 +11,11 @@ from typing import Any
 
 from wbcf.graph.schema import REQUIRED, EntryType, Param
 from wbcf.tasks.line import SPEED, SPEED_GAIN
-from wbcf.tasks.task import KD as _KD
-from wbcf.tasks.task import KP as _KP
-from wbcf.tasks.task import MAX_ANGULAR_SPEED
-from wbcf.tasks.task import MAX_SPEED as _MAX_SPEED
-from wbcf.tasks.task import WEIGHT as _WEIGHT
+from wbcf.tasks.params import KD as _KD
+from wbcf.tasks.params import KP as _KP
+from wbcf.tasks.params import MAX_ANGULAR_SPEED
+from wbcf.tasks.params import MAX_SPEED as _MAX_SPEED
+from wbcf.tasks.params import WEIGHT as _WEIGHT
 
 
 def _lazy(name: str) -> str:

@@ -14,19 +14,8 @@ from wbcf.errors import ConfigurationError
 from wbcf.graph.schema import Param, declare
 from wbcf.robot import Robot
 from wbcf.tasks.frame import AXES, LINEAR_AXES, TARGET, FrameTask
-from wbcf.tasks.task import (
-    FRAME,
-    KD,
-    KP,
-    MAX_ANGULAR_SPEED,
-    MAX_LINEAR_SPEED,
-    PATH,
-    WEIGHT,
-    Array,
-    Gains,
-    Task,
-    TaskTerms,
-)
+from wbcf.tasks.params import FRAME, KD, KP, MAX_ANGULAR_SPEED, MAX_LINEAR_SPEED, PATH, WEIGHT
+from wbcf.tasks.task import Array, Gains, Task, TaskTerms
 
 _ANGULAR_STIFFNESS = checks.Range(0.0, 1e6, "1/s²")
 KP_ANGULAR = Param(

@@ -13,21 +13,9 @@ from wbcf import checks
 from wbcf.errors import ConfigurationError
 from wbcf.graph.schema import Entry, Finding, Param, declare
 from wbcf.robot import Robot
+from wbcf.tasks.params import FRAME, KD, KP, MAX_ANGULAR_SPEED, MAX_SPEED, WEIGHT
 from wbcf.tasks.plane import complement_basis
-from wbcf.tasks.task import (
-    FRAME,
-    KD,
-    KP,
-    MAX_ANGULAR_SPEED,
-    MAX_SPEED,
-    WEIGHT,
-    Array,
-    Gains,
-    Task,
-    TaskTerms,
-    pd_reference,
-    weights,
-)
+from wbcf.tasks.task import Array, Gains, Task, TaskTerms, pd_reference, weights
 
 _AXES = ("x", "y", "z")
 #: The rim's radius.

@@ -10,7 +10,8 @@ import numpy.typing as npt
 from wbcf import checks
 from wbcf.graph.schema import Param, declare
 from wbcf.robot import Robot
-from wbcf.tasks.task import FRAME, KD, KP, MAX_SPEED, WEIGHT, Array, Gains, Task, TaskTerms
+from wbcf.tasks.params import FRAME, KD, KP, MAX_SPEED, WEIGHT
+from wbcf.tasks.task import Array, Gains, Task, TaskTerms
 
 #: The distance held to the point [m].
 DISTANCE = Param("distance", dimension="length", bounds=checks.Range(0.0, 10.0, "m"))

@@ -12,21 +12,8 @@ from wbcf import checks
 from wbcf.errors import ConfigurationError, ShapeError
 from wbcf.graph.schema import EntryType, Param, declare
 from wbcf.robot import Robot
-from wbcf.tasks.task import (
-    FRAME,
-    KD,
-    KP,
-    MAX_ANGULAR_SPEED,
-    MAX_LINEAR_SPEED,
-    PATH,
-    WEIGHT,
-    Array,
-    Gains,
-    Task,
-    TaskTerms,
-    pd_reference,
-    weights,
-)
+from wbcf.tasks.params import FRAME, KD, KP, MAX_ANGULAR_SPEED, MAX_LINEAR_SPEED, PATH, WEIGHT
+from wbcf.tasks.task import Array, Gains, Task, TaskTerms, pd_reference, weights
 
 AXES: tuple[str, ...] = ("x", "y", "z", "rx", "ry", "rz")
 LINEAR_AXES = AXES[:3]

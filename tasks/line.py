@@ -23,18 +23,9 @@ import numpy.typing as npt
 from wbcf import checks
 from wbcf.graph.schema import Param, declare
 from wbcf.robot import Robot
+from wbcf.tasks.params import FRAME, KD, KP, MAX_SPEED, WEIGHT
 from wbcf.tasks.plane import POINT, complement_basis
-from wbcf.tasks.task import (
-    FRAME,
-    KD,
-    KP,
-    MAX_SPEED,
-    WEIGHT,
-    Array,
-    Gains,
-    Task,
-    TaskTerms,
-)
+from wbcf.tasks.task import Array, Gains, Task, TaskTerms
 
 #: The travel speed along a line [m/s].
 SPEED = Param("speed", dimension="speed", bounds=checks.LINEAR_SPEED)

@@ -19,18 +19,8 @@ from wbcf import checks
 from wbcf.errors import ConfigurationError
 from wbcf.graph.schema import Entry, Finding, Param, declare
 from wbcf.robot import Robot
-from wbcf.tasks.task import (
-    FRAME,
-    KD,
-    KP,
-    MAX_ANGULAR_SPEED,
-    MAX_SPEED,
-    WEIGHT,
-    Array,
-    Gains,
-    Task,
-    TaskTerms,
-)
+from wbcf.tasks.params import FRAME, KD, KP, MAX_ANGULAR_SPEED, MAX_SPEED, WEIGHT
+from wbcf.tasks.task import Array, Gains, Task, TaskTerms
 
 PlaneMode = Literal["to", "on"]
 ToolAxis = Literal["into", "out"]

@@ -10,17 +10,8 @@ import numpy.typing as npt
 from wbcf import checks
 from wbcf.graph.schema import Param, declare
 from wbcf.robot import Robot
-from wbcf.tasks.task import (
-    FRAME,
-    KD,
-    KP,
-    MAX_SPEED,
-    WEIGHT,
-    Array,
-    Gains,
-    Task,
-    TaskTerms,
-)
+from wbcf.tasks.params import FRAME, KD, KP, MAX_SPEED, WEIGHT
+from wbcf.tasks.task import Array, Gains, Task, TaskTerms
 
 
 def _skew(r: Array) -> Array:

@@ -11,7 +11,7 @@ import numpy.typing as npt
 from wbcf import checks
 from wbcf.graph.schema import Param, declare
 from wbcf.tasks.joint import JointTask
-from wbcf.tasks.task import KP, WEIGHT
+from wbcf.tasks.params import KP, WEIGHT
 
 
 class PostureTask(JointTask):

@@ -1,0 +1,44 @@
+"""The task-graph parameters most tasks share, declared once (units, ranges, defaults): for the
+files, ``wbcf list`` and the constructors' checks (the ranges of wbcf.checks: STIFFNESS, ...)."""
+
+from __future__ import annotations
+
+from wbcf import checks
+from wbcf.graph.schema import Param
+
+#: The controlled frame.
+FRAME = Param("frame", "text", doc="the controlled frame")
+#: Stiffness k_p [1/s²].
+KP = Param("kp", dimension="stiffness", default=100.0, bounds=checks.STIFFNESS)
+#: Damping k_d [1/s], > 0 (default critical, 2√kp).
+KD = Param("kd", dimension="rate", default=None, bounds=checks.DAMPING, doc="default 2√kp")
+#: Saturation of the approach speed [m/s] (8.17).
+MAX_SPEED = Param("max_speed", dimension="speed", default=None, bounds=checks.LINEAR_SPEED)
+MAX_LINEAR_SPEED = Param(
+    "max_linear_speed", dimension="speed", default=None, bounds=checks.LINEAR_SPEED
+)
+#: Saturation of the approach rate [rad/s].
+MAX_ANGULAR_SPEED = Param(
+    "max_angular_speed", dimension="angular_speed", default=None, bounds=checks.ANGULAR_SPEED
+)
+#: Weight of the task's rows inside its level.
+WEIGHT = Param("weight", default=1.0, bounds=checks.WEIGHT)
+#: A path moving the task's target from where its frame is when its phase starts.
+PATH = Param(
+    "path",
+    "mapping",
+    default=None,
+    argument=False,
+    doc="a path mapping (type: spiral|rectangle|line)",
+)
+
+__all__ = [
+    "FRAME",
+    "KD",
+    "KP",
+    "MAX_ANGULAR_SPEED",
+    "MAX_LINEAR_SPEED",
+    "MAX_SPEED",
+    "PATH",
+    "WEIGHT",
+]
