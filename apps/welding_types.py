@@ -10,7 +10,7 @@ import math
 from typing import Any
 
 from wbcf.graph.schema import REQUIRED, EntryType, Param
-from wbcf.tasks.line import SPEED, SPEED_GAIN
+from wbcf.tasks.line import END_STIFFNESS, SPEED, SPEED_GAIN
 from wbcf.tasks.params import KD as _KD
 from wbcf.tasks.params import KP as _KP
 from wbcf.tasks.params import MAX_ANGULAR_SPEED
@@ -111,7 +111,7 @@ ENTRIES = (
             _SEAM,
             SPEED,
             SPEED_GAIN,
-            Param("kp", dimension="stiffness", default=None, low=0.0, doc="default kd²/4"),
+            END_STIFFNESS,
             _WEIGHT,
         ),
         _lazy("seam_travel"),

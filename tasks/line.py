@@ -39,6 +39,8 @@ LENGTH = Param(
 )
 #: The gain of a speed loop [1/s].
 SPEED_GAIN = replace(KD, default=20.0, doc="")
+#: The stiffness of the approach to a seam's end [1/s²] (default critical, kd²/4).
+END_STIFFNESS = replace(KP, default=None, doc="default kd²/4")
 
 
 class _LineTask(Task):
@@ -233,7 +235,7 @@ declare(
     SPEED,
     LENGTH,
     SPEED_GAIN,
-    replace(KP, default=None, doc="default kd²/4"),
+    END_STIFFNESS,
     WEIGHT,
 )
 

@@ -1190,6 +1190,10 @@ def _valid_arguments(entry: Any, env: Env) -> dict[str, Any] | None:
             args[name] = _plane(env)
         elif p is not None and p.kind == "vector" and p.size == 3:
             args[name] = P
+        elif p is not None and p.kind == "vector":
+            args[name] = np.full(p.size or 3, 0.2)
+        elif p is not None and p.kind == "text":
+            args[name] = TIP
         elif p is not None and p.kind == "direction":
             args[name] = N
         elif p is not None and p.kind == "quantity":
@@ -1211,7 +1215,7 @@ def _python_entry(kind: str, name: str, env: Env) -> Callable[..., object] | Non
         "torch_angles": lambda **kw: _torch(**kw),
     }
     entry = REGISTRY.get(kind, name)
-    if kind not in ("task", "constraint") or entry is None:
+    if kind not in BOUNDED_KINDS or entry is None:
         return None
     if name in welding:
         return welding[name]
@@ -1229,9 +1233,13 @@ WIDER_IN_PYTHON = {
 }
 
 
+#: The kinds of entry whose Python constructors check the ranges their declarations give.
+BOUNDED_KINDS = ("task", "constraint", "path", "condition")
+
+
 def _bounded_numbers() -> list[tuple[str, str, str, float]]:
     cases = []
-    for kind in ("task", "constraint"):
+    for kind in BOUNDED_KINDS:
         for name in REGISTRY.names(kind):
             entry = REGISTRY.get(kind, name)
             assert entry is not None

@@ -17,7 +17,7 @@ from __future__ import annotations
 import abc
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import numpy.typing as npt
@@ -26,7 +26,7 @@ import pinocchio as pin
 from wbcf import checks
 from wbcf.errors import ConfigurationError
 from wbcf.graph.paths import Path
-from wbcf.graph.schema import Param, declare
+from wbcf.graph.schema import EntryType, Param, declare
 from wbcf.robot import Robot
 
 Array = npt.NDArray[np.float64]
@@ -174,6 +174,9 @@ class Context:
 class Condition(abc.ABC):
     """A condition of a transition; held for ``dwell`` seconds before it fires."""
 
+    #: Its task-graph entry type, whose declared ranges the constructor checks (a file's).
+    declared: ClassVar[EntryType | None] = None
+
     def __init__(self, dwell: float = 0.0) -> None:
         if dwell < 0:
             raise ConfigurationError(f"dwell must be ≥ 0 [s], got {dwell}")
@@ -182,6 +185,11 @@ class Condition(abc.ABC):
 
     def reset(self) -> None:
         self._since = None
+
+    def _check_numbers(self) -> None:
+        """Refuse what a file refuses: the ranges of the condition's entry type."""
+        if self.declared is not None:
+            self.declared.check_numbers(self)
 
     @abc.abstractmethod
     def holds(self, ctx: Context) -> bool:
@@ -206,6 +214,7 @@ class Timeout(Condition):
     def __init__(self, after: float) -> None:
         super().__init__(0.0)
         self.after = after
+        self._check_numbers()
 
     def holds(self, ctx: Context) -> bool:
         return ctx.phase_t >= self.after
@@ -221,6 +230,7 @@ class ForceAbove(Condition):
     def __init__(self, value: float, axis: str = "-z", dwell: float = 0.0) -> None:
         super().__init__(dwell)
         self.value, self.axis, self._unit = value, axis, signed_axis(axis)
+        self._check_numbers()
 
     def holds(self, ctx: Context) -> bool:
         return float(ctx.applied_force() @ self._unit) > self.value
@@ -246,6 +256,7 @@ class DropBelow(Condition):
     def __init__(self, frame: str, reference: float, depth: float, dwell: float = 0.0) -> None:
         super().__init__(dwell)
         self.frame, self.reference, self.depth = frame, reference, depth
+        self._check_numbers()
 
     def holds(self, ctx: Context) -> bool:
         return float(ctx.robot.position(self.frame)[2]) < self.reference - self.depth
@@ -261,6 +272,7 @@ class ErrorBelow(Condition):
     def __init__(self, task: str, value: float, dwell: float = 0.0) -> None:
         super().__init__(dwell)
         self.task, self.value = task, value
+        self._check_numbers()
 
     def holds(self, ctx: Context) -> bool:
         return ctx.errors.get(self.task, float("inf")) < self.value
@@ -303,14 +315,14 @@ class Not(Condition):
 _DWELL = Param("dwell", dimension="time", default=0.0, low=0.0, high=3600.0)
 _AXIS = Param("axis", "text", default="-z", choices=("x", "y", "z", "-x", "-y", "-z"))
 _FORCE_VALUE = Param("value", dimension="force", bounds=checks.PUSH)
-declare(
+Timeout.declared = declare(
     "condition",
     "timeout",
     Timeout,
     "the phase has lasted this long",
     Param("after", dimension="time", low=0.0),
 )
-declare(
+ForceAbove.declared = declare(
     "condition",
     "force_above",
     ForceAbove,
@@ -319,7 +331,7 @@ declare(
     _AXIS,
     _DWELL,
 )
-declare(
+ForceBelow.declared = declare(
     "condition",
     "force_below",
     ForceBelow,
@@ -328,7 +340,7 @@ declare(
     _AXIS,
     _DWELL,
 )
-declare(
+DropBelow.declared = declare(
     "condition",
     "drop_below",
     DropBelow,
@@ -338,7 +350,7 @@ declare(
     Param("depth", dimension="length", low=0.0),
     _DWELL,
 )
-declare(
+ErrorBelow.declared = declare(
     "condition",
     "error_below",
     ErrorBelow,
@@ -347,7 +359,7 @@ declare(
     Param("value", dimension="length_or_angle", low=0.0, doc="in m, rad, or both"),
     _DWELL,
 )
-declare("condition", "path_done", PathDone, "the phase's paths have ended")
+PathDone.declared = declare("condition", "path_done", PathDone, "the phase's paths have ended")
 
 
 @dataclass

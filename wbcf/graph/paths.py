@@ -52,9 +52,7 @@ class SpiralPath:
     max_rate: float = 4 * math.pi
 
     def __post_init__(self) -> None:
-        for name in ("pitch", "speed", "max_radius", "max_rate"):
-            if not getattr(self, name) > 0:
-                raise ConfigurationError(f"spiral {name} must be > 0, got {getattr(self, name)}")
+        SPIRAL.check_numbers(self)
         self._u, self._v = plane_axes(self.normal)
         self._b = self.pitch / (2 * math.pi)
         self.theta, self._t = 0.0, 0.0
@@ -150,8 +148,9 @@ class RectanglePath:
     ramp: float = 0.0
 
     def __post_init__(self) -> None:
-        if np.any(np.asarray(self.size) <= 0) or not self.speed > 0 or self.loops < 1:
-            raise ConfigurationError("rectangle size and speed must be > 0, loops ≥ 1")
+        RECTANGLE.check_numbers(self)
+        if np.any(np.asarray(self.size) <= 0):
+            raise ConfigurationError("rectangle size must be > 0")
         u, v = plane_axes(self.normal)
         a, b = float(self.size[0]), float(self.size[1])
         r = float(self.corner_radius)
@@ -226,9 +225,10 @@ class LinePath:
     speed: float
 
     def __post_init__(self) -> None:
+        LINE.check_numbers(self)
         d = np.asarray(self.direction, dtype=float)
-        if not np.linalg.norm(d) > 0 or not self.length > 0 or not self.speed > 0:
-            raise ConfigurationError("line direction must be nonzero, length and speed > 0")
+        if not np.linalg.norm(d) > 0:
+            raise ConfigurationError("line direction must be nonzero")
         self._d = d / np.linalg.norm(d)
 
     def sample(self, t: float) -> tuple[Array, Array, Array]:
@@ -251,7 +251,7 @@ _RESUME = Param(
     argument=False,
     doc="on a later visit of the phase, go on from where the path was left",
 )
-declare(
+SPIRAL = declare(
     "path",
     "spiral",
     SpiralPath,
@@ -270,7 +270,7 @@ declare(
     ),
     _RESUME,
 )
-declare(
+RECTANGLE = declare(
     "path",
     "rectangle",
     RectanglePath,
@@ -297,7 +297,7 @@ declare(
     ),
     _RESUME,
 )
-declare(
+LINE = declare(
     "path",
     "line",
     LinePath,

@@ -239,6 +239,21 @@ class EntryType:
             return getattr(importlib.import_module(module), name)  # type: ignore[no-any-return]
         return self.target
 
+    def check_numbers(self, obj: Any, owner: str | None = None) -> None:
+        """Check (and set as floats) an object's numbers that this entry declares, as a file's
+        are: the Python constructor of a path or condition calls it, so that both refuse the
+        same values. ``owner`` names the object in messages (default: the entry's name)."""
+        owner = owner or self.name
+        for param in self.params:
+            if not param.argument or param.kind not in ("quantity", "int"):
+                continue
+            value = getattr(obj, param.name)
+            if param.kind == "int":
+                bounds = checks.Range(param.low, param.high)
+                checks.integer(f"{owner} {param.name}", value, bounds)
+            elif value is not None or param.default is not None:
+                setattr(obj, param.name, param.check(owner, value))
+
     def default_name(self, params: dict[str, Any], frames: dict[str, Any]) -> str:
         """The name an unnamed entry runs under; ``frames``: those of the entries above it."""
         if callable(self.naming):
