@@ -119,3 +119,61 @@ def write_docs() -> None:
 
 if __name__ == "__main__":
     write_docs()
+
+
+def _written(param: Param) -> Any:
+    """A valid value of a required parameter, as a file writes it."""
+    if param.name == "frame":
+        return "tool/tip"
+    if param.kind == "direction":
+        return [0.0, 0.0, 1.0]
+    low = 0.0 if param.low is None else param.low
+    number = min(max(low, 0.04), math.inf if param.high is None else param.high)
+    if param.kind == "vector":  # a point near the tip, a rectangle's size, a push
+        return {3: [0.6, 0.0, 0.4], 2: [0.1, 0.1]}.get(param.size or 0, [number])
+    return number
+
+
+CORE = [e for e in ENTRIES if e.kind in ("task", "constraint") and not isinstance(e.target, str)]
+
+
+@pytest.mark.parametrize("entry", CORE, ids=[e.name for e in CORE])
+def test_every_declared_task_and_constraint_loads_and_builds_from_a_file(
+    entry: EntryType,
+) -> None:
+    """A file with the entry (its required parameters from its declaration; a parameter
+    that names an entry type gets one above it) validates and builds at phase start."""
+    import yaml
+
+    from wbcf.graph import load_graph
+
+    from .graph_fuzz import dry_build
+
+    item: dict[str, Any] = {"type": entry.name}
+    above: list[dict[str, Any]] = []
+    for param in entry.params:
+        if param.default is not REQUIRED:
+            continue
+        referred = REGISTRY.get("task", param.name)
+        if param.kind == "text" and param.name != "frame" and referred is not None:
+            above.append(
+                {"type": param.name, "name": "referred"}
+                | {p.name: _written(p) for p in referred.params if p.default is REQUIRED}
+            )
+            item[param.name] = "referred"
+        else:
+            item[param.name] = _written(param)
+    graph = {
+        "robot": "tx90",
+        "tool": "probe",
+        "scene": "table",
+        "q0": [0.0, 0.5, 1.5, 0.0, 1.1415927, 0.0],
+        "start": "only",
+        "phases": {
+            "only": {
+                "stack": [*above, item],
+                "transitions": [{"when": {"timeout": {"after": "1 s"}}, "to": "success"}],
+            }
+        },
+    }
+    dry_build(load_graph(text=yaml.safe_dump(graph)))
