@@ -43,7 +43,7 @@ from wbcf.graph.source import (
     loads,
     show,
 )
-from wbcf.graph.types import REGISTRY, PathSpec
+from wbcf.graph.types import GROUP, REGISTRY, PathSpec
 from wbcf.graph.units import UnitError, describe, to_si, to_si_any
 from wbcf.sim import _check_dt as physics_steps
 
@@ -282,9 +282,15 @@ class _Checker:
         )
         if entry is None:
             known = {k: REGISTRY.names(k) for k in kinds}
+            hint = (
+                f" (entry types that applications register through the {GROUP!r} entry "
+                "points: is the package installed, pip install -e .?)"
+                if not any(known.values())
+                else ""
+            )
             self.problems.append(
                 self.source.problem(
-                    (*path, "type"), f"unknown type {show(raw['type'])}; known: {known}"
+                    (*path, "type"), f"unknown type {show(raw['type'])}; known: {known}{hint}"
                 )
             )
             return None
