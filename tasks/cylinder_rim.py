@@ -4,19 +4,22 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from wbcf import checks
 from wbcf.errors import ConfigurationError
+from wbcf.graph.schema import Entry, Finding, Param, declare
 from wbcf.robot import Robot
+from wbcf.tasks.params import FRAME, KD, KP, MAX_ANGULAR_SPEED, MAX_SPEED, WEIGHT
 from wbcf.tasks.plane import complement_basis
 from wbcf.tasks.task import Array, Gains, Task, TaskTerms, pd_reference, weights
 
 _AXES = ("x", "y", "z")
-#: The rim's radius (the bound task-graph files declare).
-_RADIUS = checks.Range(1e-6, unit="m")
+#: The rim's radius.
+RADIUS = Param("radius", dimension="length", bounds=checks.Range(1e-6, unit="m"))
 
 
 class CylinderRimTask(Task):
@@ -112,8 +115,7 @@ class CylinderRimTask(Task):
         weight: float | Sequence[float] = 1.0,
         name: str | None = None,
     ) -> None:
-        self.frame = checks.text("CylinderRimTask frame", frame)
-        super().__init__(name=name, weight=weight)
+        super().__init__(frame, name=name, weight=weight)
         owner = f"task {self.name!r}"
         along_axis = checks.one_of(f"{owner} along_axis", along_axis, _AXES)
         radial_axis = checks.one_of(f"{owner} radial_axis", radial_axis, _AXES)
@@ -139,7 +141,6 @@ class CylinderRimTask(Task):
         self.rim_angle: float | None = None
         if rim_angle is not None:
             self.set_rim_angle(rim_angle)
-        self._fid: int | None = None
 
     def default_name(self) -> str:
         return f"cylinder_rim:{self.frame}"
@@ -150,7 +151,7 @@ class CylinderRimTask(Task):
         owner = f"task {self.name!r}"
         center_ = checks.finite_vector(f"{owner} center", center, 3)
         axis_ = checks.unit_vector(f"{owner} axis", axis)
-        radius_ = checks.number(f"{owner} radius", radius, _RADIUS)
+        radius_ = RADIUS.check(owner, radius)
         self.center, self.axis, self.radius = center_.copy(), axis_, radius_
         self.basis = complement_basis(self.axis)
 
@@ -186,9 +187,6 @@ class CylinderRimTask(Task):
         }
 
     # ------------------------------------------------------------------ terms
-    def bind(self, robot: Robot) -> None:
-        self._fid = robot.frame_id(self.frame)
-
     def compute(self, robot: Robot) -> TaskTerms:
         fid = self.frame_index(robot)
         T = robot.transform(fid)
@@ -259,5 +257,32 @@ class CylinderRimTask(Task):
     def describe(self) -> str:
         return f"{type(self).__name__}({self.name!r}, radius={self.radius:g})"
 
+
+def _two_axes(params: dict[str, Any], above: Sequence[Entry]) -> list[Finding]:
+    """The gripper's two axes differ."""
+    if params.get("along_axis") == params.get("radial_axis"):
+        return [("radial_axis", "along_axis and radial_axis must differ")]
+    return []
+
+
+declare(
+    "task",
+    "cylinder_rim",
+    CylinderRimTask,
+    "grasp a cylinder at its rim (§8.6.1)",
+    FRAME,
+    Param("center", "vector", "length", size=3, doc="centre of the top face"),
+    Param("axis", "direction", size=3, doc="out of the top face, unit vector, world frame"),
+    RADIUS,
+    Param("along_axis", "text", default="z", choices=_AXES),
+    Param("radial_axis", "text", default="x", choices=_AXES),
+    Param("rim_angle", dimension="angle", default=None, doc="default: the nearest"),
+    KP,
+    KD,
+    MAX_SPEED,
+    MAX_ANGULAR_SPEED,
+    WEIGHT,
+    check=_two_axes,
+)
 
 __all__ = ["CylinderRimTask"]

@@ -10,7 +10,9 @@ import pinocchio as pin
 
 from wbcf import checks
 from wbcf.errors import ConfigurationError, ShapeError
+from wbcf.graph.schema import EntryType, Param, declare
 from wbcf.robot import Robot
+from wbcf.tasks.params import FRAME, KD, KP, MAX_ANGULAR_SPEED, MAX_LINEAR_SPEED, PATH, WEIGHT
 from wbcf.tasks.task import Array, Gains, Task, TaskTerms, pd_reference, weights
 
 AXES: tuple[str, ...] = ("x", "y", "z", "rx", "ry", "rz")
@@ -76,8 +78,7 @@ class FrameTask(Task):
         weight: float | Sequence[float] = 1.0,
         name: str | None = None,
     ) -> None:
-        self.frame = checks.text(f"{type(self).__name__} frame", frame)
-        super().__init__(name=name, weight=weight)
+        super().__init__(frame, name=name, weight=weight)
         owner = f"task {self.name!r}"
         allowed = self.default_axes
         axes = checks.names(f"{owner} axes", allowed if axes is None else axes, allowed)
@@ -107,7 +108,6 @@ class FrameTask(Task):
         self.target: pin.SE3 | None = None if target is None else self._as_target(target)
         self.target_velocity: Array | None = None
         self.target_acceleration: Array | None = None
-        self._fid: int | None = None
         self._axes_fid: int | None = None
 
     def default_name(self) -> str:
@@ -149,8 +149,8 @@ class FrameTask(Task):
         )
 
     # ------------------------------------------------------------------ terms
-    def bind(self, robot: Robot) -> None:
-        self._fid = robot.frame_id(self.frame)
+    def bind(self, robot: Robot, dt: float | None = None) -> None:
+        super().bind(robot, dt)
         if self.axes_frame not in ("world", "local", "target", "fixed"):
             self._axes_fid = robot.frame_id(self.axes_frame)
 
@@ -242,4 +242,29 @@ class FrameTask(Task):
         return f"{type(self).__name__}({self.name!r}{axes}{frame}, kp={self.linear_gains.kp:g})"
 
 
-__all__ = ["ANGULAR_AXES", "AXES", "LINEAR_AXES", "FrameTask", "as_transform"]
+#: A pose target of a task-graph file, placed when the phase starts.
+TARGET = Param("target", "target", default=None, doc="'here' (default) or {position, rpy, offset}")
+
+
+def declare_frame_task(name: str, cls: type[FrameTask], doc: str) -> EntryType:
+    """The task-graph entry of a FrameTask class (its axes among the class's)."""
+    axes = Param(
+        "axes",
+        "names",
+        default=None,
+        choices=cls.default_axes,
+        doc=f"default: {', '.join(cls.default_axes)}",
+    )
+    params = (FRAME, TARGET, axes, KP, KD, MAX_LINEAR_SPEED, MAX_ANGULAR_SPEED, WEIGHT, PATH)
+    return declare("task", name, cls, doc, *params)
+
+
+__all__ = [
+    "ANGULAR_AXES",
+    "AXES",
+    "LINEAR_AXES",
+    "TARGET",
+    "FrameTask",
+    "as_transform",
+    "declare_frame_task",
+]

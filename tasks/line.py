@@ -15,14 +15,32 @@ free to be jogged below them.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 import numpy.typing as npt
 
 from wbcf import checks
+from wbcf.graph.schema import Param, declare
 from wbcf.robot import Robot
-from wbcf.tasks.plane import complement_basis
-from wbcf.tasks.task import Array, Gains, Task, TaskTerms, pd_reference, weights
+from wbcf.tasks.params import FRAME, KD, KP, MAX_SPEED, WEIGHT
+from wbcf.tasks.plane import POINT, complement_basis
+from wbcf.tasks.task import Array, Gains, Task, TaskTerms
+
+#: The travel speed along a line [m/s].
+SPEED = Param("speed", dimension="speed", bounds=checks.LINEAR_SPEED)
+#: The end of a seam along its line [m].
+LENGTH = Param(
+    "length",
+    dimension="length",
+    default=None,
+    bounds=checks.POSITIVE.with_unit("m"),
+    doc="stop there",
+)
+#: The gain of a speed loop [1/s].
+SPEED_GAIN = replace(KD, default=20.0, doc="")
+#: The stiffness of the approach to a seam's end [1/s²] (default critical, kd²/4).
+END_STIFFNESS = replace(KP, default=None, doc="default kd²/4")
 
 
 class _LineTask(Task):
@@ -36,14 +54,13 @@ class _LineTask(Task):
         *,
         weight: float | Sequence[float],
         name: str | None,
+        rows: int,
     ) -> None:
-        self.frame = checks.text(f"{type(self).__name__} frame", frame)
-        super().__init__(name=name, weight=weight)
+        super().__init__(frame, name=name, weight=weight, rows=rows)
         self.point = np.zeros(3)
         self.direction = np.array([1.0, 0.0, 0.0])
         self.basis = complement_basis(self.direction)
         self.set_line(point, direction)
-        self._fid: int | None = None
 
     def set_line(self, point: npt.ArrayLike, direction: npt.ArrayLike) -> None:
         """The line in the world frame: a point [m] and a unit direction."""
@@ -58,9 +75,6 @@ class _LineTask(Task):
     def abscissa(self, x: npt.ArrayLike) -> float:
         """Coordinate s = uᵀ(x − p) of a world point along the line [m]."""
         return float(self.direction @ (np.asarray(x, dtype=np.float64) - self.point))
-
-    def bind(self, robot: Robot) -> None:
-        self._fid = robot.frame_id(self.frame)
 
     def _kinematics(self, robot: Robot) -> tuple[Array, Array, Array]:
         """Frame origin x [m], linear Jacobian J_v and linear drift a_v, world-aligned."""
@@ -104,9 +118,8 @@ class PointOnLineTask(_LineTask):
         weight: float | Sequence[float] = 1.0,
         name: str | None = None,
     ) -> None:
-        super().__init__(frame, point, direction, weight=weight, name=name)
+        super().__init__(frame, point, direction, weight=weight, name=name, rows=2)
         self.gains = Gains.checked(f"task {self.name!r}", kp, kd, max_speed)
-        self._weights = weights(weight, 2, f"task {self.name!r}")
 
     def default_name(self) -> str:
         return f"point_on_line:{self.frame}"
@@ -117,7 +130,7 @@ class PointOnLineTask(_LineTask):
         J = B @ Jv
         error = B @ (self.point - x)
         velocity = J @ robot.v
-        return self.terms(J, B @ a, pd_reference(error, velocity, self.gains), error, velocity)
+        return self.terms(J, B @ a, self.acc_ref(error, velocity), error, velocity)
 
     def describe(self) -> str:
         return f"{type(self).__name__}({self.name!r}, kp={self.gains.kp:g})"
@@ -161,24 +174,21 @@ class LineVelocityTask(_LineTask):
         weight: float = 1.0,
         name: str | None = None,
     ) -> None:
-        super().__init__(frame, point, direction, weight=weight, name=name)
+        super().__init__(frame, point, direction, weight=weight, name=name, rows=1)
         owner = f"task {self.name!r}"
-        kd = checks.number(f"{owner} kd", kd, checks.DAMPING)
+        kd = SPEED_GAIN.check(owner, kd)
         kp = kd * kd / 4.0 if kp is None else kp
         self.gains = Gains.checked(owner, kp, kd, None)
         self.speed = 0.0
         self.set_speed(speed)
-        self.length = checks.optional_number(
-            f"{owner} length", length, checks.POSITIVE.with_unit("m")
-        )
-        self._weights = weights(weight, 1, owner)
+        self.length = LENGTH.check_optional(owner, length)
 
     def default_name(self) -> str:
         return f"line_velocity:{self.frame}"
 
     def set_speed(self, speed: float) -> None:
         """Travel speed along the line's direction [m/s], > 0."""
-        self.speed = checks.number(f"task {self.name!r} speed", speed, checks.LINEAR_SPEED)
+        self.speed = SPEED.check(f"task {self.name!r}", speed)
         self.gains.v_max = self.speed
 
     def compute(self, robot: Robot) -> TaskTerms:
@@ -191,12 +201,42 @@ class LineVelocityTask(_LineTask):
             acc_ref = float(self.gains.kd) * error  # type: ignore[arg-type]
         else:
             error = np.array([self.length - float(u @ (x - self.point))])
-            acc_ref = pd_reference(error, velocity, self.gains)
+            acc_ref = self.acc_ref(error, velocity)
         return self.terms(J, np.array([u @ a]), acc_ref, error, velocity)
 
     def describe(self) -> str:
         end = "" if self.length is None else f", length={self.length:g}"
         return f"{type(self).__name__}({self.name!r}, speed={self.speed:g}{end})"
 
+
+_DIRECTION = Param("direction", "direction", size=3, doc="unit vector, world frame")
+
+declare(
+    "task",
+    "point_on_line",
+    PointOnLineTask,
+    "keep a frame's origin on a line (a seam)",
+    FRAME,
+    POINT,
+    _DIRECTION,
+    KP,
+    KD,
+    MAX_SPEED,
+    WEIGHT,
+)
+declare(
+    "task",
+    "line_velocity",
+    LineVelocityTask,
+    "move along a line at a constant speed (below a point_on_line on the same line)",
+    FRAME,
+    replace(POINT, doc="the start of the seam"),
+    replace(_DIRECTION, doc="the sense of travel"),
+    SPEED,
+    LENGTH,
+    SPEED_GAIN,
+    END_STIFFNESS,
+    WEIGHT,
+)
 
 __all__ = ["LineVelocityTask", "PointOnLineTask"]

@@ -10,15 +10,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
 
 from wbcf import checks
 from wbcf.errors import ConfigurationError
+from wbcf.graph.schema import Entry, Finding, Param, declare
 from wbcf.robot import Robot
-from wbcf.tasks.task import Array, Gains, Task, TaskTerms, pd_reference, weights
+from wbcf.tasks.params import FRAME, KD, KP, MAX_ANGULAR_SPEED, MAX_SPEED, WEIGHT
+from wbcf.tasks.task import Array, Gains, Task, TaskTerms
 
 PlaneMode = Literal["to", "on"]
 ToolAxis = Literal["into", "out"]
@@ -109,8 +111,7 @@ class PlaneTask(Task):
         weight: float = 1.0,
         name: str | None = None,
     ) -> None:
-        self.frame = checks.text("PlaneTask frame", frame)
-        super().__init__(name=name, weight=weight)
+        super().__init__(frame, name=name, weight=weight, rows=3)
         owner = f"task {self.name!r}"
         self.mode: PlaneMode = checks.one_of(f"{owner} mode", mode, _MODES)
         if mode == "to" and target is not None:
@@ -121,7 +122,6 @@ class PlaneTask(Task):
         self.reach_speed = checks.positive(f"{owner} reach_speed", reach_speed, "m/s")
         self.hold_when_reached = checks.flag(f"{owner} hold_when_reached", hold_when_reached)
         self.gains = Gains.checked(owner, kp, kd, max_speed)
-        self._weights = weights(weight, 3, owner)
         self.hold: Array | None = None  # mode "to", step 2: the point where the plane was reached
         self.point = np.zeros(3)
         self.normal = np.array([0.0, 0.0, 1.0])
@@ -130,7 +130,6 @@ class PlaneTask(Task):
         self.target: Array | None = None
         if target is not None:
             self.set_target(target)
-        self._fid: int | None = None
 
     def default_name(self) -> str:
         return f"plane:{self.frame}"
@@ -172,9 +171,6 @@ class PlaneTask(Task):
         self.hold = None
 
     # ------------------------------------------------------------------ terms
-    def bind(self, robot: Robot) -> None:
-        self._fid = robot.frame_id(self.frame)
-
     def compute(self, robot: Robot) -> TaskTerms:
         fid = self.frame_index(robot)
         x = robot.transform(fid).translation
@@ -196,9 +192,9 @@ class PlaneTask(Task):
         J = axes @ Jv
         velocity = J @ robot.v
         acc_ref = np.empty(error.shape[0])
-        acc_ref[:1] = pd_reference(error[:1], velocity[:1], self.gains)
+        acc_ref[:1] = self.acc_ref(error[:1], velocity[:1])
         if error.shape[0] > 1:
-            acc_ref[1:] = pd_reference(error[1:], velocity[1:], self.gains)
+            acc_ref[1:] = self.acc_ref(error[1:], velocity[1:])
         return TaskTerms(
             name=self.name,
             J=J,
@@ -262,13 +258,10 @@ class PlaneAlignmentTask(Task):
         self.plane = checks.instance(
             "PlaneAlignmentTask plane", plane, PlaneTask, "the PlaneTask it aligns to"
         )
-        self.frame = plane.frame
-        super().__init__(name=name, weight=weight)
+        super().__init__(plane.frame, name=name, weight=weight, rows=2)
         owner = f"task {self.name!r}"
         self.tool_axis: ToolAxis = checks.one_of(f"{owner} tool_axis", tool_axis, _TOOL_AXES)
         self.gains = Gains.angular(owner, kp, kd, max_angular_speed)
-        self._weights = weights(weight, 2, owner)
-        self._fid: int | None = None
 
     def default_name(self) -> str:
         return f"plane_alignment:{self.plane.frame}"
@@ -283,9 +276,6 @@ class PlaneAlignmentTask(Task):
         z = robot.rotation(self.frame)[:, 2]
         a = self.axis_target
         return math.atan2(float(np.linalg.norm(np.cross(z, a))), float(z @ a))
-
-    def bind(self, robot: Robot) -> None:
-        self._fid = robot.frame_id(self.frame)
 
     def compute(self, robot: Robot) -> TaskTerms:
         fid = self.frame_index(robot)
@@ -302,7 +292,7 @@ class PlaneAlignmentTask(Task):
         J = B @ robot.jacobian(fid)[3:]
         velocity = J @ robot.v
         if self.plane.reached:
-            acc_ref = pd_reference(error, velocity, self.gains)
+            acc_ref = self.acc_ref(error, velocity)
         else:
             acc_ref = -float(self.gains.kd) * velocity  # type: ignore[arg-type]
         return self.terms(J, B @ robot.drift(fid)[3:], acc_ref, error, velocity)
@@ -311,4 +301,75 @@ class PlaneAlignmentTask(Task):
         return f"{type(self).__name__}({self.name!r}, tool_axis={self.tool_axis!r})"
 
 
-__all__ = ["PlaneAlignmentTask", "PlaneTask", "complement_basis"]
+#: A point of a plane or line, in the world frame [m].
+POINT = Param("point", "vector", "length", size=3, doc="a point of it, world frame")
+_UNIT = "unit vector, world frame"
+
+declare(
+    "task",
+    "plane",
+    PlaneTask,
+    "move a frame to a plane then hold the point reached, or on a plane to a target",
+    FRAME,
+    POINT,
+    Param("normal", "direction", size=3, doc=_UNIT),
+    Param("mode", "text", default="to", choices=tuple(_MODES), doc="move to it / on it"),
+    Param("target", "vector", "length", default=None, size=3, doc="mode 'on': where to go"),
+    KP,
+    KD,
+    MAX_SPEED,
+    WEIGHT,
+)
+
+
+def _planes_above(above: Sequence[Entry]) -> list[str]:
+    return [
+        name or entry.default_name(params, {})
+        for entry, params, name in above
+        if entry.target is PlaneTask
+    ]
+
+
+def _plane_above(params: dict[str, Any], above: Sequence[Entry]) -> list[Finding]:
+    """A plane_alignment names a plane task above it in its phase."""
+    planes = _planes_above(above)
+    if params.get("plane") in planes:
+        return []
+    return [
+        (
+            "plane",
+            f"{params.get('plane')!r} is not a plane task above it in this phase; "
+            f"plane tasks: {planes}",
+        )
+    ]
+
+
+def _the_plane_task(ctx: Any, kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The plane task of the phase that a plane_alignment names (built above it)."""
+    task = ctx.building.get(kwargs["plane"])
+    if not isinstance(task, PlaneTask):
+        planes = [n for n, t in ctx.building.items() if isinstance(t, PlaneTask)]
+        raise ConfigurationError(
+            f"plane_alignment: {kwargs['plane']!r} is not a plane task above it in this phase; "
+            f"plane tasks: {planes}"
+        )
+    return {"plane": task}
+
+
+declare(
+    "task",
+    "plane_alignment",
+    PlaneAlignmentTask,
+    "the frame's z axis onto the plane's normal (into or out of it), turning about its point",
+    Param("plane", "text", doc="the name of a plane task above it in the phase"),
+    Param("tool_axis", "text", default="into", choices=tuple(_TOOL_AXES)),
+    KP,
+    KD,
+    MAX_ANGULAR_SPEED,
+    WEIGHT,
+    context=_the_plane_task,
+    check=_plane_above,
+    naming=lambda params, frames: f"plane_alignment:{frames.get(str(params.get('plane')))}",
+)
+
+__all__ = ["POINT", "PlaneAlignmentTask", "PlaneTask", "complement_basis"]

@@ -13,6 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from wbcf.errors import ConfigurationError
+from wbcf.graph.schema import Param, declare
 
 Array = npt.NDArray[np.float64]
 
@@ -51,9 +52,7 @@ class SpiralPath:
     max_rate: float = 4 * math.pi
 
     def __post_init__(self) -> None:
-        for name in ("pitch", "speed", "max_radius", "max_rate"):
-            if not getattr(self, name) > 0:
-                raise ConfigurationError(f"spiral {name} must be > 0, got {getattr(self, name)}")
+        SPIRAL.check_numbers(self)
         self._u, self._v = plane_axes(self.normal)
         self._b = self.pitch / (2 * math.pi)
         self.theta, self._t = 0.0, 0.0
@@ -149,8 +148,9 @@ class RectanglePath:
     ramp: float = 0.0
 
     def __post_init__(self) -> None:
-        if np.any(np.asarray(self.size) <= 0) or not self.speed > 0 or self.loops < 1:
-            raise ConfigurationError("rectangle size and speed must be > 0, loops ≥ 1")
+        RECTANGLE.check_numbers(self)
+        if np.any(np.asarray(self.size) <= 0):
+            raise ConfigurationError("rectangle size must be > 0")
         u, v = plane_axes(self.normal)
         a, b = float(self.size[0]), float(self.size[1])
         r = float(self.corner_radius)
@@ -225,9 +225,10 @@ class LinePath:
     speed: float
 
     def __post_init__(self) -> None:
+        LINE.check_numbers(self)
         d = np.asarray(self.direction, dtype=float)
-        if not np.linalg.norm(d) > 0 or not self.length > 0 or not self.speed > 0:
-            raise ConfigurationError("line direction must be nonzero, length and speed > 0")
+        if not np.linalg.norm(d) > 0:
+            raise ConfigurationError("line direction must be nonzero")
         self._d = d / np.linalg.norm(d)
 
     def sample(self, t: float) -> tuple[Array, Array, Array]:
@@ -239,6 +240,73 @@ class LinePath:
 
 
 Path = SpiralPath | RectanglePath | LinePath
+
+# ------------------------------------------------------------------------- task-graph entries
+_NORMAL = Param("normal", "direction", default=(0.0, 0.0, 1.0), size=3, doc="plane normal (world)")
+_SPEED = Param("speed", dimension="speed", low=1e-6, high=1.0)
+_RESUME = Param(
+    "resume",
+    "bool",
+    default=False,
+    argument=False,
+    doc="on a later visit of the phase, go on from where the path was left",
+)
+SPIRAL = declare(
+    "path",
+    "spiral",
+    SpiralPath,
+    "Archimedean spiral from the frame's start position",
+    Param("pitch", dimension="length", low=1e-6, doc="distance between turns"),
+    _SPEED,
+    Param("max_radius", dimension="length", low=1e-6, high=1.0),
+    _NORMAL,
+    Param(
+        "max_rate",
+        dimension="angular_speed",
+        default=4 * math.pi,
+        low=1e-3,
+        high=1e3,
+        doc="bound on the angular rate near the centre",
+    ),
+    _RESUME,
+)
+RECTANGLE = declare(
+    "path",
+    "rectangle",
+    RectanglePath,
+    "rectangle with the start position as a corner",
+    Param("size", "vector", "length", size=2),
+    _SPEED,
+    Param("loops", "int", default=1, low=1),
+    _NORMAL,
+    Param(
+        "corner_radius",
+        dimension="length",
+        default=0.0,
+        low=0.0,
+        high=1.0,
+        doc="round the corners the path turns at",
+    ),
+    Param(
+        "ramp",
+        dimension="time",
+        default=0.0,
+        low=0.0,
+        high=60.0,
+        doc="speed ramps at each loop's start and end",
+    ),
+    _RESUME,
+)
+LINE = declare(
+    "path",
+    "line",
+    LinePath,
+    "straight segment from the start position",
+    Param("direction", "direction", size=3),
+    Param("length", dimension="length", low=1e-6),
+    _SPEED,
+    _RESUME,
+)
 
 __all__ = [
     "LinePath",
