@@ -46,7 +46,7 @@ import numpy.typing as npt
 from wbcf.constraints.torque_limits import TorqueLimits
 from wbcf.errors import ConfigurationError, WbcfError
 from wbcf.filters import LowPass
-from wbcf.solvers.command import Command, SolveStatus
+from wbcf.solvers.command import Command, SolveStatus, damped_hold
 
 if TYPE_CHECKING:
     from wbcf.controller import Controller
@@ -409,9 +409,7 @@ class FaultMonitor:
             tau, qdd = np.zeros(n), np.zeros(n)
         else:
             robot.update(q, v)
-            bound = self._bound
-            tau = np.clip(robot.h - self.damping * (robot.M @ v), -bound, bound)
-            qdd = robot.M_inv @ (tau - robot.h)
+            tau, qdd = damped_hold(robot, self.damping, (-self._bound, self._bound))
             if self._state.event is not None:  # no state read: go on from the model's
                 dt = self.dt
                 self._estimate = (q + v * dt + 0.5 * qdd * dt * dt, v + qdd * dt)

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from wbcf.robot import Robot
 from wbcf.stack import LevelTerms
 from wbcf.tasks.task import TaskTerms
 
@@ -105,10 +106,29 @@ HOLD_DAMPING = 10.0
 PRIORITY_TOLERANCE = 1e-6
 
 
-def hold_acceleration(robot_v: Array) -> Array:
-    """q̈ of the safe fallback: gravity and Coriolis compensated (τ = M q̈ + h) and every
-    joint velocity damped at ``HOLD_DAMPING``: τ = h − k M q̇ [rad/s²]."""
-    return -HOLD_DAMPING * robot_v
+def damped_hold(
+    robot: Robot,
+    damping: float = HOLD_DAMPING,
+    bounds: tuple[Array, Array] | None = None,
+) -> tuple[Array, Array]:
+    """The safe hold: gravity and Coriolis compensated and every joint velocity damped,
+    q̈ = −k q̇, τ = M q̈ + h = h − k M q̇ (k = ``damping`` [1/s]), with τ clipped to
+    ``bounds`` (τ_lower, τ_upper) when given, q̈ then what the clipped τ gives.
+
+    The one hold of the solvers' fallbacks (k = ``HOLD_DAMPING``) and of the fault monitor's
+    safe stop (:class:`wbcf.faults.FaultMonitor`, its own k).
+
+    Returns:
+        (τ [N·m], q̈ [rad/s²]).
+    """
+    qdd = -damping * robot.v
+    tau = robot.h + robot.M @ qdd
+    if bounds is not None:
+        clipped = np.minimum(np.maximum(tau, bounds[0]), bounds[1])
+        if not np.array_equal(clipped, tau):
+            tau = clipped
+            qdd = robot.M_inv @ (tau - robot.h)
+    return tau, qdd
 
 
 def _bad(x: Array | None, bound: bool = False) -> bool:
@@ -201,8 +221,8 @@ __all__ = [
     "Command",
     "LevelStatus",
     "SolveStatus",
+    "damped_hold",
     "force_feedforward",
-    "hold_acceleration",
     "level_residual",
     "level_statuses",
     "nonfinite_entries",

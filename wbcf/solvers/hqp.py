@@ -15,8 +15,8 @@ from wbcf.solvers.command import (
     Command,
     LevelStatus,
     SolveStatus,
+    damped_hold,
     force_feedforward,
-    hold_acceleration,
     nonfinite_entries,
     stack_rows,
     task_errors,
@@ -306,7 +306,7 @@ class HQPSolver:
             ineq = _Inequalities(n)
             for lt in levels[: fallback - 1]:
                 ineq.add(robot, h, lt.constraints)
-            g = -(M @ hold_acceleration(robot.v))
+            g = -(M @ damped_hold(robot)[1])
         x, note = None, "no freedom left"
         if not free.full or qdd is None:
             if qdd is not None:
@@ -427,11 +427,7 @@ class HQPSolver:
     @staticmethod
     def _hold(robot: Robot, levels: list[LevelTerms]) -> Array:
         """q̈ of gravity compensation with joint damping, within the torque bounds."""
-        tau = robot.h + robot.M @ hold_acceleration(robot.v)
-        bounds = torque_bounds(levels, robot.nv)
-        if bounds is not None:
-            tau = np.clip(tau, *bounds)
-        return robot.M_inv @ (tau - robot.h)
+        return damped_hold(robot, bounds=torque_bounds(levels, robot.nv))[1]
 
 
 __all__ = ["HQPSolver"]

@@ -7,6 +7,7 @@ from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
+import numpy.typing as npt
 
 from wbcf import checks
 from wbcf.constraints.constraint import Release
@@ -17,15 +18,21 @@ from wbcf.solvers.command import (
     Array,
     Command,
     SolveStatus,
-    hold_acceleration,
+    damped_hold,
     level_statuses,
     nonfinite_entries,
     stack_rows,
     task_errors,
     torque_bounds,
+    unmet_constraints,
 )
 from wbcf.stack import LevelTerms, Stack
 from wbcf.tasks.task import TaskTerms
+
+#: Rows of a lock the solver keeps: a mask, or None for every row (see ``_needed``).
+Keep = npt.NDArray[np.bool_] | None
+#: Most passes of the saturated command over the lock rows it needs (see ``solve``).
+SATURATION_PASSES = 3
 
 #: Range of the relative threshold of the rank-revealing inverse.
 RCOND = checks.Range(0.0, 1.0, low_open=True, high_open=True)
@@ -93,8 +100,13 @@ class NullspaceSolver:
     tasks of their own level. Unilateral rows are released when the stack without locks would
     move the joint away from the limit (joint limits, singularity guards) or, for distance
     dampers, would meet the row's reference anyway (``ConstraintTerms.release``). Torque
-    bounds cannot be imposed by a projection: τ is saturated to them afterwards and
-    ``status.saturated`` says so.
+    bounds cannot be imposed by a projection: a command outside them is scaled toward the
+    top-level locks alone (what they leave free held with damping), which keeps the locks and
+    as much of the tasks as fits (:meth:`_saturate`); the lock rows released for the
+    unsaturated command are checked again against the scaled one, and those it needs are
+    taken back (at most ``SATURATION_PASSES`` passes). Where the locks themselves need more
+    torque than the bounds allow, τ is clipped and the status says that they cannot be held;
+    ``status.saturated`` says when either happened.
 
     Args:
         rcond: relative singular-value threshold of the rank-revealing inverse.
@@ -174,7 +186,7 @@ class NullspaceSolver:
         if dropped is not None and not taken.full:
             # what the kept groups leave free: hold against gravity, damped
             n = robot.nv
-            hold = hold_acceleration(robot.v)
+            hold = damped_hold(robot)[1]
             step = self._step(Lit, taken, reference, np.eye(n), hold, np.ones(n), qdd, None)
             if step is not None and self._broken(achieved, qdd + step) is None:
                 qdd = qdd + step
@@ -237,21 +249,26 @@ class NullspaceSolver:
         return np.concatenate(motion), np.concatenate(force)
 
     @staticmethod
-    def _released(lock: TaskTerms, qdd_free: Array, release: Release) -> TaskTerms | None:
-        """Keep the unilateral rows the lock-free command would need them for: "motion", those
-        it pushes toward their limit (or that move toward it); "reference", those whose
-        reference it falls short of (see :class:`~wbcf.constraints.ConstraintTerms`)."""
+    def _needed(lock: TaskTerms, qdd: Array, release: Release) -> npt.NDArray[np.bool_] | None:
+        """Which rows of a lock the command q̈ needs (None: every row, a bilateral lock).
+        "motion": the unilateral rows q̈ pushes toward their limit (or that move toward it);
+        "reference": those whose reference q̈ falls short of (see
+        :class:`~wbcf.constraints.ConstraintTerms`)."""
         if lock.unilateral is None:
-            return lock
-        free = lock.J @ qdd_free + lock.drift
+            return None
+        free = lock.J @ qdd + lock.drift
         if release == "reference":
-            keep = lock.unilateral * (free - lock.acc_ref) > 0
-        else:
-            keep = (lock.unilateral * free > 0) | (lock.unilateral * lock.velocity > 0)
-        if keep.all():
+            return lock.unilateral * (free - lock.acc_ref) > 0  # type: ignore[no-any-return]
+        return (lock.unilateral * free > 0) | (lock.unilateral * lock.velocity > 0)  # type: ignore[no-any-return]
+
+    @staticmethod
+    def _rows(lock: TaskTerms, keep: npt.NDArray[np.bool_] | None) -> TaskTerms | None:
+        """The lock with the rows ``keep`` (None: all of them), or None when none is kept."""
+        if keep is None or keep.all():
             return lock
         if not keep.any():
             return None
+        assert lock.unilateral is not None
         return TaskTerms(
             name=lock.name,
             J=lock.J[keep],
@@ -263,6 +280,83 @@ class NullspaceSolver:
             unilateral=lock.unilateral[keep],
         )
 
+    def _released(self, lock: TaskTerms, qdd_free: Array, release: Release) -> TaskTerms | None:
+        """Keep the unilateral rows the lock-free command would need (:meth:`_needed`)."""
+        return self._rows(lock, self._needed(lock, qdd_free, release))
+
+    def _groups(
+        self, levels: Sequence[LevelTerms], keeps: dict[tuple[int, int], Keep]
+    ) -> tuple[list[Sequence[TaskTerms]], list[int], list[str], int]:
+        """The groups of the projection: each level's kept lock rows (``keeps``, by (level,
+        constraint) index), then its tasks; with the stack level of each group (1 = highest),
+        the names of the active locks and how many lock groups come before the first task."""
+        groups: list[Sequence[TaskTerms]] = []
+        owners: list[int] = []
+        active: list[str] = []
+        top = 0
+        for index, lt in enumerate(levels, 1):
+            level_locks = []
+            for j, c in enumerate(lt.constraints):
+                if c.locks is not None:
+                    kept = self._rows(c.locks, keeps[index, j])
+                    if kept is not None:
+                        level_locks.append(kept)
+                        active.append(f"{kept.name}[{kept.dim}]")
+            if level_locks:
+                groups.append(level_locks)
+                owners.append(index)
+                top += len(groups) == top + 1
+            if lt.tasks:
+                groups.append(lt.tasks)
+                owners.append(index)
+        return groups, owners, active, top
+
+    def _saturate(
+        self,
+        robot: Robot,
+        lock_groups: Sequence[Sequence[TaskTerms]],
+        tau: Array,
+        bounds: tuple[Array, Array],
+    ) -> tuple[Array, bool]:
+        """τ within its bounds, keeping the lock groups above every task where the torques
+        allow it; and whether they do.
+
+        τ₀: those locks alone, what they leave free held by the damped hold q̈ = −k q̇
+        (:func:`~wbcf.solvers.command.damped_hold`). τ and τ₀ both give the locked rows their
+        reference, and so does every τ₀ + s (τ − τ₀) (q̈ is affine in τ): the largest
+        s ∈ [0, 1] within the bounds keeps the locks and as much of the tasks as fits. A τ₀
+        outside the bounds means that the torques cannot hold the locks (False): scaling toward
+        it would give up the tasks for locks it does not keep, so τ is clipped instead (as
+        before this scaling, measured on tests/test_avoidance.py's position-only reach past a
+        box edge: scaling toward a clipped τ₀ went to 9.1 mm of the 20 mm safety distance,
+        clipping keeps 22.0 mm).
+        """
+        lower, upper = bounds
+        if lock_groups:
+            hold = TaskTerms(
+                name="hold",
+                J=np.eye(robot.nv),
+                drift=np.zeros(robot.nv),
+                acc_ref=damped_hold(robot)[1],
+                error=np.zeros(robot.nv),
+                velocity=robot.v,
+                weight=np.ones(robot.nv),
+            )
+            tau0 = self.project(robot, [*lock_groups, [hold]]).tau
+        else:
+            tau0 = damped_hold(robot)[0]
+        held = bool(np.all(tau0 >= lower) and np.all(tau0 <= upper))
+        if not held:  # no command within the bounds keeps the locks: keep what fits of all
+            return np.minimum(np.maximum(tau, lower), upper), False
+        tau0 = np.minimum(np.maximum(tau0, lower), upper)
+        step = tau - tau0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            room = np.where(
+                step > 0, (upper - tau0) / step, np.where(step < 0, (lower - tau0) / step, 1.0)
+            )
+        s = float(np.clip(np.min(room), 0.0, 1.0))
+        return np.minimum(np.maximum(tau0 + s * step, lower), upper), held
+
     def solve(self, stack: Stack, robot: Robot, dt: float) -> Command:
         """The command for the robot's current state (after ``robot.update``).
 
@@ -272,45 +366,59 @@ class NullspaceSolver:
             dt: control period [s] (read by constraints).
         """
         levels = stack.evaluate(robot, dt, "locks")
-        task_groups = [lt.tasks for lt in levels if lt.tasks]
-        locks = [c.locks for lt in levels for c in lt.constraints if c.locks is not None]
+        locks = {
+            (index, j): c
+            for index, lt in enumerate(levels, 1)
+            for j, c in enumerate(lt.constraints)
+            if c.locks is not None
+        }
+        keeps: dict[tuple[int, int], Keep] = {}
         if locks:
-            _, qdd_free = self.hierarchy(robot, task_groups)
-        groups: list[Sequence[TaskTerms]] = []
-        owners: list[int] = []  # the stack level (1 = highest) of each group
-        active: list[str] = []
-        for index, lt in enumerate(levels, 1):
-            level_locks = []
-            for c in lt.constraints:
-                if c.locks is not None:
-                    kept = self._released(c.locks, qdd_free, c.release)
-                    if kept is not None:
-                        level_locks.append(kept)
-                        active.append(f"{kept.name}[{kept.dim}]")
-            if level_locks:
-                groups.append(level_locks)
-                owners.append(index)
-            if lt.tasks:
-                groups.append(lt.tasks)
-                owners.append(index)
+            _, qdd_free = self.hierarchy(robot, [lt.tasks for lt in levels if lt.tasks])
+            keeps = {
+                key: self._needed(c.locks, qdd_free, c.release)  # type: ignore[arg-type]
+                for key, c in locks.items()
+            }
+        groups, owners, active, top = self._groups(levels, keeps)
         tau, qdd, dropped, reason = self.project(robot, groups)
-        fallback = None if dropped is None else owners[dropped]
-        saturated = False
+        saturated, held = False, True
         bounds = torque_bounds(levels, robot.nv)
-        if bounds is not None:
-            clipped = np.minimum(np.maximum(tau, bounds[0]), bounds[1])
-            if (clipped != tau).any():
-                saturated = True
-                tau = clipped
+        if bounds is not None and ((tau < bounds[0]).any() or (tau > bounds[1]).any()):
+            saturated = True
+            for attempt in range(SATURATION_PASSES):
+                tau, held = self._saturate(robot, groups[:top], tau, bounds)
                 qdd = robot.M_inv @ (tau - robot.h)
+                # rows released for the unsaturated command that the saturated one needs
+                more = False
+                for key, c in locks.items():
+                    need = self._needed(c.locks, qdd, c.release)  # type: ignore[arg-type]
+                    keep = keeps[key]
+                    if need is not None and keep is not None and (need & ~keep).any():
+                        keeps[key] = keep | need
+                        more = True
+                if not more or attempt == SATURATION_PASSES - 1:
+                    break
+                groups, owners, active, top = self._groups(levels, keeps)
+                full = self.project(robot, groups)
+                tau, dropped, reason = full.tau, full.dropped, full.reason
+                if not ((tau < bounds[0]).any() or (tau > bounds[1]).any()):
+                    qdd = full.qdd
+                    break
+        fallback = None if dropped is None else owners[dropped]
         message = "torque saturated" if saturated else "ok"
+        if not held:
+            names = sorted({g.name for group in groups[:top] for g in group})
+            message += f" beyond what the locks of {names} need: they cannot be held"
         if fallback is not None:
             message = (
                 f"level {fallback} dropped ({reason}); the levels above kept, the rest holds "
-                "against gravity with damping" + (", torque saturated" if saturated else "")
+                "against gravity with damping" + (f", {message}" if saturated else "")
             )
+        unmet = unmet_constraints(levels)
+        if unmet:
+            message = f"{message}; {unmet}"
         status = SolveStatus(
-            ok=not saturated and fallback is None,
+            ok=not saturated and fallback is None and not unmet,
             levels=level_statuses(levels, fallback, reason),
             saturated=saturated,
             fallback=fallback,
