@@ -1,26 +1,32 @@
-"""The constraint contract: a constraint hands the solvers a :class:`ConstraintTerms`.
+"""The constraint contract: each solver reads one form of a constraint, a small container.
 
-A constraint speaks to both solvers:
+A constraint implements the method of each form it has; a solver reads only the container of
+its own form (``Stack.evaluate(robot, dt, Locks)`` calls every constraint's ``locks``):
 
-* to the null-space solver (WBCF, §8.2) through ``locks``: the rows that are active this tick,
-  as a top-priority task (e.g. a joint in its activation zone held by an attractor, 8.11-8.15),
-  marked unilateral so that the solver releases a row the rest of the stack would pull away
-  from the limit anyway (``release="motion"``), or, for a damper row, whose reference the rest
-  of the stack meets anyway (``release="reference"``);
-* to the stacked QP through inequalities on the joint accelerations q̈: bounds
-  ``acc_lower ≤ q̈ ≤ acc_upper``, general rows ``lower ≤ C q̈ ≤ upper``, and torque bounds
-  ``tau_lower ≤ τ ≤ tau_upper`` (the solver writes them on q̈ through τ = M q̈ + h).
+* :meth:`locks` → :class:`Locks`, for the null-space solver (WBCF, §8.2): the rows that are
+  active this tick, as top-priority tasks (e.g. a joint in its activation zone held by an
+  attractor, 8.11-8.15), marked unilateral so that the solver releases a row the rest of the
+  stack would pull away from the limit anyway (``release="motion"``), or whose reference the
+  rest of the stack meets anyway (``release="reference"``: a damper's row, or a speed row);
+* :meth:`inequalities` → :class:`Inequalities`, for the stacked QP: inequalities on the joint
+  accelerations q̈, bounds ``acc_lower ≤ q̈ ≤ acc_upper``, general rows ``lower ≤ C q̈ ≤ upper``,
+  and torque bounds ``tau_lower ≤ τ ≤ tau_upper`` (the solver writes them on q̈ through
+  τ = M q̈ + h);
+* :meth:`potentials` → :class:`Potentials`, for the potential-field composition (§7.1): the
+  artificial forces F and their Jacobian J, adding Jᵀ F to the torque.
 
-The null-space solver cannot impose inequalities; it saturates τ to the torque bounds and
-says so in its status.
+Torque bounds are in every container: the null-space and potential-field solvers cannot
+impose them as inequalities, they saturate τ to them and say so in their status. Every
+container has ``unmet``: what the constraint cannot hold this tick with the torques available,
+which makes a solver's status not ok and goes into its message.
 """
 
 from __future__ import annotations
 
-import abc
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import ClassVar, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -31,41 +37,37 @@ from wbcf.tasks.task import Gains, TaskTerms
 
 Array = npt.NDArray[np.float64]
 
-#: What a solver reads of a constraint: the null-space solver its locks, the stacked QP its
-#: inequalities, the potential-field composition its artificial forces (torque bounds are
-#: given in every form).
-Form = Literal["locks", "inequalities", "potentials"]
-
-#: How the null-space solver releases a lock's unilateral rows (see ConstraintTerms).
+#: How the null-space solver releases a lock's unilateral rows (see :class:`Lock`).
 Release = Literal["motion", "reference"]
 
 
+def _nan(x: Array | None) -> bool:
+    """A bound holding NaN (±inf is an absent bound)."""
+    return x is not None and bool(np.isnan(x).any())
+
+
+def _nonfinite(x: Array | None) -> bool:
+    return x is not None and not math.isfinite(float(x.sum()))
+
+
 @dataclass(frozen=True)
-class ConstraintTerms:
-    """What a constraint hands to the solvers for one tick (every field optional).
+class Inequalities:
+    """The stacked QP's form of a constraint for one tick (every field optional).
 
     Attributes:
         name: the constraint's name.
-        locks: null-space mode: the active rows as a task (None when nothing is active).
-        release: null-space mode: when the solver drops a unilateral row of ``locks`` (sign
-            s = ``locks.unilateral``, the limit toward s; ÿ_free = J q̈ + J̇q̇ of the command
-            without any lock). "motion": when s ÿ_free ≤ 0 and s ẏ ≤ 0 (the rest of the stack
-            pulls away from the limit and the row does not move toward it). "reference": when
-            s (ÿ_free − ÿ*) ≤ 0, the command without locks meets the row's reference anyway,
-            so the row acts as the inequality s ÿ ≤ s ÿ* (a damper's, as in the stacked QP).
         acc_lower, acc_upper: bounds on q̈ [rad/s²], shape (nv,), ±inf where free.
         C, lower, upper: general inequalities lower ≤ C q̈ ≤ upper, C of shape (m, nv).
         tau_lower, tau_upper: bounds on τ [N·m], shape (nv,).
-        potential_J, potential_force: potential-field mode (§7.1): the artificial forces F
-            [N or N·m] and their Jacobian J (m × nv), adding Jᵀ F to the torque.
         unmet: what the constraint cannot hold this tick with the torques available (its
-            bounds were widened to the hardest stop they allow), or "" when it holds; a
+            bounds were widened to the hardest stop they allow), or "" when it holds; the
             solver's status is then not ok and says so.
     """
 
+    #: The method of a constraint that returns this form.
+    method: ClassVar[str] = "inequalities"
+
     name: str
-    locks: TaskTerms | None = None
-    release: Release = "motion"
     acc_lower: Array | None = None
     acc_upper: Array | None = None
     C: Array | None = None
@@ -73,9 +75,106 @@ class ConstraintTerms:
     upper: Array | None = None
     tau_lower: Array | None = None
     tau_upper: Array | None = None
-    potential_J: Array | None = None
-    potential_force: Array | None = None
     unmet: str = ""
+
+    def nonfinite(self) -> bool:
+        """A NaN bound, or a non-finite entry of C."""
+        return (
+            _nan(self.acc_lower)
+            or _nan(self.acc_upper)
+            or _nan(self.lower)
+            or _nan(self.upper)
+            or _nan(self.tau_lower)
+            or _nan(self.tau_upper)
+            or _nonfinite(self.C)
+        )
+
+
+@dataclass(frozen=True)
+class Lock:
+    """Rows the null-space solver locks above the tasks of the constraint's level.
+
+    Attributes:
+        terms: the rows, as a task (``terms.unilateral``: the sign s of each row's limit).
+        release: when the solver drops a unilateral row (ÿ_free = J q̈ + J̇q̇ of the command
+            without any lock). "motion": when s ÿ_free ≤ 0 and s ẏ ≤ 0 (the rest of the stack
+            pulls away from the limit and the row does not move toward it). "reference": when
+            s (ÿ_free − ÿ*) ≤ 0, the command without locks meets the row's reference anyway,
+            so the row acts as the inequality s ÿ ≤ s ÿ* (a damper's, as in the stacked QP).
+    """
+
+    terms: TaskTerms
+    release: Release = "motion"
+
+
+@dataclass(frozen=True)
+class Locks:
+    """The null-space solver's form of a constraint for one tick.
+
+    Attributes:
+        name: the constraint's name.
+        locks: the active rows, in groups that share a release rule (empty when nothing is
+            active).
+        tau_lower, tau_upper: bounds on τ [N·m] the solver saturates its command to.
+        unmet: as :attr:`Inequalities.unmet`.
+    """
+
+    method: ClassVar[str] = "locks"
+
+    name: str
+    locks: tuple[Lock, ...] = ()
+    tau_lower: Array | None = None
+    tau_upper: Array | None = None
+    unmet: str = ""
+
+    def nonfinite(self) -> bool:
+        """A NaN torque bound, or a non-finite Jacobian or reference of a lock."""
+        return (
+            _nan(self.tau_lower)
+            or _nan(self.tau_upper)
+            or any(_nonfinite(k.terms.J) or _nonfinite(k.terms.acc_ref) for k in self.locks)
+        )
+
+
+@dataclass(frozen=True)
+class Potentials:
+    """The potential-field form of a constraint for one tick (§7.1, 7.3-7.9).
+
+    Attributes:
+        name: the constraint's name.
+        J, force: the artificial forces F [N or N·m] and their Jacobian J (m × nv): the
+            solver adds Jᵀ F to the torque (both None: no force this tick).
+        tau_lower, tau_upper: bounds on τ [N·m] the solver saturates its command to.
+        unmet: as :attr:`Inequalities.unmet`.
+    """
+
+    method: ClassVar[str] = "potentials"
+
+    name: str
+    J: Array | None = None
+    force: Array | None = None
+    tau_lower: Array | None = None
+    tau_upper: Array | None = None
+    unmet: str = ""
+
+    def nonfinite(self) -> bool:
+        """A NaN torque bound, or a non-finite force or Jacobian."""
+        return (
+            _nan(self.tau_lower)
+            or _nan(self.tau_upper)
+            or _nonfinite(self.J)
+            or _nonfinite(self.force)
+        )
+
+
+#: What a constraint hands a solver for one tick: the container of the solver's form.
+ConstraintTerms = Inequalities | Locks | Potentials
+#: The forms, by the container each returns.
+FORMS: tuple[type[Inequalities] | type[Locks] | type[Potentials], ...] = (
+    Inequalities,
+    Locks,
+    Potentials,
+)
 
 
 def lock_zone(
@@ -113,8 +212,19 @@ def lock_law(
     return active, np.maximum(attract, brake), error
 
 
-class Constraint(abc.ABC):
-    """Base of every safety constraint: a name and :meth:`compute`."""
+class Constraint:
+    """Base of every safety constraint: a name, and one method per form it has.
+
+    A constraint implements each of these it can give (and only those):
+
+    * ``inequalities(robot, dt) -> Inequalities`` (the stacked QP's),
+    * ``locks(robot, dt) -> Locks`` (the null-space solver's),
+    * ``potentials(robot, dt) -> Potentials`` (the potential-field composition's),
+
+    each at the robot's current state (updated for this tick), ``dt`` the control period [s].
+    A solver given a constraint without its form raises a ConfigurationError naming the
+    forms the constraint has (:meth:`forms`).
+    """
 
     #: The name of a constraint given none (the class's name if empty).
     default_name = ""
@@ -123,20 +233,15 @@ class Constraint(abc.ABC):
         given = checks.optional_text(f"{type(self).__name__} name", name)
         self.name = given or self.default_name or type(self).__name__
 
-    @abc.abstractmethod
-    def compute(self, robot: Robot, dt: float, form: Form = "inequalities") -> ConstraintTerms:
-        """The constraint's terms at the robot's current state.
+    @classmethod
+    def forms(cls) -> tuple[str, ...]:
+        """The names of the forms this constraint has ("inequalities", "locks", "potentials")."""
+        return tuple(f.method for f in FORMS if callable(getattr(cls, f.method, None)))
 
-        Args:
-            robot: the robot, updated for this tick.
-            dt: the control period [s].
-            form: what the solver reads ("locks" or "inequalities"); the other may be left out.
-        """
-
-    def bind(self, robot: Robot) -> None:  # noqa: B027 - optional hook
+    def bind(self, robot: Robot) -> None:
         """Resolve names and limits against a robot (once, when a stack meets a robot)."""
 
-    def bind_stack(self, constraints: Sequence[Constraint]) -> None:  # noqa: B027 - optional
+    def bind_stack(self, constraints: Sequence[Constraint]) -> None:
         """Learn from the other constraints of the stack (after every entry is bound), e.g.
         the torque limits that braking at a joint limit must stay within."""
 
@@ -147,4 +252,15 @@ class Constraint(abc.ABC):
         return self.describe()
 
 
-__all__ = ["Constraint", "ConstraintTerms", "Form", "Release", "lock_law", "lock_zone"]
+__all__ = [
+    "FORMS",
+    "Constraint",
+    "ConstraintTerms",
+    "Inequalities",
+    "Lock",
+    "Locks",
+    "Potentials",
+    "Release",
+    "lock_law",
+    "lock_zone",
+]

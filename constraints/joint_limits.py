@@ -11,8 +11,10 @@ from wbcf import checks
 from wbcf.constraints.constraint import (
     Array,
     Constraint,
-    ConstraintTerms,
-    Form,
+    Inequalities,
+    Lock,
+    Locks,
+    Potentials,
     lock_law,
     lock_zone,
 )
@@ -297,20 +299,31 @@ class JointLimits(Constraint):
         F = np.where(active, 0.1 * finite * push - 0.05 * finite * v, 0.0)
         return self._eye, F
 
-    def compute(self, robot: Robot, dt: float, form: Form = "inequalities") -> ConstraintTerms:
+    def inequalities(self, robot: Robot, dt: float) -> Inequalities:
+        """The QP's bounds on q̈ (:meth:`acceleration_bounds`); ``unmet`` names the joints
+        whose bounds were widened to what the torques allow."""
         if not self._bound:
             self.bind(robot)
-        if form == "locks":
-            return ConstraintTerms(name=self.name, locks=self._locks(robot.q, robot.v, dt))
-        if form == "potentials":
-            J, F = self._potential(robot.q, robot.v, robot.limits.tau_max)
-            return ConstraintTerms(name=self.name, potential_J=J, potential_force=F)
         lower, upper, widened = self._acceleration_bounds(robot.q, robot.v, dt)
         unmet = ""
         if widened is not None and widened.any():
             joints = [robot.joint_names[i] for i in np.flatnonzero(widened)]
             unmet = f"{', '.join(joints)} cannot be kept within their limits by the torques"
-        return ConstraintTerms(name=self.name, acc_lower=lower, acc_upper=upper, unmet=unmet)
+        return Inequalities(name=self.name, acc_lower=lower, acc_upper=upper, unmet=unmet)
+
+    def locks(self, robot: Robot, dt: float) -> Locks:
+        """The null-space locks of the joints near a limit or too fast (class docstring)."""
+        if not self._bound:
+            self.bind(robot)
+        lock = self._locks(robot.q, robot.v, dt)
+        return Locks(name=self.name, locks=() if lock is None else (Lock(lock, "motion"),))
+
+    def potentials(self, robot: Robot, dt: float) -> Potentials:
+        """Repelling joint torques inside the activation zone (:meth:`_potential`)."""
+        if not self._bound:
+            self.bind(robot)
+        J, F = self._potential(robot.q, robot.v, robot.limits.tau_max)
+        return Potentials(name=self.name, J=J, force=F)
 
 
 __all__ = ["JointLimits"]

@@ -8,7 +8,14 @@ import numpy as np
 
 from wbcf import checks
 from wbcf.collision import Box, CollisionModel, Cylinder, Proximity, Shape
-from wbcf.constraints.constraint import Array, Constraint, ConstraintTerms, Form
+from wbcf.constraints.constraint import (
+    Array,
+    Constraint,
+    Inequalities,
+    Lock,
+    Locks,
+    Potentials,
+)
 from wbcf.errors import ConfigurationError
 from wbcf.robot import Robot
 from wbcf.tasks.task import Gains, TaskTerms, pd_reference
@@ -83,7 +90,7 @@ class DistanceConstraint(Constraint):
     row taken when its reference pushes away (d̈* > 0: the pair approaches faster than the
     damper allows) or the pair is inside d_t. The rows are unilateral with sign −1 (the limit
     lies toward decreasing d, the null-space solver's convention, as for a joint's lower limit)
-    and released by the damper's rule (``ConstraintTerms.release = "reference"``): the solver
+    and released by the damper's rule (``Lock.release = "reference"``): the solver
     keeps a row only while the command without locks falls short of its reference,
     J q̈ + drift < d̈*, so a row acts as the QP's inequality d̈ ≥ d̈* and never pulls a geom
     toward an obstacle. A pair that becomes active outside d_t then follows the critically
@@ -343,28 +350,33 @@ class DistanceConstraint(Constraint):
             ]
         )
 
-    def compute(self, robot: Robot, dt: float, form: Form = "inequalities") -> ConstraintTerms:
-        rows = self.proximities(robot, dt, patches=form == "locks")
+    def inequalities(self, robot: Robot, dt: float) -> Inequalities:
+        """The damper rows d̈ ≥ d̈*, one per pair (see the class docstring)."""
+        rows = self.proximities(robot, dt)
         if not rows:
-            return ConstraintTerms(name=self.name)
-        if form == "potentials":  # (7.7-7.9): F = K (e^{α (D − d)} − 1) − B ḋ along n, ≥ 0
-            d = np.array([p.distance for p in rows])
-            d_dot = np.array([p.velocity for p in rows])
-            push = self.potential_gain * np.expm1(
-                self.potential_alpha * (self.influence_distance - d)
-            )
-            F = np.maximum(push - self.potential_damping * d_dot, 0.0)
-            return ConstraintTerms(
-                name=self.name, potential_J=np.array([p.J for p in rows]), potential_force=F
-            )
-        acc = self.references(rows)
-        if form == "locks":
-            return ConstraintTerms(
-                name=self.name, locks=self._lock(robot, rows, acc), release="reference"
-            )
+            return Inequalities(name=self.name)
         C = np.array([p.J for p in rows])
-        lower = acc - np.array([p.drift for p in rows])
-        return ConstraintTerms(name=self.name, C=C, lower=lower, upper=np.full(len(rows), np.inf))
+        lower = self.references(rows) - np.array([p.drift for p in rows])
+        return Inequalities(name=self.name, C=C, lower=lower, upper=np.full(len(rows), np.inf))
+
+    def locks(self, robot: Robot, dt: float) -> Locks:
+        """The null-space lock, contact-patch rows included (see the class docstring)."""
+        rows = self.proximities(robot, dt, patches=True)
+        if not rows:
+            return Locks(name=self.name)
+        lock = self._lock(robot, rows, self.references(rows))
+        return Locks(name=self.name, locks=() if lock is None else (Lock(lock, "reference"),))
+
+    def potentials(self, robot: Robot, dt: float) -> Potentials:
+        """(7.7-7.9): F = K (e^{α (D − d)} − 1) − B ḋ ≥ 0 along each pair's normal."""
+        rows = self.proximities(robot, dt)
+        if not rows:
+            return Potentials(name=self.name)
+        d = np.array([p.distance for p in rows])
+        d_dot = np.array([p.velocity for p in rows])
+        push = self.potential_gain * np.expm1(self.potential_alpha * (self.influence_distance - d))
+        F = np.maximum(push - self.potential_damping * d_dot, 0.0)
+        return Potentials(name=self.name, J=np.array([p.J for p in rows]), force=F)
 
     def _lock(self, robot: Robot, rows: Sequence[Proximity], acc: Array) -> TaskTerms | None:
         """The null-space lock: the rows that push (d̈* > 0) or lie inside d_t, most urgent

@@ -26,7 +26,15 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from wbcf import checks
-from wbcf.constraints.constraint import Array, Constraint, ConstraintTerms, Form, lock_law
+from wbcf.constraints.constraint import (
+    Array,
+    Constraint,
+    Inequalities,
+    Lock,
+    Locks,
+    Potentials,
+    lock_law,
+)
 from wbcf.errors import ConfigurationError, ParameterTypeError
 from wbcf.robot import Robot
 from wbcf.tasks.task import Gains, TaskTerms
@@ -385,7 +393,7 @@ class SingularityAvoidance(Constraint):
             return self.manipulability_braking
         return 0.5 * float(np.linalg.norm(grad)) * float(self._a_all.min())
 
-    def _inequalities(self, robot: Robot, dt: float) -> ConstraintTerms:
+    def _inequalities(self, robot: Robot, dt: float) -> Inequalities:
         q, v = robot.q, robot.v
         n = robot.nv
         side, dist = self._sides(q)
@@ -412,11 +420,11 @@ class SingularityAvoidance(Constraint):
                 C = grad[None, :]
                 lower = np.array([bound - self._w_drift(robot)])
                 upper = np.array([np.inf])
-        return ConstraintTerms(
+        return Inequalities(
             name=self.name, acc_lower=acc_lower, acc_upper=acc_upper, C=C, lower=lower, upper=upper
         )
 
-    def _potentials(self, robot: Robot) -> ConstraintTerms:
+    def _potentials(self, robot: Robot) -> Potentials:
         q, v = robot.q, robot.v
         side, dist = self._sides(q)
         depth = self._theta + self.margin - dist
@@ -441,18 +449,23 @@ class SingularityAvoidance(Constraint):
                 push = scale * math.expm1(3.0 * w_depth / self.manipulability_margin)
                 rows.append(direction[None, :])
                 forces.append(np.array([push - scale * 0.5 * float(direction @ v)]))
-        return ConstraintTerms(
-            name=self.name, potential_J=np.vstack(rows), potential_force=np.concatenate(forces)
-        )
+        return Potentials(name=self.name, J=np.vstack(rows), force=np.concatenate(forces))
 
-    def compute(self, robot: Robot, dt: float, form: Form = "inequalities") -> ConstraintTerms:
+    def inequalities(self, robot: Robot, dt: float) -> Inequalities:
         if not self._bound:
             self.bind(robot)
-        if form == "locks":
-            return ConstraintTerms(name=self.name, locks=self._locks(robot, dt))
-        if form == "potentials":
-            return self._potentials(robot)
         return self._inequalities(robot, dt)
+
+    def locks(self, robot: Robot, dt: float) -> Locks:
+        if not self._bound:
+            self.bind(robot)
+        lock = self._locks(robot, dt)
+        return Locks(name=self.name, locks=() if lock is None else (Lock(lock, "motion"),))
+
+    def potentials(self, robot: Robot, dt: float) -> Potentials:
+        if not self._bound:
+            self.bind(robot)
+        return self._potentials(robot)
 
     def describe(self) -> str:
         guards = ", ".join(self._given_joints or {}) if self._given_joints is not None else "known"

@@ -6,7 +6,7 @@ import numpy as np
 import numpy.typing as npt
 
 from wbcf import checks
-from wbcf.constraints.constraint import Constraint, ConstraintTerms, Form
+from wbcf.constraints.constraint import Array, Constraint, Inequalities, Locks, Potentials
 from wbcf.robot import Robot
 
 #: The fraction of the limits used (the range task-graph files declare).
@@ -17,8 +17,9 @@ _TAU_MAX = checks.POSITIVE.with_unit("N·m")
 class TorqueLimits(Constraint):
     """Keep every joint torque within ±tau_max.
 
-    Stacked QP: the rows τ_min − h ≤ M q̈ ≤ τ_max − h. Null-space solver: τ is saturated to the
-    limits after the hierarchy is solved (the projection cannot impose inequalities), and the
+    Stacked QP (:meth:`inequalities`): the rows τ_min − h ≤ M q̈ ≤ τ_max − h. Null-space solver
+    (:meth:`locks`) and potential-field composition (:meth:`potentials`): the bounds their
+    command is saturated to after it is composed (neither can impose inequalities), and the
     status says so.
 
     Args:
@@ -50,11 +51,25 @@ class TorqueLimits(Constraint):
             limit = checks.broadcast(f"{self.name}: tau_max", self._given, robot.nv)
         self.tau_max = self.scale * np.where(np.isfinite(limit), limit, 1e12)
 
-    def compute(self, robot: Robot, dt: float, form: Form = "inequalities") -> ConstraintTerms:
+    def _bounds(self, robot: Robot) -> Array:
         if self.tau_max is None:
             self.bind(robot)
         assert self.tau_max is not None
-        return ConstraintTerms(name=self.name, tau_lower=-self.tau_max, tau_upper=self.tau_max)
+        return self.tau_max
+
+    def inequalities(self, robot: Robot, dt: float) -> Inequalities:
+        tau_max = self._bounds(robot)
+        return Inequalities(name=self.name, tau_lower=-tau_max, tau_upper=tau_max)
+
+    def locks(self, robot: Robot, dt: float) -> Locks:
+        """No lock: the null-space solver saturates its command to the bounds."""
+        tau_max = self._bounds(robot)
+        return Locks(name=self.name, tau_lower=-tau_max, tau_upper=tau_max)
+
+    def potentials(self, robot: Robot, dt: float) -> Potentials:
+        """No force: the potential-field composition saturates its command to the bounds."""
+        tau_max = self._bounds(robot)
+        return Potentials(name=self.name, tau_lower=-tau_max, tau_upper=tau_max)
 
 
 __all__ = ["TorqueLimits"]

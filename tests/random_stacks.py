@@ -174,7 +174,7 @@ def feasible(robot: wbcf.Robot, levels: list[list[Entry]], dt: float = 0.002) ->
         for e in level:
             if not isinstance(e, wbcf.constraints.Constraint):
                 continue
-            c = e.compute(robot, dt, "inequalities")
+            c = e.inequalities(robot, dt)  # type: ignore[attr-defined]
             rows = []
             if c.acc_lower is not None:
                 rows.append((np.eye(n), c.acc_lower, np.full(n, np.inf)))

@@ -1122,6 +1122,7 @@ def test_every_task_and_constraint_has_misuses() -> None:
         for name in module.__all__
         if inspect.isclass(cls := getattr(module, name))
         and issubclass(cls, base)
+        and cls is not base  # Constraint has no abstract method (each form is optional)
         and not inspect.isabstract(cls)
     ]
     assert len(concrete) == 19

@@ -104,14 +104,13 @@ def test_rows_of_both_forms() -> None:
     constraint = ObstacleAvoidance(world)
     robot.update(TX90_START, np.zeros(6))
     world.add_obstacle("ball", Sphere(0.05), [0.44, 0.05, 1.5])
-    for form in ("locks", "inequalities"):
-        terms = constraint.compute(robot, DT, form)
-        assert terms.C is None and terms.locks is None
+    assert constraint.inequalities(robot, DT).C is None
+    assert constraint.locks(robot, DT).locks == ()
     world.place(robot)
     forearm = world.geom("link4_geom").pose.translation  # capsule of radius 6 cm
     world.set_obstacle_pose("ball", forearm + np.array([0.0, 0.0, 0.17]))  # ~6 cm above it
     robot.update(TX90_START, np.zeros(6))
-    terms = constraint.compute(robot, DT, "inequalities")
+    terms = constraint.inequalities(robot, DT)
     rows = constraint.proximities(robot, DT)
     assert terms.C is not None and terms.lower is not None and terms.upper is not None
     assert terms.C.shape == (len(rows), 6) and np.all(np.isinf(terms.upper))
@@ -119,12 +118,13 @@ def test_rows_of_both_forms() -> None:
     for k, p in enumerate(rows):
         expected = -20.0 * p.velocity - 100.0 * (p.distance - target) - p.drift
         assert terms.lower[k] == pytest.approx(expected)
-    assert constraint.compute(robot, DT, "locks").locks is None  # at rest, 6 cm away: no push
+    assert constraint.locks(robot, DT).locks == ()  # at rest, 6 cm away: no push
     # approaching at 1 m/s: the pair pushes
     (row,) = [p for p in rows if p.a == "link4_geom"]
     robot.update(TX90_START, -row.J / float(row.J @ row.J))
-    lock = constraint.compute(robot, DT, "locks").locks
-    assert lock is not None and lock.dim >= 1
+    (found,) = constraint.locks(robot, DT).locks
+    lock = found.terms
+    assert found.release == "reference" and lock.dim >= 1
     assert np.all(lock.unilateral == -1.0) and np.all(lock.acc_ref > 0)
     assert np.all(lock.velocity < 0)
 

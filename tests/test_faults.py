@@ -19,15 +19,14 @@ from tests.fault_scenarios import SCENARIOS, Measured
 from wbcf.filters import LowPass
 
 SOLVERS = ["nullspace", "hqp"]
-#: The null-space solver clips its torque when it saturates, which breaks its joint-limit
-#: locks: an unreachable target at 2 m/s and the arm after a 3 kN push pass limits with
-#: torques not at their bounds. Scaling the command toward "locks + damped hold" instead of
-#: clipping held them (0 violations, 1.35× the speed limit at worst), but moved a collision
-#: test's arm 11 mm closer than its safety distance: left to the solver's owners.
+#: The null-space solver, saturated, now scales its command toward its locks where the torques
+#: can hold them (0.0068 rad past a limit at worst over 10 unreachable-target seeds, was 0.10),
+#: but its speed lock starts at 0.9 v_max as an equality and a joint driven hard passes v_max
+#: with torques within bounds (unreachable target) or stays fast after a 3 kN push: open.
 NULLSPACE_CLIPS = pytest.param(
     "nullspace",
     marks=pytest.mark.xfail(
-        strict=True, reason="null-space torque clipping breaks the joint-limit locks"
+        strict=True, reason="null-space speed lock overshoots v_max (starts at 0.9 v_max)"
     ),
 )
 HOLD = 0.05  # the fault monitor's default hold time [s]

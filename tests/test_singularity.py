@@ -112,12 +112,13 @@ def test_lock_and_bound_at_the_threshold() -> None:
     q = np.array([0.0, 0.4, 0.25, 0.0, -0.9, 0.0])
     v = np.array([0.0, 0.0, -1.0, 0.0, 0.0, 0.0])
     robot.update(q, v)
-    lock = guard.compute(robot, DT, "locks").locks
-    assert lock is not None
+    (found,) = guard.locks(robot, DT).locks
+    lock = found.terms
+    assert found.release == "motion"
     np.testing.assert_array_equal(lock.J, np.eye(6)[[2]])  # joint3 only; q5 = −0.9 is far
     assert lock.unilateral is not None and lock.unilateral[0] == -1.0  # holds back q3 ↓
     assert lock.acc_ref[0] > 0.0
-    terms = guard.compute(robot, DT, "inequalities")
+    terms = guard.inequalities(robot, DT)
     assert terms.acc_lower is not None and terms.acc_upper is not None
     lower = terms.acc_lower[2]
     assert q[2] + v[2] * DT + 0.5 * lower * DT * DT >= THRESHOLD
@@ -127,12 +128,12 @@ def test_lock_and_bound_at_the_threshold() -> None:
     # the other side: q5 = −0.25 moving up toward 0 gets an upper bound
     q[4], v[4] = -0.25, 1.0
     robot.update(q, v)
-    terms = guard.compute(robot, DT, "inequalities")
+    terms = guard.inequalities(robot, DT)
     assert terms.acc_upper is not None
     assert q[4] + v[4] * DT + 0.5 * terms.acc_upper[4] * DT * DT <= -THRESHOLD
-    potentials = guard.compute(robot, DT, "potentials")
-    assert potentials.potential_force is not None
-    assert potentials.potential_force[0] > 0 and potentials.potential_force[1] < 0  # pushed away
+    potentials = guard.potentials(robot, DT)
+    assert potentials.force is not None
+    assert potentials.force[0] > 0 and potentials.force[1] < 0  # pushed away
 
 
 def test_configuration_is_validated() -> None:

@@ -8,30 +8,19 @@ from typing import Any
 import numpy.typing as npt
 
 from wbcf import checks
-from wbcf.errors import ConfigurationError, ParameterTypeError, SolverNotFound
+from wbcf.errors import ConfigurationError, ParameterTypeError
 from wbcf.robot import Robot
+from wbcf.solvers import SOLVERS, Solver, solver_class
 from wbcf.solvers.command import Command
-from wbcf.solvers.hqp import HQPSolver
-from wbcf.solvers.nullspace import NullspaceSolver
-from wbcf.solvers.potential import PotentialFieldSolver
 from wbcf.stack import Stack
-
-Solver = NullspaceSolver | HQPSolver | PotentialFieldSolver
-
-SOLVERS: dict[str, type[NullspaceSolver] | type[HQPSolver] | type[PotentialFieldSolver]] = {
-    "nullspace": NullspaceSolver,
-    "hqp": HQPSolver,
-    "potential": PotentialFieldSolver,
-}
 
 
 def make_solver(name: str, **options: Any) -> Solver:
-    """A solver by name ("nullspace", "hqp" or "potential"); raises SolverNotFound listing them,
-    or a ConfigurationError listing the options the solver takes."""
+    """A solver by its registered name (:data:`wbcf.solvers.SOLVERS`: "nullspace", "hqp",
+    "potential"); raises SolverNotFound listing them, or a ConfigurationError listing the
+    options the solver takes."""
     checks.text("solver name", name)
-    if name not in SOLVERS:
-        raise SolverNotFound(name, SOLVERS, where="wbcf solvers")
-    cls = SOLVERS[name]
+    cls = solver_class(name)
     accepted = [p for p in inspect.signature(cls).parameters if p != "self"]
     unknown = sorted(set(options) - set(accepted))
     if unknown:
@@ -49,7 +38,8 @@ class Controller:
         robot: the controller's robot model.
         stack: the priority hierarchy; its frame and joint names are resolved against the
             robot here (an unknown name raises, listing the robot's).
-        solver: a solver object, or its name ("nullspace", "hqp" or "potential").
+        solver: a solver object (:class:`wbcf.solvers.Solver`), or its registered name
+            ("nullspace", "hqp" or "potential").
         dt: control period [s], finite and > 0.
     """
 
@@ -86,4 +76,4 @@ class Controller:
         )
 
 
-__all__ = ["SOLVERS", "Controller", "make_solver"]
+__all__ = ["SOLVERS", "Controller", "Solver", "make_solver"]

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Generic, TypeVar
 
 from wbcf.checks import shown
-from wbcf.constraints.constraint import Constraint, ConstraintTerms, Form
+from wbcf.constraints.constraint import Constraint, Inequalities, Locks, Potentials
 from wbcf.errors import ConfigurationError, NotFoundError, ParameterTypeError
 from wbcf.robot import Robot
 from wbcf.tasks.task import Task, TaskTerms
@@ -19,12 +19,16 @@ class TaskNotFound(NotFoundError):
     kind = "task"
 
 
+#: The container of one form (a constraint's terms as one solver reads them).
+C = TypeVar("C", Inequalities, Locks, Potentials)
+
+
 @dataclass(frozen=True)
-class LevelTerms:
-    """The terms of one level for one tick: its tasks' and its constraints'."""
+class LevelTerms(Generic[C]):
+    """The terms of one level for one tick: its tasks', and its constraints' in one form."""
 
     tasks: tuple[TaskTerms, ...]
-    constraints: tuple[ConstraintTerms, ...]
+    constraints: tuple[C, ...]
 
 
 class Level:
@@ -87,6 +91,8 @@ class Stack:
                 "(pass name=... to tell them apart)"
             )
         self._robot: Robot | None = None
+        #: each form's bound methods, per level (see :meth:`evaluate`)
+        self._methods: dict[str, list[list[Callable[[Robot, float], Any]]]] = {}
 
     @property
     def tasks(self) -> list[Task]:
@@ -116,22 +122,40 @@ class Stack:
             constraint.bind_stack(constraints)
         self._robot = robot
 
-    def evaluate(self, robot: Robot, dt: float, form: Form = "inequalities") -> list[LevelTerms]:
+    def evaluate(self, robot: Robot, dt: float, form: type[C]) -> list[LevelTerms[C]]:
         """Every level's terms at the robot's current state.
 
         Args:
             robot: the robot, updated for this tick.
             dt: control period [s].
-            form: what the solver reads of the constraints ("locks" or "inequalities").
+            form: the container the solver reads of the constraints (Inequalities, Locks or
+                Potentials); a constraint without that form raises a ConfigurationError.
         """
         self.bind(robot)
+        methods = self._methods.get(form.method)
+        if methods is None:
+            methods = self._methods[form.method] = [
+                [self._method(c, form.method) for c in level.constraints] for level in self.levels
+            ]
         return [
             LevelTerms(
                 tasks=tuple([t.compute(robot) for t in level.tasks]),
-                constraints=tuple([c.compute(robot, dt, form) for c in level.constraints]),
+                constraints=tuple([m(robot, dt) for m in level_methods]),
             )
-            for level in self.levels
+            for level, level_methods in zip(self.levels, methods, strict=True)
         ]
+
+    @staticmethod
+    def _method(constraint: Constraint, method: str) -> Callable[[Robot, float], Any]:
+        """The constraint's method of a form; raises naming the forms it has."""
+        found = getattr(constraint, method, None)
+        if not callable(found):
+            raise ConfigurationError(
+                f"constraint {constraint.name!r} ({type(constraint).__name__}) has no "
+                f"{method} form, which this solver reads; its forms: "
+                + (", ".join(constraint.forms()) or "none")
+            )
+        return found  # type: ignore[no-any-return]
 
     def __repr__(self) -> str:
         lines = [f"Stack({len(self.levels)} levels, highest first)"]

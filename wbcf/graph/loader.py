@@ -46,8 +46,9 @@ from wbcf.graph.source import (
 from wbcf.graph.types import REGISTRY, PathSpec, resolve
 from wbcf.graph.units import UnitError, describe, to_si, to_si_any
 from wbcf.sim import _check_dt as physics_steps
+from wbcf.solvers import SOLVERS
 
-SOLVER_NAMES = ("nullspace", "hqp", "potential")
+SOLVER_NAMES = tuple(SOLVERS)
 _NOT_DWELL = Param("dwell", dimension="time", low=0.0, high=3600.0)
 
 TOP = EntryType(

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -68,7 +69,7 @@ class Command:
     qdd: Array
     status: SolveStatus
     errors: dict[str, float] = field(default_factory=dict)
-    terms: tuple[LevelTerms, ...] = ()
+    terms: tuple[LevelTerms[Any], ...] = ()
 
     def residuals(self) -> dict[int, float]:
         """‖J q̈ + J̇ q̇ − ẍ*‖ of each level with tasks (1 = highest) under this command."""
@@ -87,7 +88,7 @@ def stack_rows(tasks: Sequence[TaskTerms]) -> tuple[Array, Array, Array]:
     return J, r, np.concatenate([t.weight for t in tasks])
 
 
-def force_feedforward(levels: Sequence[LevelTerms], n: int) -> Array | None:
+def force_feedforward(levels: Sequence[LevelTerms[Any]], n: int) -> Array | None:
     """Σ Jᵀ Ω_f f* over every task with a force part (None when there is none) [N·m]."""
     total = None
     for lt in levels:
@@ -131,15 +132,11 @@ def damped_hold(
     return tau, qdd
 
 
-def _bad(x: Array | None, bound: bool = False) -> bool:
-    if x is None:
-        return False
-    if bound:  # ±inf is an absent bound; NaN is not
-        return bool(np.isnan(x).any())
-    return not math.isfinite(float(x.sum()))
+def _bad(x: Array | None) -> bool:
+    return x is not None and not math.isfinite(float(x.sum()))
 
 
-def nonfinite_entries(level: LevelTerms) -> list[str]:
+def nonfinite_entries(level: LevelTerms[Any]) -> list[str]:
     """Names of the level's tasks and constraints whose terms hold NaN (or ±inf where a
     number is needed); empty when every term is finite."""
     names = [
@@ -147,25 +144,18 @@ def nonfinite_entries(level: LevelTerms) -> list[str]:
         for t in level.tasks
         if _bad(t.J) or _bad(t.drift) or _bad(t.acc_ref) or _bad(t.weight) or _bad(t.force_ref)
     ]
-    for c in level.constraints:
-        if (
-            any(_bad(x, bound=True) for x in (c.acc_lower, c.acc_upper, c.lower, c.upper))
-            or any(_bad(x, bound=True) for x in (c.tau_lower, c.tau_upper))
-            or _bad(c.C)
-            or (c.locks is not None and (_bad(c.locks.J) or _bad(c.locks.acc_ref)))
-        ):
-            names.append(c.name)
+    names += [c.name for c in level.constraints if c.nonfinite()]
     return names
 
 
-def unmet_constraints(levels: Sequence[LevelTerms]) -> str:
-    """What the constraints of the levels cannot hold this tick (``ConstraintTerms.unmet``),
+def unmet_constraints(levels: Sequence[LevelTerms[Any]]) -> str:
+    """What the constraints of the levels cannot hold this tick (their containers' ``unmet``),
     as one line, or ""."""
     return "; ".join(f"{c.name}: {c.unmet}" for lt in levels for c in lt.constraints if c.unmet)
 
 
 def level_statuses(
-    levels: Sequence[LevelTerms], fallback: int | None, reason: str
+    levels: Sequence[LevelTerms[Any]], fallback: int | None, reason: str
 ) -> tuple[LevelStatus, ...]:
     """One status per level with tasks: solved above ``fallback``, dropped from it on."""
     statuses = []
@@ -189,12 +179,12 @@ def level_residual(tasks: Sequence[TaskTerms], qdd: Array) -> float:
     return float(np.sqrt(total))
 
 
-def task_errors(levels: Sequence[LevelTerms]) -> dict[str, float]:
+def task_errors(levels: Sequence[LevelTerms[Any]]) -> dict[str, float]:
     """‖x_d ⊖ x‖ of every task, by name."""
     return {t.name: math.sqrt(float(t.error @ t.error)) for lt in levels for t in lt.tasks}
 
 
-def torque_bounds(levels: Sequence[LevelTerms], n: int) -> tuple[Array, Array] | None:
+def torque_bounds(levels: Sequence[LevelTerms[Any]], n: int) -> tuple[Array, Array] | None:
     """Intersection of every constraint's torque bounds, or None when there are none.
 
     With a single constraint the arrays are that constraint's own: read them, don't write.

@@ -8,7 +8,7 @@ import numpy as np
 from scipy.linalg import lapack
 
 from wbcf import checks
-from wbcf.constraints.constraint import ConstraintTerms
+from wbcf.constraints.constraint import Inequalities
 from wbcf.robot import Robot
 from wbcf.solvers.command import (
     Array,
@@ -48,7 +48,7 @@ class _Inequalities:
             )
         self.C, self.l, self.u = C, l, u
 
-    def add(self, robot: Robot, h: Array, constraints: tuple[ConstraintTerms, ...]) -> None:
+    def add(self, robot: Robot, h: Array, constraints: tuple[Inequalities, ...]) -> None:
         """Intersect with the inequalities of constraints, all written on q̈ (τ = M q̈ + h)."""
         for c in constraints:
             if c.acc_lower is not None:
@@ -235,7 +235,7 @@ class HQPSolver:
             robot: the robot, updated for this tick.
             dt: control period [s] (read by constraints).
         """
-        levels = stack.evaluate(robot, dt, "inequalities")
+        levels = stack.evaluate(robot, dt, Inequalities)
         n = robot.nv
         M, h = robot.M, robot.h
         force = force_feedforward(levels, n)
@@ -425,7 +425,7 @@ class HQPSolver:
         return x, f"ok (quadprog, bounds above relaxed by {slack:g}, after {failure})"
 
     @staticmethod
-    def _hold(robot: Robot, levels: list[LevelTerms]) -> Array:
+    def _hold(robot: Robot, levels: list[LevelTerms[Inequalities]]) -> Array:
         """q̈ of gravity compensation with joint damping, within the torque bounds."""
         return damped_hold(robot, bounds=torque_bounds(levels, robot.nv))[1]
 

@@ -10,7 +10,7 @@ import numpy as np
 import numpy.typing as npt
 
 from wbcf import checks
-from wbcf.constraints.constraint import Release
+from wbcf.constraints.constraint import Lock, Locks, Release
 from wbcf.linalg import RowSpace, singular_damping, whitened_rows
 from wbcf.robot import Robot
 from wbcf.solvers.command import (
@@ -31,6 +31,8 @@ from wbcf.tasks.task import TaskTerms
 
 #: Rows of a lock the solver keeps: a mask, or None for every row (see ``_needed``).
 Keep = npt.NDArray[np.bool_] | None
+#: A lock of a stack's evaluation: (level, 1 = highest; constraint; lock) indices.
+LockKey = tuple[int, int, int]
 #: Most passes of the saturated command over the lock rows it needs (see ``solve``).
 SATURATION_PASSES = 3
 
@@ -96,10 +98,11 @@ class NullspaceSolver:
     finite, is dropped with every level below it (``status.fallback``), and what the levels
     kept leave free holds against gravity with damping, q̈ = −k q̇.
 
-    Constraints: their active rows (``ConstraintTerms.locks``) form a level just above the
-    tasks of their own level. Unilateral rows are released when the stack without locks would
-    move the joint away from the limit (joint limits, singularity guards) or, for distance
-    dampers, would meet the row's reference anyway (``ConstraintTerms.release``). Torque
+    Constraints: the solver reads their :class:`~wbcf.constraints.Locks`; their active rows
+    form a level just above the tasks of their own level. Unilateral rows are released when
+    the stack without locks would move the joint away from the limit (joint limits,
+    singularity guards) or, for distance dampers and speed rows, would meet the row's
+    reference anyway (:attr:`~wbcf.constraints.Lock.release`). Torque
     bounds cannot be imposed by a projection: a command outside them is scaled toward the
     top-level locks alone (what they leave free held with damping), which keeps the locks and
     as much of the tasks as fits (:meth:`_saturate`); the lock rows released for the
@@ -253,7 +256,7 @@ class NullspaceSolver:
         """Which rows of a lock the command q̈ needs (None: every row, a bilateral lock).
         "motion": the unilateral rows q̈ pushes toward their limit (or that move toward it);
         "reference": those whose reference q̈ falls short of (see
-        :class:`~wbcf.constraints.ConstraintTerms`)."""
+        :class:`~wbcf.constraints.Lock`)."""
         if lock.unilateral is None:
             return None
         free = lock.J @ qdd + lock.drift
@@ -285,10 +288,10 @@ class NullspaceSolver:
         return self._rows(lock, self._needed(lock, qdd_free, release))
 
     def _groups(
-        self, levels: Sequence[LevelTerms], keeps: dict[tuple[int, int], Keep]
+        self, levels: Sequence[LevelTerms[Locks]], keeps: dict[LockKey, Keep]
     ) -> tuple[list[Sequence[TaskTerms]], list[int], list[str], int]:
         """The groups of the projection: each level's kept lock rows (``keeps``, by (level,
-        constraint) index), then its tasks; with the stack level of each group (1 = highest),
+        constraint, lock) index), then its tasks; with the stack level of each group (1 = highest),
         the names of the active locks and how many lock groups come before the first task."""
         groups: list[Sequence[TaskTerms]] = []
         owners: list[int] = []
@@ -297,8 +300,8 @@ class NullspaceSolver:
         for index, lt in enumerate(levels, 1):
             level_locks = []
             for j, c in enumerate(lt.constraints):
-                if c.locks is not None:
-                    kept = self._rows(c.locks, keeps[index, j])
+                for k, lock in enumerate(c.locks):
+                    kept = self._rows(lock.terms, keeps[index, j, k])
                     if kept is not None:
                         level_locks.append(kept)
                         active.append(f"{kept.name}[{kept.dim}]")
@@ -365,19 +368,18 @@ class NullspaceSolver:
             robot: the robot, updated for this tick.
             dt: control period [s] (read by constraints).
         """
-        levels = stack.evaluate(robot, dt, "locks")
-        locks = {
-            (index, j): c
+        levels = stack.evaluate(robot, dt, Locks)
+        locks: dict[LockKey, Lock] = {
+            (index, j, k): lock
             for index, lt in enumerate(levels, 1)
             for j, c in enumerate(lt.constraints)
-            if c.locks is not None
+            for k, lock in enumerate(c.locks)
         }
-        keeps: dict[tuple[int, int], Keep] = {}
+        keeps: dict[LockKey, Keep] = {}
         if locks:
             _, qdd_free = self.hierarchy(robot, [lt.tasks for lt in levels if lt.tasks])
             keeps = {
-                key: self._needed(c.locks, qdd_free, c.release)  # type: ignore[arg-type]
-                for key, c in locks.items()
+                key: self._needed(lock.terms, qdd_free, lock.release) for key, lock in locks.items()
             }
         groups, owners, active, top = self._groups(levels, keeps)
         tau, qdd, dropped, reason = self.project(robot, groups)
@@ -390,8 +392,8 @@ class NullspaceSolver:
                 qdd = robot.M_inv @ (tau - robot.h)
                 # rows released for the unsaturated command that the saturated one needs
                 more = False
-                for key, c in locks.items():
-                    need = self._needed(c.locks, qdd, c.release)  # type: ignore[arg-type]
+                for key, lock in locks.items():
+                    need = self._needed(lock.terms, qdd, lock.release)
                     keep = keeps[key]
                     if need is not None and keep is not None and (need & ~keep).any():
                         keeps[key] = keep | need

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from wbcf.constraints.constraint import Potentials
 from wbcf.robot import Robot
 from wbcf.solvers.command import (
     Command,
@@ -21,8 +22,8 @@ class PotentialFieldSolver:
 
     τ_t is the torque of the operational tasks alone — the stack's task levels, composed by
     :class:`NullspaceSolver` among themselves — and every constraint adds its artificial
-    potential forces F_i through its Jacobian J_i (``ConstraintTerms.potential_J`` and
-    ``potential_force``; 7.3-7.9), for instance
+    potential forces F_i through its Jacobian J_i (its :class:`~wbcf.constraints.Potentials`,
+    ``J`` and ``force``; 7.3-7.9), for instance
     :math:`F = K (e^{\\alpha (D - d)} - 1) V - B \\dot x` for a distance d below D (7.8-7.9).
     Nothing gives the constraints priority: the task's torque and the constraints' forces are
     simply added, so a constraint can be overpowered by the task (or stall it) — the point of
@@ -36,14 +37,14 @@ class PotentialFieldSolver:
 
     def solve(self, stack: Stack, robot: Robot, dt: float) -> Command:
         """The command for the robot's current state (after ``robot.update``)."""
-        levels = stack.evaluate(robot, dt, "potentials")
+        levels = stack.evaluate(robot, dt, Potentials)
         owners = [i for i, lt in enumerate(levels, 1) if lt.tasks]
         tau, _, dropped, reason = self._tasks.project(robot, [levels[i - 1].tasks for i in owners])
         fallback = None if dropped is None else owners[dropped]
         for lt in levels:
             for c in lt.constraints:
-                if c.potential_J is not None and c.potential_force is not None:
-                    tau = tau + c.potential_J.T @ c.potential_force
+                if c.J is not None and c.force is not None:
+                    tau = tau + c.J.T @ c.force
         saturated = False
         bounds = torque_bounds(levels, robot.nv)
         if bounds is not None:
