@@ -30,6 +30,10 @@ MARGIN = checks.Range(0.0, 1.0, "rad")
 BRAKE_SHARE = 0.5
 #: Braking acceleration counted on where gravity takes all the torque [rad/s²].
 A_FLOOR = 0.05
+#: Share of the damped speed v_a = velocity_activation · v_max from which a joint's speed row
+#: is handed to the null-space solver (which keeps it only when the rest of the stack would
+#: accelerate the joint faster than the row allows).
+SPEED_WATCH = 0.5
 
 
 class JointLimits(Constraint):
@@ -39,10 +43,15 @@ class JointLimits(Constraint):
     of a limit) is locked by an attractor at the top level, a 1-D task with Jacobian row
     :math:`e_i^T` pulling it back to the zone's boundary with a PD law with velocity
     saturation; a joint coming too fast to stop at ``a_max`` before the zone is locked before
-    it, braking (:func:`~wbcf.constraints.constraint.lock_law`); a joint faster than
-    ``velocity_activation`` of its speed limit is damped back to that speed. The rows are
-    unilateral: the solver releases a row when the rest of the stack would move the joint away
-    from its limit anyway.
+    it, braking (:func:`~wbcf.constraints.constraint.lock_law`). These rows are unilateral
+    (release "motion"): the solver releases a row when the rest of the stack would move the
+    joint away from its limit anyway. Speed: a joint (outside those zones) faster than
+    ``SPEED_WATCH`` of v_a = ``velocity_activation`` · v_max gets a speed row (a lock named
+    ``<name>:speed``), the inequality s q̈ ≤ (v_a − |q̇|)/Δt below v_a (the next tick cannot
+    pass v_a, as the stacked QP's speed bound) and s q̈ ≤ −k_d (|q̇| − v_a) above it (braking
+    back), s = sign q̇; release "reference": the solver keeps the row only while the command
+    would accelerate the joint past it. (The row used to come on at v_a, as an equality: a
+    joint accelerated hard by the tasks passed v_max within 1-2 ticks before it did.)
 
     Stacked QP: bounds on q̈ that the next control step cannot violate:
 
@@ -77,7 +86,8 @@ class JointLimits(Constraint):
             0.3 τ_max / M_ii at the neutral configuration); the torques at the current state
             may allow less (:meth:`braking`).
         kp, kd: gains of the lock attractor [1/s², 1/s]; lock_speed: its speed saturation [rad/s].
-        velocity_activation: fraction of v_max above which the null-space solver damps a joint.
+        velocity_activation: fraction of v_max the null-space solver's speed rows hold a
+            joint to (v_a, see above).
         buffer: the QP bounds keep this far inside the position limits [rad], for the
             difference between the controller's one-step model and the plant's integrator.
     """
@@ -169,6 +179,7 @@ class JointLimits(Constraint):
         self._zone_hi = self.q_max - self.margin
         self._zone_lo = self.q_min + self.margin
         self._fast = self.velocity_activation * self.v_max
+        self._watch = SPEED_WATCH * self._fast
         self._eye = np.eye(n)
         self._bound = True
 
@@ -244,7 +255,8 @@ class JointLimits(Constraint):
         return lower, upper, None
 
     # ------------------------------------------------------------------ null-space locks
-    def _locks(self, q: Array, v: Array, dt: float) -> TaskTerms | None:
+    def _locks(self, q: Array, v: Array, dt: float) -> tuple[Lock, ...]:
+        """The position lock ("motion" release) and the speed rows ("reference")."""
         # y ≥ 0: distance to the nearer limit; side: +1 at the lower limit, −1 at the upper
         upper = q - self._mid > 0
         side = np.where(upper, -1.0, 1.0)
@@ -253,34 +265,52 @@ class JointLimits(Constraint):
         a_hi, a_lo = self.braking()
         a_brake = np.where(upper, a_hi, a_lo)
         near = lock_zone(y, np.minimum(yd, 0.0), self.margin, a_brake)
-        fast = np.abs(v) > self._fast
+        speed = np.abs(v)
+        fast = speed > self._watch
         if not (near.any() or fast.any()):
-            return None  # the common case: every joint far from its limits, and slow enough
+            return ()  # the common case: every joint far from its limits, and slow enough
+        locks: list[Lock] = []
+        if near.any():  # in (or braking toward) the zone of a limit (8.11-8.15)
+            near, ref, error = lock_law(y, yd, self.margin, a_brake, self.gains, dt)
+            rows = np.flatnonzero(near)
+            locks.append(
+                Lock(
+                    TaskTerms(
+                        name=self.name,
+                        J=self._eye[rows],
+                        drift=np.zeros(rows.size),
+                        acc_ref=side[rows] * ref[rows],
+                        error=side[rows] * error[rows],
+                        velocity=v[rows].copy(),
+                        weight=np.ones(rows.size),
+                        unilateral=-side[rows],
+                    ),
+                    "motion",
+                )
+            )
         fast &= ~near
-        near, ref, error = lock_law(y, yd, self.margin, a_brake, self.gains, dt)
-        active = np.flatnonzero(near | fast)
-        refs, errors, signs = [], [], []
-        for i in active:
-            if near[i]:  # in (or braking toward) the zone of a limit (8.11-8.15)
-                refs.append(float(side[i] * ref[i]))
-                errors.append(float(side[i] * error[i]))
-                signs.append(float(-side[i]))
-            else:
-                sign = float(np.sign(v[i]))
-                allowed = sign * self.velocity_activation * self.v_max[i]
-                refs.append(-float(self.gains.kd) * (v[i] - allowed))  # type: ignore[arg-type]
-                errors.append(0.0)
-                signs.append(sign)
-        return TaskTerms(
-            name=self.name,
-            J=self._eye[active],
-            drift=np.zeros(active.size),
-            acc_ref=np.array(refs),
-            error=np.array(errors),
-            velocity=v[active].copy(),
-            weight=np.ones(active.size),
-            unilateral=np.array(signs),
-        )
+        if fast.any():  # the speed limit, as an inequality on s q̈ (class docstring)
+            rows = np.flatnonzero(fast)
+            sign = np.sign(v[rows])
+            kd = float(self.gains.kd)  # type: ignore[arg-type]
+            gap = self._fast[rows] - speed[rows]  # > 0 below v_a
+            room = np.where(gap > 0, gap / dt, kd * gap)
+            locks.append(
+                Lock(
+                    TaskTerms(
+                        name=self.name + ":speed",
+                        J=self._eye[rows],
+                        drift=np.zeros(rows.size),
+                        acc_ref=sign * room,
+                        error=np.zeros(rows.size),
+                        velocity=v[rows].copy(),
+                        weight=np.ones(rows.size),
+                        unilateral=sign,
+                    ),
+                    "reference",
+                )
+            )
+        return tuple(locks)
 
     def _potential(self, q: Array, v: Array, tau_max: Array) -> tuple[Array, Array]:
         """Repelling joint torques inside the activation zone (7.3-7.5).
@@ -315,8 +345,7 @@ class JointLimits(Constraint):
         """The null-space locks of the joints near a limit or too fast (class docstring)."""
         if not self._bound:
             self.bind(robot)
-        lock = self._locks(robot.q, robot.v, dt)
-        return Locks(name=self.name, locks=() if lock is None else (Lock(lock, "motion"),))
+        return Locks(name=self.name, locks=self._locks(robot.q, robot.v, dt))
 
     def potentials(self, robot: Robot, dt: float) -> Potentials:
         """Repelling joint torques inside the activation zone (:meth:`_potential`)."""

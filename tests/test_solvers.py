@@ -304,3 +304,71 @@ def test_potential_field_composition_adds_constraint_forces_to_the_task_torque()
     extra = pushed.tau - free.tau
     assert extra[4] < 0.0  # pushes joint 5 back from its upper limit
     np.testing.assert_allclose(np.delete(extra, 4), 0.0, atol=1e-12)
+
+
+def test_one_registry_of_solver_names_for_the_controller_and_the_task_graphs() -> None:
+    from wbcf.controller import make_solver
+    from wbcf.errors import SolverNotFound
+    from wbcf.graph.loader import SOLVER_NAMES
+    from wbcf.solvers import SOLVERS, solver_class
+
+    assert tuple(SOLVERS) == SOLVER_NAMES == ("nullspace", "hqp", "potential")
+    for name in SOLVERS:
+        solver = make_solver(name)
+        assert isinstance(solver, solver_class(name)) and solver.name == name
+    with pytest.raises(SolverNotFound) as error:
+        make_solver("qp")
+    assert all(name in str(error.value) for name in SOLVERS)
+    robot = wbcf.Robot("tx90")
+    stack = wbcf.Stack(PostureTask(np.zeros(6)))
+    with pytest.raises(SolverNotFound, match="nullspace"):
+        wbcf.Controller(robot, stack, "null-space")
+
+
+class _QPOnly(wbcf.constraints.Constraint):
+    """A constraint with one form: the stacked QP's."""
+
+    def inequalities(self, robot: wbcf.Robot, dt: float) -> wbcf.constraints.Inequalities:
+        return wbcf.constraints.Inequalities(name=self.name, acc_upper=np.full(robot.nv, 50.0))
+
+
+def test_a_solver_reads_only_its_form_and_names_the_forms_a_constraint_lacks() -> None:
+    robot = wbcf.Robot("tx90")
+    q = np.array([0.0, 0.4, 1.2, 0.0, 0.8, 0.0])
+    robot.update(q, np.zeros(6))
+    assert _QPOnly.forms() == ("inequalities",)
+    assert JointLimits.forms() == ("inequalities", "locks", "potentials")
+    stack = wbcf.Stack(_QPOnly(), PostureTask(q + 0.5, kp=400.0))
+    qdd = wbcf.HQPSolver().solve(stack, robot, DT).qdd
+    assert qdd.max() <= 50.0 + 1e-6 and qdd.max() > 49.0  # the bound binds
+    for solver in (wbcf.NullspaceSolver(), wbcf.PotentialFieldSolver()):
+        with pytest.raises(wbcf.errors.ConfigurationError, match="forms: inequalities"):
+            solver.solve(stack, robot, DT)
+
+
+def test_joint_limit_speed_rows_keep_the_next_tick_below_the_damped_speed() -> None:
+    """A joint at 60 % of v_a: a speed row that lets it reach v_a in one tick at most (the
+    null-space solver keeps it only when the command would go past); at 110 %: braking."""
+    robot = wbcf.Robot("tx90")
+    limits = JointLimits()
+    q = np.array([0.0, 0.4, 1.2, 0.0, 0.8, 0.0])
+    v = np.zeros(6)
+    robot.update(q, v)
+    assert limits.locks(robot, DT).locks == ()
+    v_a = limits.velocity_activation * robot.limits.v_max
+    v[0], v[3] = 0.6 * v_a[0], -1.1 * v_a[3]
+    robot.update(q, v)
+    (speed,) = limits.locks(robot, DT).locks
+    assert speed.release == "reference" and speed.terms.name == "joint_limits:speed"
+    np.testing.assert_array_equal(speed.terms.J, np.eye(6)[[0, 3]])
+    np.testing.assert_array_equal(speed.terms.unilateral, [1.0, -1.0])
+    ref = speed.terms.acc_ref
+    assert v[0] + ref[0] * DT == pytest.approx(v_a[0])  # one tick to v_a, no further
+    assert ref[1] > 0.0  # joint 4, too fast downward: braked back up
+    # at 98 % of v_a, a task that drives joint 1 on at 154 rad/s²: held at v_a by its row
+    v[0], v[3] = 0.98 * v_a[0], 0.0
+    robot.update(q, v)
+    stack = wbcf.Stack(limits, JointTask({"joint1": 3.0}, kp=400.0, v_max=10.0), PostureTask(q))
+    command = wbcf.NullspaceSolver().solve(stack, robot, DT)
+    assert any(name.startswith("joint_limits:speed") for name in command.status.locks)
+    assert v[0] + command.qdd[0] * DT <= v_a[0] * (1 + 1e-9)

@@ -33,8 +33,8 @@ from wbcf.tasks.task import TaskTerms
 Keep = npt.NDArray[np.bool_] | None
 #: A lock of a stack's evaluation: (level, 1 = highest; constraint; lock) indices.
 LockKey = tuple[int, int, int]
-#: Most passes of the saturated command over the lock rows it needs (see ``solve``).
-SATURATION_PASSES = 3
+#: Most passes of the command over the released lock rows it needs (see ``solve``).
+RELEASE_PASSES = 3
 
 #: Range of the relative threshold of the rank-revealing inverse.
 RCOND = checks.Range(0.0, 1.0, low_open=True, high_open=True)
@@ -102,12 +102,15 @@ class NullspaceSolver:
     form a level just above the tasks of their own level. Unilateral rows are released when
     the stack without locks would move the joint away from the limit (joint limits,
     singularity guards) or, for distance dampers and speed rows, would meet the row's
-    reference anyway (:attr:`~wbcf.constraints.Lock.release`). Torque
+    reference anyway (:attr:`~wbcf.constraints.Lock.release`). The release is checked again
+    on the command found (with the locks kept, saturated if it must be): a released row that
+    command would need is taken back and the command found again (at most
+    ``RELEASE_PASSES`` times; measured, a lock on joint 4 at a wrist singularity drove joint
+    6, whose speed row had been released for the lock-free command, to 1.8× its speed
+    limit). Torque
     bounds cannot be imposed by a projection: a command outside them is scaled toward the
     top-level locks alone (what they leave free held with damping), which keeps the locks and
-    as much of the tasks as fits (:meth:`_saturate`); the lock rows released for the
-    unsaturated command are checked again against the scaled one, and those it needs are
-    taken back (at most ``SATURATION_PASSES`` passes). Where the locks themselves need more
+    as much of the tasks as fits (:meth:`_saturate`). Where the locks themselves need more
     torque than the bounds allow, τ is clipped and the status says that they cannot be held;
     ``status.saturated`` says when either happened.
 
@@ -382,30 +385,27 @@ class NullspaceSolver:
                 key: self._needed(lock.terms, qdd_free, lock.release) for key, lock in locks.items()
             }
         groups, owners, active, top = self._groups(levels, keeps)
-        tau, qdd, dropped, reason = self.project(robot, groups)
-        saturated, held = False, True
         bounds = torque_bounds(levels, robot.nv)
-        if bounds is not None and ((tau < bounds[0]).any() or (tau > bounds[1]).any()):
-            saturated = True
-            for attempt in range(SATURATION_PASSES):
+        for attempt in range(RELEASE_PASSES + 1):
+            tau, qdd, dropped, reason = self.project(robot, groups)
+            saturated, held = False, True
+            if bounds is not None and ((tau < bounds[0]).any() or (tau > bounds[1]).any()):
+                saturated = True
                 tau, held = self._saturate(robot, groups[:top], tau, bounds)
                 qdd = robot.M_inv @ (tau - robot.h)
-                # rows released for the unsaturated command that the saturated one needs
-                more = False
-                for key, lock in locks.items():
-                    need = self._needed(lock.terms, qdd, lock.release)
-                    keep = keeps[key]
-                    if need is not None and keep is not None and (need & ~keep).any():
-                        keeps[key] = keep | need
-                        more = True
-                if not more or attempt == SATURATION_PASSES - 1:
-                    break
-                groups, owners, active, top = self._groups(levels, keeps)
-                full = self.project(robot, groups)
-                tau, dropped, reason = full.tau, full.dropped, full.reason
-                if not ((tau < bounds[0]).any() or (tau > bounds[1]).any()):
-                    qdd = full.qdd
-                    break
+            if not locks or attempt == RELEASE_PASSES:
+                break
+            # rows released for the lock-free command that the command found needs
+            more = False
+            for key, lock in locks.items():
+                need = self._needed(lock.terms, qdd, lock.release)
+                keep = keeps[key]
+                if need is not None and keep is not None and (need & ~keep).any():
+                    keeps[key] = keep | need
+                    more = True
+            if not more:
+                break
+            groups, owners, active, top = self._groups(levels, keeps)
         fallback = None if dropped is None else owners[dropped]
         message = "torque saturated" if saturated else "ok"
         if not held:
