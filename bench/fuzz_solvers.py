@@ -30,9 +30,10 @@ from tests.random_stacks import (
     joint_stack,
     random_stack,
 )
-from wbcf.solvers import available_backends
+from wbcf.solvers import available_backends, solver_class
 
-SOLVERS = {"nullspace": wbcf.NullspaceSolver, "hqp": wbcf.HQPSolver}
+#: The solvers with a strict priority to check (by their registered names).
+SOLVERS = {name: solver_class(name) for name in ("nullspace", "hqp")}
 
 
 def main() -> None:
