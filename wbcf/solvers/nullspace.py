@@ -7,9 +7,10 @@ from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
+import numpy.typing as npt
 
 from wbcf import checks
-from wbcf.constraints.constraint import Release
+from wbcf.constraints.constraint import Lock, Locks, Release
 from wbcf.linalg import RowSpace, singular_damping, whitened_rows
 from wbcf.robot import Robot
 from wbcf.solvers.command import (
@@ -17,15 +18,23 @@ from wbcf.solvers.command import (
     Array,
     Command,
     SolveStatus,
-    hold_acceleration,
+    damped_hold,
     level_statuses,
     nonfinite_entries,
     stack_rows,
     task_errors,
     torque_bounds,
+    unmet_constraints,
 )
 from wbcf.stack import LevelTerms, Stack
 from wbcf.tasks.task import TaskTerms
+
+#: Rows of a lock the solver keeps: a mask, or None for every row (see ``_needed``).
+Keep = npt.NDArray[np.bool_] | None
+#: A lock of a stack's evaluation: (level, 1 = highest; constraint; lock) indices.
+LockKey = tuple[int, int, int]
+#: Most passes of the command over the released lock rows it needs (see ``solve``).
+RELEASE_PASSES = 3
 
 #: Range of the relative threshold of the rank-revealing inverse.
 RCOND = checks.Range(0.0, 1.0, low_open=True, high_open=True)
@@ -89,12 +98,21 @@ class NullspaceSolver:
     finite, is dropped with every level below it (``status.fallback``), and what the levels
     kept leave free holds against gravity with damping, q̈ = −k q̇.
 
-    Constraints: their active rows (``ConstraintTerms.locks``) form a level just above the
-    tasks of their own level. Unilateral rows are released when the stack without locks would
-    move the joint away from the limit (joint limits, singularity guards) or, for distance
-    dampers, would meet the row's reference anyway (``ConstraintTerms.release``). Torque
-    bounds cannot be imposed by a projection: τ is saturated to them afterwards and
-    ``status.saturated`` says so.
+    Constraints: the solver reads their :class:`~wbcf.constraints.Locks`; their active rows
+    form a level just above the tasks of their own level. Unilateral rows are released when
+    the stack without locks would move the joint away from the limit (joint limits,
+    singularity guards) or, for distance dampers and speed rows, would meet the row's
+    reference anyway (:attr:`~wbcf.constraints.Lock.release`). The release is checked again
+    on the command found (with the locks kept, saturated if it must be): a released row that
+    command would need is taken back and the command found again (at most
+    ``RELEASE_PASSES`` times; measured, a lock on joint 4 at a wrist singularity drove joint
+    6, whose speed row had been released for the lock-free command, to 1.8× its speed
+    limit). Torque
+    bounds cannot be imposed by a projection: a command outside them is scaled toward the
+    top-level locks alone (what they leave free held with damping), which keeps the locks and
+    as much of the tasks as fits (:meth:`_saturate`). Where the locks themselves need more
+    torque than the bounds allow, τ is clipped and the status says that they cannot be held;
+    ``status.saturated`` says when either happened.
 
     Args:
         rcond: relative singular-value threshold of the rank-revealing inverse.
@@ -174,7 +192,7 @@ class NullspaceSolver:
         if dropped is not None and not taken.full:
             # what the kept groups leave free: hold against gravity, damped
             n = robot.nv
-            hold = hold_acceleration(robot.v)
+            hold = damped_hold(robot)[1]
             step = self._step(Lit, taken, reference, np.eye(n), hold, np.ones(n), qdd, None)
             if step is not None and self._broken(achieved, qdd + step) is None:
                 qdd = qdd + step
@@ -237,21 +255,26 @@ class NullspaceSolver:
         return np.concatenate(motion), np.concatenate(force)
 
     @staticmethod
-    def _released(lock: TaskTerms, qdd_free: Array, release: Release) -> TaskTerms | None:
-        """Keep the unilateral rows the lock-free command would need them for: "motion", those
-        it pushes toward their limit (or that move toward it); "reference", those whose
-        reference it falls short of (see :class:`~wbcf.constraints.ConstraintTerms`)."""
+    def _needed(lock: TaskTerms, qdd: Array, release: Release) -> npt.NDArray[np.bool_] | None:
+        """Which rows of a lock the command q̈ needs (None: every row, a bilateral lock).
+        "motion": the unilateral rows q̈ pushes toward their limit (or that move toward it);
+        "reference": those whose reference q̈ falls short of (see
+        :class:`~wbcf.constraints.Lock`)."""
         if lock.unilateral is None:
-            return lock
-        free = lock.J @ qdd_free + lock.drift
+            return None
+        free = lock.J @ qdd + lock.drift
         if release == "reference":
-            keep = lock.unilateral * (free - lock.acc_ref) > 0
-        else:
-            keep = (lock.unilateral * free > 0) | (lock.unilateral * lock.velocity > 0)
-        if keep.all():
+            return lock.unilateral * (free - lock.acc_ref) > 0  # type: ignore[no-any-return]
+        return (lock.unilateral * free > 0) | (lock.unilateral * lock.velocity > 0)  # type: ignore[no-any-return]
+
+    @staticmethod
+    def _rows(lock: TaskTerms, keep: npt.NDArray[np.bool_] | None) -> TaskTerms | None:
+        """The lock with the rows ``keep`` (None: all of them), or None when none is kept."""
+        if keep is None or keep.all():
             return lock
         if not keep.any():
             return None
+        assert lock.unilateral is not None
         return TaskTerms(
             name=lock.name,
             J=lock.J[keep],
@@ -263,6 +286,83 @@ class NullspaceSolver:
             unilateral=lock.unilateral[keep],
         )
 
+    def _released(self, lock: TaskTerms, qdd_free: Array, release: Release) -> TaskTerms | None:
+        """Keep the unilateral rows the lock-free command would need (:meth:`_needed`)."""
+        return self._rows(lock, self._needed(lock, qdd_free, release))
+
+    def _groups(
+        self, levels: Sequence[LevelTerms[Locks]], keeps: dict[LockKey, Keep]
+    ) -> tuple[list[Sequence[TaskTerms]], list[int], list[str], int]:
+        """The groups of the projection: each level's kept lock rows (``keeps``, by (level,
+        constraint, lock) index), then its tasks; with the stack level of each group (1 = highest),
+        the names of the active locks and how many lock groups come before the first task."""
+        groups: list[Sequence[TaskTerms]] = []
+        owners: list[int] = []
+        active: list[str] = []
+        top = 0
+        for index, lt in enumerate(levels, 1):
+            level_locks = []
+            for j, c in enumerate(lt.constraints):
+                for k, lock in enumerate(c.locks):
+                    kept = self._rows(lock.terms, keeps[index, j, k])
+                    if kept is not None:
+                        level_locks.append(kept)
+                        active.append(f"{kept.name}[{kept.dim}]")
+            if level_locks:
+                groups.append(level_locks)
+                owners.append(index)
+                top += len(groups) == top + 1
+            if lt.tasks:
+                groups.append(lt.tasks)
+                owners.append(index)
+        return groups, owners, active, top
+
+    def _saturate(
+        self,
+        robot: Robot,
+        lock_groups: Sequence[Sequence[TaskTerms]],
+        tau: Array,
+        bounds: tuple[Array, Array],
+    ) -> tuple[Array, bool]:
+        """τ within its bounds, keeping the lock groups above every task where the torques
+        allow it; and whether they do.
+
+        τ₀: those locks alone, what they leave free held by the damped hold q̈ = −k q̇
+        (:func:`~wbcf.solvers.command.damped_hold`). τ and τ₀ both give the locked rows their
+        reference, and so does every τ₀ + s (τ − τ₀) (q̈ is affine in τ): the largest
+        s ∈ [0, 1] within the bounds keeps the locks and as much of the tasks as fits. A τ₀
+        outside the bounds means that the torques cannot hold the locks (False): scaling toward
+        it would give up the tasks for locks it does not keep, so τ is clipped instead (as
+        before this scaling, measured on tests/test_avoidance.py's position-only reach past a
+        box edge: scaling toward a clipped τ₀ went to 9.1 mm of the 20 mm safety distance,
+        clipping keeps 22.0 mm).
+        """
+        lower, upper = bounds
+        if lock_groups:
+            hold = TaskTerms(
+                name="hold",
+                J=np.eye(robot.nv),
+                drift=np.zeros(robot.nv),
+                acc_ref=damped_hold(robot)[1],
+                error=np.zeros(robot.nv),
+                velocity=robot.v,
+                weight=np.ones(robot.nv),
+            )
+            tau0 = self.project(robot, [*lock_groups, [hold]]).tau
+        else:
+            tau0 = damped_hold(robot)[0]
+        held = bool(np.all(tau0 >= lower) and np.all(tau0 <= upper))
+        if not held:  # no command within the bounds keeps the locks: keep what fits of all
+            return np.minimum(np.maximum(tau, lower), upper), False
+        tau0 = np.minimum(np.maximum(tau0, lower), upper)
+        step = tau - tau0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            room = np.where(
+                step > 0, (upper - tau0) / step, np.where(step < 0, (lower - tau0) / step, 1.0)
+            )
+        s = float(np.clip(np.min(room), 0.0, 1.0))
+        return np.minimum(np.maximum(tau0 + s * step, lower), upper), held
+
     def solve(self, stack: Stack, robot: Robot, dt: float) -> Command:
         """The command for the robot's current state (after ``robot.update``).
 
@@ -271,46 +371,56 @@ class NullspaceSolver:
             robot: the robot, updated for this tick.
             dt: control period [s] (read by constraints).
         """
-        levels = stack.evaluate(robot, dt, "locks")
-        task_groups = [lt.tasks for lt in levels if lt.tasks]
-        locks = [c.locks for lt in levels for c in lt.constraints if c.locks is not None]
+        levels = stack.evaluate(robot, dt, Locks)
+        locks: dict[LockKey, Lock] = {
+            (index, j, k): lock
+            for index, lt in enumerate(levels, 1)
+            for j, c in enumerate(lt.constraints)
+            for k, lock in enumerate(c.locks)
+        }
+        keeps: dict[LockKey, Keep] = {}
         if locks:
-            _, qdd_free = self.hierarchy(robot, task_groups)
-        groups: list[Sequence[TaskTerms]] = []
-        owners: list[int] = []  # the stack level (1 = highest) of each group
-        active: list[str] = []
-        for index, lt in enumerate(levels, 1):
-            level_locks = []
-            for c in lt.constraints:
-                if c.locks is not None:
-                    kept = self._released(c.locks, qdd_free, c.release)
-                    if kept is not None:
-                        level_locks.append(kept)
-                        active.append(f"{kept.name}[{kept.dim}]")
-            if level_locks:
-                groups.append(level_locks)
-                owners.append(index)
-            if lt.tasks:
-                groups.append(lt.tasks)
-                owners.append(index)
-        tau, qdd, dropped, reason = self.project(robot, groups)
-        fallback = None if dropped is None else owners[dropped]
-        saturated = False
+            _, qdd_free = self.hierarchy(robot, [lt.tasks for lt in levels if lt.tasks])
+            keeps = {
+                key: self._needed(lock.terms, qdd_free, lock.release) for key, lock in locks.items()
+            }
+        groups, owners, active, top = self._groups(levels, keeps)
         bounds = torque_bounds(levels, robot.nv)
-        if bounds is not None:
-            clipped = np.minimum(np.maximum(tau, bounds[0]), bounds[1])
-            if (clipped != tau).any():
+        for attempt in range(RELEASE_PASSES + 1):
+            tau, qdd, dropped, reason = self.project(robot, groups)
+            saturated, held = False, True
+            if bounds is not None and ((tau < bounds[0]).any() or (tau > bounds[1]).any()):
                 saturated = True
-                tau = clipped
+                tau, held = self._saturate(robot, groups[:top], tau, bounds)
                 qdd = robot.M_inv @ (tau - robot.h)
+            if not locks or attempt == RELEASE_PASSES:
+                break
+            # rows released for the lock-free command that the command found needs
+            more = False
+            for key, lock in locks.items():
+                need = self._needed(lock.terms, qdd, lock.release)
+                keep = keeps[key]
+                if need is not None and keep is not None and (need & ~keep).any():
+                    keeps[key] = keep | need
+                    more = True
+            if not more:
+                break
+            groups, owners, active, top = self._groups(levels, keeps)
+        fallback = None if dropped is None else owners[dropped]
         message = "torque saturated" if saturated else "ok"
+        if not held:
+            names = sorted({g.name for group in groups[:top] for g in group})
+            message += f" beyond what the locks of {names} need: they cannot be held"
         if fallback is not None:
             message = (
                 f"level {fallback} dropped ({reason}); the levels above kept, the rest holds "
-                "against gravity with damping" + (", torque saturated" if saturated else "")
+                "against gravity with damping" + (f", {message}" if saturated else "")
             )
+        unmet = unmet_constraints(levels)
+        if unmet:
+            message = f"{message}; {unmet}"
         status = SolveStatus(
-            ok=not saturated and fallback is None,
+            ok=not saturated and fallback is None and not unmet,
             levels=level_statuses(levels, fallback, reason),
             saturated=saturated,
             fallback=fallback,
