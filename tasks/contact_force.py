@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
@@ -15,7 +16,10 @@ from wbcf.graph.schema import Param, declare
 from wbcf.robot import Robot
 from wbcf.tasks.frame import AXES, LINEAR_AXES, TARGET, FrameTask
 from wbcf.tasks.params import FRAME, KD, KP, MAX_ANGULAR_SPEED, MAX_LINEAR_SPEED, PATH, WEIGHT
-from wbcf.tasks.task import Array, Gains, Task, TaskTerms
+from wbcf.tasks.task import Array, FrameOptions, Gains, Task, TaskTerms
+
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
 
 _ANGULAR_STIFFNESS = checks.Range(0.0, 1e6, "1/s²")
 KP_ANGULAR = Param(
@@ -81,7 +85,7 @@ class ContactForceTask(FrameTask):
             exceeds this [N] (no wind-up while approaching a surface).
         dt: control period, for the integral [s]; None (the default) takes the controller's
             when its stack is bound (a dt given must be the controller's).
-        kp, kd, max_linear_speed, max_angular_speed, weight, name: as for FrameTask.
+        options: kp, kd, max_linear_speed, max_angular_speed, weight, name, as for FrameTask.
         kp_angular: stiffness of the orientation axes [1/s²] (None: ``kp``); kd_angular: their
             damping [1/s] (None: ``kd`` if ``kp_angular`` is None, else 2√kp_angular). The
             apparent inertia of a light tool about its tip is small, so the same kp holds its
@@ -108,43 +112,29 @@ class ContactForceTask(FrameTask):
         integral_limit: float = 20.0,
         contact_threshold: float = 0.5,
         dt: float | None = None,
-        kp: float = 100.0,
-        kd: float | None = None,
-        max_linear_speed: float | None = None,
-        max_angular_speed: float | None = None,
-        weight: float | Sequence[float] = 1.0,
-        name: str | None = None,
         kp_angular: float | None = None,
         kd_angular: float | None = None,
+        **options: Unpack[FrameOptions],
     ) -> None:
         rotation = (
             np.eye(3)
             if task_rotation is None
             else checks.rotation("ContactForceTask task_rotation", task_rotation)
         )
-        super().__init__(
-            frame,
-            target,
-            axes=axes,
-            axes_frame=rotation,
-            kp=kp,
-            kd=kd,
-            max_linear_speed=max_linear_speed,
-            max_angular_speed=max_angular_speed,
-            weight=weight,
-            name=name,
-        )
+        super().__init__(frame, target, axes=axes, axes_frame=rotation, **options)
         owner = f"task {self.name!r}"
         if kp_angular is not None or kd_angular is not None:
+            kd = options.get("kd")
             self.angular_gains = Gains.checked(
                 owner,
-                kp if kp_angular is None else kp_angular,
+                self.linear_gains.kp if kp_angular is None else kp_angular,
                 (kd if kp_angular is None else None) if kd_angular is None else kd_angular,
-                max_angular_speed,
+                options.get("max_angular_speed"),
                 names=("kp_angular", "kd_angular", "max_angular_speed"),
                 stiffness=_ANGULAR_STIFFNESS,
                 speed=checks.ANGULAR_SPEED,
             )
+            self.set_laws()
         self.force_axes = checks.names(f"{owner} force_axes", force_axes, LINEAR_AXES)
         self.kp_force = KP_FORCE.check(owner, kp_force)
         self.ki_force = KI_FORCE.check(owner, ki_force)

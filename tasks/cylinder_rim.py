@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -15,7 +15,10 @@ from wbcf.graph.schema import Entry, Finding, Param, declare
 from wbcf.robot import Robot
 from wbcf.tasks.params import FRAME, KD, KP, MAX_ANGULAR_SPEED, MAX_SPEED, WEIGHT
 from wbcf.tasks.plane import complement_basis
-from wbcf.tasks.task import Array, Gains, Task, TaskTerms, pd_reference, weights
+from wbcf.tasks.task import Array, Kinematics, RimOptions, Task
+
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
 
 _AXES = ("x", "y", "z")
 #: The rim's radius.
@@ -97,6 +100,8 @@ class CylinderRimTask(Task):
         name: unique name in a stack (default ``"cylinder_rim:<frame>"``).
     """
 
+    options = RimOptions
+
     def __init__(
         self,
         frame: str,
@@ -108,14 +113,9 @@ class CylinderRimTask(Task):
         radial_axis: str = "x",
         rim_angle: float | None = None,
         resolve_rim: bool = True,
-        kp: float = 100.0,
-        kd: float | None = None,
-        max_speed: float | None = None,
-        max_angular_speed: float | None = None,
-        weight: float | Sequence[float] = 1.0,
-        name: str | None = None,
+        **options: Unpack[RimOptions],
     ) -> None:
-        super().__init__(frame, name=name, weight=weight)
+        super().__init__(frame, **options)
         owner = f"task {self.name!r}"
         along_axis = checks.one_of(f"{owner} along_axis", along_axis, _AXES)
         radial_axis = checks.one_of(f"{owner} radial_axis", radial_axis, _AXES)
@@ -128,11 +128,15 @@ class CylinderRimTask(Task):
         self._b1 = _AXES.index(along_axis)
         self._b2 = _AXES.index(radial_axis)
         self._normal = 3 - self._b1 - self._b2  # n_B is ± the third axis
-        self.linear_gains = Gains.checked(owner, kp, kd, max_speed)
-        self.angular_gains = Gains.angular(owner, kp, kd, max_angular_speed)
         self.resolve_rim = checks.flag(f"{owner} resolve_rim", resolve_rim)
         self._dim = 6 if self.resolve_rim else 5
-        self._weights = weights(weight, self._dim, f"task {self.name!r}")
+        self.set_rows(self._dim)
+        # the distances, the axis' two angles and the angle along the rim: three groups
+        self.laws = (
+            (slice(0, 3), self.linear_gains),
+            (slice(3, 5), self.angular_gains),
+            (slice(5, None), self.angular_gains),
+        )
         self.center = np.zeros(3)
         self.axis = np.array([0.0, 0.0, 1.0])
         self.basis = complement_basis(self.axis)
@@ -187,7 +191,7 @@ class CylinderRimTask(Task):
         }
 
     # ------------------------------------------------------------------ terms
-    def compute(self, robot: Robot) -> TaskTerms:
+    def kinematics(self, robot: Robot) -> Kinematics:
         fid = self.frame_index(robot)
         T = robot.transform(fid)
         J6 = robot.jacobian(fid)
@@ -246,13 +250,7 @@ class CylinderRimTask(Task):
             else:
                 phi = math.atan2(float(B[1] @ w), float(B[0] @ w))
                 error[5] = math.remainder(self.rim_angle - phi, math.tau)
-        velocity = J @ v
-        acc_ref = np.empty(self._dim)
-        acc_ref[:3] = pd_reference(error[:3], velocity[:3], self.linear_gains)
-        acc_ref[3:5] = pd_reference(error[3:5], velocity[3:5], self.angular_gains)
-        if self.resolve_rim:
-            acc_ref[5:] = pd_reference(error[5:], velocity[5:], self.angular_gains)
-        return self.terms(J, drift, acc_ref, error, velocity)
+        return Kinematics(J, drift, error)
 
     def describe(self) -> str:
         return f"{type(self).__name__}({self.name!r}, radius={self.radius:g})"

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
@@ -11,7 +11,10 @@ from wbcf import checks
 from wbcf.graph.schema import Param, declare
 from wbcf.robot import Robot
 from wbcf.tasks.params import FRAME, KD, KP, MAX_SPEED, WEIGHT
-from wbcf.tasks.task import Array, Gains, Task, TaskTerms
+from wbcf.tasks.task import Kinematics, LinearOptions, Task
+
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
 
 #: The distance held to the point [m].
 DISTANCE = Param("distance", dimension="length", bounds=checks.Range(0.0, 10.0, "m"))
@@ -46,21 +49,17 @@ class DistanceTask(Task):
         name: unique name in a stack (default ``"distance:<frame>"``).
     """
 
+    options = LinearOptions
+
     def __init__(
         self,
         frame: str,
         point: npt.ArrayLike,
         distance: float,
-        *,
-        kp: float = 100.0,
-        kd: float | None = None,
-        max_speed: float | None = None,
-        weight: float | Sequence[float] = 1.0,
-        name: str | None = None,
+        **options: Unpack[LinearOptions],
     ) -> None:
-        super().__init__(frame, name=name, weight=weight, rows=1)
+        super().__init__(frame, rows=1, **options)
         owner = f"task {self.name!r}"
-        self.gains = Gains.checked(owner, kp, kd, max_speed)
         self.point = checks.finite_vector(f"{owner} point", point, 3).copy()
         self.distance = DISTANCE.check(owner, distance)
         self._u = np.array([0.0, 0.0, 1.0])
@@ -72,7 +71,7 @@ class DistanceTask(Task):
         """The point in the world frame [m]."""
         self.point = checks.finite_vector(f"task {self.name!r} point", point, 3).copy()
 
-    def compute(self, robot: Robot) -> TaskTerms:
+    def kinematics(self, robot: Robot) -> Kinematics:
         fid = self.frame_index(robot)
         r = robot.transform(fid).translation - self.point
         Jv, av = robot.jacobian(fid)[:3], robot.drift(fid)[:3]
@@ -84,10 +83,9 @@ class DistanceTask(Task):
         J = (u @ Jv)[None, :]
         radial = float(u @ r_dot)
         bending = (float(r_dot @ r_dot) - radial * radial) / rho if rho > _NEAR else 0.0
-        error: Array = np.array([self.distance - rho])
-        velocity = np.array([radial])
+        error = np.array([self.distance - rho])
         drift = np.array([float(u @ av) + bending])
-        return self.terms(J, drift, self.acc_ref(error, velocity), error, velocity)
+        return Kinematics(J, drift, error, np.array([radial]))
 
     def describe(self) -> str:
         return f"{type(self).__name__}({self.name!r}, distance={self.distance:g})"

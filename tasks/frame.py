@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
@@ -13,7 +14,10 @@ from wbcf.errors import ConfigurationError, ShapeError
 from wbcf.graph.schema import EntryType, Param, declare
 from wbcf.robot import Robot
 from wbcf.tasks.params import FRAME, KD, KP, MAX_ANGULAR_SPEED, MAX_LINEAR_SPEED, PATH, WEIGHT
-from wbcf.tasks.task import Array, Gains, Task, TaskTerms, pd_reference, weights
+from wbcf.tasks.task import Array, FrameOptions, Kinematics, Task
+
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
 
 AXES: tuple[str, ...] = ("x", "y", "z", "rx", "ry", "rz")
 LINEAR_AXES = AXES[:3]
@@ -54,15 +58,16 @@ class FrameTask(Task):
         axes: controlled axes, a subset of ``("x", "y", "z", "rx", "ry", "rz")``.
         axes_frame: frame whose axes the selection refers to: "world", "local", "target", a
             frame name, or a fixed rotation matrix (3×3, axes to world).
-        kp: stiffness [1/s²]; kd: damping [1/s] (default 2√kp).
-        max_linear_speed: saturation of the approach speed [m/s] (8.17), or None.
-        max_angular_speed: saturation of the approach rate [rad/s], or None.
-        weight: weight inside its level (scalar or per selected axis).
-        name: unique name in a stack (default ``"<kind>:<frame>"``).
+        options: :class:`~wbcf.tasks.task.FrameOptions`: kp (stiffness [1/s²]), kd (damping
+            [1/s], default 2√kp), max_linear_speed (saturation of the approach speed [m/s],
+            8.17), max_angular_speed (of the approach rate [rad/s]), weight (scalar or per
+            selected axis), name (default ``"<kind>:<frame>"``).
     """
 
     kind = "frame"
     default_axes: tuple[str, ...] = AXES
+
+    options = FrameOptions
 
     def __init__(
         self,
@@ -71,14 +76,9 @@ class FrameTask(Task):
         *,
         axes: Sequence[str] | None = None,
         axes_frame: str | npt.ArrayLike = "world",
-        kp: float = 100.0,
-        kd: float | None = None,
-        max_linear_speed: float | None = None,
-        max_angular_speed: float | None = None,
-        weight: float | Sequence[float] = 1.0,
-        name: str | None = None,
+        **options: Unpack[FrameOptions],
     ) -> None:
-        super().__init__(frame, name=name, weight=weight)
+        super().__init__(frame, **options)
         owner = f"task {self.name!r}"
         allowed = self.default_axes
         axes = checks.names(f"{owner} axes", allowed if axes is None else axes, allowed)
@@ -100,11 +100,8 @@ class FrameTask(Task):
             axes_frame = "fixed"
         self._all_world = self.axes == AXES and axes_frame == "world"
         self.axes_frame = axes_frame
-        self.linear_gains = Gains.checked(
-            owner, kp, kd, max_linear_speed, names=("kp", "kd", "max_linear_speed")
-        )
-        self.angular_gains = Gains.angular(owner, kp, kd, max_angular_speed)
-        self._weights = weights(weight, len(self.axes), owner)
+        self.set_rows(len(self.axes))
+        self.set_laws()
         self.target: pin.SE3 | None = None if target is None else self._as_target(target)
         self.target_velocity: Array | None = None
         self.target_acceleration: Array | None = None
@@ -112,6 +109,18 @@ class FrameTask(Task):
 
     def default_name(self) -> str:
         return f"{self.kind}:{self.frame}"
+
+    def set_laws(self) -> None:
+        """The PD law's groups of rows: the selected position rows with :attr:`linear_gains`,
+        the rotation rows with :attr:`angular_gains` (call it after changing either)."""
+        self.laws = tuple(
+            (rows, gains)
+            for rows, gains in (
+                (self._linear, self.linear_gains),
+                (self._angular, self.angular_gains),
+            )
+            if rows is not None
+        )
 
     def _as_target(self, target: pin.SE3 | npt.ArrayLike) -> pin.SE3:
         """The target placement from what a user gives (subclasses accept more forms)."""
@@ -166,7 +175,7 @@ class FrameTask(Task):
         assert self._axes_fid is not None
         return np.asarray(robot.transform(self._axes_fid).rotation)
 
-    def compute(self, robot: Robot) -> TaskTerms:
+    def kinematics(self, robot: Robot) -> Kinematics:
         fid = self._fid if self._fid is not None else self.frame_index(robot)
         current = robot.transform(fid)
         if self.target is None:
@@ -177,11 +186,9 @@ class FrameTask(Task):
         error = np.empty(6)
         error[:3] = target.translation - current.translation
         error[3:] = pin.log3(target.rotation @ current.rotation.T)
-        if self._all_world:  # the common case: no rotation of the axes, no selection
-            return self._terms(
-                J, drift, error, self.target_velocity, self.target_acceleration, robot
-            )
         feed_v, feed_a = self.target_velocity, self.target_acceleration
+        if self._all_world:  # the common case: no rotation of the axes, no selection
+            return Kinematics(J, drift, error, None, feed_v, feed_a)
         R = self._axes_rotation(robot, current, target)
         if R is not None:
             RT = R.T
@@ -193,48 +200,14 @@ class FrameTask(Task):
             if feed_a is not None:
                 feed_a = np.concatenate((RT @ feed_a[:3], RT @ feed_a[3:]))
         rows = self._rows
-        return self._terms(
+        return Kinematics(
             J[rows],
             drift[rows],
             error[rows],
+            None,
             None if feed_v is None else feed_v[rows],
             None if feed_a is None else feed_a[rows],
-            robot,
         )
-
-    def _terms(
-        self,
-        J: Array,
-        drift: Array,
-        error: Array,
-        fv: Array | None,
-        fa: Array | None,
-        robot: Robot,
-    ) -> TaskTerms:
-        """Terms from the selected rows: velocity, and the PD reference per unit group."""
-        velocity = J @ robot.v
-        linear, angular = self.linear_gains, self.angular_gains
-        if (
-            linear.v_max is None
-            and angular.v_max is None
-            and linear.kp == angular.kp
-            and linear.kd == angular.kd
-        ):  # the same law for every row (the saturation alone is per group): one call
-            return self.terms(
-                J, drift, pd_reference(error, velocity, linear, fv, fa), error, velocity
-            )
-        acc_ref = np.empty(error.shape[0])
-        for rows, gains in ((self._linear, linear), (self._angular, angular)):
-            if rows is None:
-                continue
-            acc_ref[rows] = pd_reference(
-                error[rows],
-                velocity[rows],
-                gains,
-                None if fv is None else fv[rows],
-                None if fa is None else fa[rows],
-            )
-        return self.terms(J, drift, acc_ref, error, velocity)
 
     def describe(self) -> str:
         axes = "" if self.axes == self.default_axes else f", axes={''.join(self.axes)}"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
@@ -10,9 +11,10 @@ import numpy.typing as npt
 from wbcf import checks
 from wbcf.errors import WbcfError
 from wbcf.robot import Robot
-from wbcf.tasks.task import Array, Gains, Task, TaskTerms, pd_reference, weights
+from wbcf.tasks.task import Array, JointOptions, Kinematics, Task
 
-_JOINT_SPEED = checks.POSITIVE.with_unit("rad/s")
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
 
 
 class JointTask(Task):
@@ -25,42 +27,31 @@ class JointTask(Task):
         targets: ``{joint name: target}``; a sequence of joint names (targets then held at the
             first computed state, or set later with :meth:`set_target`); or None for every
             joint of the robot, in its order.
-        kp: stiffness [1/s²]; kd: damping [1/s] (default 2√kp).
-        v_max: saturation of the approach speed, applied to the vector of joints [rad/s].
-        weight: weight inside its level (scalar, or one per joint once the joints are known).
-        name: unique name in a stack (default ``"joints:<names>"``).
+        options: :class:`~wbcf.tasks.task.JointOptions`: kp (stiffness [1/s²]), kd (damping
+            [1/s], default 2√kp), v_max (saturation of the approach speed, applied to the
+            vector of joints [rad/s]), weight (scalar, or one per joint once the joints are
+            known), name (default ``"joints:<names>"``).
     """
+
+    options = JointOptions
 
     def __init__(
         self,
         targets: Mapping[str, float] | Sequence[str] | None,
-        *,
-        kp: float = 100.0,
-        kd: float | None = None,
-        v_max: float | None = None,
-        weight: float | Sequence[float] = 1.0,
-        name: str | None = None,
+        **options: Unpack[JointOptions],
     ) -> None:
         self.joints: list[str] | None = None
         self.target: Array | None = None
         if targets is not None:
             self.joints = list(checks.names("JointTask joints", targets))
-        super().__init__(name=name, weight=weight)
-        owner = f"task {self.name!r}"
+        super().__init__(rows=None if self.joints is None else len(self.joints), **options)
         if isinstance(targets, Mapping):
             self.target = np.array(
-                [checks.number(f"{owner} target of {j!r}", targets[j]) for j in targets]
+                [checks.number(f"task {self.name!r} target of {j!r}", targets[j]) for j in targets]
             )
-        self.gains = Gains.checked(
-            owner, kp, kd, v_max, names=("kp", "kd", "v_max"), speed=_JOINT_SPEED
-        )
         self.target_velocity: Array | None = None
         self._indices: npt.NDArray[np.intp] | None = None
         self._J: Array | None = None
-        if self.joints is not None:
-            self._weights = weights(weight, len(self.joints), owner)
-        else:  # the joints are known at bind: check the weights' values now
-            checks.vector(f"{owner} weights", weight, bounds=checks.WEIGHT, scalar=True)
 
     def default_name(self) -> str:
         return "joints:" + (",".join(self.joints) if self.joints is not None else "all")
@@ -76,7 +67,7 @@ class JointTask(Task):
         super().bind(robot, dt)
         if self.joints is None:
             self.joints = list(robot.joint_names)
-        self._weights = weights(self.weight, len(self.joints), f"task {self.name!r}")
+        self.set_rows(len(self.joints))
         self._indices = np.array([robot.joint_index(j) for j in self.joints], dtype=np.intp)
         self._J = np.eye(robot.nv)[self._indices]
         if self.target is not None:
@@ -94,28 +85,17 @@ class JointTask(Task):
             else checks.finite_vector(f"task {self.name!r} velocity", velocity, self.size)
         )
 
-    def compute(self, robot: Robot) -> TaskTerms:
+    def kinematics(self, robot: Robot) -> Kinematics:
         if self._indices is None:
             self.bind(robot)
-        idx, J, w = self._indices, self._J, self._weights
+        idx, J = self._indices, self._J
         assert idx is not None and J is not None
         q = robot.q[idx]
         if self.target is None:
             self.target = q.copy()
-        error = self.target - q
-        velocity = robot.v[idx]
-        return TaskTerms(
-            name=self.name,
-            J=J,
-            drift=np.zeros(idx.size),
-            acc_ref=pd_reference(error, velocity, self.gains, self.target_velocity),
-            error=error,
-            velocity=velocity,
-            weight=w,
+        return Kinematics(
+            J, np.zeros(idx.size), self.target - q, robot.v[idx], self.target_velocity
         )
-
-    def describe(self) -> str:
-        return f"{type(self).__name__}({self.name!r}, kp={self.gains.kp:g})"
 
 
 __all__ = ["JointTask"]

@@ -14,8 +14,8 @@ free to be jogged below them.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import replace
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -25,7 +25,10 @@ from wbcf.graph.schema import Param, declare
 from wbcf.robot import Robot
 from wbcf.tasks.params import FRAME, KD, KP, MAX_SPEED, WEIGHT
 from wbcf.tasks.plane import POINT, complement_basis
-from wbcf.tasks.task import Array, Gains, Task, TaskTerms
+from wbcf.tasks.task import Array, Kinematics, LinearOptions, PDOptions, Task
+
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
 
 #: The travel speed along a line [m/s].
 SPEED = Param("speed", dimension="speed", bounds=checks.LINEAR_SPEED)
@@ -52,11 +55,10 @@ class _LineTask(Task):
         point: npt.ArrayLike,
         direction: npt.ArrayLike,
         *,
-        weight: float | Sequence[float],
-        name: str | None,
         rows: int,
+        **options: Any,
     ) -> None:
-        super().__init__(frame, name=name, weight=weight, rows=rows)
+        super().__init__(frame, rows=rows, **options)
         self.point = np.zeros(3)
         self.direction = np.array([1.0, 0.0, 0.0])
         self.basis = complement_basis(self.direction)
@@ -76,7 +78,7 @@ class _LineTask(Task):
         """Coordinate s = uᵀ(x − p) of a world point along the line [m]."""
         return float(self.direction @ (np.asarray(x, dtype=np.float64) - self.point))
 
-    def _kinematics(self, robot: Robot) -> tuple[Array, Array, Array]:
+    def _origin(self, robot: Robot) -> tuple[Array, Array, Array]:
         """Frame origin x [m], linear Jacobian J_v and linear drift a_v, world-aligned."""
         fid = self.frame_index(robot)
         return robot.transform(fid).translation, robot.jacobian(fid)[:3], robot.drift(fid)[:3]
@@ -106,34 +108,24 @@ class PointOnLineTask(_LineTask):
         name: unique name in a stack (default ``"point_on_line:<frame>"``).
     """
 
+    options = LinearOptions
+
     def __init__(
         self,
         frame: str,
         point: npt.ArrayLike,
         direction: npt.ArrayLike,
-        *,
-        kp: float = 100.0,
-        kd: float | None = None,
-        max_speed: float | None = None,
-        weight: float | Sequence[float] = 1.0,
-        name: str | None = None,
+        **options: Unpack[LinearOptions],
     ) -> None:
-        super().__init__(frame, point, direction, weight=weight, name=name, rows=2)
-        self.gains = Gains.checked(f"task {self.name!r}", kp, kd, max_speed)
+        super().__init__(frame, point, direction, rows=2, **options)
 
     def default_name(self) -> str:
         return f"point_on_line:{self.frame}"
 
-    def compute(self, robot: Robot) -> TaskTerms:
-        x, Jv, a = self._kinematics(robot)
+    def kinematics(self, robot: Robot) -> Kinematics:
+        x, Jv, a = self._origin(robot)
         B = self.basis
-        J = B @ Jv
-        error = B @ (self.point - x)
-        velocity = J @ robot.v
-        return self.terms(J, B @ a, self.acc_ref(error, velocity), error, velocity)
-
-    def describe(self) -> str:
-        return f"{type(self).__name__}({self.name!r}, kp={self.gains.kp:g})"
+        return Kinematics(B @ Jv, B @ a, B @ (self.point - x))
 
 
 class LineVelocityTask(_LineTask):
@@ -161,6 +153,8 @@ class LineVelocityTask(_LineTask):
         name: unique name in a stack (default ``"line_velocity:<frame>"``).
     """
 
+    options = PDOptions
+
     def __init__(
         self,
         frame: str,
@@ -174,11 +168,8 @@ class LineVelocityTask(_LineTask):
         weight: float = 1.0,
         name: str | None = None,
     ) -> None:
-        super().__init__(frame, point, direction, weight=weight, name=name, rows=1)
+        super().__init__(frame, point, direction, rows=1, kd=kd, kp=kp, weight=weight, name=name)
         owner = f"task {self.name!r}"
-        kd = SPEED_GAIN.check(owner, kd)
-        kp = kd * kd / 4.0 if kp is None else kp
-        self.gains = Gains.checked(owner, kp, kd, None)
         self.speed = 0.0
         self.set_speed(speed)
         self.length = LENGTH.check_optional(owner, length)
@@ -191,18 +182,28 @@ class LineVelocityTask(_LineTask):
         self.speed = SPEED.check(f"task {self.name!r}", speed)
         self.gains.v_max = self.speed
 
-    def compute(self, robot: Robot) -> TaskTerms:
-        x, Jv, a = self._kinematics(robot)
+    def kinematics(self, robot: Robot) -> Kinematics:
+        x, Jv, a = self._origin(robot)
         u = self.direction
         J = (u @ Jv)[None, :]
         velocity = J @ robot.v
         if self.length is None:
             error = self.speed - velocity
-            acc_ref = float(self.gains.kd) * error  # type: ignore[arg-type]
         else:
             error = np.array([self.length - float(u @ (x - self.point))])
-            acc_ref = self.acc_ref(error, velocity)
-        return self.terms(J, np.array([u @ a]), acc_ref, error, velocity)
+        return Kinematics(J, np.array([u @ a]), error, velocity)
+
+    def reference(
+        self,
+        error: Array,
+        velocity: Array,
+        target_velocity: Array | None = None,
+        target_acceleration: Array | None = None,
+    ) -> Array:
+        """Without an end the speed loop, s̈* = k_d (v − ṡ); with one the PD law."""
+        if self.length is None:
+            return float(self.gains.kd) * error  # type: ignore[arg-type]
+        return super().reference(error, velocity, target_velocity, target_acceleration)
 
     def describe(self) -> str:
         end = "" if self.length is None else f", length={self.length:g}"

@@ -21,6 +21,12 @@ MAX_LINEAR_SPEED = Param(
 MAX_ANGULAR_SPEED = Param(
     "max_angular_speed", dimension="angular_speed", default=None, bounds=checks.ANGULAR_SPEED
 )
+#: Saturation of the joint speeds of a joint task [rad/s].
+V_MAX = Param(
+    "v_max", dimension="angular_speed", default=None, bounds=checks.POSITIVE.with_unit("rad/s")
+)
+#: The speed limits a task's options may name (wbcf.tasks.task.Task), by name.
+SPEEDS = {p.name: p for p in (MAX_SPEED, MAX_LINEAR_SPEED, MAX_ANGULAR_SPEED, V_MAX)}
 #: Weight of the task's rows inside its level.
 WEIGHT = Param("weight", default=1.0, bounds=checks.WEIGHT)
 #: A path moving the task's target from where its frame is when its phase starts.
@@ -40,5 +46,7 @@ __all__ = [
     "MAX_LINEAR_SPEED",
     "MAX_SPEED",
     "PATH",
+    "SPEEDS",
+    "V_MAX",
     "WEIGHT",
 ]

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -20,7 +20,10 @@ from wbcf.errors import ConfigurationError
 from wbcf.graph.schema import Entry, Finding, Param, declare
 from wbcf.robot import Robot
 from wbcf.tasks.params import FRAME, KD, KP, MAX_ANGULAR_SPEED, MAX_SPEED, WEIGHT
-from wbcf.tasks.task import Array, Gains, Task, TaskTerms
+from wbcf.tasks.task import AngularOptions, Array, Kinematics, LinearOptions, Task
+
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
 
 PlaneMode = Literal["to", "on"]
 ToolAxis = Literal["into", "out"]
@@ -94,6 +97,8 @@ class PlaneTask(Task):
         name: unique name in a stack (default ``"plane:<frame>"``).
     """
 
+    options = LinearOptions
+
     def __init__(
         self,
         frame: str,
@@ -102,16 +107,12 @@ class PlaneTask(Task):
         *,
         mode: PlaneMode = "to",
         target: npt.ArrayLike | None = None,
-        kp: float = 100.0,
-        kd: float | None = None,
-        max_speed: float | None = None,
         reach_tolerance: float = 1e-4,
         reach_speed: float = 5e-3,
         hold_when_reached: bool = True,
-        weight: float = 1.0,
-        name: str | None = None,
+        **options: Unpack[LinearOptions],
     ) -> None:
-        super().__init__(frame, name=name, weight=weight, rows=3)
+        super().__init__(frame, rows=3, **options)
         owner = f"task {self.name!r}"
         self.mode: PlaneMode = checks.one_of(f"{owner} mode", mode, _MODES)
         if mode == "to" and target is not None:
@@ -121,7 +122,8 @@ class PlaneTask(Task):
         self.reach_tolerance = checks.positive(f"{owner} reach_tolerance", reach_tolerance, "m")
         self.reach_speed = checks.positive(f"{owner} reach_speed", reach_speed, "m/s")
         self.hold_when_reached = checks.flag(f"{owner} hold_when_reached", hold_when_reached)
-        self.gains = Gains.checked(owner, kp, kd, max_speed)
+        # the distance row and the in-plane rows, each group saturated on its own
+        self.laws = ((slice(0, 1), self.gains), (slice(1, None), self.gains))
         self.hold: Array | None = None  # mode "to", step 2: the point where the plane was reached
         self.point = np.zeros(3)
         self.normal = np.array([0.0, 0.0, 1.0])
@@ -171,7 +173,7 @@ class PlaneTask(Task):
         self.hold = None
 
     # ------------------------------------------------------------------ terms
-    def compute(self, robot: Robot) -> TaskTerms:
+    def kinematics(self, robot: Robot) -> Kinematics:
         fid = self.frame_index(robot)
         x = robot.transform(fid).translation
         Jv = robot.jacobian(fid)[:3]
@@ -189,21 +191,7 @@ class PlaneTask(Task):
             assert goal is not None
             axes = np.vstack((self.normal, self.basis))
             error = np.concatenate(([-d], self.basis @ (goal - x)))
-        J = axes @ Jv
-        velocity = J @ robot.v
-        acc_ref = np.empty(error.shape[0])
-        acc_ref[:1] = self.acc_ref(error[:1], velocity[:1])
-        if error.shape[0] > 1:
-            acc_ref[1:] = self.acc_ref(error[1:], velocity[1:])
-        return TaskTerms(
-            name=self.name,
-            J=J,
-            drift=axes @ a,
-            acc_ref=acc_ref,
-            error=error,
-            velocity=velocity,
-            weight=self._weights[: error.shape[0]],
-        )
+        return Kinematics(axes @ Jv, axes @ a, error)
 
     def _goal(self, x: Array) -> Array:
         if self.target is None:
@@ -244,24 +232,21 @@ class PlaneAlignmentTask(Task):
         name: unique name in a stack (default ``"plane_alignment:<frame>"``).
     """
 
+    options = AngularOptions
+
     def __init__(
         self,
         plane: PlaneTask,
         *,
         tool_axis: ToolAxis = "into",
-        kp: float = 100.0,
-        kd: float | None = None,
-        max_angular_speed: float | None = None,
-        weight: float | Sequence[float] = 1.0,
-        name: str | None = None,
+        **options: Unpack[AngularOptions],
     ) -> None:
         self.plane = checks.instance(
             "PlaneAlignmentTask plane", plane, PlaneTask, "the PlaneTask it aligns to"
         )
-        super().__init__(plane.frame, name=name, weight=weight, rows=2)
+        super().__init__(plane.frame, rows=2, **options)
         owner = f"task {self.name!r}"
         self.tool_axis: ToolAxis = checks.one_of(f"{owner} tool_axis", tool_axis, _TOOL_AXES)
-        self.gains = Gains.angular(owner, kp, kd, max_angular_speed)
 
     def default_name(self) -> str:
         return f"plane_alignment:{self.plane.frame}"
@@ -277,7 +262,7 @@ class PlaneAlignmentTask(Task):
         a = self.axis_target
         return math.atan2(float(np.linalg.norm(np.cross(z, a))), float(z @ a))
 
-    def compute(self, robot: Robot) -> TaskTerms:
+    def kinematics(self, robot: Robot) -> Kinematics:
         fid = self.frame_index(robot)
         B = self.plane.basis
         z = robot.transform(fid).rotation[:, 2]
@@ -288,14 +273,19 @@ class PlaneAlignmentTask(Task):
             rotation = (math.atan2(sin, cos) / sin) * axis
         else:  # aligned, or opposite: then any axis ⊥ n turns z onto a
             rotation = np.zeros(3) if cos > 0 else math.pi * B[0]
-        error = B @ rotation
-        J = B @ robot.jacobian(fid)[3:]
-        velocity = J @ robot.v
+        return Kinematics(B @ robot.jacobian(fid)[3:], B @ robot.drift(fid)[3:], B @ rotation)
+
+    def reference(
+        self,
+        error: Array,
+        velocity: Array,
+        target_velocity: Array | None = None,
+        target_acceleration: Array | None = None,
+    ) -> Array:
+        """The PD law once the plane is reached; until then a damping, ẍ* = −k_d ω."""
         if self.plane.reached:
-            acc_ref = self.acc_ref(error, velocity)
-        else:
-            acc_ref = -float(self.gains.kd) * velocity  # type: ignore[arg-type]
-        return self.terms(J, B @ robot.drift(fid)[3:], acc_ref, error, velocity)
+            return super().reference(error, velocity, target_velocity, target_acceleration)
+        return -float(self.gains.kd) * velocity  # type: ignore[arg-type]
 
     def describe(self) -> str:
         return f"{type(self).__name__}({self.name!r}, tool_axis={self.tool_axis!r})"

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
@@ -11,7 +11,10 @@ from wbcf import checks
 from wbcf.graph.schema import Param, declare
 from wbcf.robot import Robot
 from wbcf.tasks.params import FRAME, KD, KP, MAX_SPEED, WEIGHT
-from wbcf.tasks.task import Array, Gains, Task, TaskTerms
+from wbcf.tasks.task import Array, Kinematics, LinearOptions, Task
+
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
 
 
 def _skew(r: Array) -> Array:
@@ -46,21 +49,18 @@ class CoincidentPointTask(Task):
         name: unique name in a stack (default ``"point:<frame>"``).
     """
 
+    options = LinearOptions
+
     def __init__(
         self,
         frame: str,
         target: npt.ArrayLike | None = None,
         *,
         offset: npt.ArrayLike | None = None,
-        kp: float = 100.0,
-        kd: float | None = None,
-        max_speed: float | None = None,
-        weight: float | Sequence[float] = 1.0,
-        name: str | None = None,
+        **options: Unpack[LinearOptions],
     ) -> None:
-        super().__init__(frame, name=name, weight=weight, rows=3)
+        super().__init__(frame, rows=3, **options)
         owner = f"task {self.name!r}"
-        self.gains = Gains.checked(owner, kp, kd, max_speed)
         self.offset: Array | None = None
         if offset is not None:
             self.offset = checks.finite_vector(f"{owner} offset", offset, 3).copy()
@@ -87,7 +87,7 @@ class CoincidentPointTask(Task):
             return np.array(T.translation)
         return T.translation + T.rotation @ self.offset
 
-    def compute(self, robot: Robot) -> TaskTerms:
+    def kinematics(self, robot: Robot) -> Kinematics:
         fid = self.frame_index(robot)
         T = robot.transform(fid)
         J6 = robot.jacobian(fid)
@@ -102,12 +102,7 @@ class CoincidentPointTask(Task):
             drift = a6[:3] + np.cross(a6[3:], r) + np.cross(omega, np.cross(omega, r))
         if self.target is None:
             self.target = np.array(x)
-        error = self.target - x
-        velocity = J @ robot.v
-        return self.terms(J, drift, self.acc_ref(error, velocity), error, velocity)
-
-    def describe(self) -> str:
-        return f"{type(self).__name__}({self.name!r}, kp={self.gains.kp:g})"
+        return Kinematics(J, drift, self.target - x)
 
 
 declare(

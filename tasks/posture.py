@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy.typing as npt
 
@@ -12,6 +11,10 @@ from wbcf import checks
 from wbcf.graph.schema import Param, declare
 from wbcf.tasks.joint import JointTask
 from wbcf.tasks.params import KP, WEIGHT
+from wbcf.tasks.task import JointOptions
+
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
 
 
 class PostureTask(JointTask):
@@ -20,21 +23,16 @@ class PostureTask(JointTask):
     Args:
         target: reference configuration q_ref [rad], shape (nq,); None holds the first
             computed configuration.
-        kp, kd, v_max, weight, name: as for :class:`~wbcf.tasks.joint.JointTask`
+        options: kp, kd, v_max, weight, name, as for :class:`~wbcf.tasks.joint.JointTask`
             (default kp = 10 [1/s²], name ``"posture"``).
     """
 
+    default_kp = 10.0
+
     def __init__(
-        self,
-        target: npt.ArrayLike | None = None,
-        *,
-        kp: float = 10.0,
-        kd: float | None = None,
-        v_max: float | None = None,
-        weight: float | Sequence[float] = 1.0,
-        name: str | None = None,
+        self, target: npt.ArrayLike | None = None, **options: Unpack[JointOptions]
     ) -> None:
-        super().__init__(None, kp=kp, kd=kd, v_max=v_max, weight=weight, name=name)
+        super().__init__(None, **options)
         if target is not None:
             # its size is checked against the robot at bind
             self.target = checks.finite_vector(f"task {self.name!r} target", target)

@@ -13,10 +13,11 @@ so that the solvers ask for :math:`J \\ddot q + \\dot J \\dot q = \\ddot x^*`.
 from __future__ import annotations
 
 import abc
+import inspect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar, NamedTuple, TypedDict
 
 import numpy as np
 import numpy.typing as npt
@@ -24,6 +25,9 @@ import numpy.typing as npt
 from wbcf import checks
 from wbcf.errors import ConfigurationError
 from wbcf.robot import Robot
+from wbcf.tasks.params import KD as _KD
+from wbcf.tasks.params import KP as _KP
+from wbcf.tasks.params import SPEEDS as _SPEEDS
 
 Array = npt.NDArray[np.float64]
 #: The control period [s] a task that uses one assumes until a controller binds it.
@@ -164,55 +168,244 @@ def weights(weight: float | Sequence[float] | Array, dim: int, what: str) -> Arr
     return checks.broadcast(f"{what} weights", w, dim, per="row")
 
 
+class Options(TypedDict, total=False):
+    """The keyword arguments the base :class:`Task` takes for every task: ``weight`` (of its
+    rows inside its level, a scalar or one per row) and ``name`` (unique in a stack; default
+    from the task's type and frame)."""
+
+    weight: float | Sequence[float]
+    name: str | None
+
+
+class PDOptions(Options, total=False):
+    """A task with the PD law (8.16-8.17) also takes ``kp`` (stiffness [1/s²]; None: kd²/4)
+    and ``kd`` (damping [1/s]; None: critical, 2√kp)."""
+
+    kp: float | None
+    kd: float | None
+
+
+class LinearOptions(PDOptions, total=False):
+    """The PD law with the approach speed saturated: ``max_speed`` [m/s] or None."""
+
+    max_speed: float | None
+
+
+class AngularOptions(PDOptions, total=False):
+    """The PD law with the rotation rate saturated: ``max_angular_speed`` [rad/s] or None."""
+
+    max_angular_speed: float | None
+
+
+class FrameOptions(PDOptions, total=False):
+    """The PD law of a frame's placement: ``max_linear_speed`` [m/s] saturates its position
+    rows, ``max_angular_speed`` [rad/s] its rotation rows (None: no saturation)."""
+
+    max_linear_speed: float | None
+    max_angular_speed: float | None
+
+
+class RimOptions(LinearOptions, AngularOptions, total=False):
+    """``max_speed`` [m/s] saturates the distance rows, ``max_angular_speed`` [rad/s] the
+    angle rows."""
+
+
+class JointOptions(PDOptions, total=False):
+    """The PD law on joints: ``v_max`` [rad/s] saturates the vector of joint speeds."""
+
+    v_max: float | None
+
+
+#: The annotation each shared option has in the signatures (for ``help`` and ``inspect``).
+_ANNOTATIONS = {
+    "weight": "float | Sequence[float]",
+    "name": "str | None",
+    "kp": "float",
+    "kd": "float | None",
+}
+
+
+class Kinematics(NamedTuple):
+    """What a concrete task writes for one tick (:meth:`Task.kinematics`); the base adds the
+    PD reference and hands the solvers its :class:`TaskTerms`.
+
+    Attributes:
+        J: task Jacobian, shape (k, nv).
+        drift: :math:`\\dot J \\dot q`, shape (k,).
+        error: x_d ⊖ x, shape (k,) (ė = −J q̇ for a fixed target).
+        velocity: ẋ = J q̇, shape (k,); None: the base computes J q̇.
+        target_velocity: ẋ_d, fed forward (k,), or None.
+        target_acceleration: ẍ_d, fed forward (k,), or None.
+    """
+
+    J: Array
+    drift: Array
+    error: Array
+    velocity: Array | None = None
+    target_velocity: Array | None = None
+    target_acceleration: Array | None = None
+
+
 class Task(abc.ABC):
-    """Base of every operational task: what it shares with the others, and :meth:`compute`.
+    """Base of every operational task: what it shares with the others, and the tick's template.
 
     The base holds the task's frame (bound to the robot's frame id by :meth:`bind`), its name,
-    the weight of its rows inside its level, its gains (:attr:`gains`, the PD law with
-    velocity saturation: :meth:`reference`) and the controller's period for a task whose law
-    integrates or filters over time (:attr:`dt`, given by ``Stack.bind(robot, dt)``). A
-    concrete task writes its error, Jacobian and drift in :meth:`compute` and hands them to
-    :meth:`terms`.
+    the weight of its rows inside its level, its gains and the controller's period for a task
+    whose law integrates or filters over time (:attr:`dt`, given by ``Stack.bind(robot, dt)``).
+
+    A concrete task says which keyword options it takes by :attr:`options` (a TypedDict of
+    this module: :class:`LinearOptions` = kp, kd, max_speed, weight, name, ...), annotates its
+    ``__init__``'s ``**options: Unpack[LinearOptions]`` and passes them on to this one, which
+    checks them (the ranges of :mod:`wbcf.tasks.params`, the same a task-graph file is
+    checked against) and builds a :class:`Gains` per speed limit: :attr:`gains` for one,
+    :attr:`linear_gains` and :attr:`angular_gains` for a linear and an angular one. The
+    signature ``help`` and ``inspect.signature`` show lists every option with its default
+    (:attr:`default_kp`). Then the task writes its error, Jacobian and drift in
+    :meth:`kinematics`; :meth:`compute` adds the velocity J q̇, the PD reference with
+    saturation (:meth:`reference`, per group of rows :attr:`laws`) and the weights. A task
+    with another law overrides :meth:`reference`, one with more to hand over (a force
+    reference) :meth:`compute`.
 
     Args:
         frame: the controlled frame (a non-empty text); not given for a task on no frame
             (joints, image features).
-        name: unique name in a stack; a default is derived from the task's type and frame.
-        weight: weight of the task's rows inside its level (scalar or one per row).
-        rows: the number of rows, when known before :meth:`bind` (checks the weights).
+        rows: the number of rows, when known before :meth:`bind` (checks the weights; else
+            the task calls :meth:`set_rows` when it knows them).
+        options: the task's :attr:`options` (weight, name, and the gains of a PD task).
     """
 
+    #: The keyword options the task takes (a TypedDict of this module).
+    options: ClassVar[type] = Options
+    #: The stiffness [1/s²] a task with the PD law has when given none.
+    default_kp: ClassVar[float | None] = 100.0
     #: The controlled frame (a task on none has no such attribute).
     frame: str
     #: Whether the task's law reads the control period :attr:`dt`.
     uses_dt: bool = False
-    #: Gains of the task's law (:class:`Gains` for the PD law of :meth:`acc_ref`).
+    #: Gains of the task's law (:class:`Gains` for the PD law of :meth:`reference`).
     gains: Any
+    #: The PD law's groups of rows, each with its gains (its own saturation); set by the
+    #: base for a task with one speed limit (all rows), by the task otherwise.
+    laws: tuple[tuple[slice, Gains], ...] = ()
     #: Weight of each row (set at construction or, where the rows depend on the robot, bind).
     _weights: Array
 
-    def __init__(
-        self,
-        frame: Any = _NO_FRAME,
-        *,
-        name: str | None = None,
-        weight: float | Sequence[float] = 1.0,
-        rows: int | None = None,
-    ) -> None:
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        init = cls.__dict__.get("__init__")
+        if init is not None:
+            init.__signature__ = _signature(init, cls)
+
+    def __init__(self, frame: Any = _NO_FRAME, *, rows: int | None = None, **options: Any) -> None:
+        cls = type(self)
+        known = _option_names(cls.options)
+        unknown = [key for key in options if key not in known]
+        if unknown:
+            raise TypeError(
+                f"{cls.__name__}() got an unexpected keyword argument {unknown[0]!r}; its "
+                f"options are {sorted(known)}"
+            )
         if frame is not _NO_FRAME:
-            self.frame = checks.text(f"{type(self).__name__} frame", frame)
-        self.name = checks.optional_text(f"{type(self).__name__} name", name) or self.default_name()
-        self.weight = weight
+            self.frame = checks.text(f"{cls.__name__} frame", frame)
+        name = options.get("name")
+        self.name = checks.optional_text(f"{cls.__name__} name", name) or self.default_name()
+        self.weight = options.get("weight", 1.0)
         self._fid: int | None = None
         if rows is not None:
-            self._weights = weights(weight, rows, f"task {self.name!r}")
+            self.set_rows(rows)
+        else:  # the rows are known later: check the weights' values now
+            checks.vector(
+                f"task {self.name!r} weights", self.weight, bounds=checks.WEIGHT, scalar=True
+            )
+        if "kp" in known:
+            self._build_gains(options, [key for key in known if key in _SPEEDS])
+
+    def _build_gains(self, options: dict[str, Any], speeds: list[str]) -> None:
+        owner = f"task {self.name!r}"
+        kp = options.get("kp", type(self).default_kp)
+        kd = options.get("kd")
+        if kp is None:  # critical damping from kd: kp = kd² / 4
+            kd = checks.number(f"{owner} kd", kd, _KD.range)
+            kp = kd * kd / 4.0
+        built = [
+            Gains.checked(
+                owner,
+                kp,
+                kd,
+                options.get(speed),
+                names=("kp", "kd", speed),
+                stiffness=_KP.range,
+                speed=_SPEEDS[speed].range,
+            )
+            for speed in speeds
+        ] or [Gains.checked(owner, kp, kd, None)]
+        if len(built) == 1:
+            self.gains = built[0]
+            self.laws = ((slice(None), self.gains),)
+        else:
+            for speed, gains in zip(speeds, built, strict=True):
+                angular = _SPEEDS[speed].dimension == "angular_speed"
+                setattr(self, "angular_gains" if angular else "linear_gains", gains)
+
+    def set_rows(self, rows: int) -> None:
+        """The number of the task's rows, once known: its per-row weights from :attr:`weight`."""
+        self._weights = weights(self.weight, rows, f"task {self.name!r}")
 
     def default_name(self) -> str:
         return type(self).__name__
 
-    @abc.abstractmethod
+    def kinematics(self, robot: Robot) -> Kinematics:
+        """The task's Jacobian, drift and error at the robot's current state (after
+        ``robot.update``): what a concrete task writes."""
+        raise NotImplementedError(
+            f"{type(self).__name__} writes kinematics(robot) -> Kinematics(J, drift, error) "
+            "(or its own compute)"
+        )
+
     def compute(self, robot: Robot) -> TaskTerms:
-        """The task's terms at the robot's current state (after ``robot.update``)."""
+        """The task's terms at the robot's current state (after ``robot.update``): its
+        :meth:`kinematics`, the velocity J q̇ and the :meth:`reference`."""
+        J, drift, error, velocity, target_velocity, target_acceleration = self.kinematics(robot)
+        if velocity is None:
+            velocity = J @ robot.v
+        w = self._weights
+        if w.shape[0] != error.shape[0]:  # a task whose rows change (a plane reached)
+            w = w[: error.shape[0]]
+        return TaskTerms(
+            name=self.name,
+            J=J,
+            drift=drift,
+            acc_ref=self.reference(error, velocity, target_velocity, target_acceleration),
+            error=error,
+            velocity=velocity,
+            weight=w,
+        )
+
+    def reference(
+        self,
+        error: Array,
+        velocity: Array,
+        target_velocity: Array | None = None,
+        target_acceleration: Array | None = None,
+    ) -> Array:
+        """ẍ* of the PD law with velocity saturation (8.16-8.17), per group of rows of
+        :attr:`laws` (one call where every group has the same law and none saturates)."""
+        laws = self.laws
+        first = laws[0][1]
+        if len(laws) == 1 or all(
+            g.v_max is None and g.kp == first.kp and g.kd == first.kd for _, g in laws
+        ):
+            return pd_reference(error, velocity, first, target_velocity, target_acceleration)
+        acc = np.empty(error.shape[0])
+        for rows, gains in laws:
+            acc[rows] = pd_reference(
+                error[rows],
+                velocity[rows],
+                gains,
+                None if target_velocity is None else target_velocity[rows],
+                None if target_acceleration is None else target_acceleration[rows],
+            )
+        return acc
 
     def carry_over(self, previous: Task) -> None:  # noqa: B027 - optional hook
         """Take over the internal state (an integrator, a filter) of the task this one
@@ -249,16 +442,6 @@ class Task(abc.ABC):
             )
         self.dt = dt
 
-    def acc_ref(
-        self,
-        error: Array,
-        velocity: Array,
-        target_velocity: Array | None = None,
-        target_acceleration: Array | None = None,
-    ) -> Array:
-        """ẍ* of the PD law with velocity saturation (8.16-8.17) with the task's gains."""
-        return pd_reference(error, velocity, self.gains, target_velocity, target_acceleration)
-
     def frame_index(self, robot: Robot) -> int:
         """pinocchio id of the task's frame (``self._fid``, set by :meth:`bind`), bound on
         first use."""
@@ -269,31 +452,61 @@ class Task(abc.ABC):
             raise TypeError(f"{type(self).__name__}.bind sets no frame (_fid)")
         return fid
 
-    def terms(
-        self, J: Array, drift: Array, acc_ref: Array, error: Array, velocity: Array
-    ) -> TaskTerms:
-        """The task's TaskTerms, with its name and its per-row weights (``self._weights``)."""
-        return TaskTerms(
-            name=self.name,
-            J=J,
-            drift=drift,
-            acc_ref=acc_ref,
-            error=error,
-            velocity=velocity,
-            weight=self._weights,
-        )
-
     def describe(self) -> str:
         """One line for the stack's repr."""
-        return f"{type(self).__name__}({self.name!r})"
+        gains = getattr(self, "gains", None) or getattr(self, "linear_gains", None)
+        kp = f", kp={gains.kp:g}" if isinstance(gains, Gains) else ""
+        return f"{type(self).__name__}({self.name!r}{kp})"
 
     def __repr__(self) -> str:
         return self.describe()
 
 
+def _option_names(options: type) -> tuple[str, ...]:
+    """The keys of an options TypedDict, its bases' first."""
+    names: list[str] = []
+    for klass in reversed(options.__mro__):
+        for key in getattr(klass, "__annotations__", {}):
+            if key not in names and key in _ANNOTATIONS | _SPEEDS.keys():
+                names.append(key)
+    return tuple(names)
+
+
+def _signature(init: Any, cls: type[Task]) -> inspect.Signature:
+    """The signature of a task's ``__init__`` with its ``**options`` written out: each
+    option of ``cls.options`` it does not take by name, keyword-only, with its default."""
+    signature = inspect.signature(init)
+    own = [p for p in signature.parameters.values() if p.kind is not p.VAR_KEYWORD]
+    if len(own) == len(signature.parameters):
+        return signature
+    taken = {p.name for p in own}
+    defaults = {"weight": 1.0, "name": None, "kp": cls.default_kp, "kd": None}
+    added = [
+        inspect.Parameter(
+            key,
+            inspect.Parameter.KEYWORD_ONLY,
+            default=defaults.get(key),
+            annotation=_ANNOTATIONS.get(key, "float | None"),
+        )
+        for key in _option_names(cls.options)
+        if key not in taken
+    ]
+    # the options' order of today's signatures: the gains, then weight and name
+    added.sort(key=lambda p: p.name in ("weight", "name"))
+    return signature.replace(parameters=[*own, *added])
+
+
 __all__ = [
     "DEFAULT_DT",
+    "AngularOptions",
+    "FrameOptions",
     "Gains",
+    "JointOptions",
+    "Kinematics",
+    "LinearOptions",
+    "Options",
+    "PDOptions",
+    "RimOptions",
     "Task",
     "TaskTerms",
     "pd_reference",

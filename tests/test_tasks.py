@@ -232,7 +232,7 @@ TASK_CLASSES = [
     for name in wbcf.tasks.__all__
     if isinstance(getattr(wbcf.tasks, name), type)
     and issubclass(getattr(wbcf.tasks, name), Task)
-    and not inspect.isabstract(getattr(wbcf.tasks, name))
+    and getattr(wbcf.tasks, name) is not Task  # the base: no kinematics of its own
 ]
 
 
