@@ -105,3 +105,13 @@ def test_list_and_validate_leave_plots_vision_and_meshes_out(argv: list[str]) ->
     imported, printed = run_cli([argv], unused)
     assert imported == []
     assert ("ok — 4 phases" in printed) if argv[0] == "validate" else ("QP backends" in printed)
+
+
+def test_list_finds_the_qp_backends_qpsolvers_finds() -> None:
+    """``wbcf list`` finds the installed QP backends without importing them (qpsolvers
+    imports them all, and scipy): the same names as qpsolvers."""
+    import qpsolvers
+
+    from wbcf.cli import installed_qp_backends
+
+    assert installed_qp_backends() == sorted(qpsolvers.available_solvers)

@@ -29,4 +29,31 @@ def lazy_attributes(
     return get, names
 
 
-__all__ = ["lazy_attributes"]
+class LazyModule:
+    """A module imported when one of its attributes is first read, then put in the place of
+    this stand-in (``namespace[name]``), so that later reads go to the module itself.
+
+    For a module that only some functions of another need (MuJoCo in ``wbcf.description``,
+    which ``wbcf list`` imports for its declarations but does not call)::
+
+        if TYPE_CHECKING:
+            import mujoco
+        else:
+            mujoco = LazyModule("mujoco", globals())
+    """
+
+    def __init__(self, module: str, namespace: dict[str, Any], name: str | None = None) -> None:
+        self._module = module
+        self._namespace = namespace
+        self._name = name or module.rpartition(".")[2]
+
+    def __getattr__(self, attribute: str) -> Any:
+        module = importlib.import_module(self._module)
+        self._namespace[self._name] = module
+        return getattr(module, attribute)
+
+    def __repr__(self) -> str:
+        return f"<module {self._module!r}, imported on first use>"
+
+
+__all__ = ["LazyModule", "lazy_attributes"]

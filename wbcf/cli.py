@@ -130,9 +130,8 @@ def _list(args: argparse.Namespace) -> int:
     import wbcf.constraints
     import wbcf.tasks
     from wbcf import apps, models
-    from wbcf.controller import SOLVERS
     from wbcf.graph.types import REGISTRY
-    from wbcf.solvers.qp import available_backends
+    from wbcf.solvers import SOLVERS
 
     what = args.what
     if what == "frames":
@@ -143,7 +142,7 @@ def _list(args: argparse.Namespace) -> int:
         print("scenes:       ", ", ".join(models.available("scene")))
         print("apps:         ", ", ".join(apps.available()), " (wbcf run <app>)")
         print("solvers:      ", ", ".join(SOLVERS))
-        print("QP backends:  ", ", ".join(available_backends()))
+        print("QP backends:  ", ", ".join(installed_qp_backends()))
         tasks = [n for n in wbcf.tasks.__all__ if n.endswith("Task") and n not in ("Task",)]
         constraints = [n for n in wbcf.constraints.__all__ if not n.startswith("Constraint")]
         print("Python tasks: ", ", ".join(t for t in tasks if t != "FrameTask"))
@@ -178,6 +177,43 @@ def _list(args: argparse.Namespace) -> int:
         if kind == "condition":
             print("  not — the opposite of a condition: {not: {<condition>: {...}, dwell: <time>}}")
     return 0
+
+
+#: The module each QP backend of qpsolvers is (its name in qpsolvers → the module to import).
+QP_BACKEND_MODULES = {
+    "clarabel": "clarabel",
+    "copt": "coptpy",
+    "cvxopt": "cvxopt",
+    "daqp": "daqp",
+    "ecos": "ecos",
+    "gurobi": "gurobipy",
+    "highs": "highspy",
+    "hpipm": "hpipm_python",
+    "jaxopt_osqp": "jaxopt",
+    "kvxopt": "kvxopt",
+    "mosek": "mosek",
+    "osqp": "osqp",
+    "piqp": "piqp",
+    "proxqp": "proxsuite",
+    "pyqpmad": "pyqpmad",
+    "qpalm": "qpalm",
+    "qpax": "qpax",
+    "qpoases": "qpoases",
+    "qpswift": "qpSWIFT",
+    "qtqp": "qtqp",
+    "quadprog": "quadprog",
+    "scs": "scs",
+    "sip": "sip_python",
+}
+
+
+def installed_qp_backends() -> list[str]:
+    """The QP backends installed, found without importing them (``wbcf list``; importing
+    qpsolvers imports every backend and scipy, ~0.45 s). tests/test_startup.py checks that
+    they are ``qpsolvers.available_solvers``."""
+    from importlib.util import find_spec
+
+    return sorted(name for name, module in QP_BACKEND_MODULES.items() if find_spec(module))
 
 
 def _list_frames(args: argparse.Namespace) -> int:

@@ -30,15 +30,20 @@ import xml.etree.ElementTree as ET
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TypeVar
+from typing import TYPE_CHECKING, TypeVar
 
-import mujoco
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
 from wbcf import models
+from wbcf._lazy import LazyModule
 from wbcf.errors import ConfigurationError, WbcfError
+
+if TYPE_CHECKING:
+    import mujoco
+else:  # imported when a description is first read (wbcf list imports this module, uses none)
+    mujoco = LazyModule("mujoco", globals())
 
 VELOCITY_LIMITS_KEY = "wbcf_velocity_limits"
 ATTACHMENT_SITE = "attachment"

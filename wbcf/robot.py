@@ -4,16 +4,22 @@ from __future__ import annotations
 
 import difflib
 import os
+from typing import TYPE_CHECKING
 
-import mujoco
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
+from wbcf._lazy import LazyModule
 from wbcf.checks import finite_vector
 from wbcf.description import Description, JointLimits
 from wbcf.errors import FrameNotFound, JointNotFound, WbcfError
 from wbcf.linalg import cholesky_lower, inverse_lower
+
+if TYPE_CHECKING:
+    import mujoco
+else:  # the plant's geoms only (shape_of_geom): not needed to control
+    mujoco = LazyModule("mujoco", globals())
 
 Array = npt.NDArray[np.float64]
 
