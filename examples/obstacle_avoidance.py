@@ -15,8 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 import wbcf
-from wbcf.collision import CollisionModel
-from wbcf.constraints import JointLimits, ObstacleAvoidance, TorqueLimits
+from wbcf.constraints import CollisionModel, JointLimits, ObstacleAvoidance, TorqueLimits
 from wbcf.tasks import PoseTask, PostureTask
 
 DT = 0.002

@@ -24,7 +24,7 @@ def main(solver: str = "nullspace", duration: float = 2.5) -> dict[str, float]:
     robot = wbcf.Robot(description)
     plant = wbcf.MujocoPlant(description, control_dt=DT, physics_dt=0.001)
     q0 = np.array([0.0, 0.5, 0.0, -1.2, 0.0, 0.8, 0.0])
-    state = plant.reset(q0)
+    plant.reset(q0)
     robot.update(q0, np.zeros(7))
     start = robot.transform("flange")  # maps flange coordinates to world coordinates
     turn = pin.exp3(np.radians(30.0) * np.array([0.0, 0.0, 1.0]))
@@ -38,11 +38,8 @@ def main(solver: str = "nullspace", duration: float = 2.5) -> dict[str, float]:
     controller = wbcf.Controller(robot, stack, solver=solver, dt=DT)
     print(stack)
 
-    all_ok = True
-    for _ in range(round(duration / DT)):  # one control tick: read, solve, apply
-        command = controller.step(state.q, state.v)
-        all_ok &= command.status.ok
-        state = plant.step(command.tau)
+    log = wbcf.run(controller, plant, duration)  # each tick: read, solve, apply; all logged
+    state = plant.state()
 
     robot.update(state.q, state.v)
     reached = robot.transform("flange")
@@ -53,7 +50,7 @@ def main(solver: str = "nullspace", duration: float = 2.5) -> dict[str, float]:
         "angle_error_deg": float(np.degrees(angle_error)),
         "posture_error_rad": float(np.linalg.norm(state.q - q0)),
         "final_speed_rad_s": float(np.linalg.norm(state.v)),
-        "all_ok": float(all_ok),
+        "all_ok": float(all(log.ok)),
     }
     for name, value in figures.items():
         print(f"{name:>20}: {value:.4g}")

@@ -44,7 +44,7 @@ def closed_loop(solver: str, duration: float = 1.5) -> np.ndarray:
     description = wbcf.Description("iiwa14")
     robot = wbcf.Robot(description)
     plant = wbcf.MujocoPlant(description, control_dt=DT, physics_dt=0.001)
-    state = plant.reset(Q0)
+    plant.reset(Q0)
     robot.update(Q0, np.zeros(7))
     start = robot.transform("flange")
     target = pin.SE3(start.rotation, start.translation + np.array([0.1, 0.1, -0.1]))
@@ -52,11 +52,7 @@ def closed_loop(solver: str, duration: float = 1.5) -> np.ndarray:
         [JointLimits(), TorqueLimits()], PoseTask("flange", target), JointTask({"joint3": 0.3})
     )
     controller = wbcf.Controller(robot, stack, solver=solver, dt=DT)
-    qs = []
-    for _ in range(round(duration / DT)):
-        qs.append(state.q)
-        state = plant.step(controller.step(state.q, state.v).tau)
-    return np.asarray(qs)
+    return np.asarray(wbcf.run(controller, plant, duration).q)
 
 
 def main() -> dict[str, float]:

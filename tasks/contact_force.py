@@ -91,6 +91,14 @@ class ContactForceTask(FrameTask):
             apparent inertia of a light tool about its tip is small, so the same kp holds its
             orientation far more loosely than its position: a flat tool dragged with friction
             (erasing) rocks on its face unless the orientation is stiffer.
+
+    Attributes:
+        measured_force: the force F the robot applied along the force axes at the last
+            :meth:`compute` [N] (task-frame coordinates; what :meth:`applied_force` reads from
+            the wrist sensor), zeros before the first.
+        force_reference: f* of that tick [N].
+        integral: k_i ∫e dt so far [N] (kept across phases, :meth:`carry_over`).
+        desired_force: F_des along the force axes [N] (:meth:`set_force`).
     """
 
     kind = "contact"

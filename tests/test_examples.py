@@ -86,9 +86,8 @@ def test_the_examples_are_found() -> None:
 
 
 #: The packages an example may import from wbcf: the public API, so that the library's
-#: restructuring does not break them. wbcf.collision is there because ObstacleAvoidance and
-#: SelfCollisionAvoidance take a CollisionModel, which no package above exports.
-PUBLIC = ("wbcf", "wbcf.tasks", "wbcf.constraints", "wbcf.graph", "wbcf.vision", "wbcf.collision")
+#: restructuring does not break them.
+PUBLIC = ("wbcf", "wbcf.tasks", "wbcf.constraints", "wbcf.graph", "wbcf.vision")
 
 
 @pytest.mark.parametrize("script", SCRIPTS, ids=[s.stem for s in SCRIPTS])

@@ -1,8 +1,9 @@
 """wbcf: prioritized whole-body control of robot manipulators.
 
 Compose tasks and constraints into a :class:`Stack`, pick a solver (null-space projection or a
-stacked QP), and close the loop with a :class:`Controller` in MuJoCo (:class:`MujocoPlant`) or
-on a real robot.
+stacked QP), and close the loop with a :class:`Controller` in MuJoCo (:class:`MujocoPlant`,
+:func:`run`, or :class:`ClosedLoop` with its :class:`Hook` s) or on a real robot. A
+:class:`CollisionModel` gives the collision constraints their geometry.
 
 The errors are imported with the package; every other public name is imported on first use
 (PEP 562), so that ``import wbcf`` and ``wbcf --help`` do not pay for pinocchio, MuJoCo,
@@ -27,8 +28,10 @@ from wbcf.errors import (
 )
 
 if TYPE_CHECKING:
+    from wbcf.collision import CollisionModel
     from wbcf.controller import Controller, make_solver
     from wbcf.description import Description, JointLimits
+    from wbcf.loop import ClosedLoop, Hook, Log, Tick, run
     from wbcf.robot import Robot
     from wbcf.sim import MujocoPlant, PlantState, VideoRecorder
     from wbcf.solvers import (
@@ -44,7 +47,12 @@ __version__ = "0.1.0"
 
 #: The module each lazily imported public name comes from.
 _LAZY = {
+    "ClosedLoop": "wbcf.loop",
+    "CollisionModel": "wbcf.collision",
     "Controller": "wbcf.controller",
+    "Hook": "wbcf.loop",
+    "Log": "wbcf.loop",
+    "Tick": "wbcf.loop",
     "make_solver": "wbcf.controller",
     "Description": "wbcf.description",
     "JointLimits": "wbcf.description",
@@ -58,6 +66,7 @@ _LAZY = {
     "PotentialFieldSolver": "wbcf.solvers",
     "SolveStatus": "wbcf.solvers",
     "Stack": "wbcf.stack",
+    "run": "wbcf.loop",
 }
 
 
@@ -65,14 +74,18 @@ __getattr__, __dir__ = lazy_attributes(globals(), _LAZY)
 
 
 __all__ = [
+    "ClosedLoop",
+    "CollisionModel",
     "Command",
     "ConfigurationError",
     "Controller",
     "Description",
     "FrameNotFound",
     "HQPSolver",
+    "Hook",
     "JointLimits",
     "JointNotFound",
+    "Log",
     "ModelNotFound",
     "MujocoPlant",
     "NonFiniteError",
@@ -85,7 +98,9 @@ __all__ = [
     "SolverError",
     "SolverNotFound",
     "Stack",
+    "Tick",
     "VideoRecorder",
     "WbcfError",
     "make_solver",
+    "run",
 ]
