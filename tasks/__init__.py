@@ -9,6 +9,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from wbcf._lazy import lazy_attributes
+from wbcf.tasks.com import ComTask
 from wbcf.tasks.contact_force import ContactForceTask
 from wbcf.tasks.cylinder_rim import CylinderRimTask
 from wbcf.tasks.distance import DistanceTask
@@ -32,6 +33,7 @@ __getattr__, __dir__ = lazy_attributes(globals(), {"VisualServoTask": "wbcf.task
 __all__ = [
     "AXES",
     "CoincidentPointTask",
+    "ComTask",
     "ContactForceTask",
     "CylinderRimTask",
     "DistanceTask",
