@@ -9,8 +9,8 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from wbcf import checks
-from wbcf.graph.schema import Param, declare
-from wbcf.tasks.params import KD, KP, MAX_SPEED, WEIGHT
+from wbcf.graph.schema import declare
+from wbcf.tasks.params import LINEAR_OPTIONS, POINT_TARGET
 from wbcf.tasks.task import Array, Kinematics, LinearOptions, Task
 
 if TYPE_CHECKING:
@@ -83,11 +83,8 @@ declare(
     "com",
     ComTask,
     "the robot's centre of mass to a point",
-    Param("target", "vector", "length", default=None, size=3, doc="default: where it is"),
-    KP,
-    KD,
-    MAX_SPEED,
-    WEIGHT,
+    POINT_TARGET,
+    *LINEAR_OPTIONS,
     naming="com",
 )
 

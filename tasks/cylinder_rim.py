@@ -93,11 +93,9 @@ class CylinderRimTask(Task):
         rim_angle: target angle φ* along the rim [rad] (from b₁ toward b₂, see
             :meth:`rim_angle_of`), or None for the rim point closest to the current pose.
         resolve_rim: include row 5 (else the freedom along the rim is left to lower levels).
-        kp: stiffness [1/s²]; kd: damping [1/s] (default 2√kp).
-        max_speed: saturation of the approach speed (rows 0-2) [m/s], or None.
-        max_angular_speed: saturation of the rotation rate (rows 3-5) [1/s], or None.
-        weight: weight inside its level (scalar or one per row).
-        name: unique name in a stack (default ``"cylinder_rim:<frame>"``).
+        options: :class:`~wbcf.tasks.task.RimOptions`: kp [1/s²], kd [1/s] (default 2√kp), max_speed
+            [m/s], max_angular_speed [rad/s] (speed limits, 8.17), weight, name (default
+            ``"cylinder_rim:<frame>"``).
     """
 
     options = RimOptions

@@ -10,7 +10,7 @@ import numpy.typing as npt
 from wbcf import checks
 from wbcf.graph.schema import Param, declare
 from wbcf.robot import Robot
-from wbcf.tasks.params import FRAME, KD, KP, MAX_SPEED, WEIGHT
+from wbcf.tasks.params import FRAME, LINEAR_OPTIONS
 from wbcf.tasks.task import Kinematics, LinearOptions, Task
 
 if TYPE_CHECKING:
@@ -43,10 +43,8 @@ class DistanceTask(Task):
         frame: the controlled frame (e.g. "tool/tip").
         point: the point in the world frame [m], shape (3,).
         distance: the distance d* to hold [m], in [0, 10].
-        kp: stiffness [1/s²]; kd: damping [1/s] (default 2√kp).
-        max_speed: saturation of the approach speed [m/s], or None.
-        weight: weight inside its level.
-        name: unique name in a stack (default ``"distance:<frame>"``).
+        options: :class:`~wbcf.tasks.task.LinearOptions`: kp [1/s²], kd [1/s] (default 2√kp),
+            max_speed [m/s] (speed limits, 8.17), weight, name (default ``"distance:<frame>"``).
     """
 
     options = LinearOptions
@@ -99,10 +97,7 @@ declare(
     FRAME,
     Param("point", "vector", "length", size=3, doc="the point, world frame"),
     DISTANCE,
-    KP,
-    KD,
-    MAX_SPEED,
-    WEIGHT,
+    *LINEAR_OPTIONS,
 )
 
 __all__ = ["DistanceTask"]

@@ -23,7 +23,7 @@ import numpy.typing as npt
 from wbcf import checks
 from wbcf.graph.schema import Param, declare
 from wbcf.robot import Robot
-from wbcf.tasks.params import FRAME, KD, KP, MAX_SPEED, WEIGHT
+from wbcf.tasks.params import FRAME, KD, KP, LINEAR_OPTIONS, WEIGHT
 from wbcf.tasks.plane import POINT, complement_basis
 from wbcf.tasks.task import Array, Kinematics, LinearOptions, PDOptions, Task
 
@@ -102,10 +102,9 @@ class PointOnLineTask(_LineTask):
         frame: the controlled frame (e.g. the welding tip "tool/tip").
         point: a point of the line in the world frame [m], shape (3,).
         direction: unit direction of the line in the world frame, shape (3,).
-        kp: stiffness [1/s²]; kd: damping [1/s] (default 2√kp).
-        max_speed: saturation of the approach speed to the line [m/s], or None.
-        weight: weight inside its level (scalar or one per row).
-        name: unique name in a stack (default ``"point_on_line:<frame>"``).
+        options: :class:`~wbcf.tasks.task.LinearOptions`: kp [1/s²], kd [1/s] (default 2√kp),
+            max_speed [m/s] (speed limits, 8.17), weight, name (default
+            ``"point_on_line:<frame>"``).
     """
 
     options = LinearOptions
@@ -193,17 +192,11 @@ class LineVelocityTask(_LineTask):
             error = np.array([self.length - float(u @ (x - self.point))])
         return Kinematics(J, np.array([u @ a]), error, velocity)
 
-    def reference(
-        self,
-        error: Array,
-        velocity: Array,
-        target_velocity: Array | None = None,
-        target_acceleration: Array | None = None,
-    ) -> Array:
+    def reference(self, k: Kinematics, velocity: Array) -> Array:
         """Without an end the speed loop, s̈* = k_d (v − ṡ); with one the PD law."""
         if self.length is None:
-            return float(self.gains.kd) * error  # type: ignore[arg-type]
-        return super().reference(error, velocity, target_velocity, target_acceleration)
+            return float(self.gains.kd) * k.error  # type: ignore[arg-type]
+        return super().reference(k, velocity)
 
     def describe(self) -> str:
         end = "" if self.length is None else f", length={self.length:g}"
@@ -220,10 +213,7 @@ declare(
     FRAME,
     POINT,
     _DIRECTION,
-    KP,
-    KD,
-    MAX_SPEED,
-    WEIGHT,
+    *LINEAR_OPTIONS,
 )
 declare(
     "task",

@@ -29,6 +29,12 @@ V_MAX = Param(
 SPEEDS = {p.name: p for p in (MAX_SPEED, MAX_LINEAR_SPEED, MAX_ANGULAR_SPEED, V_MAX)}
 #: Weight of the task's rows inside its level.
 WEIGHT = Param("weight", default=1.0, bounds=checks.WEIGHT)
+#: The declared options of a task that takes LinearOptions (wbcf.tasks.task): kp, kd,
+#: max_speed and weight (its name is every entry's).
+LINEAR_OPTIONS = (KP, KD, MAX_SPEED, WEIGHT)
+#: A point a task drives a point of the robot to, in the world frame [m] (default: where it is
+#: when the task is first computed).
+POINT_TARGET = Param("target", "vector", "length", default=None, size=3, doc="default: where it is")
 #: A path moving the task's target from where its frame is when its phase starts.
 PATH = Param(
     "path",
@@ -42,10 +48,12 @@ __all__ = [
     "FRAME",
     "KD",
     "KP",
+    "LINEAR_OPTIONS",
     "MAX_ANGULAR_SPEED",
     "MAX_LINEAR_SPEED",
     "MAX_SPEED",
     "PATH",
+    "POINT_TARGET",
     "SPEEDS",
     "V_MAX",
     "WEIGHT",

@@ -19,7 +19,7 @@ from wbcf import checks
 from wbcf.errors import ConfigurationError
 from wbcf.graph.schema import Entry, Finding, Param, declare
 from wbcf.robot import Robot
-from wbcf.tasks.params import FRAME, KD, KP, MAX_ANGULAR_SPEED, MAX_SPEED, WEIGHT
+from wbcf.tasks.params import FRAME, KD, KP, LINEAR_OPTIONS, MAX_ANGULAR_SPEED, WEIGHT
 from wbcf.tasks.task import AngularOptions, Array, Kinematics, LinearOptions, Task
 
 if TYPE_CHECKING:
@@ -226,10 +226,9 @@ class PlaneAlignmentTask(Task):
     Args:
         plane: the PlaneTask whose frame and plane are used.
         tool_axis: "into" (z → −n) or "out" (z → +n).
-        kp: stiffness [1/s²]; kd: damping [1/s] (default 2√kp).
-        max_angular_speed: saturation of the alignment rate [rad/s], or None.
-        weight: weight inside its level (scalar or one per row).
-        name: unique name in a stack (default ``"plane_alignment:<frame>"``).
+        options: :class:`~wbcf.tasks.task.AngularOptions`: kp [1/s²], kd [1/s] (default 2√kp),
+            max_angular_speed [rad/s] (speed limits, 8.17), weight, name (default
+            ``"plane_alignment:<frame>"``).
     """
 
     options = AngularOptions
@@ -275,16 +274,10 @@ class PlaneAlignmentTask(Task):
             rotation = np.zeros(3) if cos > 0 else math.pi * B[0]
         return Kinematics(B @ robot.jacobian(fid)[3:], B @ robot.drift(fid)[3:], B @ rotation)
 
-    def reference(
-        self,
-        error: Array,
-        velocity: Array,
-        target_velocity: Array | None = None,
-        target_acceleration: Array | None = None,
-    ) -> Array:
+    def reference(self, k: Kinematics, velocity: Array) -> Array:
         """The PD law once the plane is reached; until then a damping, ẍ* = −k_d ω."""
         if self.plane.reached:
-            return super().reference(error, velocity, target_velocity, target_acceleration)
+            return super().reference(k, velocity)
         return -float(self.gains.kd) * velocity  # type: ignore[arg-type]
 
     def describe(self) -> str:
@@ -305,10 +298,7 @@ declare(
     Param("normal", "direction", size=3, doc=_UNIT),
     Param("mode", "text", default="to", choices=tuple(_MODES), doc="move to it / on it"),
     Param("target", "vector", "length", default=None, size=3, doc="mode 'on': where to go"),
-    KP,
-    KD,
-    MAX_SPEED,
-    WEIGHT,
+    *LINEAR_OPTIONS,
 )
 
 

@@ -10,7 +10,7 @@ import numpy.typing as npt
 from wbcf import checks
 from wbcf.graph.schema import Param, declare
 from wbcf.robot import Robot
-from wbcf.tasks.params import FRAME, KD, KP, MAX_SPEED, WEIGHT
+from wbcf.tasks.params import FRAME, LINEAR_OPTIONS, POINT_TARGET
 from wbcf.tasks.task import Array, Kinematics, LinearOptions, Task
 
 if TYPE_CHECKING:
@@ -43,10 +43,8 @@ class CoincidentPointTask(Task):
         target: target point in the world frame [m], shape (3,); None holds the tool point's
             first computed position.
         offset: the tool point in the frame's coordinates [m], shape (3,) (default: origin).
-        kp: stiffness [1/s²]; kd: damping [1/s] (default 2√kp).
-        max_speed: saturation of the approach speed [m/s], or None.
-        weight: weight inside its level (scalar or one per row).
-        name: unique name in a stack (default ``"point:<frame>"``).
+        options: :class:`~wbcf.tasks.task.LinearOptions`: kp [1/s²], kd [1/s] (default 2√kp),
+            max_speed [m/s] (speed limits, 8.17), weight, name (default ``"point:<frame>"``).
     """
 
     options = LinearOptions
@@ -111,12 +109,9 @@ declare(
     CoincidentPointTask,
     "bring a tool point onto a target point, orientation left free (point welding)",
     FRAME,
-    Param("target", "vector", "length", default=None, size=3, doc="default: where it is"),
+    POINT_TARGET,
     Param("offset", "vector", "length", default=None, size=3, doc="in the frame's axes"),
-    KP,
-    KD,
-    MAX_SPEED,
-    WEIGHT,
+    *LINEAR_OPTIONS,
     naming="point:{frame}",
 )
 

@@ -365,45 +365,40 @@ class Task(abc.ABC):
     def compute(self, robot: Robot) -> TaskTerms:
         """The task's terms at the robot's current state (after ``robot.update``): its
         :meth:`kinematics`, the velocity J q̇ and the :meth:`reference`."""
-        J, drift, error, velocity, target_velocity, target_acceleration = self.kinematics(robot)
-        if velocity is None:
-            velocity = J @ robot.v
+        k = self.kinematics(robot)
+        velocity = k.J @ robot.v if k.velocity is None else k.velocity
         w = self._weights
-        if w.shape[0] != error.shape[0]:  # a task whose rows change (a plane reached)
-            w = w[: error.shape[0]]
+        if w.shape[0] != k.error.shape[0]:  # a task whose rows change (a plane reached)
+            w = w[: k.error.shape[0]]
         return TaskTerms(
             name=self.name,
-            J=J,
-            drift=drift,
-            acc_ref=self.reference(error, velocity, target_velocity, target_acceleration),
-            error=error,
+            J=k.J,
+            drift=k.drift,
+            acc_ref=self.reference(k, velocity),
+            error=k.error,
             velocity=velocity,
             weight=w,
         )
 
-    def reference(
-        self,
-        error: Array,
-        velocity: Array,
-        target_velocity: Array | None = None,
-        target_acceleration: Array | None = None,
-    ) -> Array:
-        """ẍ* of the PD law with velocity saturation (8.16-8.17), per group of rows of
-        :attr:`laws` (one call where every group has the same law and none saturates)."""
+    def reference(self, k: Kinematics, velocity: Array) -> Array:
+        """ẍ* of the PD law with velocity saturation (8.16-8.17) for the task's kinematics
+        ``k`` and velocity ẋ, per group of rows of :attr:`laws` (one call where every group
+        has the same law and none saturates); a task with another law overrides it."""
+        error, feed_v, feed_a = k.error, k.target_velocity, k.target_acceleration
         laws = self.laws
         first = laws[0][1]
         if len(laws) == 1 or all(
             g.v_max is None and g.kp == first.kp and g.kd == first.kd for _, g in laws
         ):
-            return pd_reference(error, velocity, first, target_velocity, target_acceleration)
+            return pd_reference(error, velocity, first, feed_v, feed_a)
         acc = np.empty(error.shape[0])
         for rows, gains in laws:
             acc[rows] = pd_reference(
                 error[rows],
                 velocity[rows],
                 gains,
-                None if target_velocity is None else target_velocity[rows],
-                None if target_acceleration is None else target_acceleration[rows],
+                None if feed_v is None else feed_v[rows],
+                None if feed_a is None else feed_a[rows],
             )
         return acc
 
