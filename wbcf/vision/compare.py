@@ -78,6 +78,7 @@ import pinocchio as pin
 
 from wbcf.errors import ConfigurationError
 from wbcf.loop import jsonable
+from wbcf.outputs import atomic, prepare_folder, write_text
 from wbcf.vision.adaptive import AdaptiveTorqueLaw
 from wbcf.vision.camera import PinholeCamera, look_at
 from wbcf.vision.control import SlidingGains, VisualServoController
@@ -714,7 +715,8 @@ def plot_test(result: Comparison, test: str, path: str | Path) -> Path:
         ax3.set_title("marker centre, base frame [m]")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
+    with atomic(path) as tmp:
+        fig.savefig(tmp, dpi=90)
     plt.close(fig)
     return path
 
@@ -744,10 +746,7 @@ def write_json(result: Comparison, path: str | Path) -> Path:
         "metrics": result.metrics(),
         "table": [{"criterion": label, **cells} for label, cells in table_rows(result)],
     }
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(jsonable(data), indent=2, ensure_ascii=False))
-    return path
+    return write_text(path, json.dumps(jsonable(data), indent=2, ensure_ascii=False))
 
 
 DESCRIPTION = (
@@ -775,6 +774,11 @@ def configure_parser(parser: argparse.ArgumentParser) -> argparse.ArgumentParser
         help="schemes (default: the four; the left-camera IBVS is added to tests 3 and 3b)",
     )
     parser.add_argument("--out", default="vs-compare", help="output folder (default: vs-compare)")
+    parser.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace an earlier comparison's files in --out (checked before the runs)",
+    )
     parser.add_argument("--duration", type=float, default=12.0, help="tests 1-4 length [s]")
     parser.add_argument(
         "--change-time",
@@ -807,12 +811,12 @@ def run_from_args(args: argparse.Namespace) -> int:
         noise_px=args.noise,
         gamma=args.gamma,
     )
+    files = ["table.md", "vs_compare.json", *(f"test{t}.png" for t in TESTS)]
+    out = prepare_folder(args.out, files, overwrite=args.overwrite)  # before minutes of runs
     result = run_comparison(args.tests, args.schemes, config, progress=not args.quiet)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     table = format_table(result)
     print(table)
-    (out / "table.md").write_text(table + "\n")
+    write_text(out / "table.md", table + "\n")
     write_json(result, out / "vs_compare.json")
     if not args.no_plots:
         for test in result.runs:
