@@ -70,6 +70,7 @@ class ComTask(Task):
         if self._data is None:
             self.bind(robot)
         model, data = robot.model, self._data
+        assert data is not None  # made by bind
         J = pin.jacobianCenterOfMass(model, data, robot.q)
         pin.centerOfMass(model, data, robot.q, robot.v, self._zero)
         com = data.com[0]

@@ -287,6 +287,9 @@ class Task(abc.ABC):
     #: The PD law's groups of rows, each with its gains (its own saturation); set by the
     #: base for a task with one speed limit (all rows), by the task otherwise.
     laws: tuple[tuple[slice, Gains], ...] = ()
+    #: The gains of a task with a linear and an angular speed limit (set by the base).
+    linear_gains: Gains
+    angular_gains: Gains
     #: Weight of each row (set at construction or, where the rows depend on the robot, bind).
     _weights: Array
 
