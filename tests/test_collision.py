@@ -478,3 +478,91 @@ def test_a_robot_mesh_geom_is_its_convex_hull_as_in_mujoco(rng) -> None:
             assert world.distance("wedge_geom", "ball")[0] == pytest.approx(reference, abs=1e-6)
             compared += 1
     assert compared > 30
+
+
+def _reference_pair(
+    obj_a: fcl.CollisionObject, obj_b: fcl.CollisionObject, signed: bool
+) -> tuple[float, np.ndarray, np.ndarray]:
+    """One pair measured as before the per-tick caching: fcl.distance on objects placed with a
+    new fcl.Transform each (metres out)."""
+    request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=signed)
+    result = fcl.DistanceResult()
+    d = fcl.distance(obj_a, obj_b, request, result)
+    return d / FCL_SCALE, result.nearest_points[0] / FCL_SCALE, result.nearest_points[1] / FCL_SCALE
+
+
+def _placed(geometry: fcl.CollisionGeometry, T: pin.SE3) -> fcl.CollisionObject:
+    return fcl.CollisionObject(geometry, fcl.Transform(T.rotation, T.translation * FCL_SCALE))
+
+
+def test_the_cached_tick_measures_as_fresh_fcl_objects_over_random_configurations(rng) -> None:
+    """CollisionModel.update places the fcl objects in place, places the geoms welded to the
+    world once, and measures the look-ahead on objects of its own. Over random configurations
+    of the box-edge scene with a moving ball, every pair within the influence distance has the
+    distance, witness points, normal, row, rate and look-ahead drift that fresh fcl objects at
+    the robot's poses (and at q + q̇ h, the ball moved on) give, and the world's placed objects
+    are where the robot is after the update (distance() agrees too)."""
+    description = wbcf.Description("tx90", tool="probe", scene="box_edge")
+    robot = wbcf.Robot(description)
+    world = CollisionModel.from_description(description, self_collision=False)
+    ball_velocity = np.array([0.1, -0.2, 0.05, 0.0, 0.0, 0.0])
+    world.add_obstacle("ball", Sphere(0.06), [0.6, 0.0, 0.8], velocity=ball_velocity)
+    h = world.horizon
+    model = robot.model
+    ahead_data = model.createData()
+    checked = penetrating = 0
+    for _ in range(60):
+        q, v = random_state(robot, rng)
+        ball = pin.SE3(pin.SE3.Random().rotation, rng.uniform([0.3, -0.4, 0.3], [0.9, 0.4, 1.2]))
+        world.set_obstacle_pose("ball", ball, velocity=ball_velocity)
+        robot.update(q, v)
+        world.update(robot)
+        rows = {p.pair: p for p in world.obstacle_proximities}
+        pin.framesForwardKinematics(model, ahead_data, pin.integrate(model, q, v * h))
+        expected = set()
+        for g in world.robot_geoms:
+            if not g.moves:
+                continue
+            T = robot.data.oMf[g.frame_id] * g.offset
+            T_ahead = ahead_data.oMf[g.frame_id] * g.offset
+            for name, o in world.obstacles.items():
+                T_o = o.pose_after(h) if o.moves else o.pose
+                d, pa, pb = _reference_pair(
+                    _placed(g.geometry, T), _placed(o.geometry, o.pose), False
+                )
+                if d < 0:
+                    d, pa, pb = _reference_pair(
+                        _placed(g.geometry, T), _placed(o.geometry, o.pose), True
+                    )
+                d_world = world.distance(g.name, name)[0]
+                assert abs(d_world - d) < 1e-9, (g.name, name, d_world, d)
+                if d >= world.influence_distance:
+                    continue
+                expected.add((g.name, name))
+                p = rows[(g.name, name)]
+                assert abs(p.distance - d) < 1e-9
+                if d <= 0.0:
+                    penetrating += 1
+                    continue
+                np.testing.assert_allclose(p.point_a, pa, atol=1e-9)
+                np.testing.assert_allclose(p.point_b, pb, atol=1e-9)
+                n = (pa - pb) / np.linalg.norm(pa - pb)
+                np.testing.assert_allclose(p.normal, n, atol=1e-9)
+                J6 = pin.getFrameJacobian(model, robot.data, g.frame_id, pin.LOCAL_WORLD_ALIGNED)
+                r = pa - robot.data.oMf[g.frame_id].translation
+                J = n @ (J6[:3] - pin.skew(r) @ J6[3:])
+                np.testing.assert_allclose(p.J, J, atol=1e-9)
+                rate = float(J @ v) - float(n @ o.point_velocity(pb))
+                assert abs(p.velocity - rate) < 1e-9
+                d_ahead, _, _ = _reference_pair(
+                    _placed(g.geometry, T_ahead), _placed(o.geometry, T_o), False
+                )
+                if d_ahead < 0:
+                    d_ahead, _, _ = _reference_pair(
+                        _placed(g.geometry, T_ahead), _placed(o.geometry, T_o), True
+                    )
+                drift = 2.0 * (d_ahead - d - rate * h) / h**2
+                assert abs(p.drift - drift) < 1e-6 * max(1.0, abs(drift)), (p.drift, drift)
+                checked += 1
+        assert set(rows) == expected
+    assert checked > 50 and penetrating > 0, (checked, penetrating)

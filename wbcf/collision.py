@@ -279,6 +279,19 @@ def _transform(T: pin.SE3) -> fcl.Transform:
     return fcl.Transform(T.rotation, T.translation * FCL_SCALE)
 
 
+def _ahead_object(record: RobotGeom | Obstacle) -> fcl.CollisionObject:
+    """The look-ahead's own fcl object of a geom or obstacle (its geometry), made on first use."""
+    if record.ahead is None:
+        record.ahead = fcl.CollisionObject(record.geometry, fcl.Transform())
+    return record.ahead
+
+
+def _set_pose(obj: fcl.CollisionObject, T: pin.SE3) -> None:
+    """Place an fcl object at T (in place: ~1.7 µs, where a new fcl.Transform costs ~4 µs)."""
+    obj.setRotation(T.rotation)
+    obj.setTranslation(T.translation * FCL_SCALE)
+
+
 # ---------------------------------------------------------------------------------- records
 @dataclass
 class RobotGeom:
@@ -307,6 +320,7 @@ class RobotGeom:
     obj: fcl.CollisionObject = field(repr=False)
     convex: bool = True
     pose: pin.SE3 = field(default_factory=pin.SE3.Identity, repr=False)
+    ahead: fcl.CollisionObject | None = field(default=None, repr=False)
 
     @property
     def moves(self) -> bool:
@@ -336,6 +350,7 @@ class Obstacle:
     convex: bool = True
     contype: int = _ALL_BITS
     conaffinity: int = _ALL_BITS
+    ahead: fcl.CollisionObject | None = field(default=None, repr=False)
 
     @property
     def moves(self) -> bool:
@@ -462,6 +477,8 @@ class CollisionModel:
         self._obstacle_manager = fcl.DynamicAABBTreeCollisionManager()
         self._obstacle_manager.setup()
         self._ahead: tuple[pin.Model, pin.Data] | None = None
+        self._moving = [g for g in self.robot_geoms if g.moves]
+        self._placed = False
         self._stamp: tuple[int, int, int, float] | None = None
         self._version = 0
         self._normals: dict[_Key, Array] = {}
@@ -666,11 +683,16 @@ class CollisionModel:
 
     # ------------------------------------------------------------------ per tick
     def place(self, robot: Robot) -> None:
-        """Put the robot geoms at the robot's current configuration (after robot.update)."""
+        """Put the robot geoms at the robot's current configuration (after robot.update).
+
+        The geoms welded to the world are placed at the first call only: they never move.
+        """
         oMf = robot.data.oMf
-        for g in self.robot_geoms:
+        geoms = self._moving if self._placed else self.robot_geoms
+        for g in geoms:
             g.pose = oMf[g.frame_id] * g.offset
-            g.obj.setTransform(_transform(g.pose))
+            _set_pose(g.obj, g.pose)
+        self._placed = True
         self._robot_manager.update()
 
     def update(self, robot: Robot, horizon: float | None = None, force: bool = False) -> None:
@@ -757,9 +779,17 @@ class CollisionModel:
         b = self.obstacles[other] if isinstance(other, str) else self.robot_geoms[other]
         return a.obj, b.obj, a.convex and b.convex
 
-    def _measure(self, key: _Key, d_scaled: float, pa: Array, pb: Array) -> _Raw:
+    def _measure(
+        self,
+        key: _Key,
+        d_scaled: float,
+        pa: Array,
+        pb: Array,
+        objects: tuple[fcl.CollisionObject, fcl.CollisionObject] | None = None,
+    ) -> _Raw:
         """Distance, witness points and normal of a pair from its unsigned fcl distance
-        (``d_scaled`` < 0: overlapping), measured again signed when overlapping."""
+        (``d_scaled`` < 0: overlapping), measured again signed when overlapping (on
+        ``objects``, default the pair's placed objects)."""
         s = FCL_SCALE
         if d_scaled > TOUCH_DISTANCE * s:  # apart: the unsigned distance is exact
             point_a, point_b = pa / s, pb / s
@@ -768,6 +798,8 @@ class CollisionModel:
         if d_scaled >= 0.0:  # touching: witness points, no normal
             return _Raw(d_scaled / s, pa / s, pb / s, None)
         oa, ob, convex = self._objects(key)
+        if objects is not None:
+            oa, ob = objects
         if convex:  # EPA: depth and deepest points
             result = fcl.DistanceResult()
             d = min(fcl.distance(oa, ob, _SIGNED, result) / s, 0.0)
@@ -802,48 +834,58 @@ class CollisionModel:
         return direction / norm if norm > 0 else np.array([0.0, 0.0, 1.0])
 
     def _look_ahead(self, robot: Robot, keys: list[_Key], h: float) -> dict[_Key, float]:
-        """Distance of each pair at q + q̇ h (q̈ = 0), obstacles moved by their motion [m]."""
+        """Distance of each pair at q + q̇ h (q̈ = 0), obstacles moved by their motion [m].
+
+        Measured on the look-ahead's own fcl objects (same geometries), so that the placed
+        objects of the broad phase and of :meth:`distance` are not moved.
+        """
         if not keys:
             return {}
         if self._ahead is None or self._ahead[0] is not robot.model:
             self._ahead = (robot.model, robot.model.createData())
         model, data = self._ahead
         pin.framesForwardKinematics(model, data, pin.integrate(model, robot.q, robot.v * h))
-        geoms = {k[1] for k in keys} | {k[2] for k in keys if isinstance(k[2], int)}
-        for index in geoms:
-            g = self.robot_geoms[index]
-            T = data.oMf[g.frame_id] * g.offset
-            g.obj.setTransform(_transform(T))
-        names = dict.fromkeys(k[2] for k in keys if isinstance(k[2], str))
-        moved = [self.obstacles[name] for name in names if self.obstacles[name].moves]
-        for o in moved:
-            o.obj.setTransform(_transform(o.pose_after(h)))
+        objects: dict[int | str, fcl.CollisionObject] = {}
+        for key in keys:
+            for part in key[1:]:
+                if part in objects:
+                    continue
+                if isinstance(part, str):
+                    o = self.obstacles[part]
+                    if not o.moves:
+                        objects[part] = o.obj
+                        continue
+                    obj, T = _ahead_object(o), o.pose_after(h)
+                else:
+                    g = self.robot_geoms[part]
+                    if not g.moves:
+                        objects[part] = g.obj
+                        continue
+                    obj, T = _ahead_object(g), data.oMf[g.frame_id] * g.offset
+                _set_pose(obj, T)
+                objects[part] = obj
         out = {}
         for key in keys:
-            oa, ob, _ = self._objects(key)
+            oa, ob = objects[key[1]], objects[key[2]]
             result = fcl.DistanceResult()
             d = fcl.distance(oa, ob, _UNSIGNED, result)
-            out[key] = self._measure(key, d, *result.nearest_points).distance
-        for index in geoms:
-            g = self.robot_geoms[index]
-            g.obj.setTransform(_transform(g.pose))
-        for o in moved:
-            o.obj.setTransform(_transform(o.pose))
+            out[key] = self._measure(key, d, *result.nearest_points, objects=(oa, ob)).distance
         return out
 
     def _proximity(self, robot: Robot, key: _Key, raw: _Raw, ahead: float, h: float) -> Proximity:
         """The row of a measured pair: J = nᵀ(J_pa − J_pb), ḋ, and the look-ahead drift."""
         n = raw.normal if raw.normal is not None else self._fallback_normal(key)
-        n = n / float(np.linalg.norm(n))
+        n = n / math.sqrt(float(n @ n))
         self._normals[key] = n
         a = self.robot_geoms[key[1]]
         J = point_jacobian(robot, a.frame_id, raw.point_a, n)
         other = key[2]
         if isinstance(other, str):
             name_b = other
-            velocity = float(J @ robot.v) - float(
-                n @ self.obstacles[other].point_velocity(raw.point_b)
-            )
+            velocity = float(J @ robot.v)
+            obstacle = self.obstacles[other]
+            if obstacle.moves:
+                velocity -= float(n @ obstacle.point_velocity(raw.point_b))
         else:
             b = self.robot_geoms[other]
             name_b = b.name
@@ -918,8 +960,7 @@ def point_jacobian(robot: Robot, frame_id: int, point: Array, n: Array) -> Array
     """nᵀ J_p: the row along n of the world-aligned Jacobian of the point at ``point`` (world)
     fixed to frame ``frame_id``: J_p = J_lin − [r]× J_ang, r from the frame origin to it."""
     r = point - robot.data.oMf[frame_id].translation
-    J6 = robot.jacobian(frame_id)
-    return n @ J6[:3] + _cross(r, n) @ J6[3:]
+    return np.concatenate((n, _cross(r, n))) @ robot.jacobian(frame_id)
 
 
 def point_acceleration(robot: Robot, frame_id: int, point: Array) -> Array:

@@ -1,0 +1,210 @@
+"""Wall time of a control tick with collision avoidance, the box-edge scene, before and after.
+
+Usage::
+
+    python bench/bench_collision.py [--before REV] [--repeats N] [--json out.json]
+
+The scene and stack of tests/test_avoidance.py's reach past a box edge: the TX90 with the probe
+tool in ``models/scenes/box_edge.xml``, ``Stack([JointLimits(), TorqueLimits(),
+ObstacleAvoidance(world)], PoseTask("tool/tip", behind the box), PostureTask(q0))``, for each
+solver ("nullspace", "hqp"). The loop is closed on the controller's own model (q̈ integrated
+as in bench_tick.py) for the 3.5 s of the reach (1,750 ticks: the tip goes round the box edge,
+with up to ~4 pairs within the influence distance), timed tick by tick, ``Controller.step``
+whole and the collision world's part (``CollisionModel.update``: placement, broad phase,
+distances, look-ahead, rows) on its own.
+
+``--before REV`` (default: the branch's base, 4c59034) times the same loop on the code of that
+git revision too, in a subprocess that imports wbcf from ``git archive REV`` laid out as the
+package, in the same run; ``--before none`` times this tree only. Each configuration runs
+``--repeats`` times (default 3, alternating before and after) and the medians and p90s are
+over all the ticks of its repeats. Timings are measured, never asserted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tarfile
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+DT = 0.002
+DURATION = 3.5
+SOLVERS = ("nullspace", "hqp")
+START = np.array([0.0, 0.4, 1.2, 0.0, 0.8, 0.0])
+GOAL = np.array([0.5, 0.55, 0.5])  # behind the box, 0.65 m from the start
+ROOT = Path(__file__).resolve().parent.parent
+#: Where each subpackage lives in the source tree (pyproject.toml's package-dir).
+LAYOUT = {"wbcf": "wbcf", "tasks": "wbcf/tasks", "constraints": "wbcf/constraints",
+          "apps": "wbcf/apps", "models": "wbcf/models"}  # fmt: skip
+
+
+def loop(solver: str) -> dict[str, Any]:
+    """Time one closed-loop reach past the box edge: ticks and collision parts [ns]."""
+    import pinocchio as pin
+
+    import wbcf
+    from wbcf.collision import CollisionModel
+    from wbcf.constraints import JointLimits, ObstacleAvoidance, TorqueLimits
+    from wbcf.tasks import PoseTask, PostureTask
+
+    description = wbcf.Description("tx90", tool="probe", scene="box_edge")
+    robot = wbcf.Robot(description)
+    robot.update(START, np.zeros(6))
+    tip = robot.transform("tool/tip")
+    target = pin.SE3(tip.rotation, GOAL.copy())
+    world = CollisionModel.from_description(description, self_collision=False)
+    stack = wbcf.Stack(
+        [JointLimits(), TorqueLimits(), ObstacleAvoidance(world)],
+        PoseTask("tool/tip", target, kp=100.0, max_linear_speed=0.5, max_angular_speed=1.0),
+        PostureTask(START, kp=10.0),
+    )
+    controller = wbcf.Controller(robot, stack, solver, dt=DT)
+    spent = [0]
+    update = world.update
+
+    def timed_update(*args: Any, **kwargs: Any) -> None:
+        t0 = time.perf_counter_ns()
+        update(*args, **kwargs)
+        spent[0] += time.perf_counter_ns() - t0
+
+    world.update = timed_update  # type: ignore[method-assign]
+    ticks = round(DURATION / DT)
+    total = np.empty(ticks, dtype=np.int64)
+    collision = np.empty(ticks, dtype=np.int64)
+    pairs = np.empty(ticks, dtype=np.int64)
+    q, v = START.copy(), np.zeros(6)
+    closest, ok = np.inf, 0
+    gc.collect()
+    gc.disable()
+    try:
+        for k in range(ticks):
+            spent[0] = 0
+            t0 = time.perf_counter_ns()
+            cmd = controller.step(q, v)
+            total[k] = time.perf_counter_ns() - t0
+            collision[k] = spent[0]
+            pairs[k] = len(world.obstacle_proximities)
+            closest = min(closest, *(p.distance for p in world.obstacle_proximities), np.inf)
+            ok += bool(cmd.status.ok)
+            q, v = q + v * DT + 0.5 * DT * DT * cmd.qdd, v + cmd.qdd * DT
+    finally:
+        gc.enable()
+    robot.update(q, v)
+    return {
+        "solver": solver,
+        "tick_ns": total.tolist(),
+        "collision_ns": collision.tolist(),
+        "pairs": pairs.tolist(),
+        "min_distance_m": float(closest),
+        "final_error_m": float(np.linalg.norm(robot.position("tool/tip") - GOAL)),
+        "ok_fraction": ok / ticks,
+    }
+
+
+def unpack(rev: str, into: Path) -> Path:
+    """The wbcf package of a git revision, laid out as installed (wbcf/, wbcf/tasks, ...)."""
+    archive = into / "src.tar"
+    with archive.open("wb") as f:
+        subprocess.run(["git", "-C", str(ROOT), "archive", rev, *LAYOUT], stdout=f, check=True)
+    src = into / "src"
+    with tarfile.open(archive) as tar:
+        tar.extractall(src, filter="data")
+    site = into / "site"
+    for part, place in LAYOUT.items():
+        shutil.copytree(src / part, site / place, dirs_exist_ok=True)
+    return site
+
+
+def child(site: Path | None, solver: str) -> dict[str, Any]:
+    """Run :func:`loop` in a fresh interpreter (importing wbcf from ``site`` if given)."""
+    env = dict(os.environ)
+    if site is not None:
+        env["PYTHONPATH"] = str(site)
+    out = subprocess.run(
+        [sys.executable, __file__, "--child", solver],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=tempfile.gettempdir(),  # so that `import wbcf` does not find this tree by cwd
+    )
+    result: dict[str, Any] = json.loads(out.stdout.splitlines()[-1])
+    return result
+
+
+def stats(ns: list[int]) -> tuple[float, float]:
+    us = np.asarray(ns) / 1e3
+    return float(np.median(us)), float(np.percentile(us, 90))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--before", default="4c59034", help="git revision, or 'none'")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--solver", choices=SOLVERS, action="append", help="default: both")
+    parser.add_argument("--json", metavar="PATH")
+    parser.add_argument("--child", choices=SOLVERS, help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.child:
+        print(json.dumps(loop(args.child)))
+        return 0
+    runs: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        versions: dict[str, Path | None] = {"after": None}
+        if args.before != "none":
+            versions = {"before": unpack(args.before, Path(tmp)), **versions}
+        for _ in range(args.repeats):
+            for solver in args.solver or SOLVERS:
+                for version, site in versions.items():
+                    runs.setdefault((version, solver), []).append(child(site, solver))
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"box-edge reach, TX90 + probe, {round(DURATION / DT)} ticks × {args.repeats} repeats, "
+          f"before = {args.before}, load(1 min) {load:.2f}")  # fmt: skip
+    header = (
+        f"{'solver':<10} {'code':<7} {'tick med µs':>11} {'tick p90 µs':>11} "
+        f"{'coll med µs':>11} {'coll p90 µs':>11} {'near pairs':>10} {'min d mm':>9} "
+        f"{'end err mm':>10} {'ok %':>6}"
+    )
+    print(header)
+    print("-" * len(header))
+    report = []
+    for (version, solver), results in runs.items():
+        tick = [x for r in results for x in r["tick_ns"]]
+        coll = [x for r in results for x in r["collision_ns"]]
+        pairs = [x for r in results for x in r["pairs"]]
+        (tm, tp), (cm, cp) = stats(tick), stats(coll)
+        row = {
+            "solver": solver,
+            "code": version,
+            "tick_median_us": tm,
+            "tick_p90_us": tp,
+            "collision_median_us": cm,
+            "collision_p90_us": cp,
+            "mean_pairs": float(np.mean(pairs)),
+            "min_distance_m": min(r["min_distance_m"] for r in results),
+            "final_error_m": max(r["final_error_m"] for r in results),
+            "ok_fraction": min(r["ok_fraction"] for r in results),
+        }
+        report.append(row)
+        print(
+            f"{solver:<10} {version:<7} {tm:>11.1f} {tp:>11.1f} {cm:>11.1f} {cp:>11.1f} "
+            f"{row['mean_pairs']:>10.2f} {1e3 * row['min_distance_m']:>9.2f} "
+            f"{1e3 * row['final_error_m']:>10.2f} {100 * row['ok_fraction']:>6.1f}"
+        )
+    if args.json:
+        Path(args.json).write_text(json.dumps({"before": args.before, "rows": report}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
