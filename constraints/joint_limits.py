@@ -200,10 +200,14 @@ class JointLimits(Constraint):
         robot = self._robot
         if robot is None or not robot.tick:
             return self.a_max, self.a_max
-        m = np.maximum(np.diag(robot.M), 1e-9)
+        m = np.maximum(robot.M.diagonal(), 1e-9)
         up = BRAKE_SHARE * (self._tau_limit + robot.h) / m  # braking q̇ > 0 needs τ < 0
         lo = BRAKE_SHARE * (self._tau_limit - robot.h) / m
-        return np.clip(up, A_FLOOR, self.a_max), np.clip(lo, A_FLOOR, self.a_max)
+        # np.minimum(np.maximum(...)): np.clip's dispatch costs ~5 µs a call here
+        a_max = self.a_max
+        return np.minimum(np.maximum(up, A_FLOOR), a_max), np.minimum(
+            np.maximum(lo, A_FLOOR), a_max
+        )
 
     def _reachable(self, lower: Array, upper: Array) -> Array | None:
         """A q̈ the torque limits allow that keeps the bounds as far as they can be kept, or
@@ -213,9 +217,9 @@ class JointLimits(Constraint):
         that must brake brake with all the torque they have."""
         robot = self._robot
         assert robot is not None
-        target = np.clip(0.0, lower, upper)
+        target = np.minimum(np.maximum(0.0, lower), upper)
         tau = robot.M @ target + robot.h
-        clipped = np.clip(tau, -self._tau_limit, self._tau_limit)
+        clipped = np.minimum(np.maximum(tau, -self._tau_limit), self._tau_limit)
         if np.array_equal(clipped, tau):
             return None
         return target + robot.M_inv @ (clipped - tau)

@@ -94,7 +94,7 @@ class RowSpace:
         if not keep.all():
             U, S, Vt = U[:, keep], S[keep], Vt[keep]
         if S.shape[0]:
-            self.basis = Vt if not self.basis.shape[0] else np.vstack((self.basis, Vt))
+            self.basis = Vt if not self.basis.shape[0] else np.concatenate((self.basis, Vt))
         return U, S, Vt
 
 

@@ -83,7 +83,7 @@ def stack_rows(tasks: Sequence[TaskTerms]) -> tuple[Array, Array, Array]:
     if len(tasks) == 1:
         t = tasks[0]
         return t.J, t.acc_ref - t.drift, t.weight
-    J = np.vstack([t.J for t in tasks])
+    J = np.concatenate([t.J for t in tasks])
     r = np.concatenate([t.acc_ref - t.drift for t in tasks])
     return J, r, np.concatenate([t.weight for t in tasks])
 

@@ -360,7 +360,7 @@ class NullspaceSolver:
             room = np.where(
                 step > 0, (upper - tau0) / step, np.where(step < 0, (lower - tau0) / step, 1.0)
             )
-        s = float(np.clip(np.min(room), 0.0, 1.0))
+        s = min(max(float(room.min()), 0.0), 1.0)
         return np.minimum(np.maximum(tau0 + s * step, lower), upper), held
 
     def solve(self, stack: Stack, robot: Robot, dt: float) -> Command:
