@@ -63,24 +63,36 @@ def loop(solver: str) -> dict[str, Any]:
     tip = robot.transform("tool/tip")
     target = pin.SE3(tip.rotation, GOAL.copy())
     world = CollisionModel.from_description(description, self_collision=False)
-    stack = wbcf.Stack(
-        [JointLimits(), TorqueLimits(), ObstacleAvoidance(world)],
-        PoseTask("tool/tip", target, kp=100.0, max_linear_speed=0.5, max_angular_speed=1.0),
-        PostureTask(START, kp=10.0),
-    )
-    controller = wbcf.Controller(robot, stack, solver, dt=DT)
-    spent = [0]
-    update = world.update
+    avoidance = ObstacleAvoidance(world)
 
-    def timed_update(*args: Any, **kwargs: Any) -> None:
-        t0 = time.perf_counter_ns()
-        update(*args, **kwargs)
-        spent[0] += time.perf_counter_ns() - t0
+    def controller(*safety: Any) -> wbcf.Controller:
+        stack = wbcf.Stack(
+            [JointLimits(), TorqueLimits(), *safety],
+            PoseTask("tool/tip", target, kp=100.0, max_linear_speed=0.5, max_angular_speed=1.0),
+            PostureTask(START, kp=10.0),
+        )
+        return wbcf.Controller(wbcf.Robot(description), stack, solver, dt=DT)
 
-    world.update = timed_update  # type: ignore[method-assign]
+    spent = [0, 0]  # world.update, the constraint's form (world.update included) [ns]
+
+    def timed(method: Any, slot: int) -> Any:
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            t0 = time.perf_counter_ns()
+            out = method(*args, **kwargs)
+            spent[slot] += time.perf_counter_ns() - t0
+            return out
+
+        return wrapper
+
+    world.update = timed(world.update, 0)  # type: ignore[method-assign]
+    avoidance.inequalities = timed(avoidance.inequalities, 1)  # type: ignore[method-assign]
+    avoidance.locks = timed(avoidance.locks, 1)  # type: ignore[method-assign]
+    with_it, without = controller(avoidance), controller()
     ticks = round(DURATION / DT)
     total = np.empty(ticks, dtype=np.int64)
     collision = np.empty(ticks, dtype=np.int64)
+    constraint = np.empty(ticks, dtype=np.int64)
+    bare = np.empty(ticks, dtype=np.int64)
     pairs = np.empty(ticks, dtype=np.int64)
     q, v = START.copy(), np.zeros(6)
     closest, ok = np.inf, 0
@@ -88,11 +100,14 @@ def loop(solver: str) -> dict[str, Any]:
     gc.disable()
     try:
         for k in range(ticks):
-            spent[0] = 0
+            spent[0] = spent[1] = 0
             t0 = time.perf_counter_ns()
-            cmd = controller.step(q, v)
+            cmd = with_it.step(q, v)
             total[k] = time.perf_counter_ns() - t0
-            collision[k] = spent[0]
+            collision[k], constraint[k] = spent
+            t0 = time.perf_counter_ns()  # the same state without the constraint
+            without.step(q, v)
+            bare[k] = time.perf_counter_ns() - t0
             pairs[k] = len(world.obstacle_proximities)
             closest = min(closest, *(p.distance for p in world.obstacle_proximities), np.inf)
             ok += bool(cmd.status.ok)
@@ -104,6 +119,8 @@ def loop(solver: str) -> dict[str, Any]:
         "solver": solver,
         "tick_ns": total.tolist(),
         "collision_ns": collision.tolist(),
+        "constraint_ns": constraint.tolist(),
+        "bare_ns": bare.tolist(),
         "pairs": pairs.tolist(),
         "min_distance_m": float(closest),
         "final_error_m": float(np.linalg.norm(robot.position("tool/tip") - GOAL)),
@@ -172,8 +189,8 @@ def main(argv: list[str] | None = None) -> int:
           f"before = {args.before}, load(1 min) {load:.2f}")  # fmt: skip
     header = (
         f"{'solver':<10} {'code':<7} {'tick med µs':>11} {'tick p90 µs':>11} "
-        f"{'coll med µs':>11} {'coll p90 µs':>11} {'near pairs':>10} {'min d mm':>9} "
-        f"{'end err mm':>10} {'ok %':>6}"
+        f"{'coll med µs':>11} {'coll p90 µs':>11} {'cstr med µs':>11} {'bare med µs':>11} "
+        f"{'near pairs':>10} {'min d mm':>9} {'end err mm':>10} {'ok %':>6}"
     )
     print(header)
     print("-" * len(header))
@@ -181,8 +198,10 @@ def main(argv: list[str] | None = None) -> int:
     for (version, solver), results in runs.items():
         tick = [x for r in results for x in r["tick_ns"]]
         coll = [x for r in results for x in r["collision_ns"]]
+        cstr = [x for r in results for x in r["constraint_ns"]]
+        bare = [x for r in results for x in r["bare_ns"]]
         pairs = [x for r in results for x in r["pairs"]]
-        (tm, tp), (cm, cp) = stats(tick), stats(coll)
+        (tm, tp), (cm, cp), (km, kp), (bm, bp) = stats(tick), stats(coll), stats(cstr), stats(bare)
         row = {
             "solver": solver,
             "code": version,
@@ -190,6 +209,10 @@ def main(argv: list[str] | None = None) -> int:
             "tick_p90_us": tp,
             "collision_median_us": cm,
             "collision_p90_us": cp,
+            "constraint_median_us": km,
+            "constraint_p90_us": kp,
+            "bare_median_us": bm,
+            "bare_p90_us": bp,
             "mean_pairs": float(np.mean(pairs)),
             "min_distance_m": min(r["min_distance_m"] for r in results),
             "final_error_m": max(r["final_error_m"] for r in results),
@@ -198,6 +221,7 @@ def main(argv: list[str] | None = None) -> int:
         report.append(row)
         print(
             f"{solver:<10} {version:<7} {tm:>11.1f} {tp:>11.1f} {cm:>11.1f} {cp:>11.1f} "
+            f"{km:>11.1f} {bm:>11.1f} "
             f"{row['mean_pairs']:>10.2f} {1e3 * row['min_distance_m']:>9.2f} "
             f"{1e3 * row['final_error_m']:>10.2f} {100 * row['ok_fraction']:>6.1f}"
         )

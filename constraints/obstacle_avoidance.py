@@ -20,7 +20,7 @@ from wbcf.constraints.constraint import (
 from wbcf.errors import ConfigurationError
 from wbcf.graph.schema import Param, declare
 from wbcf.robot import Robot
-from wbcf.tasks.task import Gains, TaskTerms, pd_reference
+from wbcf.tasks.task import Gains, TaskTerms
 
 #: Default stiffness of the distance damper [1/s²]: ω = √k_p = 10 rad/s (see DistanceConstraint).
 DEFAULT_KP = 100.0
@@ -344,13 +344,17 @@ class DistanceConstraint(Constraint):
 
     def references(self, rows: Sequence[Proximity]) -> Array:
         """d̈* of each row [m/s²]."""
-        target = self.target_distance
-        return np.array(
-            [
-                pd_reference(np.array([target - p.distance]), np.array([p.velocity]), self.gains)[0]
-                for p in rows
-            ]
-        )
+        # pd_reference of each 1-row error, for all rows at once (the same arithmetic per row)
+        kd = float(self.gains.kd)  # type: ignore[arg-type]
+        error = self.target_distance - np.array([p.distance for p in rows])
+        v_des = (self.gains.kp / kd) * error
+        v_max = self.gains.v_max
+        if v_max is not None:
+            speed = np.abs(v_des)
+            fast = speed > v_max
+            if fast.any():
+                v_des[fast] = v_des[fast] * (v_max / speed[fast])
+        return -kd * (np.array([p.velocity for p in rows]) - v_des)  # type: ignore[no-any-return]
 
     def inequalities(self, robot: Robot, dt: float) -> Inequalities:
         """The damper rows d̈ ≥ d̈*, one per pair (see the class docstring)."""

@@ -1,9 +1,11 @@
-"""The collision world: FCL against MuJoCo, witness Jacobians, broad phase, penetration."""
+"""The collision world: coal against MuJoCo and python-fcl, witness Jacobians, broad phase,
+penetration."""
 
 from __future__ import annotations
 
 import math
 
+import coal
 import fcl
 import mujoco
 import numpy as np
@@ -15,7 +17,7 @@ from scipy.optimize import minimize, minimize_scalar
 import wbcf
 from tests.helpers import random_state
 from wbcf.collision import (
-    FCL_SCALE,
+    GJK_TOLERANCE,
     Box,
     Capsule,
     CollisionModel,
@@ -50,6 +52,11 @@ def primitives() -> tuple[wbcf.Description, CollisionModel, wbcf.Robot]:
     description = wbcf.Description("tx90", scene=OBSTACLES_MJCF)
     world = CollisionModel.from_description(description)
     return description, world, wbcf.Robot(description)
+
+
+#: The world's request: signed, GJK and EPA at wbcf.collision.GJK_TOLERANCE.
+_COAL = coal.DistanceRequest()
+_COAL.gjk_tolerance = _COAL.epa_tolerance = GJK_TOLERANCE
 
 
 def _shape_name(geom: object) -> str:
@@ -143,9 +150,10 @@ def _exact(pair: str, a: tuple, b: tuple) -> float:
     "pair", ["capsule-box", "capsule-cylinder", "cylinder-box", "cylinder-cylinder"]
 )
 def test_mujoco_reference_is_exact_where_it_runs_gjk(pair: str, rng) -> None:
-    """The pairs MuJoCo (and FCL) solve with GJK rather than in closed form: both are checked
+    """The pairs MuJoCo (and coal) solve with GJK rather than in closed form: both are checked
     against an independent exact minimization (MuJoCo's native CCD: ~1e-9 m here; the world's
-    FCL in millimetres: ~1e-7 m; FCL in metres would be up to 2e-4 m off)."""
+    coal at its GJK tolerance of 1e-10 m: ~1e-9 m; python-fcl in millimetres, the world's
+    backend before coal: ~1e-7 m; in metres up to 2e-4 m off)."""
     sizes = {"capsule": (0.06, 0.15), "cylinder": (0.07, 0.12), "box": (0.1, 0.05, 0.2)}
     ka, kb = pair.split("-")
     xml = f"""<mujoco><worldbody>
@@ -175,11 +183,12 @@ def test_mujoco_reference_is_exact_where_it_runs_gjk(pair: str, rng) -> None:
         exact = _exact(pair, a, b)
         for k, T in enumerate(poses):
             world.set_obstacle_pose("ab"[k], T)
-        request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=False)
-        d_fcl = fcl.distance(world.obstacle("a").obj, world.obstacle("b").obj, request)
-        d_fcl /= FCL_SCALE
+        oa, ob = world.obstacle("a"), world.obstacle("b")
+        d_coal = coal.distance(
+            oa.geometry, oa.transform, ob.geometry, ob.transform, _COAL, coal.DistanceResult()
+        )
         assert abs(d_mujoco - exact) < 1e-6, (d_mujoco, exact)
-        assert abs(d_fcl - exact) < 1e-6, (d_fcl, exact)
+        assert abs(d_coal - exact) < 1e-6, (d_coal, exact)
         checked += 1
 
 
@@ -480,28 +489,56 @@ def test_a_robot_mesh_geom_is_its_convex_hull_as_in_mujoco(rng) -> None:
     assert compared > 30
 
 
-def _reference_pair(
-    obj_a: fcl.CollisionObject, obj_b: fcl.CollisionObject, signed: bool
-) -> tuple[float, np.ndarray, np.ndarray]:
-    """One pair measured as before the per-tick caching: fcl.distance on objects placed with a
-    new fcl.Transform each (metres out)."""
-    request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=signed)
-    result = fcl.DistanceResult()
-    d = fcl.distance(obj_a, obj_b, request, result)
-    return d / FCL_SCALE, result.nearest_points[0] / FCL_SCALE, result.nearest_points[1] / FCL_SCALE
+def _fcl_geometry(shape: object) -> fcl.CollisionGeometry:
+    """The python-fcl geometry of a primitive, in millimetres: the world's backend before coal."""
+    k = 1000.0
+    if isinstance(shape, Sphere):
+        return fcl.Sphere(k * shape.radius)
+    if isinstance(shape, Capsule):
+        return fcl.Capsule(k * shape.radius, 2 * k * shape.half_length)
+    if isinstance(shape, Cylinder):
+        return fcl.Cylinder(k * shape.radius, 2 * k * shape.half_length)
+    assert isinstance(shape, Box)
+    return fcl.Box(*(2 * k * np.asarray(shape.half_extents)))
 
 
-def _placed(geometry: fcl.CollisionGeometry, T: pin.SE3) -> fcl.CollisionObject:
-    return fcl.CollisionObject(geometry, fcl.Transform(T.rotation, T.translation * FCL_SCALE))
+def _fcl_distance(shape_a: object, Ta: pin.SE3, shape_b: object, Tb: pin.SE3) -> float:
+    """python-fcl's distance [m]: unsigned, and signed (EPA) when overlapping."""
+    objects = [
+        fcl.CollisionObject(_fcl_geometry(shape), fcl.Transform(T.rotation, 1000.0 * T.translation))
+        for shape, T in ((shape_a, Ta), (shape_b, Tb))
+    ]
+    unsigned = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=False)
+    d = fcl.distance(*objects, unsigned, fcl.DistanceResult())
+    if d < 0:
+        signed = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+        d = min(fcl.distance(*objects, signed, fcl.DistanceResult()), 0.0)
+    return d / 1000.0
 
 
-def test_the_cached_tick_measures_as_fresh_fcl_objects_over_random_configurations(rng) -> None:
-    """CollisionModel.update places the fcl objects in place, places the geoms welded to the
-    world once, and measures the look-ahead on objects of its own. Over random configurations
-    of the box-edge scene with a moving ball, every pair within the influence distance has the
-    distance, witness points, normal, row, rate and look-ahead drift that fresh fcl objects at
-    the robot's poses (and at q + q̇ h, the ball moved on) give, and the world's placed objects
-    are where the robot is after the update (distance() agrees too)."""
+def _coal_distance(geometry_a: object, Ta: pin.SE3, geometry_b: object, Tb: pin.SE3) -> float:
+    """coal's signed distance [m] of two geometries at fresh transforms."""
+    return float(
+        coal.distance(
+            geometry_a,
+            coal.Transform3s(Ta.rotation, Ta.translation),
+            geometry_b,
+            coal.Transform3s(Tb.rotation, Tb.translation),
+            _COAL,
+            coal.DistanceResult(),
+        )
+    )
+
+
+def test_coal_rows_match_python_fcl_and_fresh_transforms_over_random_configurations(rng) -> None:
+    """The world (coal, a bounding-volume broad phase, transforms set in place, the geoms
+    welded to the world placed once, the look-ahead on transforms of its own) against its
+    backend before (python-fcl in millimetres) and against coal at fresh transforms, over
+    random configurations of the box-edge scene with a moving ball: the same pairs within the
+    influence distance; python-fcl's distance within 1e-6 m (apart: its GJK's ~1e-7 m;
+    overlapping, EPA against EPA, within 1e-4 m); the row, rate and look-ahead drift those of
+    coal at fresh transforms (at q + q̇ h for the look-ahead) to 1e-9; and distance() after
+    the update at the robot's poses (the look-ahead moved nothing)."""
     description = wbcf.Description("tx90", tool="probe", scene="box_edge")
     robot = wbcf.Robot(description)
     world = CollisionModel.from_description(description, self_collision=False)
@@ -526,41 +563,30 @@ def test_the_cached_tick_measures_as_fresh_fcl_objects_over_random_configuration
             T = robot.data.oMf[g.frame_id] * g.offset
             T_ahead = ahead_data.oMf[g.frame_id] * g.offset
             for name, o in world.obstacles.items():
-                T_o = o.pose_after(h) if o.moves else o.pose
-                d, pa, pb = _reference_pair(
-                    _placed(g.geometry, T), _placed(o.geometry, o.pose), False
-                )
-                if d < 0:
-                    d, pa, pb = _reference_pair(
-                        _placed(g.geometry, T), _placed(o.geometry, o.pose), True
-                    )
-                d_world = world.distance(g.name, name)[0]
-                assert abs(d_world - d) < 1e-9, (g.name, name, d_world, d)
+                d = _coal_distance(g.geometry, T, o.geometry, o.pose)
+                d_fcl = _fcl_distance(g.shape, T, o.shape, o.pose)
+                assert abs(d - d_fcl) < (1e-6 if d_fcl > 0 else 1e-4), (g.name, name, d, d_fcl)
+                assert world.distance(g.name, name)[0] == pytest.approx(d, abs=1e-12)
                 if d >= world.influence_distance:
                     continue
                 expected.add((g.name, name))
                 p = rows[(g.name, name)]
-                assert abs(p.distance - d) < 1e-9
+                assert p.distance == pytest.approx(d, abs=1e-12)
                 if d <= 0.0:
                     penetrating += 1
                     continue
-                np.testing.assert_allclose(p.point_a, pa, atol=1e-9)
-                np.testing.assert_allclose(p.point_b, pb, atol=1e-9)
-                n = (pa - pb) / np.linalg.norm(pa - pb)
-                np.testing.assert_allclose(p.normal, n, atol=1e-9)
+                pa, pb = p.point_a, p.point_b
+                assert np.linalg.norm(pa - pb) == pytest.approx(d, abs=1e-9)
+                np.testing.assert_allclose(p.normal, (pa - pb) / d, atol=1e-9)
                 J6 = pin.getFrameJacobian(model, robot.data, g.frame_id, pin.LOCAL_WORLD_ALIGNED)
                 r = pa - robot.data.oMf[g.frame_id].translation
+                n = p.normal
                 J = n @ (J6[:3] - pin.skew(r) @ J6[3:])
                 np.testing.assert_allclose(p.J, J, atol=1e-9)
                 rate = float(J @ v) - float(n @ o.point_velocity(pb))
                 assert abs(p.velocity - rate) < 1e-9
-                d_ahead, _, _ = _reference_pair(
-                    _placed(g.geometry, T_ahead), _placed(o.geometry, T_o), False
-                )
-                if d_ahead < 0:
-                    d_ahead, _, _ = _reference_pair(
-                        _placed(g.geometry, T_ahead), _placed(o.geometry, T_o), True
-                    )
+                T_o = o.pose_after(h) if o.moves else o.pose
+                d_ahead = _coal_distance(g.geometry, T_ahead, o.geometry, T_o)
                 drift = 2.0 * (d_ahead - d - rate * h) / h**2
                 assert abs(p.drift - drift) < 1e-6 * max(1.0, abs(drift)), (p.drift, drift)
                 checked += 1

@@ -1,12 +1,13 @@
 """The collision world: distances, witness points and normals between the robot and obstacles.
 
-A :class:`CollisionModel` holds python-fcl objects for the robot's collision geometry (every
+A :class:`CollisionModel` holds coal geometries for the robot's collision geometry (every
 MuJoCo geom of the robot description whose ``contype`` or ``conaffinity`` is nonzero: sphere,
 capsule, cylinder, box, ellipsoid, mesh), each attached to the pinocchio BODY frame of its
 MuJoCo body at the geom's offset from the body, and for the obstacles (the scene's geoms, or
 shapes added at run time, static or moved each tick). :meth:`CollisionModel.update`, once per
-control tick after :meth:`wbcf.Robot.update`, runs a broad phase (fcl's dynamic AABB tree)
-that hands on only the pairs within the influence distance, computes for each of them the
+control tick after :meth:`wbcf.Robot.update`, runs a broad phase (bounding spheres of the
+robot geoms against the obstacles' bounding boxes and against each other) that hands on only
+the pairs within the influence distance, computes for each of them the
 signed distance d, the witness points on both geometries and the unit normal n (world frame,
 pointing from the obstacle, or the second robot geom, to the robot point), and the distance's
 row of the joint space:
@@ -42,21 +43,19 @@ about the witness point brings the far rim down at once, and d has a kink there.
 null-space lock adds rows for such geoms' body-fixed rim points or corners, with their own
 point drifts (:class:`wbcf.constraints.DistanceConstraint`, contact-patch rows).
 
-Units. The fcl objects live in millimetres (:data:`FCL_SCALE`); everything this module hands
-out is in metres. python-fcl does not expose FCL's GJK tolerance, and its GJK stops when an
-iteration improves the distance by less than 10⁻⁶ in the objects' units: in metres that leaves
-errors up to 2·10⁻⁴ m on curved pairs (capsule-cylinder, cylinder-cylinder); in millimetres,
-at most a few 10⁻⁷ m. Pairs FCL solves in closed form (sphere, capsule-capsule, box-box, sphere-box,
-sphere-cylinder) are exact either way.
+Units and accuracy. Everything is in metres. The distances are coal's (the successor of
+hpp-fcl, installed with pinocchio), called through a ``coal.ComputeDistance`` per pair, with
+its GJK and EPA tolerance set to :data:`GJK_TOLERANCE` (10⁻¹⁰ m): the drift above divides a
+difference of two distances by h²/2 (2·10⁻⁶ s² at 2 ms), so a distance error of 10⁻⁸ m is
+5·10⁻³ m/s² of drift. Measured against MuJoCo's closed-form capsule-box distance, 2,355
+random poses: 10⁻¹⁵ m (python-fcl in millimetres, which this module used before: 2·10⁻⁷ m).
 
-Penetration. FCL's unsigned distance is exact but only says "colliding" when the geometries
-overlap; its signed distance (GJK + EPA) gives the penetration depth, but is a few 10⁻⁴ m off
-when they are apart. So each pair is first measured unsigned; only an overlapping pair is
-measured again signed, and then d < 0 is minus the penetration depth, the witness points are
-the deepest points of each geometry inside the other, and n = (p_robot − p_obstacle) / d still
-points the way the robot point must move to get out. When the geometries only touch (|d| below
-:data:`TOUCH_DISTANCE`) or EPA gives no direction (a non-convex mesh, whose penetration FCL
-cannot measure: d is then minus the depth of its deepest triangle contact), the pair keeps
+Penetration. Overlapping convex geometries are measured by EPA: d < 0 is minus the
+penetration depth, the witness points are the deepest points of each geometry inside the
+other, and n = (p_robot − p_obstacle) / d still points the way the robot point must move to
+get out. When the geometries only touch (|d| below :data:`TOUCH_DISTANCE`) or EPA gives no
+direction, or for a non-convex mesh (a triangle BVH, whose penetration is detected but not
+measured: d is then minus the depth of its deepest triangle contact, or 0), the pair keeps
 the normal it had on the last tick it had one, or, failing that, the direction from the
 obstacle's centre to the robot geom's centre.
 """
@@ -68,7 +67,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Literal, TypeAlias
 
-import fcl
+import coal
 import mujoco
 import numpy as np
 import numpy.typing as npt
@@ -83,8 +82,8 @@ from wbcf.robot import Robot
 
 Array = npt.NDArray[np.float64]
 
-#: Length unit of the fcl objects, in metres⁻¹ (1000: millimetres); see the module docstring.
-FCL_SCALE = 1000.0
+#: Tolerance of coal's GJK and EPA [m] (see the module docstring).
+GJK_TOLERANCE = 1e-10
 #: Below this |d| [m] two geometries are taken as touching: the normal is not measured.
 TOUCH_DISTANCE = 1e-7
 #: Half extent [m] of the box standing in for an infinite MuJoCo plane (its top face).
@@ -93,9 +92,18 @@ PLANE_EXTENT = 50.0
 PLANE_THICKNESS = 1.0
 
 _ALL_BITS = 0xFFFFFFFF
-_UNSIGNED = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=False)
-_SIGNED = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
-_CONTACTS = fcl.CollisionRequest(num_max_contacts=16, enable_contact=True)
+
+
+def _distance_request() -> coal.DistanceRequest:
+    request = coal.DistanceRequest()
+    request.enable_signed_distance = True
+    request.gjk_tolerance = GJK_TOLERANCE
+    request.epa_tolerance = GJK_TOLERANCE
+    return request
+
+
+_DISTANCE = _distance_request()
+_CONTACTS = coal.CollisionRequest(coal.CollisionRequestFlag.CONTACT, 16)
 
 
 class ObstacleNotFound(NotFoundError):
@@ -159,41 +167,45 @@ def _positive(values: Iterable[float], what: str) -> list[float]:
 
 def _mesh_geometry(
     vertices: Array, faces: npt.NDArray[np.int64], convex: bool
-) -> fcl.CollisionGeometry:
-    v = np.ascontiguousarray(vertices, dtype=np.float64) * FCL_SCALE
-    f = np.ascontiguousarray(faces, dtype=np.int64)
-    if convex:
-        flat = np.hstack([np.full((len(f), 1), 3, dtype=np.int64), f]).ravel()
-        return fcl.Convex(v, len(f), flat)
-    model = fcl.BVHModel()
-    model.beginModel(len(v), len(f))
-    model.addSubModel(v, f)
+) -> coal.CollisionGeometry:
+    model = coal.BVHModelOBBRSS()
+    model.beginModel(len(faces), len(vertices))
+    model.addVertices(np.ascontiguousarray(vertices, dtype=np.float64))
+    model.addTriangles(np.ascontiguousarray(faces, dtype=np.int64))
     model.endModel()
+    if convex:
+        model.buildConvexRepresentation(False)
+        return model.convex
     return model
 
 
-def fcl_geometry(shape: Shape) -> tuple[fcl.CollisionGeometry, bool]:
-    """The fcl geometry of a shape (in fcl's millimetres) and whether it is convex.
+def collision_geometry(shape: Shape) -> tuple[coal.CollisionGeometry, bool]:
+    """The coal geometry of a shape (metres) and whether it is convex.
 
-    A trimesh mesh becomes an ``fcl.Convex`` if it is convex (penetration depth measured by
+    A trimesh mesh becomes a ``coal.Convex`` if it is convex (penetration depth measured by
     EPA), else a triangle BVH (penetration detected, not measured).
     """
-    s = FCL_SCALE
+    geometry, convex = _geometry(shape)
+    geometry.computeLocalAABB()
+    return geometry, convex
+
+
+def _geometry(shape: Shape) -> tuple[coal.CollisionGeometry, bool]:
     if isinstance(shape, Sphere):
         (r,) = _positive([shape.radius], "sphere")
-        return fcl.Sphere(r * s), True
+        return coal.Sphere(r), True
     if isinstance(shape, Capsule):
         r, h = _positive([shape.radius, shape.half_length], "capsule")
-        return fcl.Capsule(r * s, 2 * h * s), True
+        return coal.Capsule(r, 2 * h), True
     if isinstance(shape, Cylinder):
         r, h = _positive([shape.radius, shape.half_length], "cylinder")
-        return fcl.Cylinder(r * s, 2 * h * s), True
+        return coal.Cylinder(r, 2 * h), True
     if isinstance(shape, Box):
         x, y, z = _positive(shape.half_extents, "box")
-        return fcl.Box(2 * x * s, 2 * y * s, 2 * z * s), True
+        return coal.Box(2 * x, 2 * y, 2 * z), True
     if isinstance(shape, Ellipsoid):
         a, b, c = _positive(shape.radii, "ellipsoid")
-        return fcl.Ellipsoid(a * s, b * s, c * s), True
+        return coal.Ellipsoid(a, b, c), True
     import trimesh
 
     if isinstance(shape, trimesh.Trimesh):
@@ -240,7 +252,7 @@ def shape_of_geom(model: mujoco.MjModel, geom: int) -> Shape:
         y = float(size[1]) if size[1] > 0 else PLANE_EXTENT
         return _PlaneBox((x, y, PLANE_THICKNESS / 2))
     raise ConfigurationError(
-        f"geom {model.geom(geom).name!r}: type {mujoco.mjtGeom(kind).name} has no fcl shape"
+        f"geom {model.geom(geom).name!r}: type {mujoco.mjtGeom(kind).name} has no collision shape"
     )
 
 
@@ -275,21 +287,21 @@ def as_pose(pose: pin.SE3 | npt.ArrayLike | None, what: str) -> pin.SE3:
     return pin.SE3(R.copy(), array[:3, 3].copy())
 
 
-def _transform(T: pin.SE3) -> fcl.Transform:
-    return fcl.Transform(T.rotation, T.translation * FCL_SCALE)
+def _transform(T: pin.SE3) -> coal.Transform3s:
+    return coal.Transform3s(T.rotation, T.translation)
 
 
-def _ahead_object(record: RobotGeom | Obstacle) -> fcl.CollisionObject:
-    """The look-ahead's own fcl object of a geom or obstacle (its geometry), made on first use."""
-    if record.ahead is None:
-        record.ahead = fcl.CollisionObject(record.geometry, fcl.Transform())
-    return record.ahead
+def _set_pose(transform: coal.Transform3s, T: pin.SE3) -> None:
+    """Set a coal transform to T in place (~0.2 µs)."""
+    transform.setRotation(T.rotation)
+    transform.setTranslation(T.translation)
 
 
-def _set_pose(obj: fcl.CollisionObject, T: pin.SE3) -> None:
-    """Place an fcl object at T (in place: ~1.7 µs, where a new fcl.Transform costs ~4 µs)."""
-    obj.setRotation(T.rotation)
-    obj.setTranslation(T.translation * FCL_SCALE)
+def _bound(geometry: coal.CollisionGeometry) -> tuple[Array, Array]:
+    """Centre and half extents of a geometry's local bounding box (its own frame) [m]."""
+    box = geometry.aabb_local
+    lo, hi = np.array(box.min_), np.array(box.max_)
+    return (lo + hi) / 2, (hi - lo) / 2
 
 
 # ---------------------------------------------------------------------------------- records
@@ -316,11 +328,10 @@ class RobotGeom:
     weld: int
     contype: int
     conaffinity: int
-    geometry: fcl.CollisionGeometry = field(repr=False)
-    obj: fcl.CollisionObject = field(repr=False)
+    geometry: coal.CollisionGeometry = field(repr=False)
+    transform: coal.Transform3s = field(repr=False)
     convex: bool = True
     pose: pin.SE3 = field(default_factory=pin.SE3.Identity, repr=False)
-    ahead: fcl.CollisionObject | None = field(default=None, repr=False)
 
     @property
     def moves(self) -> bool:
@@ -345,12 +356,12 @@ class Obstacle:
     pose: pin.SE3
     velocity: Array
     acceleration: Array
-    geometry: fcl.CollisionGeometry = field(repr=False)
-    obj: fcl.CollisionObject = field(repr=False)
+    geometry: coal.CollisionGeometry = field(repr=False)
+    transform: coal.Transform3s = field(repr=False)
     convex: bool = True
     contype: int = _ALL_BITS
     conaffinity: int = _ALL_BITS
-    ahead: fcl.CollisionObject | None = field(default=None, repr=False)
+    bound: tuple[Array, Array] = field(default=(np.zeros(3), np.zeros(3)), repr=False)
 
     @property
     def moves(self) -> bool:
@@ -429,7 +440,7 @@ def _cross(a: Array, b: Array) -> Array:
 
 # ---------------------------------------------------------------------------------- world
 class CollisionModel:
-    """The robot's collision geometry and its obstacles, measured once per tick with python-fcl.
+    """The robot's collision geometry and its obstacles, measured once per tick with coal.
 
     Usually built with :meth:`from_description`. Constraints call :meth:`update` themselves
     (it does nothing when the robot and the obstacles have not changed since the last call), so
@@ -468,17 +479,20 @@ class CollisionModel:
         self.obstacle_proximities: tuple[Proximity, ...] = ()
         self.self_proximities: tuple[Proximity, ...] = ()
         self._geom_index = {g.name: i for i, g in enumerate(self.robot_geoms)}
-        self._owner: dict[int, tuple[str, int | str]] = {
-            id(g.geometry): ("robot", i) for i, g in enumerate(self.robot_geoms)
-        }
-        self._robot_manager = fcl.DynamicAABBTreeCollisionManager()
-        self._robot_manager.registerObjects([g.obj for g in self.robot_geoms])
-        self._robot_manager.setup()
-        self._obstacle_manager = fcl.DynamicAABBTreeCollisionManager()
-        self._obstacle_manager.setup()
         self._ahead: tuple[pin.Model, pin.Data] | None = None
         self._moving = [g for g in self.robot_geoms if g.moves]
         self._placed = False
+        # broad phase: each robot geom's bounding sphere (its local box's centre, radius) ...
+        bounds = [_bound(g.geometry) for g in self.robot_geoms]
+        self._centre_local = np.array([c for c, _ in bounds]).reshape(-1, 3)
+        self._radius = np.array([float(np.linalg.norm(h)) for _, h in bounds])
+        self._centre = np.zeros((len(self.robot_geoms), 3))  # world, at the last placement
+        # ... against each obstacle's box, and against each other for the self pairs
+        pairs = sorted(self.self_pairs)
+        self._self_i = np.array([i for i, _ in pairs], dtype=np.int64)
+        self._self_j = np.array([j for _, j in pairs], dtype=np.int64)
+        self._candidates: dict[str, npt.NDArray[np.int64]] = {}  # obstacle: robot geoms
+        self._functors: dict[_Key, coal.ComputeDistance] = {}
         self._stamp: tuple[int, int, int, float] | None = None
         self._version = 0
         self._normals: dict[_Key, Array] = {}
@@ -527,7 +541,7 @@ class CollisionModel:
                     f"geom {m.geom(g).name!r}: body {body!r} is not a frame of pinocchio's model"
                 )
             shape = shape_of_geom(m, g)
-            geometry, convex = fcl_geometry(shape)
+            geometry, convex = collision_geometry(shape)
             geoms.append(
                 RobotGeom(
                     name=m.geom(g).name or f"{body}/geom{g}",
@@ -539,7 +553,7 @@ class CollisionModel:
                     contype=int(m.geom_contype[g]),
                     conaffinity=int(m.geom_conaffinity[g]),
                     geometry=geometry,
-                    obj=fcl.CollisionObject(geometry, fcl.Transform()),
+                    transform=coal.Transform3s(),
                     convex=convex,
                 )
             )
@@ -593,7 +607,7 @@ class CollisionModel:
             raise ConfigurationError(f"obstacle name must be a non-empty string, got {name!r}")
         if name in self.obstacles:
             raise ConfigurationError(f"obstacle {name!r} exists already; use set_obstacle_pose")
-        geometry, convex = fcl_geometry(shape)
+        geometry, convex = collision_geometry(shape)
         T = as_pose(pose, f"obstacle {name!r}: pose")
         obstacle = Obstacle(
             name=name,
@@ -602,24 +616,22 @@ class CollisionModel:
             velocity=_twist(velocity, f"obstacle {name!r}: velocity"),
             acceleration=np.zeros(6),
             geometry=geometry,
-            obj=fcl.CollisionObject(geometry, _transform(T)),
+            transform=_transform(T),
             convex=convex,
+            bound=_bound(geometry),
         )
         self.obstacles[name] = obstacle
-        self._owner[id(geometry)] = ("obstacle", name)
-        self._obstacle_manager.registerObject(obstacle.obj)
-        self._obstacle_manager.setup()
+        self._candidates.clear()  # remade at the next broad phase (the bitmasks may change)
         self._version += 1
         return obstacle
 
     def remove_obstacle(self, name: str) -> None:
         """Remove an obstacle by name."""
-        obstacle = self.obstacle(name)
-        self._obstacle_manager.unregisterObject(obstacle.obj)
-        self._obstacle_manager.setup()
-        del self._owner[id(obstacle.geometry)]
+        self.obstacle(name)
         del self.obstacles[name]
         self._normals = {k: v for k, v in self._normals.items() if k[2] != name}
+        self._functors = {k: v for k, v in self._functors.items() if k[2] != name}
+        self._candidates.clear()
         self._version += 1
 
     def obstacle(self, name: str) -> Obstacle:
@@ -649,8 +661,7 @@ class CollisionModel:
         obstacle.pose = as_pose(pose, f"obstacle {name!r}: pose")
         obstacle.velocity = _twist(velocity, f"obstacle {name!r}: velocity")
         obstacle.acceleration = _twist(acceleration, f"obstacle {name!r}: acceleration")
-        obstacle.obj.setTransform(_transform(obstacle.pose))
-        self._obstacle_manager.update(obstacle.obj)
+        _set_pose(obstacle.transform, obstacle.pose)
         self._version += 1
 
     def require_influence(self, distance: float) -> None:
@@ -691,9 +702,11 @@ class CollisionModel:
         geoms = self._moving if self._placed else self.robot_geoms
         for g in geoms:
             g.pose = oMf[g.frame_id] * g.offset
-            _set_pose(g.obj, g.pose)
+            _set_pose(g.transform, g.pose)
         self._placed = True
-        self._robot_manager.update()
+        rotations = np.array([g.pose.rotation for g in self.robot_geoms])
+        translations = np.array([g.pose.translation for g in self.robot_geoms])
+        self._centre = np.einsum("kij,kj->ki", rotations, self._centre_local) + translations
 
     def update(self, robot: Robot, horizon: float | None = None, force: bool = False) -> None:
         """Measure every pair within the influence distance at the robot's current state.
@@ -724,98 +737,106 @@ class CollisionModel:
         self._stamp = stamp
 
     def _broad_phase(self) -> dict[_Key, _Raw]:
-        """Every geom pair within the influence distance, through fcl's AABB trees.
+        """Every geom pair within the influence distance.
 
-        The callback returns the influence distance as fcl's running minimum, so the trees
-        skip every pair of nodes whose bounding boxes are farther apart than that.
+        A pair is measured only when a lower bound of its distance is below the influence
+        distance: the distance from the robot geom's bounding sphere to the obstacle's
+        bounding box (both from the local bounding boxes of their geometries), or between the
+        two bounding spheres of a self pair.
         """
         found: dict[_Key, _Raw] = {}
-        limit = self.influence_distance * FCL_SCALE
-
-        def visit(
-            o1: fcl.CollisionObject, o2: fcl.CollisionObject, _: object
-        ) -> tuple[bool, float]:
-            result = fcl.DistanceResult()  # also tells whose objects these are
-            d = fcl.distance(o1, o2, _UNSIGNED, result)
-            key = self._key(result.o1, result.o2)
-            if key is not None and d < limit:
-                if self._owner[id(result.o1)] != ("robot", key[1]):
-                    # measured the other way round: again robot geom (lower index) first, so
-                    # that every query of a pair gives the same numbers (GJK's ~1e-7 m)
-                    oa, ob, _ = self._objects(key)
-                    result = fcl.DistanceResult()
-                    d = fcl.distance(oa, ob, _UNSIGNED, result)
-                found[key] = self._measure(key, d, *result.nearest_points)
-            return False, limit
-
-        if self.obstacles:
-            self._robot_manager.distance(self._obstacle_manager, None, visit)
-        if self.self_pairs:
-            self._robot_manager.distance(None, visit)
+        limit = self.influence_distance
+        if self.obstacles and not self._candidates:
+            self._candidates = {
+                name: np.array(
+                    [i for i, g in enumerate(self.robot_geoms) if self._checks(g, o)],
+                    dtype=np.int64,
+                )
+                for name, o in self.obstacles.items()
+            }
+        centre, radius = self._centre, self._radius
+        for name, geoms in self._candidates.items():
+            if not geoms.shape[0]:
+                continue
+            o = self.obstacles[name]
+            middle, half = o.bound
+            local = (centre[geoms] - o.pose.translation) @ o.pose.rotation - middle
+            outside = np.maximum(np.abs(local) - half, 0.0)
+            near = np.sqrt((outside * outside).sum(axis=1)) - radius[geoms] < limit
+            for i in geoms[near]:
+                key: _Key = ("obstacle", int(i), name)
+                raw = self._pair(key, self.robot_geoms[i].transform, o.transform)
+                if raw.distance < limit:
+                    found[key] = raw
+        if self._self_i.shape[0]:
+            gap = centre[self._self_i] - centre[self._self_j]
+            bound = np.sqrt((gap * gap).sum(axis=1)) - radius[self._self_i] - radius[self._self_j]
+            for k in np.flatnonzero(bound < limit):
+                i, j = int(self._self_i[k]), int(self._self_j[k])
+                key = ("self", i, j)
+                raw = self._pair(key, self.robot_geoms[i].transform, self.robot_geoms[j].transform)
+                if raw.distance < limit:
+                    found[key] = raw
         return found
 
-    def _key(self, geometry1: object, geometry2: object) -> _Key | None:
-        """The key of a pair the world checks (robot geom first, lower index first), or None."""
-        first, second = self._owner.get(id(geometry1)), self._owner.get(id(geometry2))
-        if first is None or second is None or first[0] == second[0] == "obstacle":
-            return None
-        if first[0] == "obstacle":
-            first, second = second, first
-        i = int(first[1])
-        if second[0] == "obstacle":
-            name = str(second[1])
-            g, o = self.robot_geoms[i], self.obstacles[name]
-            if not g.moves or not (g.contype & o.conaffinity or o.contype & g.conaffinity):
-                return None
-            return ("obstacle", i, name)
-        j = int(second[1])
-        i, j = min(i, j), max(i, j)
-        return ("self", i, j) if (i, j) in self.self_pairs else None
+    @staticmethod
+    def _checks(g: RobotGeom, o: Obstacle) -> bool:
+        """Whether the world checks robot geom g against obstacle o (it moves, and their
+        contact bitmasks match)."""
+        return g.moves and bool(g.contype & o.conaffinity or o.contype & g.conaffinity)
 
-    def _objects(self, key: _Key) -> tuple[fcl.CollisionObject, fcl.CollisionObject, bool]:
-        """The fcl objects of a pair (robot geom first) and whether both are convex."""
+    def _geometries(self, key: _Key) -> tuple[coal.CollisionGeometry, coal.CollisionGeometry, bool]:
+        """The geometries of a pair (robot geom first) and whether both are convex."""
         a = self.robot_geoms[key[1]]
         other = key[2]
         b = self.obstacles[other] if isinstance(other, str) else self.robot_geoms[other]
-        return a.obj, b.obj, a.convex and b.convex
+        return a.geometry, b.geometry, a.convex and b.convex
 
-    def _measure(
-        self,
-        key: _Key,
-        d_scaled: float,
-        pa: Array,
-        pb: Array,
-        objects: tuple[fcl.CollisionObject, fcl.CollisionObject] | None = None,
-    ) -> _Raw:
-        """Distance, witness points and normal of a pair from its unsigned fcl distance
-        (``d_scaled`` < 0: overlapping), measured again signed when overlapping (on
-        ``objects``, default the pair's placed objects)."""
-        s = FCL_SCALE
-        if d_scaled > TOUCH_DISTANCE * s:  # apart: the unsigned distance is exact
-            point_a, point_b = pa / s, pb / s
-            d = d_scaled / s
-            return _Raw(d, point_a, point_b, (point_a - point_b) / d)
-        if d_scaled >= 0.0:  # touching: witness points, no normal
-            return _Raw(d_scaled / s, pa / s, pb / s, None)
-        oa, ob, convex = self._objects(key)
-        if objects is not None:
-            oa, ob = objects
-        if convex:  # EPA: depth and deepest points
-            result = fcl.DistanceResult()
-            d = min(fcl.distance(oa, ob, _SIGNED, result) / s, 0.0)
-            point_a, point_b = result.nearest_points[0] / s, result.nearest_points[1] / s
-            gap = point_a - point_b
+    def _pair(self, key: _Key, ta: coal.Transform3s, tb: coal.Transform3s) -> _Raw:
+        """Distance, witness points and normal of a pair with its geometries at ta, tb.
+
+        Apart (d > :data:`TOUCH_DISTANCE`): GJK's distance and witness points, n = (p_a −
+        p_b) / d. Overlapping convex geometries: EPA's depth (d < 0) and deepest points.
+        Touching, or EPA without a direction, or a non-convex mesh: no normal (and for the
+        mesh, minus the depth of its deepest triangle contact).
+        """
+        functor = self._functors.get(key)
+        if functor is None:
+            ga, gb, _ = self._geometries(key)
+            functor = self._functors[key] = coal.ComputeDistance(ga, gb)
+        result = coal.DistanceResult()
+        d = float(functor(ta, tb, _DISTANCE, result))
+        pa, pb = result.getNearestPoint1(), result.getNearestPoint2()
+        if d > TOUCH_DISTANCE:
+            return _Raw(d, pa, pb, (pa - pb) / d)
+        ga, gb, convex = self._geometries(key)
+        # EPA can fail on a deep overlap (a depth of ~1e308): then as for a mesh, below
+        failed = not d >= -self._reach(key)
+        if convex and not failed:
+            gap = pa - pb
             if d < -TOUCH_DISTANCE and float(gap @ gap) > (0.5 * d) ** 2:
-                return _Raw(d, point_a, point_b, gap / d)
-            return _Raw(d, point_a, point_b, None)
-        result = fcl.CollisionResult()  # a non-convex mesh: a contact point, no direction
-        fcl.collide(oa, ob, _CONTACTS, result)
-        if result.contacts:
-            deepest = max(result.contacts, key=lambda c: c.penetration_depth)
-            point, d = np.asarray(deepest.pos) / s, -float(deepest.penetration_depth) / s
+                return _Raw(d, pa, pb, gap / d)
+            return _Raw(min(d, 0.0), pa, pb, None)
+        contacts = coal.CollisionResult()  # a contact point, no direction
+        coal.collide(ga, ta, gb, tb, _CONTACTS, contacts)
+        reach = self._reach(key)
+        found = [c for c in contacts.getContacts() if abs(c.penetration_depth) <= reach]
+        if found:
+            deepest = max(found, key=lambda c: abs(c.penetration_depth))
+            point, d = np.array(deepest.pos), -abs(float(deepest.penetration_depth))
         else:
-            point, d = self.robot_geoms[key[1]].pose.translation.copy(), 0.0
+            point, d = np.array(ta.getTranslation()), 0.0
         return _Raw(min(d, 0.0), point, point.copy(), None)
+
+    def _reach(self, key: _Key) -> float:
+        """An upper bound of a pair's penetration depth [m]: the sum of the radii of the
+        spheres about their bounding boxes' centres."""
+        other = key[2]
+        if isinstance(other, str):
+            r_b = float(np.linalg.norm(self.obstacles[other].bound[1]))
+        else:
+            r_b = float(self._radius[other])
+        return float(self._radius[key[1]]) + r_b
 
     def _fallback_normal(self, key: _Key) -> Array:
         """The last normal of the pair, else from b's centre to a's."""
@@ -836,8 +857,7 @@ class CollisionModel:
     def _look_ahead(self, robot: Robot, keys: list[_Key], h: float) -> dict[_Key, float]:
         """Distance of each pair at q + q̇ h (q̈ = 0), obstacles moved by their motion [m].
 
-        Measured on the look-ahead's own fcl objects (same geometries), so that the placed
-        objects of the broad phase and of :meth:`distance` are not moved.
+        Measured with transforms of its own, so that the placed geoms stay where the robot is.
         """
         if not keys:
             return {}
@@ -845,32 +865,22 @@ class CollisionModel:
             self._ahead = (robot.model, robot.model.createData())
         model, data = self._ahead
         pin.framesForwardKinematics(model, data, pin.integrate(model, robot.q, robot.v * h))
-        objects: dict[int | str, fcl.CollisionObject] = {}
+        transforms: dict[int | str, coal.Transform3s] = {}
         for key in keys:
             for part in key[1:]:
-                if part in objects:
+                if part in transforms:
                     continue
                 if isinstance(part, str):
                     o = self.obstacles[part]
-                    if not o.moves:
-                        objects[part] = o.obj
-                        continue
-                    obj, T = _ahead_object(o), o.pose_after(h)
+                    transforms[part] = _transform(o.pose_after(h)) if o.moves else o.transform
                 else:
                     g = self.robot_geoms[part]
-                    if not g.moves:
-                        objects[part] = g.obj
-                        continue
-                    obj, T = _ahead_object(g), data.oMf[g.frame_id] * g.offset
-                _set_pose(obj, T)
-                objects[part] = obj
-        out = {}
-        for key in keys:
-            oa, ob = objects[key[1]], objects[key[2]]
-            result = fcl.DistanceResult()
-            d = fcl.distance(oa, ob, _UNSIGNED, result)
-            out[key] = self._measure(key, d, *result.nearest_points, objects=(oa, ob)).distance
-        return out
+                    transforms[part] = (
+                        _transform(data.oMf[g.frame_id] * g.offset) if g.moves else g.transform
+                    )
+        return {
+            key: self._pair(key, transforms[key[1]], transforms[key[2]]).distance for key in keys
+        }
 
     def _proximity(self, robot: Robot, key: _Key, raw: _Raw, ahead: float, h: float) -> Proximity:
         """The row of a measured pair: J = nᵀ(J_pa − J_pb), ḋ, and the look-ahead drift."""
@@ -931,10 +941,8 @@ class CollisionModel:
             key = ("self", i, self._geom_index[b])
         else:
             raise ObstacleNotFound(b, [*self.obstacles, *self.geom_names], where="collision world")
-        oa, ob, _ = self._objects(key)
-        result = fcl.DistanceResult()
-        d = fcl.distance(oa, ob, _UNSIGNED, result)
-        raw = self._measure(key, d, *result.nearest_points)
+        b_record = self.obstacles[b] if key[0] == "obstacle" else self.robot_geoms[int(key[2])]
+        raw = self._pair(key, self.robot_geoms[i].transform, b_record.transform)
         return raw.distance, raw.point_a, raw.point_b
 
     def min_obstacle_distance(self, robot: Robot) -> float:
@@ -1028,7 +1036,7 @@ def _self_pairs(
 
 
 __all__ = [
-    "FCL_SCALE",
+    "GJK_TOLERANCE",
     "PLANE_EXTENT",
     "TOUCH_DISTANCE",
     "Box",
@@ -1044,7 +1052,7 @@ __all__ = [
     "Shape",
     "Sphere",
     "as_pose",
-    "fcl_geometry",
+    "collision_geometry",
     "point_acceleration",
     "point_jacobian",
     "shape_of_geom",
