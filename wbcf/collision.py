@@ -431,6 +431,54 @@ class _Raw:
 _Key = tuple[str, int, int | str]
 
 
+@dataclass
+class _Candidates:
+    """The robot-obstacle pairs a world checks, as arrays for its broad phase (one row each):
+    the robot geom, the obstacle's name, pose and local bounding box, the geom's bounding
+    radius. Made again when obstacles were added or removed (the world's layout); a moved
+    obstacle's rows are set in place (:meth:`move`)."""
+
+    layout: int
+    geoms: npt.NDArray[np.int64]
+    names: list[str]
+    rows: dict[str, slice]  # obstacle: its rows (contiguous)
+    origin: Array
+    rotation: Array
+    middle: Array
+    half: Array
+    radius: Array
+
+    @classmethod
+    def of(cls, world: CollisionModel) -> _Candidates:
+        geoms: list[int] = []
+        names: list[str] = []
+        rows: dict[str, slice] = {}
+        for name, o in world.obstacles.items():
+            start = len(geoms)
+            geoms += [i for i, g in enumerate(world.robot_geoms) if world._checks(g, o)]
+            names += [name] * (len(geoms) - start)
+            rows[name] = slice(start, len(geoms))
+        obstacles = [world.obstacles[name] for name in names]
+        index = np.array(geoms, dtype=np.int64)
+        return cls(
+            layout=world._layout,
+            geoms=index,
+            names=names,
+            rows=rows,
+            origin=np.array([o.pose.translation for o in obstacles]).reshape(-1, 3),
+            rotation=np.array([o.pose.rotation for o in obstacles]).reshape(-1, 3, 3),
+            middle=np.array([o.bound[0] for o in obstacles]).reshape(-1, 3),
+            half=np.array([o.bound[1] for o in obstacles]).reshape(-1, 3),
+            radius=world._radius[index],
+        )
+
+    def move(self, name: str, pose: pin.SE3) -> None:
+        """An obstacle's new pose, in its rows."""
+        rows = self.rows[name]
+        self.origin[rows] = pose.translation
+        self.rotation[rows] = pose.rotation
+
+
 def _cross(a: Array, b: Array) -> Array:
     """a × b of two 3-vectors (np.cross costs ~10 µs on 3-vectors, this ~1 µs)."""
     a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
@@ -487,14 +535,17 @@ class CollisionModel:
         self._centre_local = np.array([c for c, _ in bounds]).reshape(-1, 3)
         self._radius = np.array([float(np.linalg.norm(h)) for _, h in bounds])
         self._centre = np.zeros((len(self.robot_geoms), 3))  # world, at the last placement
+        self._offcentre = [k for k, (c, _) in enumerate(bounds) if np.any(c != 0.0)]
         # ... against each obstacle's box, and against each other for the self pairs
         pairs = sorted(self.self_pairs)
         self._self_i = np.array([i for i, _ in pairs], dtype=np.int64)
         self._self_j = np.array([j for _, j in pairs], dtype=np.int64)
-        self._candidates: dict[str, npt.NDArray[np.int64]] = {}  # obstacle: robot geoms
+        # the robot-obstacle pairs checked, with their obstacles' boxes (made when needed)
+        self._candidates: _Candidates | None = None
         self._functors: dict[_Key, coal.ComputeDistance] = {}
         self._stamp: tuple[int, int, int, float] | None = None
-        self._version = 0
+        self._version = 0  # bumped when an obstacle is added, removed or moved
+        self._layout = 0  # bumped when an obstacle is added or removed
         self._normals: dict[_Key, Array] = {}
 
     # ------------------------------------------------------------------ construction
@@ -621,8 +672,8 @@ class CollisionModel:
             bound=_bound(geometry),
         )
         self.obstacles[name] = obstacle
-        self._candidates.clear()  # remade at the next broad phase (the bitmasks may change)
         self._version += 1
+        self._layout += 1
         return obstacle
 
     def remove_obstacle(self, name: str) -> None:
@@ -631,8 +682,8 @@ class CollisionModel:
         del self.obstacles[name]
         self._normals = {k: v for k, v in self._normals.items() if k[2] != name}
         self._functors = {k: v for k, v in self._functors.items() if k[2] != name}
-        self._candidates.clear()
         self._version += 1
+        self._layout += 1
 
     def obstacle(self, name: str) -> Obstacle:
         """An obstacle by name; raises ObstacleNotFound listing them."""
@@ -662,6 +713,8 @@ class CollisionModel:
         obstacle.velocity = _twist(velocity, f"obstacle {name!r}: velocity")
         obstacle.acceleration = _twist(acceleration, f"obstacle {name!r}: acceleration")
         _set_pose(obstacle.transform, obstacle.pose)
+        if self._candidates is not None and self._candidates.layout == self._layout:
+            self._candidates.move(name, obstacle.pose)
         self._version += 1
 
     def require_influence(self, distance: float) -> None:
@@ -704,9 +757,10 @@ class CollisionModel:
             g.pose = oMf[g.frame_id] * g.offset
             _set_pose(g.transform, g.pose)
         self._placed = True
-        rotations = np.array([g.pose.rotation for g in self.robot_geoms])
-        translations = np.array([g.pose.translation for g in self.robot_geoms])
-        self._centre = np.einsum("kij,kj->ki", rotations, self._centre_local) + translations
+        self._centre = np.array([g.pose.translation for g in self.robot_geoms])
+        if self._offcentre:  # geoms whose bounding box is not centred on their frame (meshes)
+            for k in self._offcentre:
+                self._centre[k] = self.robot_geoms[k].pose.act(self._centre_local[k])
 
     def update(self, robot: Robot, horizon: float | None = None, force: bool = False) -> None:
         """Measure every pair within the influence distance at the robot's current state.
@@ -746,26 +800,18 @@ class CollisionModel:
         """
         found: dict[_Key, _Raw] = {}
         limit = self.influence_distance
-        if self.obstacles and not self._candidates:
-            self._candidates = {
-                name: np.array(
-                    [i for i, g in enumerate(self.robot_geoms) if self._checks(g, o)],
-                    dtype=np.int64,
-                )
-                for name, o in self.obstacles.items()
-            }
         centre, radius = self._centre, self._radius
-        for name, geoms in self._candidates.items():
-            if not geoms.shape[0]:
-                continue
-            o = self.obstacles[name]
-            middle, half = o.bound
-            local = (centre[geoms] - o.pose.translation) @ o.pose.rotation - middle
-            outside = np.maximum(np.abs(local) - half, 0.0)
-            near = np.sqrt((outside * outside).sum(axis=1)) - radius[geoms] < limit
-            for i in geoms[near]:
-                key: _Key = ("obstacle", int(i), name)
-                raw = self._pair(key, self.robot_geoms[i].transform, o.transform)
+        pairs = self._candidates
+        if pairs is None or pairs.layout != self._layout:
+            pairs = self._candidates = _Candidates.of(self)
+        if pairs.geoms.shape[0]:
+            local = np.einsum("pi,pij->pj", centre[pairs.geoms] - pairs.origin, pairs.rotation)
+            outside = np.maximum(np.abs(local - pairs.middle) - pairs.half, 0.0)
+            bound = np.sqrt((outside * outside).sum(axis=1)) - pairs.radius
+            for k in np.flatnonzero(bound < limit):
+                i, name = int(pairs.geoms[k]), pairs.names[k]
+                key: _Key = ("obstacle", i, name)
+                raw = self._pair(key, self.robot_geoms[i].transform, self.obstacles[name].transform)
                 if raw.distance < limit:
                     found[key] = raw
         if self._self_i.shape[0]:
