@@ -65,7 +65,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Literal, TypeAlias
+from typing import TYPE_CHECKING, Literal, NamedTuple, TypeAlias
 
 import coal
 import mujoco
@@ -365,7 +365,8 @@ class Obstacle:
 
     @property
     def moves(self) -> bool:
-        return bool(self.velocity.any() or self.acceleration.any())
+        # on lists: numpy's .any() costs ~1 µs a call on a 6-vector, this a fifth of it
+        return any(self.velocity.tolist()) or any(self.acceleration.tolist())
 
     def point_velocity(self, point: Array) -> Array:
         """Velocity of the obstacle-fixed point at ``point`` (world) [m/s]."""
@@ -379,9 +380,12 @@ class Obstacle:
         return pin.SE3(R, self.pose.translation + v * h + 0.5 * h * h * a)
 
 
-@dataclass(frozen=True)
-class Proximity:
+class Proximity(NamedTuple):
     """One pair within the influence distance, for one tick (world frame, metres).
+
+    Immutable, a named tuple rather than a frozen dataclass: a frozen dataclass's
+    ``__init__`` sets its 11 fields through ``object.__setattr__``, ~15× the time of a
+    tuple's, and the world makes one per pair per tick (the constraints two more per patch).
 
     Attributes:
         kind: "obstacle" (robot geom a vs obstacle b) or "self" (robot geoms a and b).
@@ -528,7 +532,7 @@ class CollisionModel:
         self.self_proximities: tuple[Proximity, ...] = ()
         self._geom_index = {g.name: i for i, g in enumerate(self.robot_geoms)}
         self._ahead: tuple[pin.Model, pin.Data] | None = None
-        self._moving = [g for g in self.robot_geoms if g.moves]
+        self._moving_index = [k for k, g in enumerate(self.robot_geoms) if g.moves]
         self._placed = False
         # broad phase: each robot geom's bounding sphere (its local box's centre, radius) ...
         bounds = [_bound(g.geometry) for g in self.robot_geoms]
@@ -547,6 +551,11 @@ class CollisionModel:
         self._version = 0  # bumped when an obstacle is added, removed or moved
         self._layout = 0  # bumped when an obstacle is added or removed
         self._normals: dict[_Key, Array] = {}
+        self._result = coal.DistanceResult()  # reused (its witness points come out as copies)
+        # the look-ahead's transforms: one per moving robot geom and per moving obstacle
+        self._ahead_transforms: dict[int | str, coal.Transform3s] = {}
+        # each robot geom's frame origin in the world at the last placement
+        self._origins: list[Array] = [np.zeros(3) for _ in self.robot_geoms]
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -682,6 +691,7 @@ class CollisionModel:
         del self.obstacles[name]
         self._normals = {k: v for k, v in self._normals.items() if k[2] != name}
         self._functors = {k: v for k, v in self._functors.items() if k[2] != name}
+        self._ahead_transforms.pop(name, None)
         self._version += 1
         self._layout += 1
 
@@ -752,12 +762,16 @@ class CollisionModel:
         The geoms welded to the world are placed at the first call only: they never move.
         """
         oMf = robot.data.oMf
-        geoms = self._moving if self._placed else self.robot_geoms
-        for g in geoms:
-            g.pose = oMf[g.frame_id] * g.offset
-            _set_pose(g.transform, g.pose)
+        origins = self._origins
+        indices = self._moving_index if self._placed else range(len(self.robot_geoms))
+        for k in indices:
+            g = self.robot_geoms[k]
+            g.pose = pose = oMf[g.frame_id] * g.offset
+            origins[k] = translation = pose.translation
+            g.transform.setRotation(pose.rotation)
+            g.transform.setTranslation(translation)
         self._placed = True
-        self._centre = np.array([g.pose.translation for g in self.robot_geoms])
+        self._centre = np.array(origins)
         if self._offcentre:  # geoms whose bounding box is not centred on their frame (meshes)
             for k in self._offcentre:
                 self._centre[k] = self.robot_geoms[k].pose.act(self._centre_local[k])
@@ -850,7 +864,8 @@ class CollisionModel:
         if functor is None:
             ga, gb, _ = self._geometries(key)
             functor = self._functors[key] = coal.ComputeDistance(ga, gb)
-        result = coal.DistanceResult()
+        result = self._result
+        result.clear()  # the functor keeps a smaller distance of a result it was given
         d = float(functor(ta, tb, _DISTANCE, result))
         pa, pb = result.getNearestPoint1(), result.getNearestPoint2()
         if d > TOUCH_DISTANCE:
@@ -912,18 +927,27 @@ class CollisionModel:
         model, data = self._ahead
         pin.framesForwardKinematics(model, data, pin.integrate(model, robot.q, robot.v * h))
         transforms: dict[int | str, coal.Transform3s] = {}
+        kept = self._ahead_transforms
         for key in keys:
             for part in key[1:]:
                 if part in transforms:
                     continue
                 if isinstance(part, str):
                     o = self.obstacles[part]
-                    transforms[part] = _transform(o.pose_after(h)) if o.moves else o.transform
+                    pose = o.pose_after(h) if o.moves else None
+                    fixed = o.transform
                 else:
                     g = self.robot_geoms[part]
-                    transforms[part] = (
-                        _transform(data.oMf[g.frame_id] * g.offset) if g.moves else g.transform
-                    )
+                    pose = data.oMf[g.frame_id] * g.offset if g.moves else None
+                    fixed = g.transform
+                if pose is None:
+                    transforms[part] = fixed
+                    continue
+                transform = kept.get(part)
+                if transform is None:
+                    transform = kept[part] = coal.Transform3s()
+                _set_pose(transform, pose)
+                transforms[part] = transform
         return {
             key: self._pair(key, transforms[key[1]], transforms[key[2]]).distance for key in keys
         }
@@ -931,7 +955,8 @@ class CollisionModel:
     def _proximity(self, robot: Robot, key: _Key, raw: _Raw, ahead: float, h: float) -> Proximity:
         """The row of a measured pair: J = nᵀ(J_pa − J_pb), ḋ, and the look-ahead drift."""
         n = raw.normal if raw.normal is not None else self._fallback_normal(key)
-        n = n / math.sqrt(float(n @ n))
+        nx, ny, nz = n.tolist()
+        n = n * (1.0 / math.sqrt(nx * nx + ny * ny + nz * nz))
         self._normals[key] = n
         a = self.robot_geoms[key[1]]
         J = point_jacobian(robot, a.frame_id, raw.point_a, n)
