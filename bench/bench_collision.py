@@ -17,7 +17,20 @@ distances, look-ahead, rows) on its own.
 git revision too, in a subprocess that imports wbcf from ``git archive REV`` laid out as the
 package, in the same run; ``--before none`` times this tree only. Each configuration runs
 ``--repeats`` times (default 3, alternating before and after) and the medians and p90s are
-over all the ticks of its repeats. Timings are measured, never asserted.
+over all the ticks of its repeats.
+
+``--backends`` compares instead the three distance libraries at hand on the same pairs: the
+states of one reach (every 10th tick), every robot-geom-obstacle pair the world checks, each
+measured by coal (the world's ``ComputeDistance``, as the tick does), python-fcl (the world's
+backend before, in millimetres) and ``mujoco.mj_geomDistance`` on the compiled plant: the time
+per pair (transforms set in place, ``mj_kinematics`` once per state counted apart) and the
+largest difference to coal's distance over the pairs within the influence distance; "coal"
+is the world's whole narrow phase of a pair (witness points and normal included), "coal
+functor" the ``ComputeDistance`` call alone.
+
+``--clock cpu`` times the thread's CPU time (``time.thread_time_ns``) instead of the wall
+time, for a machine shared with other jobs.
+Timings are measured, never asserted.
 """
 
 from __future__ import annotations
@@ -46,6 +59,8 @@ ROOT = Path(__file__).resolve().parent.parent
 #: Where each subpackage lives in the source tree (pyproject.toml's package-dir).
 LAYOUT = {"wbcf": "wbcf", "tasks": "wbcf/tasks", "constraints": "wbcf/constraints",
           "apps": "wbcf/apps", "models": "wbcf/models"}  # fmt: skip
+CLOCKS = {"wall": time.perf_counter_ns, "cpu": time.thread_time_ns}
+clock = CLOCKS[os.environ.get("WBCF_BENCH_CLOCK", "wall")]  # --clock, passed to the children
 
 
 def loop(solver: str) -> dict[str, Any]:
@@ -77,9 +92,9 @@ def loop(solver: str) -> dict[str, Any]:
 
     def timed(method: Any, slot: int) -> Any:
         def wrapper(*args: Any, **kwargs: Any) -> Any:
-            t0 = time.perf_counter_ns()
+            t0 = clock()
             out = method(*args, **kwargs)
-            spent[slot] += time.perf_counter_ns() - t0
+            spent[slot] += clock() - t0
             return out
 
         return wrapper
@@ -101,13 +116,13 @@ def loop(solver: str) -> dict[str, Any]:
     try:
         for k in range(ticks):
             spent[0] = spent[1] = 0
-            t0 = time.perf_counter_ns()
+            t0 = clock()
             cmd = with_it.step(q, v)
-            total[k] = time.perf_counter_ns() - t0
+            total[k] = clock() - t0
             collision[k], constraint[k] = spent
-            t0 = time.perf_counter_ns()  # the same state without the constraint
+            t0 = clock()  # the same state without the constraint
             without.step(q, v)
-            bare[k] = time.perf_counter_ns() - t0
+            bare[k] = clock() - t0
             pairs[k] = len(world.obstacle_proximities)
             closest = min(closest, *(p.distance for p in world.obstacle_proximities), np.inf)
             ok += bool(cmd.status.ok)
@@ -126,6 +141,141 @@ def loop(solver: str) -> dict[str, Any]:
         "final_error_m": float(np.linalg.norm(robot.position("tool/tip") - GOAL)),
         "ok_fraction": ok / ticks,
     }
+
+
+def backends() -> dict[str, Any]:
+    """Time and compare coal, python-fcl and mj_geomDistance on the reach's pairs."""
+    import coal
+    import fcl
+    import mujoco
+
+    import wbcf
+    from wbcf.collision import Box, Capsule, CollisionModel, Cylinder, Sphere, _distance_request
+
+    description = wbcf.Description("tx90", tool="probe", scene="box_edge")
+    states = [s for k, s in enumerate(loop_states()) if k % 10 == 0]
+    robot = wbcf.Robot(description)
+    world = CollisionModel.from_description(description, self_collision=False)
+    plant = description.compile_plant()
+    data = mujoco.MjData(plant)
+    pairs = [
+        (i, name)
+        for name, o in world.obstacles.items()
+        for i, g in enumerate(world.robot_geoms)
+        if world._checks(g, o)
+    ]
+    mm = 1000.0
+
+    def fcl_geometry(shape: Any) -> Any:
+        if isinstance(shape, Sphere):
+            return fcl.Sphere(mm * shape.radius)
+        if isinstance(shape, Capsule):
+            return fcl.Capsule(mm * shape.radius, 2 * mm * shape.half_length)
+        if isinstance(shape, Cylinder):
+            return fcl.Cylinder(mm * shape.radius, 2 * mm * shape.half_length)
+        assert isinstance(shape, Box)
+        return fcl.Box(*(2 * mm * np.asarray(shape.half_extents)))
+
+    fcl_robot = {i: fcl.CollisionObject(fcl_geometry(world.robot_geoms[i].shape)) for i, _ in pairs}
+    fcl_obstacle = {}
+    for name, o in world.obstacles.items():
+        fcl_obstacle[name] = fcl.CollisionObject(
+            fcl_geometry(o.shape), fcl.Transform(o.pose.rotation, mm * o.pose.translation)
+        )
+    request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+    mj_geom = {i: plant.geom(world.robot_geoms[i].name).id for i, _ in pairs}
+    mj_obstacle = {name: plant.geom(name).id for name in world.obstacles}
+    fromto = np.zeros(6)
+    spent = dict.fromkeys(("coal", "coal functor", "python-fcl", "mj_geomDistance"), 0)
+    spent["mj_kinematics"] = 0
+    request_coal, result = _distance_request(), coal.DistanceResult()
+    raw: list[Any] = []  # (functor, transform, transform) of each pair, after the first state
+    worst = {"python-fcl": 0.0, "mj_geomDistance": 0.0}
+    near = 0
+    for q, v in states:
+        robot.update(q, v)
+        world.place(robot)
+        t0 = clock()
+        ours = [
+            world._pair(("obstacle", i, name), world.robot_geoms[i].transform,
+                        world.obstacles[name].transform).distance
+            for i, name in pairs
+        ]  # fmt: skip
+        if not raw:
+            raw = [
+                (world._functors[("obstacle", i, name)], world.robot_geoms[i].transform,
+                 world.obstacles[name].transform)
+                for i, name in pairs
+            ]  # fmt: skip
+        t1 = clock()
+        for functor, ta, tb in raw:
+            result.clear()
+            functor(ta, tb, request_coal, result)
+        t1b = clock()
+        theirs = []
+        for i, name in pairs:
+            pose = world.robot_geoms[i].pose
+            obj = fcl_robot[i]
+            obj.setRotation(pose.rotation)
+            obj.setTranslation(mm * pose.translation)
+            theirs.append(fcl.distance(obj, fcl_obstacle[name], request, fcl.DistanceResult()) / mm)
+        t2 = clock()
+        data.qpos[:] = q
+        mujoco.mj_kinematics(plant, data)
+        t3 = clock()
+        mj = [
+            mujoco.mj_geomDistance(plant, data, mj_geom[i], mj_obstacle[name], 1.0, fromto)
+            for i, name in pairs
+        ]
+        t4 = clock()
+        spent["coal"] += t1 - t0
+        spent["coal functor"] += t1b - t1
+        spent["python-fcl"] += t2 - t1b
+        spent["mj_kinematics"] += t3 - t2
+        spent["mj_geomDistance"] += t4 - t3
+        for d, d_fcl, d_mj in zip(ours, theirs, mj, strict=True):
+            if d < world.influence_distance:
+                near += 1
+                worst["python-fcl"] = max(worst["python-fcl"], abs(d_fcl - d))
+                worst["mj_geomDistance"] = max(worst["mj_geomDistance"], abs(d_mj - d))
+    calls = len(states) * len(pairs)
+    return {
+        "states": len(states),
+        "pairs_per_state": len(pairs),
+        "pairs_within_influence": near,
+        "us_per_pair": {k: spent[k] / calls / 1e3 for k in spent if k != "mj_kinematics"},
+        "mj_kinematics_us_per_state": spent["mj_kinematics"] / len(states) / 1e3,
+        "max_difference_to_coal_m": worst,
+    }
+
+
+def loop_states() -> list[tuple[Any, Any]]:
+    """The (q, v) of every tick of one null-space reach (closed on the controller's model)."""
+    import pinocchio as pin
+
+    import wbcf
+    from wbcf.collision import CollisionModel
+    from wbcf.constraints import JointLimits, ObstacleAvoidance, TorqueLimits
+    from wbcf.tasks import PoseTask, PostureTask
+
+    description = wbcf.Description("tx90", tool="probe", scene="box_edge")
+    robot = wbcf.Robot(description)
+    robot.update(START, np.zeros(6))
+    target = pin.SE3(robot.transform("tool/tip").rotation, GOAL.copy())
+    world = CollisionModel.from_description(description, self_collision=False)
+    stack = wbcf.Stack(
+        [JointLimits(), TorqueLimits(), ObstacleAvoidance(world)],
+        PoseTask("tool/tip", target, kp=100.0, max_linear_speed=0.5, max_angular_speed=1.0),
+        PostureTask(START, kp=10.0),
+    )
+    controller = wbcf.Controller(wbcf.Robot(description), stack, "nullspace", dt=DT)
+    q, v = START.copy(), np.zeros(6)
+    states = []
+    for _ in range(round(DURATION / DT)):
+        states.append((q.copy(), v.copy()))
+        qdd = controller.step(q, v).qdd
+        q, v = q + v * DT + 0.5 * DT * DT * qdd, v + qdd * DT
+    return states
 
 
 def unpack(rev: str, into: Path) -> Path:
@@ -171,9 +321,34 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--solver", choices=SOLVERS, action="append", help="default: both")
     parser.add_argument("--json", metavar="PATH")
     parser.add_argument("--child", choices=SOLVERS, help=argparse.SUPPRESS)
+    parser.add_argument(
+        "--backends", action="store_true", help="compare coal, python-fcl, mj_geomDistance"
+    )
+    parser.add_argument(
+        "--clock",
+        choices=CLOCKS,
+        default="wall",
+        help="wall: perf_counter (default); cpu: the thread's CPU time (a loaded machine)",
+    )
     args = parser.parse_args(argv)
+    os.environ["WBCF_BENCH_CLOCK"] = args.clock  # for the children
+    global clock
+    clock = CLOCKS[args.clock]
     if args.child:
         print(json.dumps(loop(args.child)))
+        return 0
+    if args.backends:
+        found = backends()
+        print(f"box-edge reach: {found['states']} states × {found['pairs_per_state']} pairs "
+              f"({found['pairs_within_influence']} within the influence distance), clock "
+              f"{args.clock}")  # fmt: skip
+        for name, us in found["us_per_pair"].items():
+            worst = found["max_difference_to_coal_m"].get(name)
+            agree = "" if worst is None else f", max |d - d_coal| {worst:.2e} m"
+            print(f"  {name:<16} {us:6.2f} µs per pair{agree}")
+        print(f"  (mj_kinematics  {found['mj_kinematics_us_per_state']:6.2f} µs per state)")
+        if args.json:
+            Path(args.json).write_text(json.dumps(found, indent=1))
         return 0
     runs: dict[tuple[str, str], list[dict[str, Any]]] = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -186,7 +361,7 @@ def main(argv: list[str] | None = None) -> int:
                     runs.setdefault((version, solver), []).append(child(site, solver))
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"box-edge reach, TX90 + probe, {round(DURATION / DT)} ticks × {args.repeats} repeats, "
-          f"before = {args.before}, load(1 min) {load:.2f}")  # fmt: skip
+          f"before = {args.before}, clock {args.clock}, load(1 min) {load:.2f}")  # fmt: skip
     header = (
         f"{'solver':<10} {'code':<7} {'tick med µs':>11} {'tick p90 µs':>11} "
         f"{'coll med µs':>11} {'coll p90 µs':>11} {'cstr med µs':>11} {'bare med µs':>11} "
@@ -226,7 +401,8 @@ def main(argv: list[str] | None = None) -> int:
             f"{1e3 * row['final_error_m']:>10.2f} {100 * row['ok_fraction']:>6.1f}"
         )
     if args.json:
-        Path(args.json).write_text(json.dumps({"before": args.before, "rows": report}, indent=1))
+        out = {"before": args.before, "clock": args.clock, "load_1m": load, "rows": report}
+        Path(args.json).write_text(json.dumps(out, indent=1))
     return 0
 
 

@@ -22,8 +22,10 @@ robot and targets:
   and one persistent, warm-started ``proxsuite.proxqp.dense.QP`` of the size of one HQP level
   (n variables, n box bounds on q̈, n torque rows), updated and solved; its q̈ is integrated.
 
-Timings are wall time (``time.perf_counter_ns``) with the garbage collector disabled; they are
-measured, never asserted.
+Timings are wall time (``time.perf_counter_ns``) with the garbage collector disabled, or with
+``--clock cpu`` the thread's CPU time (``time.thread_time_ns``: the time the tick ran on a
+core, without the time other processes had it, for a loaded machine); they are measured,
+never asserted.
 """
 
 from __future__ import annotations
@@ -57,6 +59,8 @@ ROBOTS = ("tx90", "iiwa14")
 SOLVERS = ("nullspace", "hqp")
 CASES = ("pose+posture", "limits+pose+posture")
 FRAME = "flange"
+CLOCKS = {"wall": time.perf_counter_ns, "cpu": time.thread_time_ns}
+clock = CLOCKS["wall"]  # set by --clock
 
 # Start configurations away from singularities and limits [rad].
 Q0: dict[str, Array] = {
@@ -172,9 +176,9 @@ def wbcf_tick(sc: Scenario, case: str, solver: str) -> tuple[Tick, Callable[[], 
         if i % SWITCH_TICKS == 0:
             pose.set_target(sc.target(i))
         q, v = state
-        t0 = time.perf_counter_ns()
+        t0 = clock()
         cmd = step(q, v)
-        elapsed = time.perf_counter_ns() - t0
+        elapsed = clock() - t0
         state[0], state[1] = integrate(q, v, cmd.qdd)
         return elapsed, cmd.status.ok
 
@@ -202,10 +206,10 @@ def pink_tick(sc: Scenario) -> tuple[Tick, Callable[[], float]]:
     def tick(i: int) -> bool:
         if i % SWITCH_TICKS == 0:
             frame_task.set_target(sc.target(i))
-        t0 = time.perf_counter_ns()
+        t0 = clock()
         configuration.update(state[0])
         v = pink.solve_ik(configuration, tasks, DT, solver="proxqp", limits=limits)
-        elapsed = time.perf_counter_ns() - t0
+        elapsed = clock() - t0
         state[0] = configuration.integrate(v, DT)
         return elapsed, True
 
@@ -250,7 +254,7 @@ def floor_tick(sc: Scenario) -> tuple[Tick, Callable[[], float]]:
             target_box[0] = sc.target(i)
         q, v, first = state
         target = target_box[0]
-        t0 = time.perf_counter_ns()
+        t0 = clock()
         pin.computeAllTerms(model, data, q, v)
         J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)  # also sets oMf[fid]
         current = data.oMf[fid]
@@ -274,7 +278,7 @@ def floor_tick(sc: Scenario) -> tuple[Tick, Callable[[], float]]:
             qp.update(H, g, None, None, M, -tau_max - h, tau_max - h, lb, ub)
             qp.solve()
         qdd = np.array(qp.results.x)
-        elapsed = time.perf_counter_ns() - t0
+        elapsed = clock() - t0
         state[0], state[1] = integrate(q, v, qdd)
         return elapsed, qp.results.info.status == solved
 
@@ -381,7 +385,8 @@ def print_report(report: dict[str, Any]) -> None:
     s = report["settings"]
     print(
         f"{s['ticks']} timed ticks after {s['warmup']} warm-up ticks, dt = {s['dt']} s, "
-        f"target switching every {s['switch_ticks']} ticks, gc disabled while timing\n"
+        f"target switching every {s['switch_ticks']} ticks, gc disabled while timing, "
+        f"clock {s.get('clock', 'wall')}\n"
     )
     header = (
         f"{'robot':<8} {'case':<21} {'solver':<10} {'median µs':>10} {'p90 µs':>9} "
@@ -421,7 +426,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--warmup", type=int, default=200, help="untimed ticks first (default 200)")
     parser.add_argument("--json", metavar="PATH", help="write every number (and raw samples) here")
     parser.add_argument("--no-pink", action="store_true", help="skip the Pink baseline")
+    parser.add_argument(
+        "--clock",
+        choices=CLOCKS,
+        default="wall",
+        help="wall: perf_counter (default); cpu: the thread's CPU time (a loaded machine)",
+    )
     args = parser.parse_args(argv)
+    global clock
+    clock = CLOCKS[args.clock]
     if args.ticks < 1 or args.warmup < 0:
         parser.error("--ticks must be ≥ 1 and --warmup ≥ 0")
     with_pink = not args.no_pink
@@ -439,6 +452,7 @@ def main(argv: list[str] | None = None) -> int:
             "warmup": args.warmup,
             "dt": DT,
             "switch_ticks": SWITCH_TICKS,
+            "clock": args.clock,
         },
     }
     report.update(run(args.ticks, args.warmup, with_pink))

@@ -860,13 +860,8 @@ class CollisionModel:
         Touching, or EPA without a direction, or a non-convex mesh: no normal (and for the
         mesh, minus the depth of its deepest triangle contact).
         """
-        functor = self._functors.get(key)
-        if functor is None:
-            ga, gb, _ = self._geometries(key)
-            functor = self._functors[key] = coal.ComputeDistance(ga, gb)
+        d = self._distance(key, ta, tb)
         result = self._result
-        result.clear()  # the functor keeps a smaller distance of a result it was given
-        d = float(functor(ta, tb, _DISTANCE, result))
         pa, pb = result.getNearestPoint1(), result.getNearestPoint2()
         if d > TOUCH_DISTANCE:
             return _Raw(d, pa, pb, (pa - pb) / d)
@@ -888,6 +883,16 @@ class CollisionModel:
         else:
             point, d = np.array(ta.getTranslation()), 0.0
         return _Raw(min(d, 0.0), point, point.copy(), None)
+
+    def _distance(self, key: _Key, ta: coal.Transform3s, tb: coal.Transform3s) -> float:
+        """coal's distance of a pair at ta, tb (its result in ``self._result``) [m]."""
+        functor = self._functors.get(key)
+        if functor is None:
+            ga, gb, _ = self._geometries(key)
+            functor = self._functors[key] = coal.ComputeDistance(ga, gb)
+        result = self._result
+        result.clear()  # the functor keeps a smaller distance of a result it was given
+        return float(functor(ta, tb, _DISTANCE, result))
 
     def _reach(self, key: _Key) -> float:
         """An upper bound of a pair's penetration depth [m]: the sum of the radii of the
@@ -948,9 +953,12 @@ class CollisionModel:
                     transform = kept[part] = coal.Transform3s()
                 _set_pose(transform, pose)
                 transforms[part] = transform
-        return {
-            key: self._pair(key, transforms[key[1]], transforms[key[2]]).distance for key in keys
-        }
+        ahead = {}
+        for key in keys:
+            ta, tb = transforms[key[1]], transforms[key[2]]
+            d = self._distance(key, ta, tb)  # apart: GJK's distance is _pair's
+            ahead[key] = d if d > TOUCH_DISTANCE else self._pair(key, ta, tb).distance
+        return ahead
 
     def _proximity(self, robot: Robot, key: _Key, raw: _Raw, ahead: float, h: float) -> Proximity:
         """The row of a measured pair: J = nᵀ(J_pa − J_pb), ḋ, and the look-ahead drift."""
