@@ -28,6 +28,10 @@ largest difference to coal's distance over the pairs within the influence distan
 is the world's whole narrow phase of a pair (witness points and normal included), "coal
 functor" the ``ComputeDistance`` call alone.
 
+``--phases`` splits the collision world's update into its steps on the same states (every 5th
+tick of one reach, each step's minimum over 5 replays): placing the geoms, the broad phase
+(with the narrow phase of the pairs it hands on), the look-ahead and the rows.
+
 ``--clock cpu`` times the thread's CPU time (``time.thread_time_ns``) instead of the wall
 time, for a machine shared with other jobs.
 Timings are measured, never asserted.
@@ -249,6 +253,44 @@ def backends() -> dict[str, Any]:
     }
 
 
+def phases() -> dict[str, Any]:
+    """The collision world's update step by step on the reach's states [µs, median and p90]."""
+    import wbcf
+    from wbcf.collision import CollisionModel
+
+    description = wbcf.Description("tx90", tool="probe", scene="box_edge")
+    states = loop_states()[::5]
+    robot = wbcf.Robot(description)
+    world = CollisionModel.from_description(description, self_collision=False)
+    steps = ("place", "broad phase", "look-ahead", "rows", "update")
+    best = {k: np.full(len(states), np.inf) for k in steps}
+    found_pairs = np.zeros(len(states))
+    for _ in range(5):
+        for s, (q, v) in enumerate(states):
+            robot.update(q, v)
+            t0 = clock()
+            world.place(robot)
+            t1 = clock()
+            found = world._broad_phase()
+            t2 = clock()
+            ahead = world._look_ahead(robot, list(found), DT)
+            t3 = clock()
+            for key, raw in found.items():
+                world._proximity(robot, key, raw, ahead[key], DT)
+            t4 = clock()
+            world.update(robot, DT, force=True)
+            t5 = clock()
+            for k, t in zip(steps, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4), strict=True):
+                best[k][s] = min(best[k][s], t)
+            found_pairs[s] = len(found)
+    return {
+        "states": len(states),
+        "pairs": float(found_pairs.mean()),
+        "candidates": int(world._candidates.geoms.shape[0]) if world._candidates else 0,
+        "steps_us": {k: stats(best[k].tolist()) for k in steps},
+    }
+
+
 def loop_states() -> list[tuple[Any, Any]]:
     """The (q, v) of every tick of one null-space reach (closed on the controller's model)."""
     import pinocchio as pin
@@ -324,6 +366,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--backends", action="store_true", help="compare coal, python-fcl, mj_geomDistance"
     )
+    parser.add_argument("--phases", action="store_true", help="the world's update step by step")
     parser.add_argument(
         "--clock",
         choices=CLOCKS,
@@ -336,6 +379,17 @@ def main(argv: list[str] | None = None) -> int:
     clock = CLOCKS[args.clock]
     if args.child:
         print(json.dumps(loop(args.child)))
+        return 0
+    if args.phases:
+        found = phases()
+        print(
+            f"box-edge reach: {found['states']} states, {found['candidates']} candidate pairs, "
+            f"{found['pairs']:.2f} within the influence distance, clock {args.clock}"
+        )
+        for name, (median, p90) in found["steps_us"].items():
+            print(f"  {name:<12} median {median:7.1f} µs  p90 {p90:7.1f} µs")
+        if args.json:
+            Path(args.json).write_text(json.dumps(found, indent=1))
         return 0
     if args.backends:
         found = backends()

@@ -1,7 +1,7 @@
 """Safety constraints: each hands every solver the container of its form (inequalities for the
 stacked QP, locks for the null-space solver, potentials for the potential-field composition).
 
-:class:`CollisionModel` (the robot's geoms and the scene's obstacles, python-fcl distances) and
+:class:`CollisionModel` (the robot's geoms and the scene's obstacles, coal distances) and
 :class:`Obstacle`, what :class:`ObstacleAvoidance` and :class:`SelfCollisionAvoidance` take,
 come from :mod:`wbcf.collision`, imported on first use (PEP 562).
 """

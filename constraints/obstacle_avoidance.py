@@ -521,7 +521,7 @@ declare(
     "constraint",
     "obstacle_avoidance",
     ObstacleAvoidance,
-    "keep the robot and tool this far from the scene's geoms (python-fcl distances)",
+    "keep the robot and tool this far from the scene's geoms (coal distances)",
     # a file's safety distance is ≥ 0: the Python API also takes a tolerated penetration
     Param("safety_distance", dimension="length", default=0.02, low=0.0, high=1.0),
     Param(

@@ -2,7 +2,7 @@
 
 The straight path from the start to the target behind the box cuts 5 cm into the box's edge.
 ObstacleAvoidance, at the safety level, keeps every robot geom at least 2 cm from every
-obstacle of the scene (python-fcl distances from the same MJCF), and the pose task gets there
+obstacle of the scene (coal distances from the same MJCF), and the pose task gets there
 in what remains. A second collision world, outside the controller, measures the distance on
 the plant's state at every tick; without the constraint the same reach hits the box.
 

@@ -113,7 +113,7 @@ class Context:
     _worlds: dict[tuple[bool, bool], Any] = field(default_factory=dict, repr=False)
 
     def world(self, *, obstacles: bool = True, self_collision: bool = False) -> Any:
-        """The python-fcl collision world of the robot (with its scene's geoms as obstacles,
+        """The collision world of the robot, coal distances (with its scene's geoms as obstacles,
         and / or its self-collision pairs), built once per run and shared by the phases."""
         key = (obstacles, self_collision)
         if key not in self._worlds:
