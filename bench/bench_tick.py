@@ -22,6 +22,12 @@ robot and targets:
   and one persistent, warm-started ``proxsuite.proxqp.dense.QP`` of the size of one HQP level
   (n variables, n box bounds on q̈, n torque rows), updated and solved; its q̈ is integrated.
 
+``--breakdown`` splits instead each wbcf tick of ``limits+pose+posture`` into ``robot.update``
+(one pinocchio pass and the checks and copies around it), ``stack.evaluate`` (every task's
+and constraint's terms) and the solver's own work (the rest), next to what the pinocchio
+calls of ``robot.update`` alone take on the same states (``pin.computeAllTerms`` +
+``updateFramePlacements``).
+
 Timings are wall time (``time.perf_counter_ns``) with the garbage collector disabled, or with
 ``--clock cpu`` the thread's CPU time (``time.thread_time_ns``: the time the tick ran on a
 core, without the time other processes had it, for a loaded machine); they are measured,
@@ -289,6 +295,74 @@ def floor_tick(sc: Scenario) -> tuple[Tick, Callable[[], float]]:
     return tick, error
 
 
+# ------------------------------------------------------------------------------------ breakdown
+def breakdown(ticks: int, warmup: int) -> list[dict[str, Any]]:
+    """Median µs per tick of robot.update, stack.evaluate and the rest of Controller.step."""
+    rows = []
+    for name in ROBOTS:
+        sc = scenario(name)
+        for solver in SOLVERS:
+            ctrl, pose = make_controller(sc, "limits+pose+posture", solver)
+            spent: dict[str, int] = {}
+
+            def timed(method: Callable[..., Any], key: str, spent: dict[str, int] = spent) -> Any:
+                def wrapper(*args: Any, **kwargs: Any) -> Any:
+                    t0 = clock()
+                    out = method(*args, **kwargs)
+                    spent[key] = spent.get(key, 0) + clock() - t0
+                    return out
+
+                return wrapper
+
+            ctrl.robot.update = timed(ctrl.robot.update, "robot.update")  # type: ignore[method-assign]
+            ctrl.stack.evaluate = timed(ctrl.stack.evaluate, "stack.evaluate")  # type: ignore[method-assign]
+            samples: dict[str, list[int]] = {"step": [], "robot.update": [], "stack.evaluate": []}
+            q, v = sc.q0.copy(), np.zeros(ctrl.robot.nv)
+            states = []
+            gc.collect()
+            gc.disable()
+            try:
+                for i in range(warmup + ticks):
+                    if i % SWITCH_TICKS == 0:
+                        pose.set_target(sc.target(i))
+                    spent.clear()
+                    t0 = clock()
+                    cmd = ctrl.step(q, v)
+                    elapsed = clock() - t0
+                    if i >= warmup:
+                        samples["step"].append(elapsed)
+                        samples["robot.update"].append(spent.get("robot.update", 0))
+                        samples["stack.evaluate"].append(spent.get("stack.evaluate", 0))
+                        states.append((q, v))
+                    q, v = integrate(q, v, cmd.qdd)
+                model = ctrl.robot.model
+                data = model.createData()
+                kernel = []
+                for q, v in states:
+                    t0 = clock()
+                    pin.computeAllTerms(model, data, q, v)
+                    pin.updateFramePlacements(model, data)
+                    kernel.append(clock() - t0)
+            finally:
+                gc.enable()
+            step = np.asarray(samples["step"])
+            rest = (
+                step - np.asarray(samples["robot.update"]) - np.asarray(samples["stack.evaluate"])
+            )
+            rows.append(
+                {
+                    "robot": name,
+                    "solver": solver,
+                    "step_us": float(np.median(step)) / 1e3,
+                    "robot_update_us": float(np.median(samples["robot.update"])) / 1e3,
+                    "stack_evaluate_us": float(np.median(samples["stack.evaluate"])) / 1e3,
+                    "solver_us": float(np.median(rest)) / 1e3,
+                    "pinocchio_us": float(np.median(kernel)) / 1e3,
+                }
+            )
+    return rows
+
+
 # ---------------------------------------------------------------------------------------- report
 def machine() -> dict[str, Any]:
     import qpsolvers
@@ -432,9 +506,26 @@ def main(argv: list[str] | None = None) -> int:
         default="wall",
         help="wall: perf_counter (default); cpu: the thread's CPU time (a loaded machine)",
     )
+    parser.add_argument(
+        "--breakdown", action="store_true", help="limits+pose+posture's tick in its parts"
+    )
     args = parser.parse_args(argv)
     global clock
     clock = CLOCKS[args.clock]
+    if args.breakdown:
+        parts = breakdown(args.ticks, args.warmup)
+        print(f"limits+pose+posture, median µs per tick, clock {args.clock}, load(1 min) "
+              f"{os.getloadavg()[0]:.2f}")  # fmt: skip
+        print(f"{'robot':<8} {'solver':<10} {'step':>7} {'robot.update':>12} "
+              f"{'(pinocchio)':>11} {'stack.evaluate':>14} {'solver':>7}")  # fmt: skip
+        for r in parts:
+            print(f"{r['robot']:<8} {r['solver']:<10} {r['step_us']:>7.1f} "
+                  f"{r['robot_update_us']:>12.1f} {r['pinocchio_us']:>11.1f} "
+                  f"{r['stack_evaluate_us']:>14.1f} {r['solver_us']:>7.1f}")  # fmt: skip
+        if args.json:
+            with open(args.json, "w") as f:
+                json.dump({"clock": args.clock, "breakdown": parts}, f, indent=1)
+        return 0
     if args.ticks < 1 or args.warmup < 0:
         parser.error("--ticks must be ≥ 1 and --warmup ≥ 0")
     with_pink = not args.no_pink
