@@ -440,6 +440,43 @@ def test_update_is_done_once_per_tick_unless_something_moved() -> None:
     assert {p.a for p in world.obstacle_proximities} >= {"link4_geom"}
 
 
+def test_the_broad_phase_follows_obstacles_added_moved_and_removed_after_a_tick() -> None:
+    """The broad phase's candidate arrays are made at the first tick: an obstacle added, moved
+    (its rows set in place) or removed after it is seen, as the distances say, at the next."""
+    description = wbcf.Description("tx90")
+    robot = wbcf.Robot(description)
+    world = CollisionModel.from_description(description, scene_obstacles=False)
+    world.add_obstacle("far", Sphere(0.05), [3.0, 0.0, 1.0])
+    q = np.array([0.0, 0.4, 1.2, 0.0, 0.8, 0.0])
+    robot.update(q, np.zeros(6))
+
+    def near() -> dict[tuple[str, str], float]:
+        world.update(robot, force=True)
+        return {p.pair: p.distance for p in world.obstacle_proximities}
+
+    def expected() -> dict[tuple[str, str], float]:
+        out = {}
+        for g in world.robot_geoms:
+            for name in world.obstacles:
+                d = world.distance(g.name, name)[0]
+                if g.moves and d < world.influence_distance:
+                    out[(g.name, name)] = d
+        return out
+
+    assert near() == {} == expected()
+    world.add_obstacle("ball", Sphere(0.05), [0.5, 0.05, 0.95])
+    found = near()
+    assert found == expected() and {a for a, _ in found} >= {"link4_geom"}
+    world.set_obstacle_pose("far", [0.5, 0.05, 1.0])  # the far ball next to the arm
+    found = near()
+    assert found == expected() and {b for _, b in found} == {"ball", "far"}
+    world.set_obstacle_pose("ball", [-3.0, 0.0, 1.0])
+    found = near()
+    assert found == expected() and {b for _, b in found} == {"far"}
+    world.remove_obstacle("far")
+    assert near() == {} == expected()
+
+
 MESH_ROBOT = """
 <mujoco model="meshbot">
   <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>
