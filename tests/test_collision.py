@@ -1,9 +1,11 @@
-"""The collision world: FCL against MuJoCo, witness Jacobians, broad phase, penetration."""
+"""The collision world: coal against MuJoCo and python-fcl, witness Jacobians, broad phase,
+penetration."""
 
 from __future__ import annotations
 
 import math
 
+import coal
 import fcl
 import mujoco
 import numpy as np
@@ -15,7 +17,7 @@ from scipy.optimize import minimize, minimize_scalar
 import wbcf
 from tests.helpers import random_state
 from wbcf.collision import (
-    FCL_SCALE,
+    GJK_TOLERANCE,
     Box,
     Capsule,
     CollisionModel,
@@ -50,6 +52,11 @@ def primitives() -> tuple[wbcf.Description, CollisionModel, wbcf.Robot]:
     description = wbcf.Description("tx90", scene=OBSTACLES_MJCF)
     world = CollisionModel.from_description(description)
     return description, world, wbcf.Robot(description)
+
+
+#: The world's request: signed, GJK and EPA at wbcf.collision.GJK_TOLERANCE.
+_COAL = coal.DistanceRequest()
+_COAL.gjk_tolerance = _COAL.epa_tolerance = GJK_TOLERANCE
 
 
 def _shape_name(geom: object) -> str:
@@ -143,9 +150,10 @@ def _exact(pair: str, a: tuple, b: tuple) -> float:
     "pair", ["capsule-box", "capsule-cylinder", "cylinder-box", "cylinder-cylinder"]
 )
 def test_mujoco_reference_is_exact_where_it_runs_gjk(pair: str, rng) -> None:
-    """The pairs MuJoCo (and FCL) solve with GJK rather than in closed form: both are checked
+    """The pairs MuJoCo (and coal) solve with GJK rather than in closed form: both are checked
     against an independent exact minimization (MuJoCo's native CCD: ~1e-9 m here; the world's
-    FCL in millimetres: ~1e-7 m; FCL in metres would be up to 2e-4 m off)."""
+    coal at its GJK tolerance of 1e-10 m: ~1e-9 m; python-fcl in millimetres, the world's
+    backend before coal: ~1e-7 m; in metres up to 2e-4 m off)."""
     sizes = {"capsule": (0.06, 0.15), "cylinder": (0.07, 0.12), "box": (0.1, 0.05, 0.2)}
     ka, kb = pair.split("-")
     xml = f"""<mujoco><worldbody>
@@ -175,11 +183,12 @@ def test_mujoco_reference_is_exact_where_it_runs_gjk(pair: str, rng) -> None:
         exact = _exact(pair, a, b)
         for k, T in enumerate(poses):
             world.set_obstacle_pose("ab"[k], T)
-        request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=False)
-        d_fcl = fcl.distance(world.obstacle("a").obj, world.obstacle("b").obj, request)
-        d_fcl /= FCL_SCALE
+        oa, ob = world.obstacle("a"), world.obstacle("b")
+        d_coal = coal.distance(
+            oa.geometry, oa.transform, ob.geometry, ob.transform, _COAL, coal.DistanceResult()
+        )
         assert abs(d_mujoco - exact) < 1e-6, (d_mujoco, exact)
-        assert abs(d_fcl - exact) < 1e-6, (d_fcl, exact)
+        assert abs(d_coal - exact) < 1e-6, (d_coal, exact)
         checked += 1
 
 
@@ -431,6 +440,43 @@ def test_update_is_done_once_per_tick_unless_something_moved() -> None:
     assert {p.a for p in world.obstacle_proximities} >= {"link4_geom"}
 
 
+def test_the_broad_phase_follows_obstacles_added_moved_and_removed_after_a_tick() -> None:
+    """The broad phase's candidate arrays are made at the first tick: an obstacle added, moved
+    (its rows set in place) or removed after it is seen, as the distances say, at the next."""
+    description = wbcf.Description("tx90")
+    robot = wbcf.Robot(description)
+    world = CollisionModel.from_description(description, scene_obstacles=False)
+    world.add_obstacle("far", Sphere(0.05), [3.0, 0.0, 1.0])
+    q = np.array([0.0, 0.4, 1.2, 0.0, 0.8, 0.0])
+    robot.update(q, np.zeros(6))
+
+    def near() -> dict[tuple[str, str], float]:
+        world.update(robot, force=True)
+        return {p.pair: p.distance for p in world.obstacle_proximities}
+
+    def expected() -> dict[tuple[str, str], float]:
+        out = {}
+        for g in world.robot_geoms:
+            for name in world.obstacles:
+                d = world.distance(g.name, name)[0]
+                if g.moves and d < world.influence_distance:
+                    out[(g.name, name)] = d
+        return out
+
+    assert near() == {} == expected()
+    world.add_obstacle("ball", Sphere(0.05), [0.5, 0.05, 0.95])
+    found = near()
+    assert found == expected() and {a for a, _ in found} >= {"link4_geom"}
+    world.set_obstacle_pose("far", [0.5, 0.05, 1.0])  # the far ball next to the arm
+    found = near()
+    assert found == expected() and {b for _, b in found} == {"ball", "far"}
+    world.set_obstacle_pose("ball", [-3.0, 0.0, 1.0])
+    found = near()
+    assert found == expected() and {b for _, b in found} == {"far"}
+    world.remove_obstacle("far")
+    assert near() == {} == expected()
+
+
 MESH_ROBOT = """
 <mujoco model="meshbot">
   <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>
@@ -478,3 +524,108 @@ def test_a_robot_mesh_geom_is_its_convex_hull_as_in_mujoco(rng) -> None:
             assert world.distance("wedge_geom", "ball")[0] == pytest.approx(reference, abs=1e-6)
             compared += 1
     assert compared > 30
+
+
+def _fcl_geometry(shape: object) -> fcl.CollisionGeometry:
+    """The python-fcl geometry of a primitive, in millimetres: the world's backend before coal."""
+    k = 1000.0
+    if isinstance(shape, Sphere):
+        return fcl.Sphere(k * shape.radius)
+    if isinstance(shape, Capsule):
+        return fcl.Capsule(k * shape.radius, 2 * k * shape.half_length)
+    if isinstance(shape, Cylinder):
+        return fcl.Cylinder(k * shape.radius, 2 * k * shape.half_length)
+    assert isinstance(shape, Box)
+    return fcl.Box(*(2 * k * np.asarray(shape.half_extents)))
+
+
+def _fcl_distance(shape_a: object, Ta: pin.SE3, shape_b: object, Tb: pin.SE3) -> float:
+    """python-fcl's distance [m]: unsigned, and signed (EPA) when overlapping."""
+    objects = [
+        fcl.CollisionObject(_fcl_geometry(shape), fcl.Transform(T.rotation, 1000.0 * T.translation))
+        for shape, T in ((shape_a, Ta), (shape_b, Tb))
+    ]
+    unsigned = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=False)
+    d = fcl.distance(*objects, unsigned, fcl.DistanceResult())
+    if d < 0:
+        signed = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+        d = min(fcl.distance(*objects, signed, fcl.DistanceResult()), 0.0)
+    return d / 1000.0
+
+
+def _coal_distance(geometry_a: object, Ta: pin.SE3, geometry_b: object, Tb: pin.SE3) -> float:
+    """coal's signed distance [m] of two geometries at fresh transforms."""
+    return float(
+        coal.distance(
+            geometry_a,
+            coal.Transform3s(Ta.rotation, Ta.translation),
+            geometry_b,
+            coal.Transform3s(Tb.rotation, Tb.translation),
+            _COAL,
+            coal.DistanceResult(),
+        )
+    )
+
+
+def test_coal_rows_match_python_fcl_and_fresh_transforms_over_random_configurations(rng) -> None:
+    """The world (coal, a bounding-volume broad phase, transforms set in place, the geoms
+    welded to the world placed once, the look-ahead on transforms of its own) against its
+    backend before (python-fcl in millimetres) and against coal at fresh transforms, over
+    random configurations of the box-edge scene with a moving ball: the same pairs within the
+    influence distance; python-fcl's distance within 1e-6 m (apart: its GJK's ~1e-7 m;
+    overlapping, EPA against EPA, within 1e-4 m); the row, rate and look-ahead drift those of
+    coal at fresh transforms (at q + q̇ h for the look-ahead) to 1e-9; and distance() after
+    the update at the robot's poses (the look-ahead moved nothing)."""
+    description = wbcf.Description("tx90", tool="probe", scene="box_edge")
+    robot = wbcf.Robot(description)
+    world = CollisionModel.from_description(description, self_collision=False)
+    ball_velocity = np.array([0.1, -0.2, 0.05, 0.0, 0.0, 0.0])
+    world.add_obstacle("ball", Sphere(0.06), [0.6, 0.0, 0.8], velocity=ball_velocity)
+    h = world.horizon
+    model = robot.model
+    ahead_data = model.createData()
+    checked = penetrating = 0
+    for _ in range(60):
+        q, v = random_state(robot, rng)
+        ball = pin.SE3(pin.SE3.Random().rotation, rng.uniform([0.3, -0.4, 0.3], [0.9, 0.4, 1.2]))
+        world.set_obstacle_pose("ball", ball, velocity=ball_velocity)
+        robot.update(q, v)
+        world.update(robot)
+        rows = {p.pair: p for p in world.obstacle_proximities}
+        pin.framesForwardKinematics(model, ahead_data, pin.integrate(model, q, v * h))
+        expected = set()
+        for g in world.robot_geoms:
+            if not g.moves:
+                continue
+            T = robot.data.oMf[g.frame_id] * g.offset
+            T_ahead = ahead_data.oMf[g.frame_id] * g.offset
+            for name, o in world.obstacles.items():
+                d = _coal_distance(g.geometry, T, o.geometry, o.pose)
+                d_fcl = _fcl_distance(g.shape, T, o.shape, o.pose)
+                assert abs(d - d_fcl) < (1e-6 if d_fcl > 0 else 1e-4), (g.name, name, d, d_fcl)
+                assert world.distance(g.name, name)[0] == pytest.approx(d, abs=1e-12)
+                if d >= world.influence_distance:
+                    continue
+                expected.add((g.name, name))
+                p = rows[(g.name, name)]
+                assert p.distance == pytest.approx(d, abs=1e-12)
+                if d <= 0.0:
+                    penetrating += 1
+                    continue
+                pa, pb = p.point_a, p.point_b
+                assert np.linalg.norm(pa - pb) == pytest.approx(d, abs=1e-9)
+                np.testing.assert_allclose(p.normal, (pa - pb) / d, atol=1e-9)
+                J6 = pin.getFrameJacobian(model, robot.data, g.frame_id, pin.LOCAL_WORLD_ALIGNED)
+                r = pa - robot.data.oMf[g.frame_id].translation
+                n = p.normal
+                J = n @ (J6[:3] - pin.skew(r) @ J6[3:])
+                np.testing.assert_allclose(p.J, J, atol=1e-9)
+                rate = float(J @ v) - float(n @ o.point_velocity(pb))
+                assert abs(p.velocity - rate) < 1e-9
+                T_o = o.pose_after(h) if o.moves else o.pose
+                d_ahead = _coal_distance(g.geometry, T_ahead, o.geometry, T_o)
+                drift = 2.0 * (d_ahead - d - rate * h) / h**2
+                assert abs(p.drift - drift) < 1e-6 * max(1.0, abs(drift)), (p.drift, drift)
+                checked += 1
+        assert set(rows) == expected
+    assert checked > 50 and penetrating > 0, (checked, penetrating)
