@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from wbcf import checks
-from wbcf.collision import Box, CollisionModel, Cylinder, Proximity, Shape
+from wbcf._lazy import LazyModule
 from wbcf.constraints.constraint import (
     Array,
     Constraint,
@@ -21,6 +21,12 @@ from wbcf.errors import ConfigurationError
 from wbcf.graph.schema import Param, declare
 from wbcf.robot import Robot
 from wbcf.tasks.task import Gains, TaskTerms, pd_reference
+
+if TYPE_CHECKING:
+    from wbcf import collision
+    from wbcf.collision import CollisionModel, Proximity, Shape
+else:  # imported on first use: wbcf list reads the declaration here, measures nothing
+    collision = LazyModule("wbcf.collision", globals())
 
 #: Default stiffness of the distance damper [1/s²]: ω = √k_p = 10 rad/s (see DistanceConstraint).
 DEFAULT_KP = 100.0
@@ -47,13 +53,13 @@ def patch_points(shape: Shape) -> Array | None:
     A cylinder: :data:`RIM_POINTS` points evenly spaced on each cap's rim; a box: its eight
     corners. Other shapes (spheres, capsules, ellipsoids, meshes) have no flat feature.
     """
-    if isinstance(shape, Cylinder):
+    if isinstance(shape, collision.Cylinder):
         angles = 2.0 * np.pi * np.arange(RIM_POINTS) / RIM_POINTS
         ring = np.stack([np.cos(angles), np.sin(angles), np.zeros(RIM_POINTS)], axis=1)
         ring *= shape.radius
         cap = np.array([0.0, 0.0, shape.half_length])
         return np.concatenate([ring - cap, ring + cap])
-    if isinstance(shape, Box):
+    if isinstance(shape, collision.Box):
         signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
         return signs * np.asarray(shape.half_extents, dtype=float)
     return None
@@ -163,7 +169,7 @@ class DistanceConstraint(Constraint):
         super().__init__(name=name)
         name = self.name
         self.world = checks.instance(
-            f"{name}: world", world, CollisionModel, "a wbcf.collision.CollisionModel"
+            f"{name}: world", world, collision.CollisionModel, "a wbcf.collision.CollisionModel"
         )
         self.distance = checks.number(f"{name}: {self.distance_name}", distance, self.DISTANCE)
         self.buffer = checks.non_negative(f"{name}: buffer", buffer, "m")
@@ -255,7 +261,7 @@ class DistanceConstraint(Constraint):
         J6 = robot.jacobian(fid)
         acc = robot.drift(fid)
         w = J6[3:] @ robot.v
-        if isinstance(self.world.geom(p.a).shape, Cylinder):
+        if isinstance(self.world.geom(p.a).shape, collision.Cylinder):
             rc = t - robot.data.oMf[fid].translation
             J, drift = self._rim_rows(rc, R[:, 2], points - t, n, J6, acc, w)
         else:
@@ -274,7 +280,7 @@ class DistanceConstraint(Constraint):
         # the lock takes a row inside d_t or pushing (d̈* > 0, which needs ṡ < 0 outside d_t)
         lockable = np.flatnonzero((s < self.target_distance) | (velocity < 0.0))
         rows = [
-            Proximity(
+            collision.Proximity(
                 kind=p.kind,
                 a=p.a,
                 b=p.b,
@@ -290,7 +296,7 @@ class DistanceConstraint(Constraint):
         ]
         for k in lockable[lockable > 0]:
             rows.append(
-                Proximity(
+                collision.Proximity(
                     kind=p.kind,
                     a=p.a,
                     b=p.b,

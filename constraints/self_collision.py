@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 from collections.abc import Iterable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from wbcf import checks
-from wbcf.collision import CollisionModel, Proximity
 from wbcf.constraints.obstacle_avoidance import DEFAULT_KP, DistanceConstraint
 from wbcf.errors import ConfigurationError
 from wbcf.graph.schema import Param, declare
+
+if TYPE_CHECKING:
+    from wbcf.collision import CollisionModel, Proximity
 
 
 class SelfCollisionAvoidance(DistanceConstraint):

@@ -20,12 +20,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
-import pinocchio as pin
 
 from wbcf import checks
+from wbcf._lazy import LazyModule
 from wbcf.constraints.constraint import (
     Array,
     Constraint,
@@ -40,7 +41,11 @@ from wbcf.graph.schema import Param, declare
 from wbcf.robot import Robot
 from wbcf.tasks.task import Gains, TaskTerms
 
-_WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+if TYPE_CHECKING:
+    import pinocchio as pin
+else:  # imported on first use: wbcf list reads the declaration here, computes nothing
+    pin = LazyModule("pinocchio", globals(), "pin")
+
 
 #: Joint positions [rad] at which the robots that wbcf ships are singular, by description name.
 #: Half-width of the band around a singular joint position (the range task-graph files
@@ -337,7 +342,7 @@ class SingularityAvoidance(Constraint):
         grads = []
         for sign in (1.0, -1.0):
             q = pin.integrate(model, robot.q, sign * eps * v)
-            J = pin.computeFrameJacobian(model, data, q, fid, _WORLD_ALIGNED)
+            J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
             grads.append(manipulability_gradient(J, data.oMf[fid].translation)[1])
         return float((grads[0] - grads[1]) @ v) / (2.0 * eps)
 

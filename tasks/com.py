@@ -6,17 +6,20 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
-import pinocchio as pin
 
 from wbcf import checks
+from wbcf._lazy import LazyModule
 from wbcf.graph.schema import declare
 from wbcf.tasks.params import LINEAR_OPTIONS, POINT_TARGET
 from wbcf.tasks.task import Array, Kinematics, LinearOptions, Task
 
 if TYPE_CHECKING:
+    import pinocchio as pin
     from typing_extensions import Unpack
 
     from wbcf.robot import Robot
+else:  # imported on first use: wbcf list reads the declaration here, computes nothing
+    pin = LazyModule("pinocchio", globals(), "pin")
 
 
 class ComTask(Task):

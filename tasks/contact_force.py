@@ -8,9 +8,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
-import pinocchio as pin
 
 from wbcf import checks
+from wbcf._lazy import LazyModule
 from wbcf.errors import ConfigurationError
 from wbcf.graph.schema import Param, declare
 from wbcf.robot import Robot
@@ -19,7 +19,10 @@ from wbcf.tasks.params import FRAME, KD, KP, MAX_ANGULAR_SPEED, MAX_LINEAR_SPEED
 from wbcf.tasks.task import Array, FrameOptions, Gains, Task, TaskTerms
 
 if TYPE_CHECKING:
+    import pinocchio as pin
     from typing_extensions import Unpack
+else:  # imported on first use: wbcf list reads the declaration here, computes nothing
+    pin = LazyModule("pinocchio", globals(), "pin")
 
 _ANGULAR_STIFFNESS = checks.Range(0.0, 1e6, "1/s²")
 KP_ANGULAR = Param(

@@ -7,9 +7,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
-import pinocchio as pin
 
 from wbcf import checks
+from wbcf._lazy import LazyModule
 from wbcf.errors import ConfigurationError, ShapeError
 from wbcf.graph.schema import EntryType, Param, declare
 from wbcf.robot import Robot
@@ -17,7 +17,10 @@ from wbcf.tasks.params import FRAME, KD, KP, MAX_ANGULAR_SPEED, MAX_LINEAR_SPEED
 from wbcf.tasks.task import Array, FrameOptions, Kinematics, Task
 
 if TYPE_CHECKING:
+    import pinocchio as pin
     from typing_extensions import Unpack
+else:  # imported on first use: wbcf list reads the declaration here, computes nothing
+    pin = LazyModule("pinocchio", globals(), "pin")
 
 AXES: tuple[str, ...] = ("x", "y", "z", "rx", "ry", "rz")
 LINEAR_AXES = AXES[:3]

@@ -2,12 +2,19 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import numpy.typing as npt
-import pinocchio as pin
 
 from wbcf import checks
+from wbcf._lazy import LazyModule
 from wbcf.tasks.frame import LINEAR_AXES, FrameTask, declare_frame_task
+
+if TYPE_CHECKING:
+    import pinocchio as pin
+else:  # imported on first use: wbcf list reads the declaration here, computes nothing
+    pin = LazyModule("pinocchio", globals(), "pin")
 
 
 class PositionTask(FrameTask):

@@ -4,6 +4,7 @@ measures it); these tests catch an edit that brings a heavy import back into a l
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
@@ -98,13 +99,66 @@ print(json.dumps([light, names, sorted(set(wbcf.__all__) - set(dir(wbcf)))]))
         _ = wbcf.Robott  # type: ignore[attr-defined]
 
 
+#: What validating a file does not need either: the QP solvers and the collision world (its
+#: constraints' declarations are read, no distance is measured).
+UNUSED_BY_VALIDATE = (
+    *UNUSED_BY_LIST_AND_VALIDATE,
+    "scipy",
+    "proxsuite",
+    "qpsolvers",
+    "fcl",
+    "wbcf.collision",
+)
+#: Listing reads no robot: neither MuJoCo nor pinocchio (nor coal, which pinocchio brings).
+UNUSED_BY_LIST = (*UNUSED_BY_VALIDATE, "mujoco", "pinocchio", "coal", "wbcf.sim")
+
+
 @pytest.mark.parametrize("argv", [["list"], ["validate", "erasing"]], ids=["list", "validate"])
 def test_list_and_validate_leave_plots_vision_and_meshes_out(argv: list[str]) -> None:
-    # list prints the QP backends (qpsolvers, which needs scipy); validate needs no scipy
-    unused = UNUSED_BY_LIST_AND_VALIDATE + (("scipy",) if argv[0] == "validate" else ())
+    unused = UNUSED_BY_LIST if argv[0] == "list" else UNUSED_BY_VALIDATE
     imported, printed = run_cli([argv], unused)
     assert imported == []
     assert ("ok — 4 phases" in printed) if argv[0] == "validate" else ("QP backends" in printed)
+
+
+def test_list_shows_every_declared_entry_with_its_classes_unimported() -> None:
+    """The declarations ``wbcf list`` prints come with their modules (the tasks', the
+    constraints'), whose pinocchio and collision world are imported on first use: all of them
+    are listed, the collision constraints' parameters included, with neither imported."""
+    imported, printed = run_cli([["list", "constraint"]], ("pinocchio", "wbcf.collision"))
+    assert imported == []
+    for name in ("obstacle_avoidance", "self_collision", "singularity", "joint_limits"):
+        assert f"  {name} — " in printed
+    assert "influence_distance" in printed
+
+
+def test_validate_as_a_script_imports_mujoco_without_its_opengl() -> None:
+    """``wbcf validate`` as the script (one command a process) turns MuJoCo's OpenGL off: no
+    GLFW (whose loader probes the library in a subprocess); called with an argv, in a process
+    that may render later, ``main`` leaves MUJOCO_GL as it was."""
+    code = """
+import contextlib, io, json, os, sys
+from wbcf.cli import main
+before = os.environ.get("MUJOCO_GL")
+with contextlib.redirect_stdout(io.StringIO()):
+    status = main(["validate", "erasing"]) if sys.argv[1] == "argv" else main()
+print(json.dumps([status, before, os.environ.get("MUJOCO_GL"), "mujoco" in sys.modules,
+                  sorted(m for m in ("glfw", "mujoco.egl", "mujoco.osmesa") if m in sys.modules)]))
+"""
+    env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
+    script = subprocess.run(
+        [sys.executable, "-c", code, "validate", "erasing"], capture_output=True, text=True, env=env
+    )
+    assert script.returncode == 0, script.stderr
+    assert json.loads(script.stdout) == [0, None, "disable", True, []]
+    for gl in ("egl", None):  # whatever the user set is kept
+        env_gl = {**env, "MUJOCO_GL": gl} if gl else env
+        called = subprocess.run(
+            [sys.executable, "-c", code, "argv"], capture_output=True, text=True, env=env_gl
+        )
+        assert called.returncode == 0, called.stderr
+        status, before, after, has_mujoco, _ = json.loads(called.stdout)
+        assert (status, before, after, has_mujoco) == (0, gl, gl, True)
 
 
 def test_list_finds_the_qp_backends_qpsolvers_finds() -> None:

@@ -609,6 +609,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     (``wbcf list | head``): the rest of the output is dropped quietly.
     """
     args = build_parser().parse_args(argv)
+    if argv is None and args.func in (_list, _validate, _graph) and "mujoco" not in sys.modules:
+        # the script, one command a process, which reads robots and draws nothing: MuJoCo's
+        # OpenGL off spares loading GLFW (a probe subprocess, ~0.1 s here; bench_startup.py)
+        os.environ["MUJOCO_GL"] = "disable"
     try:
         return int(args.func(args))
     except WbcfError as error:

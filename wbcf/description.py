@@ -34,7 +34,6 @@ from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 import numpy.typing as npt
-import pinocchio as pin
 
 from wbcf import models
 from wbcf._lazy import LazyModule
@@ -42,8 +41,10 @@ from wbcf.errors import ConfigurationError, WbcfError
 
 if TYPE_CHECKING:
     import mujoco
+    import pinocchio as pin
 else:  # imported when a description is first read (wbcf list imports this module, uses none)
     mujoco = LazyModule("mujoco", globals())
+    pin = LazyModule("pinocchio", globals(), "pin")
 
 VELOCITY_LIMITS_KEY = "wbcf_velocity_limits"
 ATTACHMENT_SITE = "attachment"

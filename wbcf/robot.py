@@ -8,7 +8,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
-import pinocchio as pin
 
 from wbcf._lazy import LazyModule
 from wbcf.checks import finite_vector
@@ -18,12 +17,12 @@ from wbcf.linalg import cholesky_lower, inverse_lower
 
 if TYPE_CHECKING:
     import mujoco
-else:  # the plant's geoms only (shape_of_geom): not needed to control
-    mujoco = LazyModule("mujoco", globals())
+    import pinocchio as pin
+else:  # imported on first use: wbcf list imports this module (the tasks' annotations), uses none
+    mujoco = LazyModule("mujoco", globals())  # and a robot needs it only for the plant's geoms
+    pin = LazyModule("pinocchio", globals(), "pin")
 
 Array = npt.NDArray[np.float64]
-
-_WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 def _symmetric_from_upper(upper: Array, mask: npt.NDArray[np.bool_]) -> Array:
@@ -193,7 +192,7 @@ class Robot:
         fid = frame if isinstance(frame, int) else self.frame_id(frame)
         J = self._jacobians.get(fid)
         if J is None:
-            J = pin.getFrameJacobian(self.model, self.data, fid, _WORLD_ALIGNED)
+            J = pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)
             self._jacobians[fid] = J
         return J
 
@@ -205,14 +204,16 @@ class Robot:
         fid = frame if isinstance(frame, int) else self.frame_id(frame)
         a = self._drifts.get(fid)
         if a is None:
-            a = pin.getFrameClassicalAcceleration(self.model, self.data, fid, _WORLD_ALIGNED).vector
+            a = pin.getFrameClassicalAcceleration(
+                self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED
+            ).vector
             self._drifts[fid] = a
         return a
 
     def frame_velocity(self, frame: str | int) -> Array:
         """World-aligned velocity of a frame [m/s; rad/s] (= J v)."""
         fid = frame if isinstance(frame, int) else self.frame_id(frame)
-        return pin.getFrameVelocity(self.model, self.data, fid, _WORLD_ALIGNED).vector
+        return pin.getFrameVelocity(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED).vector
 
     def __repr__(self) -> str:
         return f"Robot({self.description.name!r}, nq={self.nq}, joints={self.joint_names})"

@@ -17,17 +17,22 @@ from __future__ import annotations
 import abc
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 import numpy.typing as npt
-import pinocchio as pin
 
 from wbcf import checks
+from wbcf._lazy import LazyModule
 from wbcf.errors import ConfigurationError
 from wbcf.graph.paths import Path
 from wbcf.graph.schema import EntryType, Param, declare
 from wbcf.robot import Robot
+
+if TYPE_CHECKING:
+    import pinocchio as pin
+else:  # imported on first use: wbcf list reads the declaration here, computes nothing
+    pin = LazyModule("pinocchio", globals(), "pin")
 
 Array = npt.NDArray[np.float64]
 
