@@ -39,6 +39,7 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
+from wbcf.apps.cell import FLOOR_ASSETS, ROOM
 from wbcf.errors import ConfigurationError
 
 #: Contact parameters of the board (MJCF attribute values); see the module docstring.
@@ -196,13 +197,10 @@ def peg_board_xml(
     </default>
   </default>
   <asset>
-    <texture name="grid" type="2d" builtin="checker" width="256" height="256"
-             rgb1="0.25 0.28 0.32" rgb2="0.32 0.35 0.40"/>
-    <material name="grid" texture="grid" texrepeat="8 8" reflectance="0.1"/>
+{FLOOR_ASSETS}
   </asset>
   <worldbody>
-    <light name="sun" pos="0.5 -1 3" dir="-0.2 0.3 -1" directional="true"/>
-    <geom name="floor" type="plane" size="3 3 0.05" material="grid"/>
+{ROOM}
     <geom name="table" type="box" pos="{_fmt(cx, cy, table_half)}"
           size="{_fmt(0.25, 0.3, table_half)}" rgba="0.62 0.45 0.30 1"/>
 {chr(10).join(geoms)}

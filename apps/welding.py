@@ -49,6 +49,7 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from wbcf import checks
+from wbcf.apps.cell import FLOOR_ASSETS, ROOM, placed_by_seed
 from wbcf.description import Description
 from wbcf.errors import ConfigurationError
 from wbcf.graph.model import Context, Metrics
@@ -115,14 +116,11 @@ def _cell(body: str, center: Array, name: str) -> str:
     <global offwidth="640" offheight="480"/>
   </visual>
   <asset>
-    <texture name="grid" type="2d" builtin="checker" width="256" height="256"
-             rgb1="0.25 0.28 0.32" rgb2="0.32 0.35 0.40"/>
-    <material name="grid" texture="grid" texrepeat="8 8" reflectance="0.1"/>
+{FLOOR_ASSETS}
     <material name="steel" rgba="0.62 0.64 0.68 1" reflectance="0.2"/>
   </asset>
   <worldbody>
-    <light name="sun" pos="0.5 -1 3" dir="-0.2 0.3 -1" directional="true"/>
-    <geom name="floor" type="plane" size="3 3 0.05" material="grid"/>
+{ROOM}
     <geom name="table" type="box" pos="{_fmt(cx, cy, table_top / 2)}"
           size="{_fmt(0.3, 0.35, table_top / 2)}" rgba="0.62 0.45 0.30 1"/>
 {body}
@@ -151,7 +149,7 @@ def seam_layout(
 ) -> dict[str, Array]:
     """Where a seed puts the seam: its start, end and the plate normal (world) [m]."""
     rng = np.random.default_rng([seed, 8_6_2])
-    c = np.asarray(center, dtype=float) + rng.uniform(-1, 1, 3) * np.asarray(spread, dtype=float)
+    c = placed_by_seed(rng, center, spread)
     incline = rng.uniform(0.0, max_incline)
     tilt_about = rng.uniform(0.0, 2 * math.pi)
     n = _axis_angle([math.cos(tilt_about), math.sin(tilt_about), 0.0], incline) @ [0, 0, 1.0]
@@ -197,7 +195,7 @@ def weld_block_layout(
 ) -> dict[str, Any]:
     """Where a seed puts the block (centre of its top face, yaw) and its weld points."""
     rng = np.random.default_rng([seed, 8_6_2_1])
-    c = np.asarray(center, dtype=float) + rng.uniform(-1, 1, 3) * np.asarray(spread, dtype=float)
+    c = placed_by_seed(rng, center, spread)
     yaw = rng.uniform(-yaw_spread, yaw_spread)
     R = _axis_angle([0, 0, 1.0], yaw)
     half = np.asarray(size, dtype=float)[:2] / 2 - margin

@@ -34,24 +34,13 @@ import tempfile
 import time
 from pathlib import Path
 
+from wbcf._lazy import HEAVY_MODULES
+
 #: Where the commands run: not a checkout, so that ``python -c 'import wbcf'`` imports the
 #: install measured and not a ``wbcf`` folder in the current directory.
 CWD = tempfile.gettempdir()
 #: Modules a command that does not simulate, plot or see should not need (reported, not timed).
-HEAVY = (
-    "numpy",
-    "mujoco",
-    "glfw",
-    "pinocchio",
-    "trimesh",
-    "fcl",
-    "matplotlib",
-    "cv2",
-    "scipy",
-    "wbcf.collision",
-    "wbcf.sim",
-    "wbcf.vision",
-)
+HEAVY = HEAVY_MODULES
 #: What ``wbcf validate erasing`` cannot do without: read the app's robot and tool (MuJoCo
 #: composes them, pinocchio builds the model whose frames, limits and gravity it checks).
 VALIDATE_FLOOR = "from wbcf.description import Description; Description('tx90', tool='eraser')"

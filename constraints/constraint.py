@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import ClassVar, Literal
 
 import numpy as np
@@ -51,41 +51,58 @@ def _nonfinite(x: Array | None) -> bool:
 
 
 @dataclass(frozen=True)
-class Inequalities:
-    """The stacked QP's form of a constraint for one tick (every field optional).
+class Form:
+    """What every form of a constraint holds for one tick, whichever solver it is for.
 
     Attributes:
         name: the constraint's name.
-        acc_lower, acc_upper: bounds on q̈ [rad/s²], shape (nv,), ±inf where free.
-        C, lower, upper: general inequalities lower ≤ C q̈ ≤ upper, C of shape (m, nv).
-        tau_lower, tau_upper: bounds on τ [N·m], shape (nv,).
-        unmet: what the constraint cannot hold this tick with the torques available (its
-            bounds were widened to the hardest stop they allow), or "" when it holds; the
-            solver's status is then not ok and says so.
+        tau_lower, tau_upper: bounds on τ [N·m] (keyword only): the stacked QP's inequalities
+            on τ, the other solvers saturate their command to them.
+        unmet: what the constraint cannot hold this tick with the torques available (keyword
+            only; its bounds were widened to the hardest stop they allow), or "" when it
+            holds; the solver's status is then not ok and says so.
     """
 
     #: The method of a constraint that returns this form.
-    method: ClassVar[str] = "inequalities"
+    method: ClassVar[str]
 
     name: str
+    tau_lower: Array | None = field(default=None, kw_only=True)
+    tau_upper: Array | None = field(default=None, kw_only=True)
+    unmet: str = field(default="", kw_only=True)
+
+    def nonfinite(self) -> bool:
+        """A NaN torque bound, or a non-finite value of the form's own fields."""
+        return _nan(self.tau_lower) or _nan(self.tau_upper) or self._nonfinite_terms()
+
+    def _nonfinite_terms(self) -> bool:
+        return False
+
+
+@dataclass(frozen=True)
+class Inequalities(Form):
+    """The stacked QP's form of a constraint for one tick (every field optional).
+
+    Attributes (besides :class:`Form`'s, τ bounds of shape (nv,)):
+        acc_lower, acc_upper: bounds on q̈ [rad/s²], shape (nv,), ±inf where free.
+        C, lower, upper: general inequalities lower ≤ C q̈ ≤ upper, C of shape (m, nv).
+    """
+
+    method: ClassVar[str] = "inequalities"
+
     acc_lower: Array | None = None
     acc_upper: Array | None = None
     C: Array | None = None
     lower: Array | None = None
     upper: Array | None = None
-    tau_lower: Array | None = None
-    tau_upper: Array | None = None
-    unmet: str = ""
 
-    def nonfinite(self) -> bool:
-        """A NaN bound, or a non-finite entry of C."""
+    def _nonfinite_terms(self) -> bool:
+        """A NaN bound on q̈ or C q̈, or a non-finite entry of C."""
         return (
             _nan(self.acc_lower)
             or _nan(self.acc_upper)
             or _nan(self.lower)
             or _nan(self.upper)
-            or _nan(self.tau_lower)
-            or _nan(self.tau_upper)
             or _nonfinite(self.C)
         )
 
@@ -108,69 +125,46 @@ class Lock:
 
 
 @dataclass(frozen=True)
-class Locks:
+class Locks(Form):
     """The null-space solver's form of a constraint for one tick.
 
-    Attributes:
-        name: the constraint's name.
+    Attributes (besides :class:`Form`'s):
         locks: the active rows, in groups that share a release rule (empty when nothing is
             active).
-        tau_lower, tau_upper: bounds on τ [N·m] the solver saturates its command to.
-        unmet: as :attr:`Inequalities.unmet`.
     """
 
     method: ClassVar[str] = "locks"
 
-    name: str
     locks: tuple[Lock, ...] = ()
-    tau_lower: Array | None = None
-    tau_upper: Array | None = None
-    unmet: str = ""
 
-    def nonfinite(self) -> bool:
-        """A NaN torque bound, or a non-finite Jacobian or reference of a lock."""
-        return (
-            _nan(self.tau_lower)
-            or _nan(self.tau_upper)
-            or any(_nonfinite(k.terms.J) or _nonfinite(k.terms.acc_ref) for k in self.locks)
-        )
+    def _nonfinite_terms(self) -> bool:
+        """A non-finite Jacobian or reference of a lock."""
+        return any(_nonfinite(k.terms.J) or _nonfinite(k.terms.acc_ref) for k in self.locks)
 
 
 @dataclass(frozen=True)
-class Potentials:
+class Potentials(Form):
     """The potential-field form of a constraint for one tick (§7.1, 7.3-7.9).
 
-    Attributes:
-        name: the constraint's name.
+    Attributes (besides :class:`Form`'s):
         J, force: the artificial forces F [N or N·m] and their Jacobian J (m × nv): the
             solver adds Jᵀ F to the torque (both None: no force this tick).
-        tau_lower, tau_upper: bounds on τ [N·m] the solver saturates its command to.
-        unmet: as :attr:`Inequalities.unmet`.
     """
 
     method: ClassVar[str] = "potentials"
 
-    name: str
     J: Array | None = None
     force: Array | None = None
-    tau_lower: Array | None = None
-    tau_upper: Array | None = None
-    unmet: str = ""
 
-    def nonfinite(self) -> bool:
-        """A NaN torque bound, or a non-finite force or Jacobian."""
-        return (
-            _nan(self.tau_lower)
-            or _nan(self.tau_upper)
-            or _nonfinite(self.J)
-            or _nonfinite(self.force)
-        )
+    def _nonfinite_terms(self) -> bool:
+        """A non-finite force or Jacobian."""
+        return _nonfinite(self.J) or _nonfinite(self.force)
 
 
 #: What a constraint hands a solver for one tick: the container of the solver's form.
 ConstraintTerms = Inequalities | Locks | Potentials
 #: The forms, by the container each returns.
-FORMS: tuple[type[Inequalities] | type[Locks] | type[Potentials], ...] = (
+FORMS: tuple[type[Form], ...] = (
     Inequalities,
     Locks,
     Potentials,

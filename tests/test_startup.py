@@ -10,22 +10,10 @@ import sys
 
 import pytest
 
-#: Modules ``wbcf --help`` and ``import wbcf`` must not import.
-HEAVY = (
-    "mujoco",
-    "pinocchio",
-    "trimesh",
-    "fcl",
-    "matplotlib",
-    "cv2",
-    "scipy",
-    "numpy",
-    "proxsuite",
-    "qpsolvers",
-    "wbcf.vision",
-    "wbcf.robot",
-    "wbcf.sim",
-)
+from wbcf._lazy import HEAVY_MODULES
+
+#: Modules ``wbcf --help`` and ``import wbcf`` must not import (bench_startup.py reports them).
+HEAVY = HEAVY_MODULES
 #: Modules that listing and validating (which may load a robot) must still not import.
 UNUSED_BY_LIST_AND_VALIDATE = (
     "trimesh",

@@ -6,6 +6,28 @@ import importlib
 from collections.abc import Callable, Mapping
 from typing import Any
 
+#: Modules that a command which neither simulates, plots nor sees should not import: what
+#: tests/test_startup.py checks ``wbcf --help`` and ``import wbcf`` leave out, and what
+#: bench/bench_startup.py reports each command importing.
+HEAVY_MODULES = (
+    "numpy",
+    "mujoco",
+    "glfw",
+    "pinocchio",
+    "coal",
+    "trimesh",
+    "fcl",
+    "matplotlib",
+    "cv2",
+    "scipy",
+    "proxsuite",
+    "qpsolvers",
+    "wbcf.collision",
+    "wbcf.robot",
+    "wbcf.sim",
+    "wbcf.vision",
+)
+
 
 def lazy_attributes(
     namespace: dict[str, Any], origins: Mapping[str, str]
@@ -56,4 +78,4 @@ class LazyModule:
         return f"<module {self._module!r}, imported on first use>"
 
 
-__all__ = ["LazyModule", "lazy_attributes"]
+__all__ = ["HEAVY_MODULES", "LazyModule", "lazy_attributes"]
