@@ -73,6 +73,7 @@ class VisualServoTask(Task):
         holding: whether the last tick held the pose (marker or target not seen).
         state: the last :class:`~wbcf.vision.TrackedFeatures` (None before the first frame).
         reference: the last nominal reference (None while holding).
+        camera: the name of the rig that measures it, in a task graph (None outside one).
     """
 
     uses_dt = True
@@ -107,6 +108,8 @@ class VisualServoTask(Task):
         self.reference: NominalReference | None = None
         self._t_last: float | None = None
         self._step = self.dt
+        self._desired_pose: pin.SE3 | None = None
+        self.camera: str | None = None
 
     def _take_period(self, dt: float) -> None:
         super()._take_period(dt)
@@ -145,12 +148,52 @@ class VisualServoTask(Task):
         self.target, restart = checked_target(
             self.dim, features, velocity, acceleration, self.target, restart, f"task {self.name!r}"
         )
+        self._desired_pose = None
         if restart:
             self.sliding.reset()
 
     def set_target_pose(self, transform_marker_to_left: pin.SE3) -> None:
         """Desired features of a marker pose in the left camera frame (a set-point)."""
         self.set_target(self.tracker.scheme.from_pose(transform_marker_to_left))
+        self._desired_pose = transform_marker_to_left.copy()
+
+    def desired_pose_left(self) -> pin.SE3 | None:
+        """The marker's desired pose in the left camera frame: the set-point of
+        :meth:`set_target_pose`, or the target marker's last measured pose times the offset;
+        None if neither (features set directly)."""
+        if self.tracker.target is not None:
+            return self.tracker.target_pose_left
+        return self._desired_pose
+
+    def pose_error(self) -> npt.NDArray[np.float64] | None:
+        """The marker's pose error as the rig measures it: position minus desired position
+        [m], then :math:`\\log(R R_d^T)` [rad], both in the left camera frame; None before a
+        frame or without a desired pose."""
+        desired = self.desired_pose_left()
+        if self.state is None or desired is None:
+            return None
+        pose = self.state.pose_left
+        return np.concatenate(
+            (
+                np.asarray(pose.translation - desired.translation),
+                pin.log3(np.asarray(pose.rotation) @ np.asarray(desired.rotation).T),
+            )
+        )
+
+    def carry_over(self, previous: Task) -> None:
+        """Take over the tracker's frames and the sliding reference of the task of the phase
+        before (same name, marker, scheme and camera): no wait for a new frame."""
+        assert isinstance(previous, VisualServoTask)
+        same = (
+            previous.tracker.marker.name == self.tracker.marker.name
+            and previous.tracker.scheme.name == self.tracker.scheme.name
+            and previous.tracker.target == self.tracker.target
+            and previous.camera == self.camera
+        )
+        if same:
+            self.tracker.take_over(previous.tracker)
+            self.state, self.holding, self._t_last = previous.state, previous.holding, previous._t_last
+            self._step = previous._step
 
     # ------------------------------------------------------------------ terms
     def compute(self, robot: Robot) -> TaskTerms:

@@ -45,6 +45,7 @@ from wbcf.graph.source import (
 )
 from wbcf.graph.types import GROUP, REGISTRY, PathSpec
 from wbcf.graph.units import UnitError, describe, to_si, to_si_any
+from wbcf.graph.vision import check_graph, parse_sections
 from wbcf.sim import _check_dt as physics_steps
 from wbcf.solvers import SOLVERS
 
@@ -78,6 +79,8 @@ TOP = EntryType(
         ),
         Param("metrics", "mapping", default=None, doc="how a run is scored: {type: ...}"),
         Param("camera", "text", default=None, doc="the scene's camera for videos"),
+        Param("cameras", "mapping", default=None, doc="stereo rigs: name: {eye, look_at, ...}"),
+        Param("markers", "mapping", default=None, doc="markers: name: {size, frame, ...}"),
     ),
     target=dict,
 )
@@ -613,6 +616,8 @@ def build(source: Source, robot: RobotInfo | None = None) -> TaskGraph:
                 )
             )
     _check_periods(top, source, chk)
+    vision = parse_sections(data, source, chk.problems, chk.frames)
+    visual_phases: dict[str, Any] = {}
     graph_phases: list[Phase] = []
     levels_of: dict[str, list] = {}
     for name, raw_phase in phases_raw.items():
@@ -709,6 +714,7 @@ def build(source: Source, robot: RobotInfo | None = None) -> TaskGraph:
             if condition is not None:
                 transitions.append(Transition(condition, str(raw_tr["to"]), dict(store)))
         chk.phase_uses(levels, path, first_condition)
+        visual_phases[name] = (levels, chk.conditions[first_condition:])
         graph_phases.append(_make_phase(name, levels, transitions, params))
     chk.check_refs()
     graph = None
@@ -729,6 +735,7 @@ def build(source: Source, robot: RobotInfo | None = None) -> TaskGraph:
             scene_builder=_made_before_the_run(scene, values),
             metrics=_made_before_the_run(metrics, values),
             camera=top["camera"],
+            vision=vision,
         )
         for phase in graph_phases:
             graph.add(phase)
@@ -741,6 +748,9 @@ def build(source: Source, robot: RobotInfo | None = None) -> TaskGraph:
             chk.problems.append(source.problem(where, text))
         _check_q0(graph, top, source, chk)
         chk.pushes(graph, levels_of)
+    model = chk.robot.description.pin_model if chk.robot is not None else None
+    q0 = graph.q0 if graph is not None else None
+    check_graph(vision, visual_phases, source, chk.problems, model, q0)
     if chk.problems:
         raise TaskGraphError(chk.problems)
     assert graph is not None

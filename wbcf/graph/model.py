@@ -96,6 +96,8 @@ class Context:
             takes over their state, see :meth:`wbcf.tasks.Task.carry_over`).
         building: while a phase's stack is built, the entries built so far, by name (a
             plane_alignment finds its plane task there).
+        vision: the run's cameras and markers (a :class:`wbcf.graph.vision.VisionRuntime`),
+            or None for a graph without them.
     """
 
     robot: Robot
@@ -110,6 +112,7 @@ class Context:
     left_paths: dict[tuple[str, str], ActivePath] = field(default_factory=dict)
     tasks: dict[str, Any] = field(default_factory=dict)
     building: dict[str, Any] = field(default_factory=dict)
+    vision: Any = None
     _worlds: dict[tuple[bool, bool], Any] = field(default_factory=dict, repr=False)
 
     def world(self, *, obstacles: bool = True, self_collision: bool = False) -> Any:
@@ -426,6 +429,7 @@ class TaskGraph:
             from run to run (e.g. a hole whose position is unknown to the graph).
         metrics: a function returning a fresh :class:`Metrics` that scores a run.
         camera: the camera a video is recorded from (None: "overview" if the scene has one).
+        vision: the cameras and markers (a :class:`wbcf.graph.vision.VisionSpec`), or None.
     """
 
     robot: str
@@ -444,6 +448,7 @@ class TaskGraph:
     scene_builder: Callable[[int], str] | None = None
     metrics: Callable[[], Metrics] | None = None
     camera: str | None = None
+    vision: Any = None
 
     def scene_for(self, seed: int) -> str | None:
         """The scene of the run with this seed."""

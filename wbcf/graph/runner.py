@@ -50,6 +50,8 @@ class RunResult:
         timing: wall time [s]: ``simulate_s`` the closed loop (a video's capture included),
             and with a video its ``render_s`` (in the worker, while the loop ran) and
             ``wait_s`` (the run waiting for the worker at the end); not in the summary.
+        vision: a graph with cameras: the visual signals of every tick
+            (:meth:`wbcf.graph.vision.VisionRuntime.arrays`), saved as ``vision/<key>``.
     """
 
     outcome: str
@@ -64,6 +66,7 @@ class RunResult:
     metrics: dict[str, Any] = field(default_factory=dict)
     faults: list[dict[str, Any]] = field(default_factory=list)
     timing: dict[str, float] = field(default_factory=dict)
+    vision: dict[str, Any] = field(default_factory=dict)
 
     @property
     def duration(self) -> float:
@@ -97,6 +100,7 @@ class RunResult:
             "phase_index": np.asarray(self.phase_index),
             "joint_names": np.asarray(self.log.joint_names),
             "phase_names": np.asarray([v.name for v in self.visits]),
+            **{f"vision/{k}": v for k, v in self.vision.items()},
         }
         save_arrays(out / "log.npz", arrays)
         write_text(out / "summary.json", json.dumps(self.summary(), indent=2))
@@ -328,6 +332,9 @@ class GraphRunner:
         phases = GraphPhases(self, graph.metrics() if graph.metrics is not None else None)
         ticks = round(graph.max_duration / graph.control_dt)
         chain: list[Any] = [phases, *hooks]
+        vision = None if graph.vision is None else graph.vision.runtime(self, phases.ctx)
+        if vision is not None:  # the sensor: after the phase logic, before the command
+            chain.insert(1, vision)
         frames = None
         if video is not None:
             from wbcf.video import VideoFrames
@@ -348,6 +355,8 @@ class GraphRunner:
         except RunInterrupted as interrupt:
             raise RunInterrupted(self._timed(phases.result(), start, frames)) from interrupt
         out = self._timed(phases.result(), start, frames)
+        if vision is not None:
+            out.vision = vision.arrays()
         if phases.metrics is not None:
             out.metrics = phases.metrics.score(out)
         return out

@@ -15,6 +15,7 @@ from importlib.metadata import EntryPoint, distributions
 import wbcf.constraints
 import wbcf.graph.model
 import wbcf.graph.paths
+import wbcf.graph.vision
 import wbcf.tasks  # noqa: F401 - their modules declare the entry types
 from wbcf.checks import MAX_PUSH
 from wbcf.graph.schema import DECLARED, REQUIRED, EntryType, Param, PathSpec, Registry, resolve

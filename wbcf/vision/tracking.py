@@ -142,6 +142,9 @@ class FeatureTracker:
             noise: with 1 px an 8 cm marker 1.4 m away has its centre measured to about 7 mm
             and its orientation to about 11° RMS per frame. The filter restarts after the
             marker was not seen.
+        feed_estimator: give the estimator the pairs this tracker measures (False when
+            something else feeds it, e.g. a task graph's camera, which feeds it in every
+            phase).
 
     Raises:
         ConfigurationError: neither a guess nor an estimator.
@@ -161,6 +164,7 @@ class FeatureTracker:
         step: float = 1e-5,
         refine: bool = True,
         smoothing: float = 0.0,
+        feed_estimator: bool = True,
     ) -> None:
         if marker.frame is None:
             raise ConfigurationError(f"marker {marker.name!r} must be fixed to a robot frame")
@@ -179,6 +183,7 @@ class FeatureTracker:
         if not (math.isfinite(smoothing) and smoothing >= 0.0):
             raise ConfigurationError(f"smoothing must be finite and >= 0 [s], got {smoothing!r}")
         self.refine = bool(refine)
+        self.feed_estimator = bool(feed_estimator)
         self.smoothing = float(smoothing)
         self.scheme = scheme
         self.marker = marker
@@ -204,8 +209,27 @@ class FeatureTracker:
         self._marker_seen_at = -math.inf
         self._marker_complete = False
         self._target_features: Array | None = None
+        self.target_pose_left: pin.SE3 | None = None
         self._target_seen_at = -math.inf
         self._target_complete = False
+
+    def take_over(self, previous: FeatureTracker) -> None:
+        """Continue from another tracker's frames and pose history (same marker and scheme):
+        a task of a new phase that replaces one of the phase before."""
+        for key in (
+            "_t",
+            "_frame",
+            "_processed",
+            "_measurement",
+            "_marker_seen_at",
+            "_marker_complete",
+            "_target_features",
+            "target_pose_left",
+            "_target_seen_at",
+            "_target_complete",
+        ):
+            setattr(self, key, getattr(previous, key))
+        self._poses = deque(previous._poses)
 
     # ------------------------------------------------------------------ inputs
     def set_measurement(self, frame: StereoFrame | None, t: float) -> None:
@@ -323,14 +347,15 @@ class FeatureTracker:
             )
             self._marker_complete = True
             self._marker_seen_at = frame.t_capture
-            if self.estimator is not None:
+            if self.estimator is not None and self.feed_estimator:
                 self.estimator.add(pose.translation, base_pose.translation)
         if self.target is not None:
             self._target_complete = False
             tview = frame.views.get(self.target)
             tpose = None if tview is None else self._target_pose(tview)
             if tpose is not None:
-                self._target_features = scheme.from_pose(tpose * self.target_offset)
+                self.target_pose_left = tpose * self.target_offset
+                self._target_features = scheme.from_pose(self.target_pose_left)
                 self._target_complete = True
                 self._target_seen_at = frame.t_capture
 

@@ -1,0 +1,984 @@
+"""Vision in task graphs: the ``cameras:`` and ``markers:`` sections, the ``visual_servo``
+task, the visual conditions, and the stereo sensor as a hook of the closed loop.
+
+A file declares its cameras (a stereo rig: placement, intrinsics, pixel noise, rate, latency,
+the analytic or the rendered sensor, occluders and a scripted move of the rig) and its
+markers (on a robot frame, on a scene body, fixed in the world or carried along a path)::
+
+    cameras:
+      rig: {eye: [1.10, 0.31, 0.97], look_at: [0.06, -0.62, 0.53], noise: 0.1}
+    markers:
+      tool: {size: 8 cm, frame: flange, position: [0, 0.1, -0.03], rpy_deg: [-90, 0, 0]}
+
+A phase's stack then holds ``{type: visual_servo, marker: tool, camera: rig, goal_position:
+..., goal_rpy: ...}`` (or ``target: <marker>``), and its transitions may wait on
+``visual_error_below``, ``target_lost``, ``target_seen``, ``rig_moved`` and
+``rig_estimated``. Everything is checked when the file loads, located (file:line:column,
+field): names of markers and cameras (with the valid ones), intrinsics, and that each camera
+sees every marker where the run starts (in front of it, inside its image).
+
+At run time :class:`VisionRuntime` is a hook of the one closed loop: before each command it
+moves the rig if the file says so, lets the sensor observe the plant (a frame at the camera
+rate, delivered late), feeds the online rig-rotation estimate of each camera
+(:class:`~wbcf.vision.RigRotationEstimator`: it detects a moved rig) and hands the latest
+frame to the phase's visual tasks; after each step it records the visual error, the
+Cartesian error and the visibility (``RunResult.vision``, plotted by
+:func:`wbcf.plots.plot_graph_run`).
+
+This module imports the vision package only when a run or a task needs it: ``wbcf list`` and
+``wbcf validate`` stay light.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from wbcf.errors import ConfigurationError
+from wbcf.graph.model import Condition, Context
+from wbcf.graph.schema import EntryType, Param, PathSpec, declare, parse
+from wbcf.graph.source import Path_, Problem, Source, show
+from wbcf.tasks.params import WEIGHT
+
+if TYPE_CHECKING:
+    from wbcf.vision.sensor import Marker, MarkerSensor, StereoFrame
+
+Array = npt.NDArray[np.float64]
+
+#: The schemes a visual_servo task may use.
+SCHEME_NAMES = ("6dvs", "ibvs", "ibvs-left", "pbvs", "2.5d")
+#: The sensors a camera may be.
+SENSORS = ("analytic", "rendered")
+
+_VECTOR3 = {"kind": "vector", "size": 3}
+CAMERA = EntryType(
+    "camera",
+    "camera",
+    (
+        Param("type", "text", default="stereo", choices=("stereo",)),
+        Param("eye", dimension="length", doc="the left camera's optical centre", **_VECTOR3),
+        Param("look_at", dimension="length", doc="a point on its optical axis", **_VECTOR3),
+        Param("up", default=[0.0, 0.0, 1.0], doc="the world direction up in the image", **_VECTOR3),
+        Param("width", "int", default=640, low=1, high=10000),
+        Param("height", "int", default=480, low=1, high=10000),
+        Param("fx", default=800.0, low=0.0, low_open=True, doc="focal length [px]"),
+        Param("fy", default=800.0, low=0.0, low_open=True, doc="focal length [px]"),
+        Param("cx", default=None, low=0.0, doc="principal point [px] (default: the centre)"),
+        Param("cy", default=None, low=0.0, doc="principal point [px] (default: the centre)"),
+        Param("baseline", dimension="length", default=0.25, low=0.0, low_open=True),
+        Param("noise", default=0.0, low=0.0, high=100.0, doc="pixel noise, std [px]"),
+        Param("rate", dimension="rate", default=30.0, low=0.0, low_open=True, high=1000.0),
+        Param("latency", "int", default=1, low=0, high=100, doc="whole frames late"),
+        Param("sensor", "text", default="analytic", choices=SENSORS),
+        Param("occlusion", "bool", default=True, doc="the scene's geoms hide markers"),
+        Param("seed", "int", default=0, low=0, doc="of the pixel noise"),
+        Param("occluders", "list", default=None, doc="spheres hiding markers for a while"),
+        Param("move", "mapping", default=None, doc="the rig moved once during the run"),
+        Param(
+            "estimate_with",
+            "text",
+            default=None,
+            doc="the robot's marker feeding the rotation estimate (default: the only one)",
+        ),
+    ),
+    target=dict,
+    doc="a stereo rig",
+)
+OCCLUDER = EntryType(
+    "occluder",
+    "occluder",
+    (
+        Param("center", dimension="length", **_VECTOR3),
+        Param("radius", dimension="length", low=0.0, low_open=True),
+        Param("start", dimension="time", default=0.0, low=0.0),
+        Param("end", dimension="time", default=math.inf, low=0.0),
+    ),
+    target=dict,
+    doc="an opaque sphere between start and end",
+)
+MOVE = EntryType(
+    "move",
+    "move",
+    (
+        Param("at", dimension="time", low=0.0),
+        Param("rotate", dimension="angle", doc="rotation vector, world axes", **_VECTOR3),
+        Param("translate", dimension="length", default=[0.0, 0.0, 0.0], **_VECTOR3),
+    ),
+    target=dict,
+    doc="the rig turned about its left camera's centre (and shifted) at a time",
+)
+MARKER = EntryType(
+    "marker",
+    "marker",
+    (
+        Param("size", dimension="length", low=0.0, low_open=True, high=2.0),
+        Param("frame", "text", default=None, doc="a robot frame it is fixed to"),
+        Param("body", "text", default=None, doc="a scene body it is fixed to"),
+        Param("position", dimension="length", default=[0.0, 0.0, 0.0], **_VECTOR3),
+        Param("rpy", dimension="angle", default=[0.0, 0.0, 0.0], **_VECTOR3),
+        Param("path", "mapping", default=None, doc="carried along a path from its pose"),
+    ),
+    target=dict,
+    doc="a square marker; its pose in its frame, body or the world",
+)
+
+
+def _placement(position: Any, rpy: Any) -> pin.SE3:
+    """The pose of a position [m] and roll-pitch-yaw [rad] (either None: zero)."""
+    position = [0.0, 0.0, 0.0] if position is None else position
+    rpy = [0.0, 0.0, 0.0] if rpy is None else rpy
+    return pin.SE3(
+        pin.rpy.rpyToMatrix(*np.asarray(rpy, dtype=float)), np.asarray(position, dtype=float)
+    )
+
+
+def _look_at(eye: Array, target: Array, up: Array) -> pin.SE3 | None:
+    """The camera's pose (OpenCV axes: z forward, y down), or None if it is undefined."""
+    z = target - eye
+    if np.linalg.norm(z) < 1e-9:
+        return None
+    z = z / np.linalg.norm(z)
+    x = np.cross(z, up)
+    if np.linalg.norm(x) < 1e-9:
+        return None
+    x = x / np.linalg.norm(x)
+    return pin.SE3(np.column_stack((x, np.cross(z, x), z)), eye.copy())
+
+
+@dataclass
+class CameraSpec:
+    """A stereo rig as the file gives it (SI units)."""
+
+    name: str
+    params: dict[str, Any]
+    occluders: list[dict[str, Any]] = field(default_factory=list)
+    move: dict[str, Any] | None = None
+
+    @property
+    def transform_left_to_world(self) -> pin.SE3:
+        p = self.params
+        pose = _look_at(*(np.asarray(p[k], dtype=float) for k in ("eye", "look_at", "up")))
+        assert pose is not None
+        return pose
+
+    def intrinsics(self) -> tuple[float, float, float, float, int, int]:
+        p = self.params
+        width, height = int(p["width"]), int(p["height"])
+        cx = (width - 1) / 2 if p["cx"] is None else p["cx"]
+        cy = (height - 1) / 2 if p["cy"] is None else p["cy"]
+        return p["fx"], p["fy"], cx, cy, width, height
+
+    def project(self, points_world: Array, transform_left_to_world: pin.SE3) -> list[Array]:
+        """Pixels (N, 2) and depths (N,) of world points in the left and right cameras."""
+        fx, fy, cx, cy, _, _ = self.intrinsics()
+        out = []
+        for shift in (0.0, self.params["baseline"]):
+            T = transform_left_to_world.inverse()
+            X = points_world @ np.asarray(T.rotation).T + np.asarray(T.translation)
+            X = X - np.array([shift, 0.0, 0.0])
+            z = X[:, 2]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                uv = np.column_stack((fx * X[:, 0] / z + cx, fy * X[:, 1] / z + cy))
+            out.extend([uv, z])
+        return out
+
+    def sees(self, corners_world: Array) -> str | None:
+        """Why the rig does not see these corners in both images (None if it does)."""
+        _, _, _, _, width, height = self.intrinsics()
+        uv_l, z_l, uv_r, z_r = self.project(corners_world, self.transform_left_to_world)
+        for side, uv, z in (("left", uv_l, z_l), ("right", uv_r, z_r)):
+            if np.any(z <= 0.01):
+                return f"behind the {side} camera (depth {float(np.min(z)):.3f} m)"
+            inside = (
+                (uv[:, 0] >= -0.5)
+                & (uv[:, 0] < width - 0.5)
+                & (uv[:, 1] >= -0.5)
+                & (uv[:, 1] < height - 0.5)
+            )
+            if not inside.all():
+                k = int(np.argmin(inside))
+                return (
+                    f"outside the {side} image ({width}x{height} px): a corner at "
+                    f"({uv[k, 0]:.0f}, {uv[k, 1]:.0f}) px"
+                )
+        return None
+
+
+@dataclass
+class MarkerSpec:
+    """A marker as the file gives it (SI units)."""
+
+    name: str
+    size: float
+    frame: str | None
+    body: str | None
+    placement: pin.SE3
+    path: PathSpec | None = None
+
+    def corners(self, pose: pin.SE3) -> Array:
+        h = 0.5 * self.size
+        local = np.array([[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]])
+        return local @ np.asarray(pose.rotation).T + np.asarray(pose.translation)
+
+
+@dataclass
+class VisionSpec:
+    """The cameras and markers of a task graph; :meth:`runtime` makes what a run needs."""
+
+    cameras: dict[str, CameraSpec]
+    markers: dict[str, MarkerSpec]
+
+    def runtime(self, runner: Any, ctx: Context) -> VisionRuntime:
+        """The hook of a run of ``runner`` (a GraphRunner); it becomes ``ctx.vision``."""
+        return VisionRuntime(self, runner, ctx)
+
+
+# ------------------------------------------------------------------------- loading, checking
+def parse_sections(
+    data: dict[str, Any], source: Source, problems: list[Problem], frames: list[str] | None
+) -> VisionSpec | None:
+    """The ``cameras:`` and ``markers:`` of a file (None if it has neither), problems
+    recorded with their locations."""
+    cameras_raw, markers_raw = data.get("cameras"), data.get("markers")
+    if cameras_raw is None and markers_raw is None:
+        return None
+    cameras: dict[str, CameraSpec] = {}
+    markers: dict[str, MarkerSpec] = {}
+    for key, raw, kind in (("cameras", cameras_raw, "camera"), ("markers", markers_raw, "marker")):
+        if raw is None:
+            other = "markers" if kind == "camera" else "cameras"
+            problems.append(source.problem((other,), f"a file with {other}: needs {key}: too"))
+            continue
+        if not isinstance(raw, dict) or not raw:
+            problems.append(source.problem((key,), f"{key}: is a mapping name: {{...}}"))
+            continue
+        for name, entry in raw.items():
+            path: Path_ = (key, name)
+            if not isinstance(name, str) or not name.isidentifier():
+                problems.append(source.problem(path, f"{show(name)} is not a name"))
+                continue
+            if not isinstance(entry, dict):
+                problems.append(source.problem(path, f"a {kind} is a mapping of its parameters"))
+                continue
+            if kind == "camera":
+                camera = _camera(name, entry, path, source, problems)
+                if camera is not None:
+                    cameras[name] = camera
+            else:
+                marker = _marker(name, entry, path, source, problems, frames)
+                if marker is not None:
+                    markers[name] = marker
+    return VisionSpec(cameras, markers)
+
+
+def _camera(
+    name: str, raw: dict[str, Any], path: Path_, source: Source, problems: list[Problem]
+) -> CameraSpec | None:
+    before = len(problems)
+    params = parse(CAMERA, raw, path, source, problems, skip=())
+    occluders = []
+    for i, item in enumerate(params.get("occluders") or []):
+        where = (*path, "occluders", i)
+        if not isinstance(item, dict):
+            problems.append(source.problem(where, "an occluder is {center, radius, start, end}"))
+            continue
+        occluders.append(parse(OCCLUDER, item, where, source, problems, skip=()))
+    move = None
+    if params.get("move") is not None:
+        move = parse(MOVE, params["move"], (*path, "move"), source, problems, skip=())
+    if len(problems) > before:
+        return None
+    if _look_at(*(np.asarray(params[k], dtype=float) for k in ("eye", "look_at", "up"))) is None:
+        problems.append(
+            source.problem(
+                (*path, "look_at"), "eye and look_at coincide, or the view is parallel to up"
+            )
+        )
+        return None
+    return CameraSpec(name, params, occluders, move)
+
+
+def _marker(
+    name: str,
+    raw: dict[str, Any],
+    path: Path_,
+    source: Source,
+    problems: list[Problem],
+    frames: list[str] | None,
+) -> MarkerSpec | None:
+    from wbcf.graph.types import REGISTRY
+
+    before = len(problems)
+    params = parse(MARKER, raw, path, source, problems, skip=())
+    if params.get("frame") is not None and params.get("body") is not None:
+        problems.append(source.problem((*path, "body"), "a marker has a frame or a body, not both"))
+    frame = params.get("frame")
+    if frames is not None and isinstance(frame, str) and frame not in frames:
+        problems.append(
+            source.problem((*path, "frame"), f"frame {show(frame)} not in the robot; frames: {frames}")
+        )
+    spec = None
+    raw_path = params.get("path")
+    if raw_path is not None:
+        if frame is not None or params.get("body") is not None:
+            problems.append(
+                source.problem((*path, "path"), "only a marker in the world is carried on a path")
+            )
+        elif not isinstance(raw_path, dict) or "type" not in raw_path:
+            problems.append(
+                source.problem(
+                    (*path, "path"), f"a path is {{type: ...}}; paths: {REGISTRY.names('path')}"
+                )
+            )
+        else:
+            entry = REGISTRY.get("path", str(raw_path["type"]))
+            if entry is None:
+                problems.append(
+                    source.problem(
+                        (*path, "path", "type"),
+                        f"unknown path {show(raw_path['type'])}; paths: {REGISTRY.names('path')}",
+                    )
+                )
+            else:
+                spec = PathSpec(entry, parse(entry, raw_path, (*path, "path"), source, problems))
+    if len(problems) > before:
+        return None
+    return MarkerSpec(
+        name,
+        params["size"],
+        frame,
+        params["body"],
+        _placement(params["position"], params["rpy"]),
+        spec,
+    )
+
+
+def _marker_pose_at(marker: MarkerSpec, model: pin.Model, q: Array) -> pin.SE3 | None:
+    """Where a marker is at q (a robot marker) or at the start (a world one); None for a
+    scene body's (known only with the scene)."""
+    if marker.body is not None:
+        return None
+    if marker.frame is None:
+        return marker.placement
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    return data.oMf[model.getFrameId(marker.frame)] * marker.placement
+
+
+def check_graph(
+    spec: VisionSpec | None,
+    phases: dict[str, Any],
+    source: Source,
+    problems: list[Problem],
+    model: pin.Model | None,
+    q0: Array | None,
+) -> None:
+    """What the vision entries of the phases name (markers, cameras, visual tasks) exists, and
+    each camera sees the markers where the run starts (the robot's at q0, the goals).
+
+    Args:
+        phases: by phase name, its levels as the loader holds them and its conditions
+            (name, parameters, path).
+    """
+    cameras = {} if spec is None else spec.cameras
+    markers = {} if spec is None else spec.markers
+    seen: list[tuple[str, Path_, pin.SE3]] = []  # marker, where, pose to see
+    for phase, (levels, conditions) in phases.items():
+        visual: list[str] = []
+        for i, level in enumerate(levels):
+            for j, (entry, params, item_name) in enumerate(level):
+                if entry.name != "visual_servo" or entry.kind != "task":
+                    continue
+                where: Path_ = ("phases", phase, "stack", i) + ((j,) if len(level) > 1 else ())
+                visual.append(item_name or entry.default_name(params, {}))
+                _check_task(params, where, cameras, markers, source, problems)
+                marker = markers.get(params.get("marker") or "")
+                if marker is not None and params.get("goal_position") is not None:
+                    goal = _placement(params["goal_position"], params.get("goal_rpy"))
+                    seen.append((marker.name, (*where, "goal_position"), goal * marker.placement))
+        for name, params, where in conditions:
+            if name in ("visual_error_below", "target_lost", "target_seen"):
+                task = params.get("task")
+                if isinstance(task, str) and task not in visual:
+                    problems.append(
+                        source.problem(
+                            (*where, "task"),
+                            f"no visual_servo task {show(task)} in this phase's stack; its "
+                            f"visual tasks: {visual}",
+                        )
+                    )
+            if name in ("rig_moved", "rig_estimated"):
+                camera = params.get("camera")
+                if isinstance(camera, str) and camera not in cameras:
+                    problems.append(
+                        source.problem(
+                            (*where, "camera"),
+                            f"no camera {show(camera)}; cameras: {sorted(cameras)}",
+                        )
+                    )
+    for name, camera in cameras.items():
+        chosen = camera.params.get("estimate_with")
+        if chosen is not None and (chosen not in markers or markers[chosen].frame is None):
+            on_robot = sorted(m for m, s in markers.items() if s.frame is not None)
+            problems.append(
+                source.problem(
+                    ("cameras", name, "estimate_with"),
+                    f"no marker {show(chosen)} on the robot; the robot's markers: {on_robot}",
+                )
+            )
+    if model is None or q0 is None or q0.shape != (model.nq,):
+        return
+    for marker in markers.values():
+        pose = _marker_pose_at(marker, model, q0)
+        if pose is not None:
+            seen.insert(0, (marker.name, ("markers", marker.name), pose))
+    for name, camera in cameras.items():
+        for marker_name, where, pose in seen:
+            why = camera.sees(markers[marker_name].corners(pose))
+            if why is not None:
+                at = "at q0" if where[:1] == ("markers",) else "at the goal"
+                problems.append(
+                    source.problem(
+                        ("cameras", name),
+                        f"camera {name!r} cannot see marker {marker_name!r} {at} "
+                        f"({source.where(where)}): {why}",
+                    )
+                )
+
+
+def _check_task(
+    params: dict[str, Any],
+    where: Path_,
+    cameras: dict[str, CameraSpec],
+    markers: dict[str, MarkerSpec],
+    source: Source,
+    problems: list[Problem],
+) -> None:
+    marker, camera, target = params.get("marker"), params.get("camera"), params.get("target")
+    on_robot = sorted(m for m, s in markers.items() if s.frame is not None)
+    if isinstance(marker, str) and marker not in on_robot:
+        why = "is not on a robot frame" if marker in markers else "does not exist"
+        problems.append(
+            source.problem(
+                (*where, "marker"),
+                f"marker {show(marker)} {why}; the robot's markers: {on_robot}",
+            )
+        )
+    if isinstance(camera, str) and camera not in cameras:
+        problems.append(
+            source.problem(
+                (*where, "camera"), f"no camera {show(camera)}; cameras: {sorted(cameras)}"
+            )
+        )
+    if isinstance(target, str) and (target not in markers or target == marker):
+        others = sorted(m for m in markers if m != marker)
+        problems.append(
+            source.problem(
+                (*where, "target"), f"no target marker {show(target)}; other markers: {others}"
+            )
+        )
+    goal = params.get("goal_position") is not None
+    if goal == (target is not None):
+        problems.append(
+            source.problem(where, "a visual_servo task has a goal_position or a target, one")
+        )
+
+
+# ------------------------------------------------------------------------- the task
+def visual_servo_task(
+    marker: str,
+    camera: str,
+    scheme: str = "6dvs",
+    goal_position: Any = None,
+    goal_rpy: Any = None,
+    target: str | None = None,
+    offset_position: Any = None,
+    offset_rpy: Any = None,
+    kp: float = 1.0,
+    k1: float = 0.5,
+    kv: float = 10.0,
+    rotation: str = "known",
+    rotation_error: float = 0.0,
+    smoothing: float = 0.0,
+    weight: float = 1.0,
+    name: str | None = None,
+    vision: VisionRuntime | None = None,
+) -> Any:
+    """A :class:`~wbcf.tasks.VisualServoTask` of a task graph: the robot's ``marker`` seen by
+    ``camera``, driven to a goal (the pose of the marker's frame in the world, as W_b of
+    §5.6: the desired features are those the rig would see there) or to the pose
+    ``offset`` in a ``target`` marker's frame (the desired features come from the frames).
+
+    Args:
+        rotation: "known": :math:`\\hat R_{C_l}^b` is the rig's true rotation (times a
+            relative error ``rotation_error``, §5.6.1); "estimated": the camera's online
+            estimate once it has one (from that guess before), re-estimated when the rig is
+            moved.
+        vision: the run's :class:`VisionRuntime` (``ctx.vision``).
+    """
+    if vision is None:
+        raise ConfigurationError("a visual_servo task needs the graph's cameras and markers")
+    return vision.make_task(
+        marker=marker,
+        camera=camera,
+        scheme=scheme,
+        goal=None if goal_position is None else _placement(goal_position, goal_rpy),
+        target=target,
+        offset=None
+        if offset_position is None and offset_rpy is None
+        else _placement(offset_position, offset_rpy),
+        gains=(kp, k1, kv),
+        rotation=rotation,
+        rotation_error=rotation_error,
+        smoothing=smoothing,
+        weight=weight,
+        name=name,
+    )
+
+
+VISUAL_SERVO = declare(
+    "task",
+    "visual_servo",
+    "wbcf.graph.vision:visual_servo_task",  # by name: files built in tests need cameras
+    "a marker on the robot driven by what a stereo rig sees (6DVS, IBVS, PBVS, 2.5D)",
+    Param("marker", "text", doc="a marker on a robot frame (markers:)"),
+    Param("camera", "text", doc="the stereo rig that sees it (cameras:)"),
+    Param("scheme", "text", default="6dvs", choices=("6dvs", "ibvs", "ibvs-left", "pbvs", "2.5d")),
+    Param(
+        "goal_position",
+        "vector",
+        "length",
+        default=None,
+        size=3,
+        doc="goal of the marker's frame, world (or target)",
+    ),
+    Param("goal_rpy", "vector", "angle", default=None, size=3, doc="its roll-pitch-yaw"),
+    Param("target", "text", default=None, doc="a marker whose pose gives the goal"),
+    Param("offset_position", "vector", "length", default=None, size=3, doc="in target's frame"),
+    Param("offset_rpy", "vector", "angle", default=None, size=3, doc="in target's frame"),
+    Param("kp", dimension="rate", default=1.0, low=0.0, low_open=True, high=1e3),
+    Param("k1", dimension="rate", default=0.5, low=0.0, high=1e3),
+    Param("kv", dimension="rate", default=10.0, low=0.0, low_open=True, high=1e4),
+    Param("rotation", "text", default="known", choices=("known", "estimated")),
+    Param(
+        "rotation_error",
+        default=0.0,
+        low=0.0,
+        high=1.6,
+        doc="relative error of the rig rotation guess",
+    ),
+    Param("smoothing", dimension="time", default=0.0, low=0.0, high=10.0),
+    WEIGHT,
+    context=lambda ctx, kwargs: {"vision": getattr(ctx, "vision", None)},
+    naming="visual_servo:{marker}",
+)
+
+
+# ------------------------------------------------------------------------- conditions
+def _visual_task(ctx: Context, name: str) -> Any:
+    task = ctx.tasks.get(name)
+    if task is None or not hasattr(task, "tracker"):
+        raise ConfigurationError(f"no visual task {name!r} in phase {ctx.phase!r}")
+    return task
+
+
+class VisualErrorBelow(Condition):
+    """The visual task's marker is seen within ``position`` [m] and ``rotation`` [rad] of
+    its desired pose (as the rig measures both), for ``dwell`` [s]."""
+
+    def __init__(
+        self, task: str, position: float, rotation: float = math.pi, dwell: float = 0.0
+    ) -> None:
+        super().__init__(dwell)
+        self.task, self.position, self.rotation = task, position, rotation
+        self._check_numbers()
+
+    def holds(self, ctx: Context) -> bool:
+        task = _visual_task(ctx, self.task)
+        error = task.pose_error()
+        if error is None or task.holding:
+            return False
+        return bool(
+            np.linalg.norm(error[:3]) < self.position and np.linalg.norm(error[3:]) < self.rotation
+        )
+
+    def describe(self) -> str:
+        return (
+            f"visual error of {self.task} < {self.position * 1e3:g} mm, {self.rotation:g} rad "
+            f"for {self.dwell:g} s"
+        )
+
+
+class TargetLost(Condition):
+    """The visual task does not see its marker or its target (it holds), for ``dwell`` [s]."""
+
+    def __init__(self, task: str, dwell: float = 0.0) -> None:
+        super().__init__(dwell)
+        self.task = task
+        self._check_numbers()
+
+    def holds(self, ctx: Context) -> bool:
+        state = _visual_task(ctx, self.task).state
+        return state is None or not state.seen
+
+    def describe(self) -> str:
+        return f"{self.task} lost its target for {self.dwell:g} s"
+
+
+class TargetSeen(TargetLost):
+    """The visual task sees its marker and its target, for ``dwell`` [s]."""
+
+    def holds(self, ctx: Context) -> bool:
+        return not super().holds(ctx)
+
+    def describe(self) -> str:
+        return f"{self.task} sees its target for {self.dwell:g} s"
+
+
+class RigMoved(Condition):
+    """The camera's online rotation estimate says the rig was moved (its estimate is from the
+    rig's previous placement) for ``dwell`` [s]."""
+
+    def __init__(self, camera: str, dwell: float = 0.0) -> None:
+        super().__init__(dwell)
+        self.camera = camera
+        self._check_numbers()
+
+    def holds(self, ctx: Context) -> bool:
+        return bool(ctx.vision.estimator(self.camera).stale)
+
+    def describe(self) -> str:
+        return f"rig {self.camera} moved for {self.dwell:g} s"
+
+
+class RigEstimated(RigMoved):
+    """The camera's online rotation estimate is from the rig's current placement, for
+    ``dwell`` [s]."""
+
+    def holds(self, ctx: Context) -> bool:
+        return bool(ctx.vision.estimator(self.camera).ready)
+
+    def describe(self) -> str:
+        return f"rig {self.camera} estimated for {self.dwell:g} s"
+
+
+_DWELL = Param("dwell", dimension="time", default=0.0, low=0.0, high=3600.0)
+_TASK = Param("task", "text", doc="a visual_servo task of the phase")
+_CAMERA = Param("camera", "text", doc="a camera of cameras:")
+VisualErrorBelow.declared = declare(
+    "condition",
+    "visual_error_below",
+    VisualErrorBelow,
+    "a visual task's marker measured near its desired pose",
+    _TASK,
+    Param("position", dimension="length", low=0.0),
+    Param("rotation", dimension="angle", default=math.pi, low=0.0),
+    _DWELL,
+)
+TargetLost.declared = declare(
+    "condition", "target_lost", TargetLost, "a visual task sees no marker or target", _TASK, _DWELL
+)
+TargetSeen.declared = declare(
+    "condition", "target_seen", TargetSeen, "a visual task sees marker and target", _TASK, _DWELL
+)
+RigMoved.declared = declare(
+    "condition", "rig_moved", RigMoved, "a camera's rotation estimate says it moved", _CAMERA, _DWELL
+)
+RigEstimated.declared = declare(
+    "condition",
+    "rig_estimated",
+    RigEstimated,
+    "a camera's rotation estimate is of its current placement",
+    _CAMERA,
+    _DWELL,
+)
+
+
+# ------------------------------------------------------------------------- at run time
+class VisionRuntime:
+    """The cameras and markers of a run, as a hook of the closed loop (see the module
+    docstring).
+
+    Attributes:
+        sensors: a :class:`~wbcf.vision.MarkerSensor` per camera (a
+            :class:`~wbcf.vision.RenderedMarkerSensor` for a rendered one).
+        markers: the :class:`~wbcf.vision.Marker` of each marker.
+        estimators: the online rotation estimate of each camera.
+        frames: the latest frame of each camera.
+        signals: what :meth:`after` recorded, one list per signal (see :meth:`arrays`).
+    """
+
+    def __init__(self, spec: VisionSpec, runner: Any, ctx: Context) -> None:
+        from wbcf.vision import Marker, MarkerSensor, PinholeCamera, RigRotationEstimator
+        from wbcf.vision.sensor import SphereObstacle
+        from wbcf.vision.stereo import StereoRig
+
+        self.spec, self.ctx, self.plant = spec, ctx, runner.plant
+        self.model = runner.robot.model
+        self._data = self.model.createData()
+        ctx.vision = self
+        self.markers: dict[str, Marker] = {
+            name: Marker(name, m.size, m.frame or m.body, m.placement)
+            for name, m in spec.markers.items()
+        }
+        self._paths: dict[str, Any] = {
+            name: m.path.build(ctx) for name, m in spec.markers.items() if m.path is not None
+        }
+        self.rigs: dict[str, StereoRig] = {}
+        self.sensors: dict[str, MarkerSensor] = {}
+        self.estimators: dict[str, RigRotationEstimator] = {}
+        self.frames: dict[str, StereoFrame | None] = {}
+        self._estimate_with: dict[str, str | None] = {}
+        self._occluders: dict[str, list[tuple[float, float, Any]]] = {}
+        on_robot = [n for n, m in spec.markers.items() if m.frame is not None]
+        for name, camera in spec.cameras.items():
+            p = camera.params
+            fx, fy, cx, cy, width, height = camera.intrinsics()
+            rig = StereoRig.parallel(
+                PinholeCamera(fx=fx, fy=fy, cx=cx, cy=cy, width=width, height=height),
+                p["baseline"],
+            )
+            self.rigs[name] = rig
+            pose = camera.transform_left_to_world
+            markers = list(self.markers.values())
+            sensor: MarkerSensor
+            if p["sensor"] == "rendered":
+                from wbcf.vision.render import RenderedMarkerSensor
+
+                sensor = RenderedMarkerSensor(
+                    rig, markers, pose, self.plant, rate=p["rate"], latency_frames=p["latency"]
+                )
+            else:
+                sensor = MarkerSensor(
+                    rig,
+                    markers,
+                    pose,
+                    noise_px=p["noise"],
+                    rate=p["rate"],
+                    latency_frames=p["latency"],
+                    plant=self.plant if p["occlusion"] else None,
+                    seed=p["seed"],
+                )
+            self.sensors[name] = sensor
+            self.estimators[name] = RigRotationEstimator()
+            self.frames[name] = None
+            self._estimate_with[name] = p["estimate_with"] or (
+                on_robot[0] if len(on_robot) == 1 else None
+            )
+            self._occluders[name] = [
+                (o["start"], o["end"], SphereObstacle(center=np.asarray(o["center"]), radius=o["radius"]))
+                for o in camera.occluders
+            ]
+        self._moved: set[str] = set()
+        self._history: deque[tuple[float, dict[str, pin.SE3]]] = deque()
+        self._processed: dict[str, Any] = {}
+        self.tasks: dict[str, Any] = {}  # every visual task made, by name, with its camera
+        self.signals: dict[str, list[Any]] = {}
+        self._ticks = 0
+
+    # ------------------------------------------------------------------ tasks
+    def estimator(self, camera: str) -> Any:
+        if camera not in self.estimators:
+            raise ConfigurationError(f"no camera {camera!r}; cameras: {sorted(self.estimators)}")
+        return self.estimators[camera]
+
+    def make_task(
+        self,
+        *,
+        marker: str,
+        camera: str,
+        scheme: str,
+        goal: pin.SE3 | None,
+        target: str | None,
+        offset: pin.SE3 | None,
+        gains: tuple[float, float, float],
+        rotation: str,
+        rotation_error: float,
+        smoothing: float,
+        weight: float,
+        name: str | None,
+    ) -> Any:
+        """A visual task of the run (see :func:`visual_servo_task`)."""
+        from wbcf.tasks import VisualServoTask
+        from wbcf.vision import FeatureTracker, SlidingGains, make_scheme
+        from wbcf.vision.scenario import VIRTUAL, perturbed_rotation
+
+        rig, robot_marker = self.rigs[camera], self.markers[marker]
+        truth = self.sensors[camera].transform_left_to_world
+        guess = np.asarray(truth.rotation).T
+        if rotation_error > 0.0:
+            guess = perturbed_rotation(guess, rotation_error)
+        tracker = FeatureTracker(
+            make_scheme(scheme, rig, robot_marker, virtual=VIRTUAL),
+            robot_marker,
+            R_base_to_left=guess,
+            estimator=self.estimators[camera] if rotation == "estimated" else None,
+            feed_estimator=False,
+            target=target,
+            target_offset=offset,
+            smoothing=smoothing,
+        )
+        kp, k1, kv = gains
+        task = VisualServoTask(
+            tracker, gains=SlidingGains(kp=kp, k1=k1, kv=kv), weight=weight, name=name
+        )
+        task.camera = camera
+        if goal is not None:
+            task.set_target_pose(truth.inverse() * goal * robot_marker.placement)
+        self.tasks[task.name] = task
+        return task
+
+    # ------------------------------------------------------------------ hook
+    def _poses(self, t: float, q: Array) -> dict[str, pin.SE3]:
+        model, data = self.model, self._data
+        pin.framesForwardKinematics(model, data, q)
+        poses = {}
+        for name, marker in self.markers.items():
+            spec = self.spec.markers[name]
+            if spec.frame is not None:
+                poses[name] = data.oMf[model.getFrameId(spec.frame)] * marker.placement
+            elif spec.body is not None:
+                poses[name] = marker.transform_to_world(self.plant)
+            elif name in self._paths:
+                offset = self._paths[name].sample(t)[0]
+                poses[name] = pin.SE3(
+                    marker.placement.rotation, marker.placement.translation + offset
+                )
+            else:
+                poses[name] = marker.placement
+        return poses
+
+    def before(self, tick: Any) -> None:
+        t, q = tick.t, np.asarray(tick.reading.q, dtype=float)
+        poses = self._poses(t, q)
+        self._history.append((t, {n: p.copy() for n, p in poses.items()}))
+        while self._history and self._history[0][0] < t - 1.0:
+            self._history.popleft()
+        for name, sensor in self.sensors.items():
+            move = self.spec.cameras[name].move
+            if move is not None and name not in self._moved and t >= move["at"] - 1e-12:
+                self._moved.add(name)
+                T = sensor.transform_left_to_world
+                R = pin.exp3(np.asarray(move["rotate"], dtype=float)) @ np.asarray(T.rotation)
+                sensor.move_rig(pin.SE3(R, T.translation + np.asarray(move["translate"])))
+            sensor.obstacles = tuple(
+                o for start, end, o in self._occluders[name] if start <= t < end
+            )
+            frame = sensor.update(t, poses)
+            self.frames[name] = frame
+            if frame is not None and self._processed.get(name) is not frame:
+                self._processed[name] = frame
+                self._feed(name, frame)
+        for task in self.ctx.tasks.values():
+            camera = getattr(task, "camera", None)
+            if camera in self.frames and hasattr(task, "set_measurement"):
+                task.set_measurement(self.frames[camera], t)
+
+    def _feed(self, camera: str, frame: StereoFrame) -> None:
+        """The camera's rotation estimate gets the marker centre, triangulated and from the
+        kinematics at the capture (4.38-4.39)."""
+        from wbcf.vision.pose import refine_stereo_pose
+
+        name = self._estimate_with[camera]
+        view = None if name is None else frame.views.get(name)
+        if view is None or not view.complete:
+            return
+        rig = self.rigs[camera]
+        pose = view.pose_in_left(rig)
+        if pose is None:
+            return
+        pose = refine_stereo_pose(rig, view.marker, view.pixels_left, view.pixels_right, pose).pose
+        _, at_capture = min(self._history, key=lambda e: abs(e[0] - frame.t_capture))
+        self.estimators[camera].add(pose.translation, at_capture[name].translation)
+
+    def after(self, tick: Any) -> None:
+        """Record each visual task of the phase: its measured pose error (left camera frame,
+        [m] and rad), its true Cartesian error (world frame), whether it saw its marker and
+        target and whether it held; NaN where a task was not in the stack."""
+        k = self._ticks
+        self._ticks += 1
+        q = np.asarray(tick.before.q, dtype=float)
+        for name, task in self.ctx.tasks.items():
+            if getattr(task, "camera", None) not in self.sensors:
+                continue
+            state = task.state
+            visual = task.pose_error()
+            desired = task.desired_pose_left()
+            cartesian = np.full(6, np.nan)
+            if desired is not None:
+                truth = self.sensors[task.camera].transform_left_to_world * desired
+                now = self._poses(tick.t, q)[task.tracker.marker.name]
+                cartesian = np.concatenate(
+                    (
+                        np.asarray(now.translation - truth.translation),
+                        pin.log3(np.asarray(now.rotation) @ np.asarray(truth.rotation).T),
+                    )
+                )
+            estimator = self.estimators[task.camera]
+            R_true = np.asarray(self.sensors[task.camera].transform_left_to_world.rotation).T
+            R_used = task.tracker.R_base_to_left
+            rows = {
+                "visual_error": np.full(6, np.nan) if visual is None else visual,
+                "cartesian_error": cartesian,
+                "marker_seen": float(state is not None and state.marker_seen),
+                "target_seen": float(state is not None and state.target_seen is not False),
+                "holding": float(task.holding),
+                "rotation_error": float(np.linalg.norm(pin.log3(R_used @ R_true.T))),
+                "rig_stale": float(estimator.stale),
+            }
+            for key, value in rows.items():
+                values = self.signals.setdefault(f"{name}/{key}", [])
+                blank = np.full_like(np.atleast_1d(np.asarray(value, dtype=float)), np.nan)
+                values.extend([blank] * (k - len(values)))
+                values.append(np.atleast_1d(np.asarray(value, dtype=float)))
+        for values in self.signals.values():
+            if len(values) == k:
+                values.append(np.full_like(values[-1], np.nan))
+
+    def finish(self, loop: Any) -> None:
+        for sensor in self.sensors.values():
+            close = getattr(sensor, "close", None)
+            if close is not None:
+                close()
+
+    def arrays(self) -> dict[str, Array]:
+        """The recorded signals, ``<task>/<signal>``, one row per tick: visual_error (6: the
+        measured position error [m], then the rotation error [rad], left camera frame),
+        cartesian_error (6, world frame, the truth), marker_seen, target_seen, holding,
+        rotation_error (of the rotation the task used [rad]), rig_stale."""
+        out = {}
+        for key, values in self.signals.items():
+            a = np.asarray(values, dtype=float)
+            out[key] = a[:, 0] if a.shape[1] == 1 else a
+        return out
+
+
+def visual_tasks(result: Any) -> list[str]:
+    """The visual tasks a run's vision signals are recorded for."""
+    return sorted({key.split("/", 1)[0] for key in getattr(result, "vision", {})})
+
+
+__all__ = [
+    "CAMERA",
+    "MARKER",
+    "VISUAL_SERVO",
+    "CameraSpec",
+    "MarkerSpec",
+    "RigEstimated",
+    "RigMoved",
+    "TargetLost",
+    "TargetSeen",
+    "VisionRuntime",
+    "VisionSpec",
+    "VisualErrorBelow",
+    "check_graph",
+    "parse_sections",
+    "visual_servo_task",
+    "visual_tasks",
+]
