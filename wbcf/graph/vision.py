@@ -503,6 +503,7 @@ def visual_servo_task(
     kp: float = 1.0,
     k1: float = 0.5,
     kv: float = 10.0,
+    hold_kd: float = 10.0,
     rotation: str = "known",
     rotation_error: float = 0.0,
     smoothing: float = 0.0,
@@ -516,6 +517,7 @@ def visual_servo_task(
     ``offset`` in a ``target`` marker's frame (the desired features come from the frames).
 
     Args:
+        kp, k1, kv, hold_kd: the gains (:class:`~wbcf.vision.SlidingGains`).
         rotation: "known": :math:`\\hat R_{C_l}^b` is the rig's true rotation (times a
             relative error ``rotation_error``, §5.6.1); "estimated": the camera's online
             estimate once it has one (from that guess before), re-estimated when the rig is
@@ -533,7 +535,7 @@ def visual_servo_task(
         offset=None
         if offset_position is None and offset_rpy is None
         else _placement(offset_position, offset_rpy),
-        gains=(kp, k1, kv),
+        gains=(kp, k1, kv, hold_kd),
         rotation=rotation,
         rotation_error=rotation_error,
         smoothing=smoothing,
@@ -565,6 +567,15 @@ VISUAL_SERVO = declare(
     Param("kp", dimension="rate", default=1.0, low=0.0, low_open=True, high=1e3),
     Param("k1", dimension="rate", default=0.5, low=0.0, high=1e3),
     Param("kv", dimension="rate", default=10.0, low=0.0, low_open=True, high=1e4),
+    Param(
+        "hold_kd",
+        dimension="rate",
+        default=10.0,
+        low=0.0,
+        low_open=True,
+        high=1e3,
+        doc="damping to rest while not seen",
+    ),
     Param("rotation", "text", default="known", choices=("known", "estimated")),
     Param(
         "rotation_error",
@@ -797,7 +808,7 @@ class VisionRuntime:
         goal: pin.SE3 | None,
         target: str | None,
         offset: pin.SE3 | None,
-        gains: tuple[float, float, float],
+        gains: tuple[float, float, float, float],
         rotation: str,
         rotation_error: float,
         smoothing: float,
@@ -824,9 +835,12 @@ class VisionRuntime:
             target_offset=offset,
             smoothing=smoothing,
         )
-        kp, k1, kv = gains
+        kp, k1, kv, hold_kd = gains
         task = VisualServoTask(
-            tracker, gains=SlidingGains(kp=kp, k1=k1, kv=kv), weight=weight, name=name
+            tracker,
+            gains=SlidingGains(kp=kp, k1=k1, kv=kv, hold_kd=hold_kd),
+            weight=weight,
+            name=name,
         )
         task.camera = camera
         if goal is not None:

@@ -1,0 +1,209 @@
+"""Vision in task graphs: cameras:, markers:, the visual_servo task, the visual conditions and
+the rig-moved phase, run through the one closed loop; every bad input located.
+
+The scene is §5.6.2's (see tests/test_vs_task.py): the TX90, an 8 cm marker beside its flange,
+a 640×480 stereo pair (f = 800 px, baseline 0.25 m) 1.4 m in front of the goal and 0.3 m
+above it; the start is 0.36 m and 0.6 rad from the goal.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from wbcf.graph import load_graph
+from wbcf.graph.runner import GraphRunner, RunResult
+from wbcf.graph.source import TaskGraphError
+
+#: The left camera (wbcf.vision.scenario.rig_facing(goal, 1.4, 0.3)) and the goal marker centre.
+EYE = [1.09673908, 0.30942126, 0.97068128]
+GOAL_MARKER = [0.05838616, -0.61918341, 0.5309796]
+#: §5.6.2's start (inverse_kinematics of the goal moved by [0.25, 0.2, 0.15, -0.3, 0.2, -0.4]).
+Q0 = [2.08905717, -0.33237776, -1.6752022, -2.02672348, 0.2187634, -0.94398867]
+#: W_bd of §5.6.2: the flange's goal, position and ZYX Euler angles (= roll, pitch, yaw here).
+GOAL = ([0.0, -0.7, 0.5], [3.0, math.pi / 4, 2.2])
+
+HEAD = f"""
+name: visual
+robot: tx90
+solver: {{solver}}
+max_duration: {{duration}}
+q0: {Q0}
+start: {{start}}
+cameras:
+  rig:
+    eye: {EYE}
+    look_at: {GOAL_MARKER}
+    noise: {{noise}}
+    sensor: {{sensor}}
+{{camera}}
+markers:
+  tool: {{{{size: 8 cm, frame: flange, position: [0, 0.1, -0.03], rpy_deg: [-90, 0, 0]}}}}
+defaults:
+  servo: &servo
+    type: visual_servo
+    name: vs
+    marker: tool
+    camera: rig
+    goal_position: {GOAL[0]}
+    goal_rpy: {GOAL[1]}
+    rotation: {{rotation}}
+    hold_kd: 25
+phases:
+"""
+
+REGULATION = """
+  servo:
+    stack: [{type: joint_limits}, *servo]
+    transitions:
+      - when: {visual_error_below: {task: vs, position: 1 mm, rotation: 0.01 rad, dwell: 0.5 s}}
+        to: success
+"""
+
+
+def graph_text(
+    phases: str,
+    *,
+    solver: str = "nullspace",
+    duration: str = "12 s",
+    start: str = "servo",
+    noise: float = 0.0,
+    sensor: str = "analytic",
+    camera: str = "",
+    rotation: str = "known",
+) -> str:
+    head = HEAD.format(
+        solver=solver,
+        duration=duration,
+        start=start,
+        noise=noise,
+        sensor=sensor,
+        camera=camera,
+        rotation=rotation,
+    )
+    return head + phases
+
+
+def run(text: str) -> RunResult:
+    return GraphRunner(load_graph(text=text, path="visual.yaml")).run()
+
+
+def marker_poses(result: RunResult) -> tuple[np.ndarray, np.ndarray]:
+    """The true marker centre (N, 3) and rotation (N, 3, 3) at every tick."""
+    robot = result.robot
+    assert robot is not None
+    model, data = robot.model, robot.model.createData()
+    fid = model.getFrameId("flange")
+    placement = pin.SE3(pin.rpy.rpyToMatrix(-math.pi / 2, 0, 0), np.array([0, 0.1, -0.03]))
+    positions, rotations = [], []
+    for q in result.log.q:
+        pin.framesForwardKinematics(model, data, q)
+        T = data.oMf[fid] * placement
+        positions.append(np.array(T.translation))
+        rotations.append(np.array(T.rotation))
+    return np.asarray(positions), np.asarray(rotations)
+
+
+def goal_marker_pose() -> pin.SE3:
+    flange = pin.SE3(pin.rpy.rpyToMatrix(*GOAL[1]), np.array(GOAL[0]))
+    return flange * pin.SE3(pin.rpy.rpyToMatrix(-math.pi / 2, 0, 0), np.array([0, 0.1, -0.03]))
+
+
+@pytest.mark.parametrize("solver", ["nullspace", "hqp"])
+def test_a_graph_regulates_the_tool_marker_through_6dvs_as_the_python_scenario_does(
+    solver: str,
+) -> None:
+    """The graph's 6DVS regulation ends on its visual condition (1 mm, 0.01 rad for 0.5 s),
+    the true marker then < 1 mm and < 0.01 rad from the goal; the Python scenario (the same
+    scene, sensor, task and stack through wbcf.vision.scenario.simulate) is at the same place
+    at the same time."""
+    import wbcf
+    from wbcf.constraints import JointLimits
+    from wbcf.tasks import VisualServoTask
+    from wbcf.vision import FeatureTracker, SlidingGains, make_scheme
+    from wbcf.vision.scenario import VIRTUAL, StackServo, VisionScene, rig_facing, simulate
+
+    result = run(graph_text(REGULATION, solver=solver))
+    assert result.outcome == "success", result.reason
+    position, rotation = marker_poses(result)
+    goal = goal_marker_pose()
+    error = np.linalg.norm(position[-1] - goal.translation)
+    angle = np.linalg.norm(pin.log3(rotation[-1] @ goal.rotation.T))
+    assert error < 1e-3 and angle < 0.01, (error, angle)
+    assert np.linalg.norm(position[0] - goal.translation) > 0.3
+    vision = result.vision
+    np.testing.assert_allclose(vision["vs/cartesian_error"][-1, :3], position[-1] - goal.translation)
+    assert vision["vs/marker_seen"][100:].all() and not vision["vs/holding"][100:].any()
+
+    # the Python path: the same scene and task through the scenario's loop
+    scene = VisionScene.create(rig_facing(goal, distance=1.4, lift=0.3))
+    np.testing.assert_allclose(scene.transform_left_to_world.translation, EYE, atol=1e-8)
+    scheme = make_scheme("6dvs", scene.rig, scene.marker, virtual=VIRTUAL)
+    tracker = FeatureTracker(
+        scheme, scene.marker, R_base_to_left=scene.transform_left_to_world.rotation.T
+    )
+    task = VisualServoTask(tracker, gains=SlidingGains(kp=1.0, k1=0.5, kv=10.0))
+    task.set_target_pose(scene.pose_in_left(goal))
+    controller = wbcf.Controller(scene.robot, wbcf.Stack(JointLimits(), task), solver, dt=0.002)
+    log = simulate(
+        scene, StackServo(controller, task), scene.sensor(), result.duration, q0=np.array(Q0)
+    )
+    python_error = np.linalg.norm(log.position[-1] - goal.translation)
+    assert abs(python_error - error) < 1e-4, (python_error, error)
+    np.testing.assert_allclose(log.position[-1], position[-1], atol=1e-4)
+
+
+#: An opaque ball on the line of sight to the goal from t = 3 s to 4.5 s.
+OCCLUDED_FROM, OCCLUDED_UNTIL = 3.0, 4.5
+_BALL = (np.array(GOAL_MARKER) + 0.3 * (np.array(EYE) - np.array(GOAL_MARKER))).round(4).tolist()
+OCCLUDER = f"""    occluders:
+      - {{center: {_BALL}, radius: 0.15, start: {OCCLUDED_FROM} s, end: {OCCLUDED_UNTIL} s}}"""
+
+HOLD = """
+  servo:
+    stack: [{type: joint_limits}, *servo]
+    transitions:
+      - when: {target_lost: {task: vs, dwell: 0.1 s}}
+        to: hold
+      - when: {visual_error_below: {task: vs, position: 1 mm, rotation: 0.01 rad, dwell: 0.5 s}}
+        to: success
+  hold:
+    stack: [{type: joint_limits}, *servo]
+    transitions:
+      - when: {target_seen: {task: vs, dwell: 0.2 s}}
+        to: servo
+"""
+
+
+@pytest.mark.parametrize("solver", ["nullspace", "hqp"])
+def test_target_lost_fires_when_the_marker_is_occluded_and_the_robot_holds(solver: str) -> None:
+    """A ball hides the marker for t in [3, 4.5) s (the sensor says so: its rays to the
+    corners hit it). The task holds from the next frame delivered (one late, 34 ms at 30 Hz);
+    target_lost (dwell 0.1 s) takes the graph to 'hold' within 0.1 s + two frames; the tool
+    is below 1 mm/s 0.3 s after the occlusion began, and still until it ends; target_seen
+    takes it back and the regulation ends as before.
+
+    Measured (nullspace): 35 mm/s when hidden, 0.3 mm/s at 3.3 s, hold at 3.068 s, 'hold'
+    entered at 3.17 s."""
+    result = run(graph_text(HOLD, camera=OCCLUDER, duration="14 s", solver=solver))
+    assert result.outcome == "success", result.reason
+    names = [v.name for v in result.visits]
+    assert names == ["servo", "hold", "servo"], names
+    hold = result.visits[1]
+    assert OCCLUDED_FROM < hold.start <= OCCLUDED_FROM + 0.1 + 2 / 30 + 0.01, hold.start
+    assert OCCLUDED_UNTIL < hold.end <= OCCLUDED_UNTIL + 0.2 + 2 / 30 + 0.01, hold.end
+    t = np.asarray(result.log.t)
+    position, _ = marker_poses(result)
+    speed = np.linalg.norm(np.diff(position, axis=0), axis=1) / 0.002
+    lost = (t[:-1] >= OCCLUDED_FROM + 0.3) & (t[:-1] < OCCLUDED_UNTIL)
+    before = (t[:-1] > OCCLUDED_FROM - 0.1) & (t[:-1] < OCCLUDED_FROM)
+    assert speed[before].min() > 0.01  # it was moving when the marker was hidden
+    assert speed[lost].max() < 1e-3, speed[lost].max()
+    holding = result.vision["vs/holding"].astype(bool)
+    seen = result.vision["vs/marker_seen"].astype(bool)
+    assert (holding == ~seen)[100:].all()
+    assert holding[(t >= OCCLUDED_FROM + 2 / 30 + 0.004) & (t < OCCLUDED_UNTIL)].all()
+    assert not holding[(t > 1.0) & (t < OCCLUDED_FROM)].any()
