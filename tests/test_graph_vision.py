@@ -207,3 +207,72 @@ def test_target_lost_fires_when_the_marker_is_occluded_and_the_robot_holds(solve
     assert (holding == ~seen)[100:].all()
     assert holding[(t >= OCCLUDED_FROM + 2 / 30 + 0.004) & (t < OCCLUDED_UNTIL)].all()
     assert not holding[(t > 1.0) & (t < OCCLUDED_FROM)].any()
+
+
+#: At 12 s the rig is carried around the workspace: turned by 15° about the vertical (yaw)
+#: and shifted so that the goal, as the rig now sees it, is 10 cm from the old one along y
+#: (toward the base): the features the task regulates to are those of that pose.
+MOVED_AT = 12.0
+_YAW = pin.exp3(np.array([0.0, 0.0, math.radians(15.0)]))
+_NEW_GOAL = np.array(GOAL_MARKER) + np.array([0.0, 0.1, 0.0])
+_SHIFT = (_NEW_GOAL - np.array(EYE) - _YAW @ (np.array(GOAL_MARKER) - np.array(EYE))).round(6)
+MOVE = f"""    move: {{at: {MOVED_AT} s, rotate: [0, 0, 15 deg], translate: {_SHIFT.tolist()}}}
+    estimate_pairs: 60"""
+
+SWEEP = """{type: pose, name: sweep, frame: flange, kp: 100,
+                path: {type: rectangle, size: [0.25, 0.25], speed: 0.15 m/s, normal: [0, 0, 1]}}"""
+MOVED = f"""
+  calibrate:
+    stack: [{{type: joint_limits}}, {SWEEP}]
+    transitions:
+      - when: {{rig_estimated: {{camera: rig}}}}
+        to: servo
+  servo:
+    stack: [{{type: joint_limits}}, *servo]
+    transitions:
+      - when: {{rig_moved: {{camera: rig}}}}
+        to: recalibrate
+  recalibrate:
+    stack: [{{type: joint_limits}}, {SWEEP}]
+    transitions:
+      - when: {{rig_estimated: {{camera: rig}}}}
+        to: back
+  back:
+    stack: [{{type: joint_limits}}, *servo]
+    transitions:
+      - when: {{visual_error_below: {{task: vs, position: 5 mm, rotation: 0.1 rad, dwell: 0.3 s}}}}
+        to: success
+"""
+
+
+@pytest.mark.parametrize("solver", ["nullspace", "hqp"])
+def test_the_rig_moved_phase_re_estimates_the_rotation(solver: str) -> None:
+    """With 0.5 px of noise and the rotation estimated online (60 pairs): a sweep (a 25 cm
+    square of the flange) gives the first estimate, the servo regulates, then the rig is
+    moved (15° of yaw). rig_moved fires within a few frames, the graph sweeps again until
+    rig_estimated, and the servo regulates to what the rig now sees.
+
+    Measured (nullspace): first estimate 0.08° off at 8 s; detected at 12.20 s (5 frames);
+    re-estimated at 16.97 s, 0.04° off, 0.14° at the end; the marker 0.3 mm and 2.6 mrad
+    from the new goal."""
+    text = graph_text(
+        MOVED, camera=MOVE, duration="30 s", start="calibrate", rotation="estimated", noise=0.5
+    )
+    result = run(text)
+    assert result.outcome == "success", result.reason
+    names = [v.name for v in result.visits]
+    assert names == ["calibrate", "servo", "recalibrate", "back"], names
+    moved = result.visits[2]
+    assert MOVED_AT < moved.start < MOVED_AT + 8 / 30 + 0.01, moved.start  # patience: 5 frames
+    t = np.asarray(result.log.t)
+    rotation_error = np.degrees(result.vision["vs/rotation_error"])
+    servo = (t > result.visits[1].start + 0.1) & (t < MOVED_AT)
+    assert rotation_error[servo].max() < 1.0
+    assert rotation_error[(t > MOVED_AT) & (t < moved.start)].min() > 14.0  # stale: 15° off
+    back = t > result.visits[3].start
+    assert rotation_error[back].max() < 1.0, rotation_error[back].max()
+    cartesian = result.vision["vs/cartesian_error"]
+    assert np.linalg.norm(cartesian[-1, :3]) < 5e-3 and np.linalg.norm(cartesian[-1, 3:]) < 0.05
+    assert np.linalg.norm(cartesian[(t > MOVED_AT) & (t < moved.start)][0, :3]) > 0.09
+    position, _ = marker_poses(result)
+    np.testing.assert_allclose(position[-1], _NEW_GOAL, atol=5e-3)  # where the rig sees the goal

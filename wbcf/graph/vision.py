@@ -80,6 +80,7 @@ CAMERA = EntryType(
         Param("seed", "int", default=0, low=0, doc="of the pixel noise"),
         Param("occluders", "list", default=None, doc="spheres hiding markers for a while"),
         Param("move", "mapping", default=None, doc="the rig moved once during the run"),
+        Param("estimate_pairs", "int", default=20, low=3, high=100000, doc="pairs per estimate"),
         Param(
             "estimate_with",
             "text",
@@ -518,10 +519,11 @@ def visual_servo_task(
 
     Args:
         kp, k1, kv, hold_kd: the gains (:class:`~wbcf.vision.SlidingGains`).
-        rotation: "known": :math:`\\hat R_{C_l}^b` is the rig's true rotation (times a
-            relative error ``rotation_error``, §5.6.1); "estimated": the camera's online
-            estimate once it has one (from that guess before), re-estimated when the rig is
-            moved.
+        rotation: "known": :math:`\\hat R_{C_l}^b` is the rotation of the rig where the file
+            puts it (times a relative error ``rotation_error``, §5.6.1), kept if the rig is
+            moved; "estimated": the camera's online estimate once it has one (from that
+            guess before), re-estimated when the rig is moved. The goal's features are those
+            the rig sees there from where the file puts it.
         vision: the run's :class:`VisionRuntime` (``ctx.vision``).
     """
     if vision is None:
@@ -777,7 +779,7 @@ class VisionRuntime:
                     seed=p["seed"],
                 )
             self.sensors[name] = sensor
-            self.estimators[name] = RigRotationEstimator()
+            self.estimators[name] = RigRotationEstimator(min_pairs=p["estimate_pairs"])
             self.frames[name] = None
             self._estimate_with[name] = p["estimate_with"] or (
                 on_robot[0] if len(on_robot) == 1 else None
@@ -821,8 +823,10 @@ class VisionRuntime:
         from wbcf.vision.scenario import VIRTUAL, perturbed_rotation
 
         rig, robot_marker = self.rigs[camera], self.markers[marker]
-        truth = self.sensors[camera].transform_left_to_world
-        guess = np.asarray(truth.rotation).T
+        # the rig where the file put it: what the controller knows of it (the goal's
+        # features, the rotation's guess), whether or not it was moved since
+        declared = self.spec.cameras[camera].transform_left_to_world
+        guess = np.asarray(declared.rotation).T
         if rotation_error > 0.0:
             guess = perturbed_rotation(guess, rotation_error)
         tracker = FeatureTracker(
@@ -844,7 +848,7 @@ class VisionRuntime:
         )
         task.camera = camera
         if goal is not None:
-            task.set_target_pose(truth.inverse() * goal * robot_marker.placement)
+            task.set_target_pose(declared.inverse() * goal * robot_marker.placement)
         self.tasks[task.name] = task
         return task
 
