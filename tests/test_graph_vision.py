@@ -276,3 +276,68 @@ def test_the_rig_moved_phase_re_estimates_the_rotation(solver: str) -> None:
     assert np.linalg.norm(cartesian[(t > MOVED_AT) & (t < moved.start)][0, :3]) > 0.09
     position, _ = marker_poses(result)
     np.testing.assert_allclose(position[-1], _NEW_GOAL, atol=5e-3)  # where the rig sees the goal
+
+
+def _problems(text: str) -> list:
+    with pytest.raises(TaskGraphError) as caught:
+        load_graph(text=text, path="visual.yaml")
+    return caught.value.problems
+
+
+def _line_of(text: str, needle: str) -> int:
+    return next(i for i, line in enumerate(text.splitlines(), 1) if needle in line)
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "field", "message"),
+    [
+        # a marker or a camera that does not exist, with the valid names
+        ("marker: tool\n", "marker: tol\n", "marker", "marker 'tol' does not exist; the robot's markers: ['tool']"),
+        ("camera: rig\n", "camera: rigg\n", "camera", "no camera 'rigg'; cameras: ['rig']"),
+        ("{task: vs, position", "{task: v5, position", "task", "no visual_servo task 'v5' in this phase's stack; its visual tasks: ['vs']"),
+        # intrinsics that are not finite or not positive
+        ("    noise: 0.0\n", "    noise: 0.0\n    fx: .nan\n", "fx", "expected a finite number"),
+        ("    noise: 0.0\n", "    noise: 0.0\n    fy: 0\n", "fy", "out of range"),
+        ("    noise: 0.0\n", "    noise: 0.0\n    baseline: -0.1\n", "baseline", "out of range"),
+        ("    noise: 0.0\n", "    noise: 0.0\n    width: 0\n", "width", ""),
+    ],
+)
+def test_bad_vision_input_is_located(old: str, new: str, field: str, message: str) -> None:
+    text = graph_text(REGULATION)
+    assert old in text
+    bad = text.replace(old, new, 1)
+    problems = _problems(bad)
+    assert len(problems) == 1, problems
+    (problem,) = problems
+    assert problem.field.endswith(field), problem
+    assert message in problem.message, problem
+    assert problem.location is not None and problem.location.file == "visual.yaml"
+    assert problem.location.line == _line_of(bad, new.strip().splitlines()[-1]), problem
+
+
+_AWAY = (2 * np.array(EYE) - np.array(GOAL_MARKER)).round(4).tolist()
+_SIDE = (
+    np.array(EYE)
+    + pin.exp3(np.array([0.0, 0.0, math.radians(40.0)])) @ (np.array(GOAL_MARKER) - np.array(EYE))
+).round(4).tolist()
+
+
+@pytest.mark.parametrize(
+    ("look_at", "why"),
+    [
+        (_AWAY, "behind the left camera"),  # looking away from the workspace
+        (_SIDE, "outside the left image"),  # looking 40° to the side
+    ],
+)
+def test_a_camera_that_cannot_see_the_workspace_is_refused_at_load(
+    look_at: list[float], why: str
+) -> None:
+    """The tool marker at q0 and at the goal must project inside both images, in front."""
+    bad = graph_text(REGULATION).replace(f"look_at: {GOAL_MARKER}", f"look_at: {look_at}", 1)
+    problems = _problems(bad)
+    assert problems and all(p.field == "cameras.rig" for p in problems), problems
+    messages = [p.message for p in problems]
+    assert any("cannot see marker 'tool' at q0" in m and why in m for m in messages), messages
+    assert any("at the goal (visual.yaml:" in m for m in messages), messages
+    assert problems[0].location is not None
+    assert problems[0].location.line == _line_of(bad, "    eye:")  # the camera's mapping

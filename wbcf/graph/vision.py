@@ -234,6 +234,8 @@ class VisionSpec:
 
     cameras: dict[str, CameraSpec]
     markers: dict[str, MarkerSpec]
+    #: names of the file's cameras and markers that have a problem (not checked further)
+    invalid: set[str] = field(default_factory=set)
 
     def runtime(self, runner: Any, ctx: Context) -> VisionRuntime:
         """The hook of a run of ``runner`` (a GraphRunner); it becomes ``ctx.vision``."""
@@ -275,7 +277,13 @@ def parse_sections(
                 marker = _marker(name, entry, path, source, problems, frames)
                 if marker is not None:
                     markers[name] = marker
-    return VisionSpec(cameras, markers)
+    invalid = {
+        name
+        for key in ("cameras", "markers")
+        for name in (data.get(key) if isinstance(data.get(key), dict) else {})
+        if name not in cameras and name not in markers
+    }
+    return VisionSpec(cameras, markers, invalid)
 
 
 def _camera(
@@ -389,6 +397,7 @@ def check_graph(
     """
     cameras = {} if spec is None else spec.cameras
     markers = {} if spec is None else spec.markers
+    invalid = set() if spec is None else spec.invalid
     seen: list[tuple[str, Path_, pin.SE3]] = []  # marker, where, pose to see
     for phase, (levels, conditions) in phases.items():
         visual: list[str] = []
@@ -398,7 +407,7 @@ def check_graph(
                     continue
                 where: Path_ = ("phases", phase, "stack", i) + ((j,) if len(level) > 1 else ())
                 visual.append(item_name or entry.default_name(params, {}))
-                _check_task(params, where, cameras, markers, source, problems)
+                _check_task(params, where, cameras, markers, invalid, source, problems)
                 marker = markers.get(params.get("marker") or "")
                 if marker is not None and params.get("goal_position") is not None:
                     goal = _placement(params["goal_position"], params.get("goal_rpy"))
@@ -416,7 +425,7 @@ def check_graph(
                     )
             if name in ("rig_moved", "rig_estimated"):
                 camera = params.get("camera")
-                if isinstance(camera, str) and camera not in cameras:
+                if isinstance(camera, str) and camera not in cameras and camera not in invalid:
                     problems.append(
                         source.problem(
                             (*where, "camera"),
@@ -458,12 +467,13 @@ def _check_task(
     where: Path_,
     cameras: dict[str, CameraSpec],
     markers: dict[str, MarkerSpec],
+    invalid: set[str],
     source: Source,
     problems: list[Problem],
 ) -> None:
     marker, camera, target = params.get("marker"), params.get("camera"), params.get("target")
     on_robot = sorted(m for m, s in markers.items() if s.frame is not None)
-    if isinstance(marker, str) and marker not in on_robot:
+    if isinstance(marker, str) and marker not in on_robot and marker not in invalid:
         why = "is not on a robot frame" if marker in markers else "does not exist"
         problems.append(
             source.problem(
@@ -471,13 +481,15 @@ def _check_task(
                 f"marker {show(marker)} {why}; the robot's markers: {on_robot}",
             )
         )
-    if isinstance(camera, str) and camera not in cameras:
+    if isinstance(camera, str) and camera not in cameras and camera not in invalid:
         problems.append(
             source.problem(
                 (*where, "camera"), f"no camera {show(camera)}; cameras: {sorted(cameras)}"
             )
         )
-    if isinstance(target, str) and (target not in markers or target == marker):
+    if isinstance(target, str) and target not in invalid and (
+        target not in markers or target == marker
+    ):
         others = sorted(m for m in markers if m != marker)
         problems.append(
             source.problem(
