@@ -341,3 +341,23 @@ def test_a_camera_that_cannot_see_the_workspace_is_refused_at_load(
     assert any("at the goal (visual.yaml:" in m for m in messages), messages
     assert problems[0].location is not None
     assert problems[0].location.line == _line_of(bad, "    eye:")  # the camera's mapping
+
+
+def test_a_short_regulation_through_the_rendered_sensor() -> None:
+    """The same graph with the rendered sensor (MuJoCo images of both cameras, ArUco
+    detection) for 2 s: the marker is detected in every frame after the first, and the
+    servo brings it from 0.36 m to a fraction of that, as the analytic sensor does.
+
+    Measured: 0.356 m -> 0.093 m in 2 s, the analytic sensor's run within 0.4 mm of it."""
+    pytest.importorskip("cv2")
+    rendered = run(graph_text(REGULATION, sensor="rendered", duration="2 s"))
+    analytic = run(graph_text(REGULATION, duration="2 s"))
+    for result in (rendered, analytic):
+        assert result.outcome == "failure" and "max_duration" in result.reason
+    assert rendered.vision["vs/marker_seen"][100:].all()
+    goal = goal_marker_pose().translation
+    start = np.linalg.norm(marker_poses(rendered)[0][0] - goal)
+    end = np.linalg.norm(marker_poses(rendered)[0][-1] - goal)
+    end_analytic = np.linalg.norm(marker_poses(analytic)[0][-1] - goal)
+    assert start > 0.3 and end < 0.5 * start, (start, end)
+    assert abs(end - end_analytic) < 5e-3, (end, end_analytic)
