@@ -9,6 +9,7 @@ above it; the start is 0.36 m and 0.6 rad from the goal.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -343,7 +344,7 @@ def test_a_camera_that_cannot_see_the_workspace_is_refused_at_load(
     assert problems[0].location.line == _line_of(bad, "    eye:")  # the camera's mapping
 
 
-def test_a_short_regulation_through_the_rendered_sensor() -> None:
+def test_a_short_regulation_through_the_rendered_sensor(tmp_path: Path) -> None:
     """The same graph with the rendered sensor (MuJoCo images of both cameras, ArUco
     detection) for 2 s: the marker is detected in every frame after the first, and the
     servo brings it from 0.36 m to a fraction of that, as the analytic sensor does.
@@ -361,3 +362,12 @@ def test_a_short_regulation_through_the_rendered_sensor() -> None:
     end_analytic = np.linalg.norm(marker_poses(analytic)[0][-1] - goal)
     assert start > 0.3 and end < 0.5 * start, (start, end)
     assert abs(end - end_analytic) < 5e-3, (end, end_analytic)
+    # what `wbcf run --out` writes: the visual signals in log.npz, the visual plot
+    analytic.save(tmp_path)
+    saved = np.load(tmp_path / "log.npz")
+    np.testing.assert_array_equal(saved["vision/vs/visual_error"], analytic.vision["vs/visual_error"])
+    assert saved["vision/vs/visual_error"].shape == (len(analytic.log.t), 6)
+    from wbcf.plots import plot_graph_run
+
+    png = plot_graph_run(analytic, analytic.robot, tmp_path / "run.png", "flange")
+    assert png.stat().st_size > 20_000

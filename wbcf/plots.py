@@ -102,6 +102,8 @@ def plot_graph_run(result: object, robot: Robot, path: str | Path, frame: str) -
     from wbcf.graph.runner import RunResult
 
     assert isinstance(result, RunResult)
+    if result.vision:
+        return plot_visual_run(result, path)
     log = result.log
     t = np.asarray(log.t)
     q = np.asarray(log.q)
@@ -187,4 +189,66 @@ def plot_graph_run(result: object, robot: Robot, path: str | Path, frame: str) -
     return _save(fig, path)
 
 
-__all__ = ["plot_graph_run", "plot_run"]
+def _phase_bands(ax: Any, result: Any) -> None:
+    """Each phase's visit as a shaded band, its name above."""
+    colors = plt.get_cmap("tab10")
+    names = list(dict.fromkeys(v.name for v in result.visits))
+    for visit in result.visits:
+        ax.axvspan(visit.start, visit.end, color=colors(names.index(visit.name) % 10), alpha=0.1)
+        ax.text(
+            (visit.start + visit.end) / 2,
+            1.0,
+            visit.name,
+            transform=ax.get_xaxis_transform(),
+            ha="center",
+            va="bottom",
+            fontsize=8,
+        )
+
+
+def plot_visual_run(result: Any, path: str | Path) -> Path:
+    """PNG of a task-graph run with cameras (``result.vision``), one column per visual task:
+    the 6-D visual error as the rig measures it (position [mm], rotation [mrad], left camera
+    axes), the true Cartesian error (world axes) and the visibility (marker seen, target
+    seen, holding) against time, the phases marked."""
+    t = np.asarray(result.log.t)
+    vision = result.vision
+    tasks = sorted({key.split("/", 1)[0] for key in vision})
+    fig, axes = plt.subplots(
+        3, len(tasks), figsize=(13, 9), sharex=True, squeeze=False, constrained_layout=True
+    )
+    labels = ("x", "y", "z")
+    for column, task in enumerate(tasks):
+        ax_v, ax_c, ax_s = axes[:, column]
+        for ax, key, frame in (
+            (ax_v, "visual_error", "measured, left camera"),
+            (ax_c, "cartesian_error", "true, world"),
+        ):
+            error = vision[f"{task}/{key}"]
+            n = min(len(t), len(error))
+            for i in range(3):
+                ax.plot(t[:n], 1e3 * error[:n, i], lw=1, label=f"{labels[i]} [mm]")
+            for i in range(3):
+                ax.plot(t[:n], 1e3 * error[:n, 3 + i], lw=1, ls="--", label=f"θ{labels[i]} [mrad]")
+            ax.set_ylabel(f"{key.replace('_', ' ')}\n({frame})")
+            ax.set_yscale("symlog", linthresh=1.0)
+            ax.grid(True, alpha=0.3)
+            _phase_bands(ax, result)
+        ax_v.legend(fontsize=7, ncol=2, loc="upper right")
+        ax_v.set_title(task, pad=14)
+        for offset, key in enumerate(("marker_seen", "target_seen", "holding", "rig_stale")):
+            values = vision.get(f"{task}/{key}")
+            if values is None:
+                continue
+            n = min(len(t), len(values))
+            ax_s.step(t[:n], values[:n] * 0.8 + 1.1 * offset, where="post", label=key)
+        ax_s.set_yticks([0.4 + 1.1 * k for k in range(4)])
+        ax_s.set_yticklabels(["marker seen", "target seen", "holding", "rig moved"], fontsize=8)
+        ax_s.set_xlabel("time [s]")
+        ax_s.grid(True, alpha=0.3)
+        _phase_bands(ax_s, result)
+    fig.suptitle(f"{result.outcome}: {result.reason}", fontsize=9)
+    return _save(fig, path)
+
+
+__all__ = ["plot_graph_run", "plot_run", "plot_visual_run"]
