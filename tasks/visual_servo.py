@@ -192,7 +192,11 @@ class VisualServoTask(Task):
         )
         if same:
             self.tracker.take_over(previous.tracker)
-            self.state, self.holding, self._t_last = previous.state, previous.holding, previous._t_last
+            self.state, self.holding, self._t_last = (
+                previous.state,
+                previous.holding,
+                previous._t_last,
+            )
             self._step = previous._step
 
     # ------------------------------------------------------------------ terms

@@ -136,7 +136,9 @@ def test_a_graph_regulates_the_tool_marker_through_6dvs_as_the_python_scenario_d
     assert error < 1e-3 and angle < 0.01, (error, angle)
     assert np.linalg.norm(position[0] - goal.translation) > 0.3
     vision = result.vision
-    np.testing.assert_allclose(vision["vs/cartesian_error"][-1, :3], position[-1] - goal.translation)
+    np.testing.assert_allclose(
+        vision["vs/cartesian_error"][-1, :3], position[-1] - goal.translation
+    )
     assert vision["vs/marker_seen"][100:].all() and not vision["vs/holding"][100:].any()
 
     # the Python path: the same scene and task through the scenario's loop
@@ -293,9 +295,19 @@ def _line_of(text: str, needle: str) -> int:
     ("old", "new", "field", "message"),
     [
         # a marker or a camera that does not exist, with the valid names
-        ("marker: tool\n", "marker: tol\n", "marker", "marker 'tol' does not exist; the robot's markers: ['tool']"),
+        (
+            "marker: tool\n",
+            "marker: tol\n",
+            "marker",
+            "marker 'tol' does not exist; the robot's markers: ['tool']",
+        ),
         ("camera: rig\n", "camera: rigg\n", "camera", "no camera 'rigg'; cameras: ['rig']"),
-        ("{task: vs, position", "{task: v5, position", "task", "no visual_servo task 'v5' in this phase's stack; its visual tasks: ['vs']"),
+        (
+            "{task: vs, position",
+            "{task: v5, position",
+            "task",
+            "no visual_servo task 'v5' in this phase's stack; its visual tasks: ['vs']",
+        ),
         # intrinsics that are not finite or not positive
         ("    noise: 0.0\n", "    noise: 0.0\n    fx: .nan\n", "fx", "expected a finite number"),
         ("    noise: 0.0\n", "    noise: 0.0\n    fy: 0\n", "fy", "out of range"),
@@ -316,11 +328,36 @@ def test_bad_vision_input_is_located(old: str, new: str, field: str, message: st
     assert problem.location.line == _line_of(bad, new.strip().splitlines()[-1]), problem
 
 
+@pytest.mark.parametrize(
+    ("keyword", "value", "message"),
+    [
+        ("kp", -1.0, "visual_servo kp must be in (0, 1000] [1/s], got -1"),
+        ("weight", math.nan, "visual_servo weight must be a finite number"),
+        ("rotation_error", 5.0, "visual_servo rotation_error must be in [0, 1.6], got 5"),
+    ],
+)
+def test_the_python_visual_servo_task_refuses_what_a_file_refuses(
+    keyword: str, value: float, message: str
+) -> None:
+    """Checked before the cameras are looked for: the numbers' ranges are the declaration's."""
+    from wbcf.errors import WbcfError
+    from wbcf.graph.vision import visual_servo_task
+
+    with pytest.raises(WbcfError) as error:
+        visual_servo_task("tool", "rig", **{keyword: value})
+    assert message in str(error.value)
+
+
 _AWAY = (2 * np.array(EYE) - np.array(GOAL_MARKER)).round(4).tolist()
 _SIDE = (
-    np.array(EYE)
-    + pin.exp3(np.array([0.0, 0.0, math.radians(40.0)])) @ (np.array(GOAL_MARKER) - np.array(EYE))
-).round(4).tolist()
+    (
+        np.array(EYE)
+        + pin.exp3(np.array([0.0, 0.0, math.radians(40.0)]))
+        @ (np.array(GOAL_MARKER) - np.array(EYE))
+    )
+    .round(4)
+    .tolist()
+)
 
 
 @pytest.mark.parametrize(
@@ -365,7 +402,9 @@ def test_a_short_regulation_through_the_rendered_sensor(tmp_path: Path) -> None:
     # what `wbcf run --out` writes: the visual signals in log.npz, the visual plot
     analytic.save(tmp_path)
     saved = np.load(tmp_path / "log.npz")
-    np.testing.assert_array_equal(saved["vision/vs/visual_error"], analytic.vision["vs/visual_error"])
+    np.testing.assert_array_equal(
+        saved["vision/vs/visual_error"], analytic.vision["vs/visual_error"]
+    )
     assert saved["vision/vs/visual_error"].shape == (len(analytic.log.t), 6)
     from wbcf.plots import plot_graph_run
 

@@ -42,7 +42,7 @@ import pinocchio as pin
 
 from wbcf.errors import ConfigurationError
 from wbcf.graph.model import Condition, Context
-from wbcf.graph.schema import EntryType, Param, PathSpec, declare, parse
+from wbcf.graph.schema import REQUIRED, EntryType, Param, PathSpec, declare, parse
 from wbcf.graph.source import Path_, Problem, Source, show
 from wbcf.tasks.params import WEIGHT
 
@@ -56,15 +56,20 @@ SCHEME_NAMES = ("6dvs", "ibvs", "ibvs-left", "pbvs", "2.5d")
 #: The sensors a camera may be.
 SENSORS = ("analytic", "rendered")
 
-_VECTOR3 = {"kind": "vector", "size": 3}
+
+def _vector3(name: str, dimension: str = "none", default: Any = REQUIRED, doc: str = "") -> Param:
+    """A 3-vector parameter."""
+    return Param(name, "vector", dimension, default, size=3, doc=doc)
+
+
 CAMERA = EntryType(
     "camera",
     "camera",
     (
         Param("type", "text", default="stereo", choices=("stereo",)),
-        Param("eye", dimension="length", doc="the left camera's optical centre", **_VECTOR3),
-        Param("look_at", dimension="length", doc="a point on its optical axis", **_VECTOR3),
-        Param("up", default=[0.0, 0.0, 1.0], doc="the world direction up in the image", **_VECTOR3),
+        _vector3("eye", dimension="length", doc="the left camera's optical centre"),
+        _vector3("look_at", dimension="length", doc="a point on its optical axis"),
+        _vector3("up", default=[0.0, 0.0, 1.0], doc="the world direction up in the image"),
         Param("width", "int", default=640, low=1, high=10000),
         Param("height", "int", default=480, low=1, high=10000),
         Param("fx", default=800.0, low=0.0, low_open=True, doc="focal length [px]"),
@@ -95,7 +100,7 @@ OCCLUDER = EntryType(
     "occluder",
     "occluder",
     (
-        Param("center", dimension="length", **_VECTOR3),
+        _vector3("center", dimension="length"),
         Param("radius", dimension="length", low=0.0, low_open=True),
         Param("start", dimension="time", default=0.0, low=0.0),
         Param("end", dimension="time", default=math.inf, low=0.0),
@@ -108,8 +113,8 @@ MOVE = EntryType(
     "move",
     (
         Param("at", dimension="time", low=0.0),
-        Param("rotate", dimension="angle", doc="rotation vector, world axes", **_VECTOR3),
-        Param("translate", dimension="length", default=[0.0, 0.0, 0.0], **_VECTOR3),
+        _vector3("rotate", dimension="angle", doc="rotation vector, world axes"),
+        _vector3("translate", dimension="length", default=[0.0, 0.0, 0.0]),
     ),
     target=dict,
     doc="the rig turned about its left camera's centre (and shifted) at a time",
@@ -121,8 +126,8 @@ MARKER = EntryType(
         Param("size", dimension="length", low=0.0, low_open=True, high=2.0),
         Param("frame", "text", default=None, doc="a robot frame it is fixed to"),
         Param("body", "text", default=None, doc="a scene body it is fixed to"),
-        Param("position", dimension="length", default=[0.0, 0.0, 0.0], **_VECTOR3),
-        Param("rpy", dimension="angle", default=[0.0, 0.0, 0.0], **_VECTOR3),
+        _vector3("position", dimension="length", default=[0.0, 0.0, 0.0]),
+        _vector3("rpy", dimension="angle", default=[0.0, 0.0, 0.0]),
         Param("path", "mapping", default=None, doc="carried along a path from its pose"),
     ),
     target=dict,
@@ -277,10 +282,12 @@ def parse_sections(
                 marker = _marker(name, entry, path, source, problems, frames)
                 if marker is not None:
                     markers[name] = marker
+    sections = [data.get(key) for key in ("cameras", "markers")]
     invalid = {
         name
-        for key in ("cameras", "markers")
-        for name in (data.get(key) if isinstance(data.get(key), dict) else {})
+        for section in sections
+        if isinstance(section, dict)
+        for name in section
         if name not in cameras and name not in markers
     }
     return VisionSpec(cameras, markers, invalid)
@@ -330,7 +337,9 @@ def _marker(
     frame = params.get("frame")
     if frames is not None and isinstance(frame, str) and frame not in frames:
         problems.append(
-            source.problem((*path, "frame"), f"frame {show(frame)} not in the robot; frames: {frames}")
+            source.problem(
+                (*path, "frame"), f"frame {show(frame)} not in the robot; frames: {frames}"
+            )
         )
     spec = None
     raw_path = params.get("path")
@@ -487,8 +496,10 @@ def _check_task(
                 (*where, "camera"), f"no camera {show(camera)}; cameras: {sorted(cameras)}"
             )
         )
-    if isinstance(target, str) and target not in invalid and (
-        target not in markers or target == marker
+    if (
+        isinstance(target, str)
+        and target not in invalid
+        and (target not in markers or target == marker)
     ):
         others = sorted(m for m in markers if m != marker)
         problems.append(
@@ -538,6 +549,17 @@ def visual_servo_task(
             the rig sees there from where the file puts it.
         vision: the run's :class:`VisionRuntime` (``ctx.vision``).
     """
+    numbers = {
+        "kp": kp,
+        "k1": k1,
+        "kv": kv,
+        "hold_kd": hold_kd,
+        "rotation_error": rotation_error,
+        "smoothing": smoothing,
+        "weight": weight,
+    }
+    for key, value in numbers.items():  # refuse what a file refuses
+        numbers[key] = VISUAL_SERVO.param(key).check("visual_servo", value)
     if vision is None:
         raise ConfigurationError("a visual_servo task needs the graph's cameras and markers")
     return vision.make_task(
@@ -549,11 +571,11 @@ def visual_servo_task(
         offset=None
         if offset_position is None and offset_rpy is None
         else _placement(offset_position, offset_rpy),
-        gains=(kp, k1, kv, hold_kd),
+        gains=(numbers["kp"], numbers["k1"], numbers["kv"], numbers["hold_kd"]),
         rotation=rotation,
-        rotation_error=rotation_error,
-        smoothing=smoothing,
-        weight=weight,
+        rotation_error=numbers["rotation_error"],
+        smoothing=numbers["smoothing"],
+        weight=numbers["weight"],
         name=name,
     )
 
@@ -713,7 +735,12 @@ TargetSeen.declared = declare(
     "condition", "target_seen", TargetSeen, "a visual task sees marker and target", _TASK, _DWELL
 )
 RigMoved.declared = declare(
-    "condition", "rig_moved", RigMoved, "a camera's rotation estimate says it moved", _CAMERA, _DWELL
+    "condition",
+    "rig_moved",
+    RigMoved,
+    "a camera's rotation estimate says it moved",
+    _CAMERA,
+    _DWELL,
 )
 RigEstimated.declared = declare(
     "condition",
@@ -797,7 +824,11 @@ class VisionRuntime:
                 on_robot[0] if len(on_robot) == 1 else None
             )
             self._occluders[name] = [
-                (o["start"], o["end"], SphereObstacle(center=np.asarray(o["center"]), radius=o["radius"]))
+                (
+                    o["start"],
+                    o["end"],
+                    SphereObstacle(center=np.asarray(o["center"]), radius=o["radius"]),
+                )
                 for o in camera.occluders
             ]
         self._moved: set[str] = set()
@@ -917,7 +948,7 @@ class VisionRuntime:
 
         name = self._estimate_with[camera]
         view = None if name is None else frame.views.get(name)
-        if view is None or not view.complete:
+        if name is None or view is None or not view.complete:
             return
         rig = self.rigs[camera]
         pose = view.pose_in_left(rig)
