@@ -27,7 +27,7 @@ collision avoidance) keep their priority over it.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
@@ -35,7 +35,7 @@ import pinocchio as pin
 
 from wbcf import checks
 from wbcf.robot import Robot
-from wbcf.tasks.task import Task, TaskTerms
+from wbcf.tasks.task import Array, Kinematics, Options, Task, TaskTerms
 from wbcf.vision.control import (
     NominalReference,
     SlidingGains,
@@ -47,7 +47,8 @@ from wbcf.vision.control import (
 from wbcf.vision.sensor import StereoFrame
 from wbcf.vision.tracking import FeatureTracker, TrackedFeatures
 
-Array = npt.NDArray[np.float64]
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
 
 
 class VisualServoTask(Task):
@@ -66,16 +67,17 @@ class VisualServoTask(Task):
         dt: control period [s], used for the first tick (later ticks use the time between
             measurements); None (the default) takes the controller's when its stack is bound
             (a dt given must be the controller's).
-        weight: weight inside its level (scalar or one per feature).
-        name: unique name in a stack (default ``"visual_servo:<scheme>"``).
+        options: weight (inside its level, scalar or one per feature), name (unique in a
+            stack, default ``"visual_servo:<scheme>"``); the law's gains are ``gains``.
 
     Attributes:
         holding: whether the last tick held the pose (marker or target not seen).
         state: the last :class:`~wbcf.vision.TrackedFeatures` (None before the first frame).
-        reference: the last nominal reference (None while holding).
+        nominal: the last nominal reference (None while holding).
         camera: the name of the rig that measures it, in a task graph (None outside one).
     """
 
+    options = Options
     uses_dt = True
 
     def __init__(
@@ -84,8 +86,7 @@ class VisualServoTask(Task):
         *,
         gains: SlidingGains | None = None,
         dt: float | None = None,
-        weight: float | Sequence[float] = 1.0,
-        name: str | None = None,
+        **options: Unpack[Options],
     ) -> None:
         self.tracker = checks.instance(
             "VisualServoTask tracker", tracker, FeatureTracker, "a wbcf.vision.FeatureTracker"
@@ -100,15 +101,16 @@ class VisualServoTask(Task):
         self.dim = tracker.scheme.dim
         self._kv = self.gains.arrays(self.dim)["kv"]
         self.sliding = SlidingReference(self.gains, self.dim)
-        super().__init__(name=name, weight=weight, rows=self.dim)
+        super().__init__(rows=self.dim, **options)
         self.dt = self._period(dt)
         self.target: VisualTarget | None = None
         self.holding = True
         self.state: TrackedFeatures | None = None
-        self.reference: NominalReference | None = None
+        self.nominal: NominalReference | None = None
         self._t_last: float | None = None
         self._step = self.dt
         self._desired_pose: pin.SE3 | None = None
+        self._aim: VisualTarget | None = None  # this tick's desired features (kinematics)
         self.camera: str | None = None
 
     def _take_period(self, dt: float) -> None:
@@ -201,9 +203,10 @@ class VisualServoTask(Task):
 
     # ------------------------------------------------------------------ terms
     def compute(self, robot: Robot) -> TaskTerms:
-        state = self.tracker.update(robot)
-        self.state = state
-        if state is None:  # no frame with the marker yet: hold the joints
+        """Track the marker's features to this tick (:meth:`kinematics` and
+        :meth:`reference` read them); before a frame with the marker, hold the joints."""
+        self.state = self.tracker.update(robot)
+        if self.state is None:  # no frame with the marker yet: damp the joints to rest
             self._enter_hold()
             v = robot.v
             return TaskTerms(
@@ -215,39 +218,44 @@ class VisualServoTask(Task):
                 velocity=v.copy(),
                 weight=np.ones(robot.nv),
             )
-        scheme = self.tracker.scheme
-        target = tracked_target(self.tracker, state, self.target)
+        return super().compute(robot)
+
+    def kinematics(self, robot: Robot) -> Kinematics:
+        """The features' Jacobian, drift and error s_d ⊖ s of the state :meth:`compute`
+        tracked (zero error without desired features)."""
+        state = self.state
+        if state is None:
+            raise RuntimeError(f"task {self.name!r}: kinematics is read through compute(robot)")
+        self._aim = tracked_target(self.tracker, state, self.target)
         error = (
-            np.zeros(self.dim) if target is None else scheme.difference(target.features, state.s)
+            np.zeros(self.dim)
+            if self._aim is None
+            else self.tracker.scheme.difference(self._aim.features, state.s)
         )
-        if target is None or not state.seen:
+        return Kinematics(state.J, state.drift, error, velocity=state.velocity)
+
+    def reference(self, k: Kinematics, velocity: Array) -> Array:
+        """ẍ* = s̈_r − k_v (ṡ − ṡ_r) of the sliding reference while the marker and its
+        target are seen; −k_hold ṡ (hold) otherwise."""
+        target, state = self._aim, self.state
+        if target is None or state is None or not state.seen:
             self._enter_hold()
-            acc_ref = -self.gains.hold_kd * state.velocity
-        else:
-            self.holding = False
-            rate = state.velocity if target.velocity is None else state.velocity - target.velocity
-            J = state.J
-            projector = J @ np.linalg.pinv(J) if J.shape[0] > J.shape[1] else None
-            ref = self.sliding.step(
-                -error, rate, self._step, target.velocity, target.acceleration, projector
-            )
-            self.reference = ref
-            acc_ref = ref.acceleration - self._kv * (state.velocity - ref.velocity)
-        return TaskTerms(
-            name=self.name,
-            J=state.J,
-            drift=state.drift,
-            acc_ref=acc_ref,
-            error=error,
-            velocity=state.velocity,
-            weight=self._weights,
+            return -self.gains.hold_kd * velocity
+        self.holding = False
+        rate = velocity if target.velocity is None else velocity - target.velocity
+        J = k.J
+        projector = J @ np.linalg.pinv(J) if J.shape[0] > J.shape[1] else None
+        ref = self.sliding.step(
+            -k.error, rate, self._step, target.velocity, target.acceleration, projector
         )
+        self.nominal = ref
+        return ref.acceleration - self._kv * (velocity - ref.velocity)
 
     def _enter_hold(self) -> None:
         if not self.holding:
             self.sliding.reset()
         self.holding = True
-        self.reference = None
+        self.nominal = None
 
     def describe(self) -> str:
         return f"{type(self).__name__}({self.name!r}, {self.tracker.scheme.name}, {self.dim} rows)"
