@@ -291,6 +291,57 @@ def _line_of(text: str, needle: str) -> int:
     return next(i for i, line in enumerate(text.splitlines(), 1) if needle in line)
 
 
+#: A hand marker 20 cm along -y of the tool's goal, carried 8 cm along +y at 1 cm/s from t = 0;
+#: the tool's marker follows it at the offset that puts it on the goal (then moved with it).
+_HAND = pin.SE3(
+    goal_marker_pose().rotation, goal_marker_pose().translation + np.array([0, -0.2, 0])
+)
+_OFFSET = (_HAND.inverse() * goal_marker_pose()).translation.round(6).tolist()
+CARRIED = (
+    graph_text(
+        """
+  follow:
+    stack: [{type: joint_limits}, *servo]
+    transitions:
+      - when: {visual_error_below: {task: vs, position: 1 mm, rotation: 0.01 rad, dwell: 0.5 s}}
+        to: success
+""",
+        start="follow",
+        camera="    occlusion: false",  # at this pose the arm hides a corner of the hand
+    )
+    .replace(
+        "markers:\n",
+        f"markers:\n  hand: {{size: 8 cm, position: {_HAND.translation.round(6).tolist()}, "
+        f"rpy: {pin.rpy.matrixToRpy(_HAND.rotation).round(6).tolist()}, "
+        "path: {type: line, direction: [0, 1, 0], length: 8 cm, speed: 1 cm/s}}\n",
+        1,
+    )
+    .replace(
+        f"    goal_position: {GOAL[0]}\n    goal_rpy: {GOAL[1]}\n",
+        f"    target: hand\n    offset_position: {_OFFSET}\n",
+        1,
+    )
+)
+
+
+def test_the_tool_follows_a_marker_carried_along_a_path() -> None:
+    """``target: hand`` with the hand carried on a line path: while the hand moves (1 cm/s)
+    the tool lags it by v / kp = 10 mm (the target's velocity is not fed forward), then the
+    graph ends on its visual condition after the hand stops (8 s), the tool < 1 mm from it."""
+    result = run(CARRIED)
+    assert result.outcome == "success", result.reason
+    t = np.asarray(result.log.t)
+    assert 8.0 < t[-1] < 12.0, t[-1]
+    position, _ = marker_poses(result)
+    wanted = goal_marker_pose().translation + np.outer(np.minimum(0.01 * t, 0.08), [0, 1, 0])
+    error = np.linalg.norm(position - wanted, axis=1)
+    moving = (t > 6.0) & (t < 8.0)
+    assert 0.008 < error[moving].min() and error[moving].max() < 0.012, error[moving]
+    assert error[-1] < 1e-3, error[-1]
+    seen = result.vision["vs/target_seen"].astype(bool)
+    assert seen[t > 0.1].all()
+
+
 @pytest.mark.parametrize(
     ("old", "new", "field", "message"),
     [
