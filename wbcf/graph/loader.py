@@ -21,6 +21,7 @@ import pinocchio as pin
 from wbcf import models
 from wbcf.description import Description
 from wbcf.errors import ConfigurationError, WbcfError
+from wbcf.graph.gripper import parse_command
 from wbcf.graph.model import OUTCOMES, Condition, Context, Not, Phase, TaskGraph, Transition
 from wbcf.graph.schema import (
     TARGET_POSITION,
@@ -89,6 +90,7 @@ PHASE = EntryType(
         Param("transitions", "list", default=None),
         Param("max_visits", "int", default=None, low=1),
         Param("solver", "text", default=None, choices=SOLVER_NAMES),
+        Param("gripper", "mapping", default=None, doc="on entry: {width: 30 mm} | {grip: 20 N}"),
     ),
     target=dict,
 )
@@ -628,6 +630,11 @@ def build(source: Source, robot: RobotInfo | None = None) -> TaskGraph:
         params = parse(
             PHASE, {k: v for k, v in raw_phase.items()}, path, source, chk.problems, skip=()
         )
+        params["gripper"] = parse_command(
+            params.get("gripper"), (*path, "gripper"), source, chk.problems, chk.robot, values,
+            top.get("tool"),
+        )  # fmt: skip
+        chk.note_refs(vars(params["gripper"]) if params["gripper"] is not None else None)
         stack_raw = raw_phase.get("stack", [])
         if not isinstance(stack_raw, list) or not stack_raw:
             chk.problems.append(
@@ -916,6 +923,7 @@ def _make_phase(
         transitions=transitions,
         max_visits=params.get("max_visits"),
         solver=params.get("solver"),
+        gripper=params.get("gripper"),
     )
 
 

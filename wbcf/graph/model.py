@@ -96,6 +96,8 @@ class Context:
             takes over their state, see :meth:`wbcf.tasks.Task.carry_over`).
         building: while a phase's stack is built, the entries built so far, by name (a
             plane_alignment finds its plane task there).
+        gripper: what the tool's gripper reports at the end of the last tick (a
+            :class:`wbcf.graph.gripper.GripperReading`), None without a gripper.
     """
 
     robot: Robot
@@ -110,6 +112,7 @@ class Context:
     left_paths: dict[tuple[str, str], ActivePath] = field(default_factory=dict)
     tasks: dict[str, Any] = field(default_factory=dict)
     building: dict[str, Any] = field(default_factory=dict)
+    gripper: Any = None
     _worlds: dict[tuple[bool, bool], Any] = field(default_factory=dict, repr=False)
 
     def world(self, *, obstacles: bool = True, self_collision: bool = False) -> Any:
@@ -399,6 +402,8 @@ class Phase:
         transitions: checked in order every tick; the first that fires wins.
         max_visits: how often the phase may start (retries); one more is a failure.
         solver: a solver name for this phase, or None for the graph's.
+        gripper: what the phase tells the tool's gripper when it starts (a
+            :class:`wbcf.graph.gripper.GripperCommand`), or None.
     """
 
     name: str
@@ -406,6 +411,7 @@ class Phase:
     transitions: list[Transition] = field(default_factory=list)
     max_visits: int | None = None
     solver: str | None = None
+    gripper: Any = None
 
 
 @dataclass

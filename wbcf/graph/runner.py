@@ -15,6 +15,7 @@ from wbcf.controller import Controller, Solver, make_solver
 from wbcf.description import Description
 from wbcf.faults import FaultInjector, FaultMonitor, Reading, RunInterrupted, sense
 from wbcf.filters import LowPass
+from wbcf.graph.gripper import read as read_gripper
 from wbcf.graph.model import OUTCOMES, Context, Metrics, Phase, TaskGraph
 from wbcf.loop import ClosedLoop, Hook, Log, Progress, Tick, jsonable, save_arrays
 from wbcf.outputs import write_text
@@ -133,6 +134,7 @@ class GraphPhases(Hook):
         self.reason = f"no outcome within max_duration = {graph.max_duration:g} s"
         self.loop: ClosedLoop | None = None
         self._stopping = False
+        self._gripper = runner.plant.has_gripper  # its reading in the context every tick
 
     def start(self, loop: ClosedLoop) -> str | None:
         self.loop = loop
@@ -172,6 +174,8 @@ class GraphPhases(Hook):
             tr.condition.reset()
         self.visits.append(PhaseVisit(name, t))
         self.phase = phase
+        if phase.gripper is not None:
+            phase.gripper.apply(self.loop.plant, ctx)
         self.loop.controller = Controller(
             robot, Stack(*levels), self.runner._solver(phase), dt=self.graph.control_dt
         )
@@ -193,6 +197,8 @@ class GraphPhases(Hook):
             self.visits.append(PhaseVisit("safe_stop", tick.t))
             ctx.phase = "safe_stop"
         self.phase_index.append(len(self.visits) - 1)
+        if self._gripper and tick.after is not None:
+            ctx.gripper = read_gripper(self.loop.plant)
         if self.metrics is not None and tick.after is not None:
             self.metrics.record(ctx, self.loop.plant)
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 from importlib.metadata import EntryPoint, distributions
 
 import wbcf.constraints
+import wbcf.graph.gripper
 import wbcf.graph.model
 import wbcf.graph.paths
 import wbcf.tasks  # noqa: F401 - their modules declare the entry types
