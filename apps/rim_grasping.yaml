@@ -70,7 +70,7 @@ phases:
     gripper: {grip: "${grip_force}"}
     stack: [*safety, *rim, *posture]
     transitions:
-      - when: {grasped: {force: "${grip_force}", speed: 1 mm/s, dwell: 50 ms}}
+      - when: {grasped: {force: "${grip_force}", speed: 5 mm/s, dwell: 100 ms}}
         to: lift
       - when: {timeout: {after: 2 s}}
         to: failure

@@ -1,6 +1,9 @@
 """Rim grasping (§8.6.1, apps/grasping.py): the cup cell, the grasp target against independent
-computations and against what CylinderRimTask converges to, and the closed-loop grasp in
-MuJoCo with both solvers, scored on the plant's ground truth."""
+computations and against what CylinderRimTask converges to, the closed-loop grasp in MuJoCo
+with both solvers, scored on the plant's ground truth, and the application
+(apps/rim_grasping.yaml) checked independently and against stored reference metrics
+(tests/reference/grasping.json; ``python tests/reference/update_grasping.py`` re-measures it).
+The 20-seed campaign: ``wbcf campaign rim_grasping --seeds 20 --solver nullspace hqp``."""
 
 from __future__ import annotations
 
@@ -15,12 +18,18 @@ import pytest
 from scipy.optimize import minimize_scalar
 
 import wbcf
-from wbcf.apps import grasping
+from wbcf import apps
+from wbcf.apps import grasping, grasping_types
 from wbcf.apps.grasping import CUP_RANGES, WALL, Cylinder, rim_errors, rim_grasp
 from wbcf.constraints import JointLimits, TorqueLimits
 from wbcf.errors import ConfigurationError
+from wbcf.graph import GraphRunner, load_graph
+from wbcf.graph.runner import RunResult
+from wbcf.graph.types import REGISTRY
 from wbcf.loop import run
 from wbcf.tasks import CylinderRimTask, PostureTask
+
+from .helpers import off_reference, stored_reference
 
 #: The issue's tolerances: grasp pose within 1 mm and 1° of the constraint set, the cup risen by
 #: the lift ± 5 mm, slip in the fingers < 2 mm over the hold.
@@ -283,3 +292,87 @@ def test_too_weak_a_grip_drops_the_cup_and_the_metrics_say_so() -> None:
     assert abs(metrics["height_gain_mm"]) < LIFT_MM
     assert metrics["slip_lift_mm"] > 1e3 * settings.lift - LIFT_MM
     assert metrics["width_held_mm"] < 1e3 * WALL - 1.0  # the jaws closed on nothing
+
+
+# ------------------------------------------------------------------------------- the application
+#: apps/rim_grasping.yaml's runs, one per (solver, seed) of the stored reference
+_APP_RUNS: dict[tuple[str, int], RunResult] = {}
+APP_REFERENCE, APP_RUNS = stored_reference("grasping")
+
+
+def app_result(solver: str, seed: int) -> RunResult:
+    if (solver, seed) not in _APP_RUNS:
+        graph = load_graph(apps.path("rim_grasping"))
+        _APP_RUNS[(solver, seed)] = GraphRunner(graph, solver=solver, seed=seed).run()
+    return _APP_RUNS[(solver, seed)]
+
+
+def _last_tick(result: RunResult, phase: str) -> int:
+    visits = [i for i, v in enumerate(result.visits) if v.name == phase]
+    return int(np.flatnonzero(np.isin(result.phase_index, visits))[-1])
+
+
+def test_the_application_declares_the_cup_ranges_of_the_cell() -> None:
+    assert grasping_types.CUP_RANGES == CUP_RANGES
+    assert "rim_grasping" in apps.available()
+    scene = REGISTRY.get("scene", "cup_table")
+    assert scene is not None
+    assert {p.name: tuple(p.default) for p in scene.params} == CUP_RANGES
+
+
+@pytest.mark.parametrize(("solver", "seed"), [(s, seed) for _, s, seed in APP_RUNS])
+def test_rim_grasping_app_grasps_lifts_and_holds_checked_independently(
+    solver: str, seed: int
+) -> None:
+    """The YAML application against the issue's criteria, computed here from the run's log
+    (the arm's joints every tick), the seed's cell and a brute-force closest rim pose, not
+    from the metrics' own computation; then the metrics against the same numbers."""
+    result = app_result(solver, seed)
+    m = result.metrics
+    assert result.outcome == "success" and m["passed"], (result.reason, m)
+    assert [v.name for v in result.visits] == ["approach", "descend", "close", "lift", "hold"]
+    layout = grasping.cup_layout(seed)  # what the seed drew: the cup as it stands
+    cylinder = layout.cylinder()
+    robot = wbcf.Robot(wbcf.Description("tx90", tool="gripper", scene=grasping.cup_scene(seed)))
+    log = result.log
+
+    def tcp(tick: int) -> pin.SE3:
+        robot.update(log.q[tick], log.v[tick])
+        return robot.transform(grasping.TCP).copy()
+
+    phi, point, rotation = _brute_force(cylinder, tcp(0))
+    assert m["rim_angle_deg"] == pytest.approx(math.degrees(phi), abs=1e-3)
+    for phase in ("descend", "close"):  # the jaws about to close, and closed on the wall
+        pose = tcp(_last_tick(result, phase))
+        assert np.linalg.norm(pose.translation - point) < 1e-3 * GRASP_MM, phase
+        turn = np.linalg.norm(pin.log3(rotation.T @ pose.rotation))
+        assert math.degrees(turn) < GRASP_DEG, phase
+        # each constraint of §8.6.1, written out: the axis in the jaws' plane (normal: tool
+        # y), the TCP on the rim circle and the top plane, the fingers along the axis
+        w = pose.translation - cylinder.center
+        height = float(w @ cylinder.axis)
+        assert abs(float(pose.rotation[:, 1] @ w)) < 1e-3 * GRASP_MM
+        assert abs(np.linalg.norm(w - height * cylinder.axis) - cylinder.radius) < 1e-3 * GRASP_MM
+        assert abs(height) < 1e-3 * GRASP_MM
+        tilt = math.acos(min(1.0, abs(float(pose.rotation[:, 2] @ cylinder.axis))))
+        assert math.degrees(tilt) < GRASP_DEG
+    # the cup where the run left it (the plant), risen by the lift: 0.1 m ± 5 mm
+    lift, hold = result.store["lift"], result.store["hold"]
+    assert lift == pytest.approx(0.1) and hold == pytest.approx(2.0)
+    risen = result.plant.data.body("cup").xpos[2] - layout.base[2]  # type: ignore[union-attr]
+    assert abs(1e3 * risen - 1e3 * lift) < LIFT_MM
+    assert m["height_gain_mm"] == pytest.approx(1e3 * risen, abs=m["cup_pushed_mm"] + 0.05)
+    assert result.time_in("hold") >= hold - 1e-9
+    assert m["slip_mm"] < SLIP_MM, m
+    assert 1e3 * WALL - 0.5 < m["width_held_mm"] < 1e3 * WALL + 2.0, m
+    # the jaws closed on the wall in far less than the phase's 2 s, pressing with the grip
+    assert m["durations_s"]["close"] < 1.0
+
+
+@pytest.mark.parametrize(("app", "solver", "seed"), APP_RUNS)
+def test_rim_grasping_metrics_match_their_reference(app: str, solver: str, seed: int) -> None:
+    measured = app_result(solver, seed).metrics
+    reference = APP_REFERENCE["runs"][app][solver][str(seed)]
+    tolerance = APP_REFERENCE["tolerance"][app]
+    off = off_reference(measured, reference, tolerance)
+    assert not off, f"(measured, reference) beyond {tolerance}: {off}"

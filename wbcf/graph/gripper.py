@@ -191,7 +191,7 @@ class Grasped(Condition):
     def __init__(
         self,
         force: float | None = None,
-        speed: float = 1e-3,
+        speed: float = 5e-3,
         tolerance: float = 0.01,
         dwell: float = 0.0,
     ) -> None:
@@ -227,7 +227,13 @@ Grasped.declared = declare(
         low_open=True,
         doc="default: the grip force in effect, e.g. ${grip_force}",
     ),
-    Param("speed", dimension="speed", default=1e-3, low=0.0, doc="each jaw slower than this"),
+    Param(
+        "speed",
+        dimension="speed",
+        default=5e-3,
+        low=0.0,
+        doc="each jaw slower than this (on a part they creep, < 1 mm/s, spikes of 2 mm/s)",
+    ),
     Param("tolerance", default=0.01, low=0.0, high=1.0, doc="of the force, relative"),
     Param("dwell", dimension="time", default=0.0, low=0.0, high=3600.0),
 )
