@@ -236,7 +236,8 @@ def test_set_values_reaches_every_reference() -> None:
 #: the hole axis a peg counts as inserted and its tilt, the wipe's path error and tilt, and the
 #: parts of the wipe left out of the force statistics (the path's rounding is 10 mm); a weld's
 #: tip-to-seam or tip-to-point tolerance (0.2 mm, issue 12's requirement) and the stretch before
-#: the seam's end left out of the travel speed (the stop).
+#: the seam's end left out of the travel speed (the stop); a rim grasp's pose tolerance, the
+#: cup's rise's tolerance and the slip allowed in the jaws (1 mm, 5 mm, 2 mm: issue 12's).
 _OWN_CRITERIA = {
     "lateral",
     "tilt",
@@ -246,6 +247,9 @@ _OWN_CRITERIA = {
     "settle",
     "max_distance",
     "end_margin",
+    "max_grasp_error",
+    "lift_tolerance",
+    "max_slip",
 }
 
 

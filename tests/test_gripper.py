@@ -1,5 +1,6 @@
 """The parallel gripper (models/tools/gripper.xml): the controller's rigid model of it against
-the simulated fingers, and the plant's gripper drive (width, grip force)."""
+the simulated fingers, the plant's gripper drive (width, grip force), and a task graph's
+gripper (the phase key gripper:, the condition grasped: wbcf/graph/gripper.py)."""
 
 from __future__ import annotations
 
@@ -8,9 +9,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from dataclasses import replace
+
 import wbcf
 from tests.test_models import _discrepancies
 from wbcf.errors import ConfigurationError
+from wbcf.graph import GraphRunner, TaskGraphError, load_graph
+from wbcf.graph.gripper import GripperReading, Grasped
+from wbcf.graph.model import Context
 
 Q_REST = [
     np.array([0.0, 0.35, 1.3, 0.0, 1.4915927, 0.0]),  # gripper down
@@ -220,3 +226,108 @@ def test_gripper_on_a_servo_driven_arm_keeps_its_own_servos(actuation: str) -> N
     _hold(plant, robot, q0, 300)
     assert plant.gripper_width() == pytest.approx(0.066, abs=2e-4)
     assert np.max(np.abs(plant.state().q - q0)) < 5e-4  # the arm held (measured ≤ 5e-5 rad)
+
+
+# ------------------------------------------------------------------ the task graph's gripper
+_GRAPH = """
+name: jaws
+robot: tx90
+tool: TOOL
+scene: cup_table
+q0: [0.0, 0.35, 1.3, 0.0, 1.4915927, 0.0]
+start: open
+max_duration: 2 s
+values: {opening: 30 mm, squeeze: 20 N}
+phases:
+  open:
+    gripper: OPEN
+    stack: [{type: posture}]
+    transitions: [{when: {timeout: {after: 0.3 s}}, to: close}]
+  close:
+    gripper: CLOSE
+    stack: [{type: posture}]
+    transitions:
+      - when: {grasped: {force: "${squeeze}", dwell: 50 ms}}
+        to: success
+      - when: {timeout: {after: 1 s}}
+        to: failure
+"""
+
+
+def _gripper_graph(
+    tool: str = "gripper", open_: str = '{width: "${opening}"}', close: str = '{grip: "${squeeze}"}'
+) -> str:
+    return (
+        _GRAPH.replace("TOOL", tool).replace("OPEN", open_).replace("CLOSE", close)
+    )
+
+
+@pytest.mark.parametrize(
+    ("tool", "open_", "close", "where", "message"),
+    [
+        ("gripper", "{width: 30 mm, grip: 20 N}", None, "open.gripper", "one of them"),
+        ("gripper", "{}", None, "open.gripper", "one of them"),
+        ("gripper", "{force: 20 N}", None, "open.gripper.force", "unknown parameter"),
+        ("gripper", "{width: 20 N}", None, "open.gripper.width", "not a length unit"),
+        ("gripper", "{width: 0.2 m}", None, "open.gripper.width", "outside the fingers' range"),
+        ("gripper", "30 mm", None, "open.gripper", "expected a mapping"),
+        ("gripper", None, "{grip: 100 N}", "close.gripper.grip", "at most 60 N"),
+        ("gripper", None, "{grip: 0 N}", "close.gripper.grip", "out of range"),
+        ("gripper", None, '{grip: "${opening}"}', "close.gripper.grip", "not a force unit"),
+        ("probe", None, None, "open.gripper", "the tool 'probe' has no gripper"),
+    ],
+)
+def test_a_bad_gripper_command_is_reported_with_its_place(
+    tool: str, open_: str | None, close: str | None, where: str, message: str
+) -> None:
+    text = _gripper_graph(
+        tool, open_ or '{width: "${opening}"}', close or '{grip: "${squeeze}"}'
+    )
+    with pytest.raises(TaskGraphError) as info:
+        load_graph(text=text)
+    found = [str(p) for p in info.value.problems]
+    assert any(f"phases.{where}" in p and message in p for p in found), found
+    assert all(p.startswith("<string>:") for p in found), found  # file:line:col
+
+
+def test_grasped_holds_when_both_jaws_are_still_and_press_with_the_force() -> None:
+    ctx = Context(robot=None)  # type: ignore[arg-type]
+    condition = Grasped(force=20.0, speed=5e-3, dwell=0.1)
+    still, pressing = np.array([1e-3, -2e-3]), np.array([20.0, 19.9])
+    ctx.gripper = GripperReading(0.005, still, pressing, 20.0)
+    assert condition.holds(ctx)
+    ctx.gripper = GripperReading(0.005, np.array([1e-3, 6e-3]), pressing, 20.0)
+    assert not condition.holds(ctx)  # a jaw still moving
+    ctx.gripper = GripperReading(0.005, still, np.array([20.0, 19.7]), 20.0)
+    assert not condition.holds(ctx)  # 1.5 % short of the force
+    ctx.gripper = GripperReading(0.005, still, pressing, None)
+    assert not condition.holds(ctx)  # the jaws position-controlled: no grip
+    assert Grasped().holds(
+        replace(ctx, gripper=GripperReading(0.005, still, np.array([8.0, 8.0]), 8.0))
+    )  # by default the grip force in effect
+    # the dwell
+    ctx.gripper = GripperReading(0.005, still, pressing, 20.0)
+    fired = []
+    for k in range(80):
+        ctx.phase_t = 0.002 * k
+        fired.append(condition.check(ctx))
+    assert fired.index(True) == 50
+    with pytest.raises(ConfigurationError, match="speed"):
+        Grasped(speed=-1.0)
+    with pytest.raises(ConfigurationError, match="force"):
+        Grasped(force=0.0)
+
+
+def test_a_graph_opens_grips_and_sees_the_jaws_close_on_nothing() -> None:
+    """The phases' commands reach the plant: open to 30 mm, then a 20 N grip on nothing
+    closes the jaws to their stop, where they press on it with 20 N each: grasped."""
+    with pytest.raises(TaskGraphError, match="at most 60 N"):  # a value set is checked too
+        load_graph(text=_gripper_graph(), sets=["values.squeeze=80 N"])
+    graph = load_graph(text=_gripper_graph())
+    result = GraphRunner(graph, solver="nullspace").run()
+    assert result.outcome == "success", result.reason
+    close = result.visits[1]
+    assert close.name == "close" and close.end - close.start < 0.5
+    plant = result.plant
+    assert plant is not None and plant.gripper_force_command == 20.0
+    assert plant.gripper_width() == pytest.approx(plant.gripper_range()[0], abs=2e-4)
