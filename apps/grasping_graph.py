@@ -88,19 +88,33 @@ def grasp_of(ctx: Context, frame: str, site: str = "cup_top") -> tuple[Cylinder,
 
 
 # ------------------------------------------------------------------------------- tasks
+def _check(task: str, **numbers: Any) -> None:
+    """A rim task's numbers checked against its declaration (as a file's are) before the
+    phase's context is read: Python refuses what a file refuses."""
+    from wbcf.apps.grasping_types import ENTRIES
+
+    entry = next(e for e in ENTRIES if e.kind == "task" and e.name == task)
+    for name, value in numbers.items():
+        entry.param(name).check_optional(task, value)
+
+
 def rim_pose(
     ctx: Context,
-    frame: str,
-    site: str,
-    offset: float,
-    kp: float,
-    kd: float | None,
-    max_linear_speed: float | None,
-    max_angular_speed: float | None,
-    weight: float,
+    frame: str = "tool/tcp",
+    site: str = "cup_top",
+    offset: float = 0.0,
+    kp: float = 100.0,
+    kd: float | None = None,
+    max_linear_speed: float | None = None,
+    max_angular_speed: float | None = None,
+    weight: float = 1.0,
     name: str | None = None,
 ) -> PoseTask:
     """The ``rim_pose`` task: the run's grasp pose moved ``offset`` [m] along the cup's axis."""
+    _check(
+        "rim_pose", offset=offset, kp=kp, kd=kd, max_linear_speed=max_linear_speed,
+        max_angular_speed=max_angular_speed, weight=weight,
+    )  # fmt: skip
     cylinder, grasp = grasp_of(ctx, frame, site)
     target = pin.SE3(
         grasp.pose.rotation, grasp.pose.translation + float(offset) * cylinder.axis
@@ -113,17 +127,21 @@ def rim_pose(
 
 def rim_grasp(
     ctx: Context,
-    frame: str,
-    site: str,
-    kp: float,
-    kd: float | None,
-    max_speed: float | None,
-    max_angular_speed: float | None,
-    weight: float,
+    frame: str = "tool/tcp",
+    site: str = "cup_top",
+    kp: float = 100.0,
+    kd: float | None = None,
+    max_speed: float | None = None,
+    max_angular_speed: float | None = None,
+    weight: float = 1.0,
     name: str | None = None,
 ) -> CylinderRimTask:
     """The ``rim_grasp`` task: §8.6.1's rim constraints on the perceived cup at the run's
     grasp angle."""
+    _check(
+        "rim_grasp", kp=kp, kd=kd, max_speed=max_speed, max_angular_speed=max_angular_speed,
+        weight=weight,
+    )  # fmt: skip
     cylinder, grasp = grasp_of(ctx, frame, site)
     return CylinderRimTask(
         frame, cylinder.center, cylinder.axis, cylinder.radius, rim_angle=grasp.angle,
@@ -147,18 +165,18 @@ class RimGraspMetrics(Metrics):
 
     def __init__(
         self,
-        frame: str,
-        body: str,
-        site: str,
-        descend_phase: str,
-        close_phase: str,
-        hold_phase: str,
         lift: float,
         hold: float,
-        max_grasp_error: float,
-        max_grasp_angle: float,
-        lift_tolerance: float,
-        max_slip: float,
+        frame: str = "tool/tcp",
+        body: str = "cup",
+        site: str = "cup_top",
+        descend_phase: str = "descend",
+        close_phase: str = "close",
+        hold_phase: str = "hold",
+        max_grasp_error: float = 1e-3,
+        max_grasp_angle: float = math.radians(1.0),
+        lift_tolerance: float = 5e-3,
+        max_slip: float = 2e-3,
     ) -> None:
         self.frame, self.body, self.site = frame, body, site
         self.phases = {"descend": descend_phase, "close": close_phase, "hold": hold_phase}

@@ -25,6 +25,7 @@ import wbcf
 import wbcf.constraints
 import wbcf.tasks
 from wbcf import checks
+from wbcf.apps import grasping_graph
 from wbcf.collision import CollisionModel
 from wbcf.constraints import (
     Constraint,
@@ -1214,6 +1215,9 @@ def _python_entry(kind: str, name: str, env: Env) -> Callable[..., object] | Non
         "seam_travel": lambda **kw: LineVelocityTask(TIP, P, N, **{"speed": 0.04, **kw}),
         "weld_point": lambda **kw: CoincidentPointTask(TIP, **kw),
         "torch_angles": lambda **kw: _torch(**kw),
+        # the rim grasping entries (wbcf.apps.grasping_graph) check their numbers first
+        "rim_pose": lambda **kw: grasping_graph.rim_pose(None, **kw),  # type: ignore[arg-type]
+        "rim_grasp": lambda **kw: grasping_graph.rim_grasp(None, **kw),  # type: ignore[arg-type]
     }
     entry = REGISTRY.get(kind, name)
     if kind not in BOUNDED_KINDS or entry is None:
