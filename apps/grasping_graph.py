@@ -22,7 +22,6 @@ import weakref
 from typing import Any
 
 import mujoco
-import numpy as np
 import pinocchio as pin
 
 from wbcf.apps import grasping
@@ -69,7 +68,9 @@ def perceived(description: Description, site: str = "cup_top") -> Cylinder:
         site_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, site)
         if site_id < 0:
             names = sorted(model.site(i).name for i in range(model.nsite))
-            raise ConfigurationError(f"the scene has no site {site!r} (a cup's rim); sites: {names}")
+            raise ConfigurationError(
+                f"the scene has no site {site!r} (a cup's rim); sites: {names}"
+            )
         xmat = data.site_xmat[site_id].reshape(3, 3)
         seen[site] = Cylinder(
             data.site_xpos[site_id].copy(), xmat[:, 2].copy(), float(model.site_size[site_id, 0])
@@ -116,9 +117,7 @@ def rim_pose(
         max_angular_speed=max_angular_speed, weight=weight,
     )  # fmt: skip
     cylinder, grasp = grasp_of(ctx, frame, site)
-    target = pin.SE3(
-        grasp.pose.rotation, grasp.pose.translation + float(offset) * cylinder.axis
-    )
+    target = pin.SE3(grasp.pose.rotation, grasp.pose.translation + float(offset) * cylinder.axis)
     return PoseTask(
         frame, target, kp=kp, kd=kd, max_linear_speed=max_linear_speed,
         max_angular_speed=max_angular_speed, weight=weight, name=name,

@@ -13,8 +13,7 @@ from typing import Any
 from wbcf.graph.schema import EntryType, Param
 from wbcf.tasks.params import KD as _KD
 from wbcf.tasks.params import KP as _KP
-from wbcf.tasks.params import MAX_ANGULAR_SPEED
-from wbcf.tasks.params import MAX_LINEAR_SPEED
+from wbcf.tasks.params import MAX_ANGULAR_SPEED, MAX_LINEAR_SPEED
 from wbcf.tasks.params import MAX_SPEED as _MAX_SPEED
 from wbcf.tasks.params import WEIGHT as _WEIGHT
 
@@ -103,7 +102,9 @@ ENTRIES = (
             _FRAME,
             Param("body", "text", default="cup", doc="the cup's body in the plant"),
             _SITE,
-            Param("descend_phase", "text", default="descend", doc="ends with the jaws open on the rim"),
+            Param(
+                "descend_phase", "text", default="descend", doc="ends with the jaws open on the rim"
+            ),
             Param("close_phase", "text", default="close", doc="ends with the jaws closed"),
             Param("hold_phase", "text", default="hold"),
             Param("lift", dimension="length", low=0.0, doc="e.g. ${lift}"),

@@ -4,18 +4,18 @@ gripper (the phase key gripper:, the condition grasped: wbcf/graph/gripper.py)."
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
 
-from dataclasses import replace
-
 import wbcf
 from tests.test_models import _discrepancies
 from wbcf.errors import ConfigurationError
 from wbcf.graph import GraphRunner, TaskGraphError, load_graph
-from wbcf.graph.gripper import GripperReading, Grasped
+from wbcf.graph.gripper import Grasped, GripperReading
 from wbcf.graph.model import Context
 
 Q_REST = [
@@ -257,9 +257,7 @@ phases:
 def _gripper_graph(
     tool: str = "gripper", open_: str = '{width: "${opening}"}', close: str = '{grip: "${squeeze}"}'
 ) -> str:
-    return (
-        _GRAPH.replace("TOOL", tool).replace("OPEN", open_).replace("CLOSE", close)
-    )
+    return _GRAPH.replace("TOOL", tool).replace("OPEN", open_).replace("CLOSE", close)
 
 
 @pytest.mark.parametrize(
@@ -280,9 +278,7 @@ def _gripper_graph(
 def test_a_bad_gripper_command_is_reported_with_its_place(
     tool: str, open_: str | None, close: str | None, where: str, message: str
 ) -> None:
-    text = _gripper_graph(
-        tool, open_ or '{width: "${opening}"}', close or '{grip: "${squeeze}"}'
-    )
+    text = _gripper_graph(tool, open_ or '{width: "${opening}"}', close or '{grip: "${squeeze}"}')
     with pytest.raises(TaskGraphError) as info:
         load_graph(text=text)
     found = [str(p) for p in info.value.problems]

@@ -174,7 +174,9 @@ def parse_command(
         if isinstance(value, float):
             low, high, force = limits
             if key == "width" and not low - 1e-12 <= value <= high + 1e-12:
-                why = f"an opening of {value:g} m is outside the fingers' range [{low:g}, {high:g}] m"
+                why = (
+                    f"an opening of {value:g} m is outside the fingers' range [{low:g}, {high:g}] m"
+                )
                 problems.append(source.problem((*path, key), why))
             if key == "grip" and value > force:
                 why = f"a grip of {value:g} N is more than the drives give: at most {force:g} N"
@@ -238,4 +240,4 @@ Grasped.declared = declare(
     Param("dwell", dimension="time", default=0.0, low=0.0, high=3600.0),
 )
 
-__all__ = ["GRIPPER", "GripperCommand", "GripperReading", "Grasped", "parse_command", "read"]
+__all__ = ["GRIPPER", "Grasped", "GripperCommand", "GripperReading", "parse_command", "read"]
