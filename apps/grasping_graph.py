@@ -17,9 +17,10 @@ grasp's rim angle (the four constraints of §8.6.1); ``cup_table``: the cell per
 
 from __future__ import annotations
 
+import inspect
 import math
 import weakref
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 import pinocchio as pin
@@ -30,7 +31,11 @@ from wbcf.description import Description
 from wbcf.errors import ConfigurationError
 from wbcf.graph.model import Context, Metrics
 from wbcf.robot import Robot
-from wbcf.tasks import CylinderRimTask, PoseTask
+from wbcf.tasks import CylinderRimTask, PoseTask, Task
+from wbcf.tasks.task import FrameOptions, RimOptions
+
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
 
 _PERCEIVED: weakref.WeakKeyDictionary[Description, dict[str, Cylinder]] = (
     weakref.WeakKeyDictionary()
@@ -89,64 +94,79 @@ def grasp_of(ctx: Context, frame: str, site: str = "cup_top") -> tuple[Cylinder,
 
 
 # ------------------------------------------------------------------------------- tasks
-def _check(task: str, **numbers: Any) -> None:
+def _options(kind: type[Task]) -> tuple[str, ...]:
+    """The keys of a task type's options TypedDict (kp, kd, speed limits, weight, name)."""
+    keys: list[str] = []
+    for klass in reversed(kind.options.__mro__):
+        keys += [k for k in getattr(klass, "__annotations__", {}) if k not in keys]
+    return tuple(keys)
+
+
+def _check(task: str, kind: type[Task], **numbers: Any) -> None:
     """A rim task's numbers checked against its declaration (as a file's are) before the
-    phase's context is read: Python refuses what a file refuses."""
+    phase's context is read: Python refuses what a file refuses, and an option its task type
+    (``kind``) does not take as the task would."""
     from wbcf.apps.grasping_types import ENTRIES
 
     entry = next(e for e in ENTRIES if e.kind == "task" and e.name == task)
+    own = [p.name for p in entry.params if p.name not in _options(kind)]
     for name, value in numbers.items():
-        entry.param(name).check_optional(task, value)
+        if name not in own and name not in _options(kind):
+            raise TypeError(
+                f"{task}() got an unexpected keyword argument {name!r}; it takes "
+                f"{sorted(own + list(_options(kind)))}"
+            )
+        if name != "name":
+            entry.param(name).check_optional(task, value)
 
 
+def _takes_options_of(kind: type[Task]) -> Any:
+    """A rim builder's signature (its own parameters, then ``**options``) written out with its
+    task type's options and their defaults, as ``help`` and ``inspect`` show the task's."""
+
+    def decorate(build: Any) -> Any:
+        signature = inspect.signature(build)
+        own = [p for p in signature.parameters.values() if p.kind is not p.VAR_KEYWORD]
+        task = inspect.signature(kind).parameters
+        options = [task[name] for name in _options(kind)]
+        build.__signature__ = signature.replace(parameters=own + options)
+        return build
+
+    return decorate
+
+
+@_takes_options_of(PoseTask)
 def rim_pose(
     ctx: Context,
     frame: str = "tool/tcp",
     site: str = "cup_top",
     offset: float = 0.0,
-    kp: float = 100.0,
-    kd: float | None = None,
-    max_linear_speed: float | None = None,
-    max_angular_speed: float | None = None,
-    weight: float = 1.0,
-    name: str | None = None,
+    **options: Unpack[FrameOptions],
 ) -> PoseTask:
-    """The ``rim_pose`` task: the run's grasp pose moved ``offset`` [m] along the cup's axis."""
-    _check(
-        "rim_pose", offset=offset, kp=kp, kd=kd, max_linear_speed=max_linear_speed,
-        max_angular_speed=max_angular_speed, weight=weight,
-    )  # fmt: skip
+    """The ``rim_pose`` task: the run's grasp pose moved ``offset`` [m] along the cup's axis;
+    ``options`` (:class:`~wbcf.tasks.task.FrameOptions`: kp, kd, max_linear_speed,
+    max_angular_speed, weight, name) go to the :class:`~wbcf.tasks.PoseTask`."""
+    _check("rim_pose", PoseTask, offset=offset, **options)
     cylinder, grasp = grasp_of(ctx, frame, site)
     target = pin.SE3(grasp.pose.rotation, grasp.pose.translation + float(offset) * cylinder.axis)
-    return PoseTask(
-        frame, target, kp=kp, kd=kd, max_linear_speed=max_linear_speed,
-        max_angular_speed=max_angular_speed, weight=weight, name=name,
-    )  # fmt: skip
+    return PoseTask(frame, target, **options)
 
 
+@_takes_options_of(CylinderRimTask)
 def rim_grasp(
     ctx: Context,
     frame: str = "tool/tcp",
     site: str = "cup_top",
-    kp: float = 100.0,
-    kd: float | None = None,
-    max_speed: float | None = None,
-    max_angular_speed: float | None = None,
-    weight: float = 1.0,
-    name: str | None = None,
+    **options: Unpack[RimOptions],
 ) -> CylinderRimTask:
     """The ``rim_grasp`` task: §8.6.1's rim constraints on the perceived cup at the run's
-    grasp angle."""
-    _check(
-        "rim_grasp", kp=kp, kd=kd, max_speed=max_speed, max_angular_speed=max_angular_speed,
-        weight=weight,
-    )  # fmt: skip
+    grasp angle; ``options`` (:class:`~wbcf.tasks.task.RimOptions`: kp, kd, max_speed,
+    max_angular_speed, weight, name) go to the :class:`~wbcf.tasks.CylinderRimTask`."""
+    _check("rim_grasp", CylinderRimTask, **options)
     cylinder, grasp = grasp_of(ctx, frame, site)
     return CylinderRimTask(
-        frame, cylinder.center, cylinder.axis, cylinder.radius, rim_angle=grasp.angle,
-        kp=kp, kd=kd, max_speed=max_speed, max_angular_speed=max_angular_speed, weight=weight,
-        name=name,
-    )  # fmt: skip
+        frame, cylinder.center, cylinder.axis, cylinder.radius, rim_angle=grasp.angle, **options
+    )
 
 
 # ------------------------------------------------------------------------------- metrics
