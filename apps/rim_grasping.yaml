@@ -32,6 +32,7 @@ values:
   approach_speed: 0.3 m/s
   descend_speed: 50 mm/s
   grip_force: 20 N              # per jaw
+  close_time: 2 s               # the longest the jaws may take to close and grip
   lift: 0.1 m
   lift_speed: 0.1 m/s
   lift_time: 2 s
@@ -72,7 +73,7 @@ phases:
     transitions:
       - when: {grasped: {force: "${grip_force}", speed: 5 mm/s, dwell: 100 ms}}
         to: lift
-      - when: {timeout: {after: 2 s}}
+      - when: {timeout: {after: "${close_time}"}}
         to: failure
 
   lift:

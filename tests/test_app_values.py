@@ -8,6 +8,7 @@ milliseconds to a second; tests/test_app_graphs.py runs the applications at othe
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -259,10 +260,14 @@ _OWN_CRITERIA = {
 _TASK_VALUES_ONLY = {"length": {"seam_welding", "point_welding"}}
 
 
-def _thresholds(app: str) -> tuple[dict[str, Any], dict[str, tuple[str, Any]]]:
+def _thresholds(
+    app: str, path: Path | None = None
+) -> tuple[dict[str, Any], dict[str, tuple[str, Any]]]:
     """An application's values, and every threshold of its conditions and metrics as parsed
-    (a number, or a reference to resolve), with its dimension, by place."""
-    graph = load_graph(apps.path(app))
+    (a number, or a reference to resolve), with its dimension, by place (the application's
+    file, or the file at ``path``)."""
+    path = apps.path(app) if path is None else path
+    graph = load_graph(path)
     out: dict[str, tuple[str, Any]] = {}
     for phase in graph.phases.values():
         for k, transition in enumerate(phase.transitions):
@@ -274,7 +279,7 @@ def _thresholds(app: str) -> tuple[dict[str, Any], dict[str, tuple[str, Any]]]:
                 if param.kind == "quantity":
                     key = f"{phase.name}.transitions[{k}].{entry.name}.{param.name}"
                     out[key] = (param.dimension, params[param.name])
-    source = load(apps.path(app))
+    source = load(path)
     entry = REGISTRY.get("metrics", source.data["metrics"]["type"])
     assert entry is not None
     found: list[Any] = []
@@ -320,3 +325,57 @@ def test_no_application_scores_itself_against_a_constant_its_values_set(
     # (erasing's lengths: its own criteria only)
     follows = bool(of_dimension) and app not in _TASK_VALUES_ONLY.get(dimension, ())
     assert bool(checked) == follows, (app, dimension, checked)
+
+
+def _constants_that_copy_a_value(app: str, path: Path | None = None) -> dict[str, str]:
+    """The thresholds, dwells and timeouts of an application's conditions and metrics written
+    as constants that are the number of one of its values of their dimension, with its name."""
+    values, thresholds = _thresholds(app, path)
+    raw = load(apps.path(app) if path is None else path).data["values"]
+    dimension = {}
+    for name, value in raw.items():
+        found = {to_si_any(v)[1] for v in (value if isinstance(value, list) else [value])}
+        if len(found) == 1:
+            dimension[name] = found.pop()
+
+    def magnitudes(value: Any) -> Any:
+        return np.abs(np.atleast_1d(np.asarray(value, dtype=float)))
+
+    return {
+        key: name
+        for key, (dim, value) in thresholds.items()
+        if value is not None and not isinstance(value, Ref)
+        for name, held in values.items()
+        if dimension.get(name) == dim
+        and np.isclose(magnitudes(value)[:, None], magnitudes(held)[None, :], rtol=1e-9).any()
+    }
+
+
+@pytest.mark.parametrize("app", apps.available())
+def test_no_constant_threshold_is_the_number_of_a_value(app: str) -> None:
+    """A threshold, dwell or timeout of a condition or metric written as a constant is never
+    the number one of the file's values of its dimension holds (``after: 2 s`` beside
+    ``hold: 2 s``): either it is that value and reads ``${hold}``, or it is another quantity
+    with a value of its own. Every dimension (times, speeds, angles too), where the scaling
+    audit above takes forces and lengths."""
+    clashes = _constants_that_copy_a_value(app)
+    assert not clashes, f"{app}: constants that are the numbers of values: {clashes}"
+
+
+def test_the_constant_audit_finds_a_copied_number(tmp_path: Path) -> None:
+    """The audit above fails where it should: rim grasping with the jaws' time to close
+    written as 2 s (the number of its lift_time and hold) and the grasp's stillness as 50 mm/s
+    (its descend_speed)."""
+    text = apps.path("rim_grasping").read_text()
+    assert 'after: "${close_time}"' in text and "speed: 5 mm/s" in text
+    copied = tmp_path / "rim_grasping.yaml"
+    copied.write_text(
+        text.replace('after: "${close_time}"', "after: 2 s").replace(
+            "speed: 5 mm/s", "speed: 50 mm/s"
+        )
+    )
+    clashes = _constants_that_copy_a_value("rim_grasping", copied)
+    assert clashes == {
+        "close.transitions[1].timeout.after": "hold",
+        "close.transitions[0].grasped.speed": "descend_speed",
+    }, clashes
