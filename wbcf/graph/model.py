@@ -103,6 +103,8 @@ class Context:
             plane_alignment finds its plane task there).
         vision: the run's cameras and markers (a :class:`wbcf.graph.vision.VisionRuntime`),
             or None for a graph without them.
+        gripper: what the tool's gripper reports at the end of the last tick (a
+            :class:`wbcf.graph.gripper.GripperReading`), None without a gripper.
     """
 
     robot: Robot
@@ -118,6 +120,7 @@ class Context:
     tasks: dict[str, Any] = field(default_factory=dict)
     building: dict[str, Any] = field(default_factory=dict)
     vision: Any = None
+    gripper: Any = None
     _worlds: dict[tuple[bool, bool], Any] = field(default_factory=dict, repr=False)
 
     def world(self, *, obstacles: bool = True, self_collision: bool = False) -> Any:
@@ -407,6 +410,8 @@ class Phase:
         transitions: checked in order every tick; the first that fires wins.
         max_visits: how often the phase may start (retries); one more is a failure.
         solver: a solver name for this phase, or None for the graph's.
+        gripper: what the phase tells the tool's gripper when it starts (a
+            :class:`wbcf.graph.gripper.GripperCommand`), or None.
     """
 
     name: str
@@ -414,6 +419,7 @@ class Phase:
     transitions: list[Transition] = field(default_factory=list)
     max_visits: int | None = None
     solver: str | None = None
+    gripper: Any = None
 
 
 @dataclass
