@@ -302,6 +302,45 @@ def test_video_frames_drawn_in_a_worker_are_the_recorders(gl: str, tmp_path: Pat
     assert np.abs(drawn[-1].astype(int) - drawn[0].astype(int)).mean() > 0.1  # the arm moved
 
 
+def test_a_second_worker_draws_the_rest_when_the_run_ends_first(
+    gl: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A run that ends with most of its states still to draw: a second worker draws the second
+    part into its own file, and the two are joined: the video the in-process recorder draws,
+    frame for frame."""
+    import time
+
+    import wbcf.video
+    from wbcf.sim import VideoRecorder
+    from wbcf.video import VideoFrames
+
+    monkeypatch.setattr(wbcf.video, "SPAWN_S", 0.0)  # split however short the rest
+    monkeypatch.setattr(wbcf.video, "MIN_SPLIT", 2)
+
+    class FirstDrawn(Hook):
+        """Hold the loop at its first tick until the worker has drawn a state: its rate."""
+
+        def after(self, tick: Tick) -> None:
+            deadline = time.monotonic() + 60
+            while tick.index == 0 and video._shared[0] < 1 and time.monotonic() < deadline:
+                time.sleep(0.05)
+
+    controller, plant, _ = tx90(offset=(0.0, 0.2, 0.1), scene="floor")
+    # a frame every other tick: the worker draws slower than the loop simulates
+    video = VideoFrames(tmp_path / "split.mp4", camera="overview", fps=250, width=160, height=120)
+    ClosedLoop(controller, plant, [video, FirstDrawn()]).run(300)  # 0.6 s: 151 frames
+    assert video.timing["workers"] == 2, video.timing
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["split.mp4"]  # the parts are gone
+
+    controller, plant, _ = tx90(offset=(0.0, 0.2, 0.1), scene="floor")
+    inline = tmp_path / "inline.mp4"
+    with VideoRecorder(plant, inline, camera="overview", fps=250, width=160, height=120):
+        ClosedLoop(controller, plant).run(300)
+    joined, drawn = _frames(tmp_path / "split.mp4"), _frames(inline)
+    assert joined.shape == drawn.shape == (151, 120, 160, 3)
+    assert np.abs(joined.astype(int) - drawn.astype(int)).max() <= 2  # H.264 of equal images
+
+
 def test_ctrl_c_finishes_the_video_of_what_was_simulated(gl: str, tmp_path: Path) -> None:
     from wbcf.video import VideoFrames
 

@@ -67,23 +67,28 @@ def _demo(args: argparse.Namespace) -> int:
     out = prepare_folder(args.out, DEMO_FILES, overwrite=args.overwrite)
     print(f"wbcf demo: {args.robot}, solver {args.solver}, {args.duration:g} s, dt {args.dt:g} s")
     print(stack)
-    recorder = None
+    hooks = []
     if args.video:
-        recorder = wbcf.VideoRecorder(plant, out / "demo.mp4", camera="overview")
+        from wbcf.video import VideoFrames
+
+        hooks.append(VideoFrames(out / "demo.mp4", camera="overview"))  # drawn in a worker
+    simulating = time.perf_counter()
     try:
-        log = run(controller, plant, args.duration, on_tick=on_tick, progress=not args.quiet)
+        log = run(
+            controller, plant, args.duration, on_tick=on_tick, progress=not args.quiet, hooks=hooks
+        )
     except RunInterrupted as interrupt:
         log = interrupt.partial
-    finally:
-        if recorder is not None:
-            recorder.close()
+    wall = time.perf_counter() - simulating
     if not log.t:
         print(f"demo {log.outcome} before its first tick; nothing to write", file=sys.stderr)
         return EXIT_INTERRUPTED if log.outcome == "interrupted" else 1
     log_path = log.save(out / "log.npz")
+    plotting = time.perf_counter()
     plot_path = plot_run(
         log, robot, out / "demo.png", title=f"wbcf demo: {args.robot}, {args.solver}"
     )
+    plot_s = time.perf_counter() - plotting
     final = {name: values[-1] for name, values in log.errors.items()}
     robot.update(log.q[-1], np.zeros(robot.nv))
     reached = robot.transform("flange")
@@ -111,9 +116,30 @@ def _demo(args: argparse.Namespace) -> int:
     for fault in log.faults:
         print(f"  fault: {fault['detail']} ({fault['start']:.3f} s, {fault['ticks']} ticks)")
     print(f"{log.outcome} after {log.t[-1]:.2f} s; wrote " + ", ".join(summary["files"]))
+    timing = {"simulate_s": wall}
+    if hooks:
+        video = hooks[0].timing
+        timing = {**video, "simulate_s": wall - video["wait_s"]}
+    print(_time_line(log.t[-1], timing, plot_s))
     if log.outcome == "interrupted":
         return EXIT_INTERRUPTED
     return 0 if log.outcome == "completed" else 1
+
+
+def _time_line(simulated: float, timing: dict[str, float], plot_s: float) -> str:
+    """Where a run's wall time went: ``time: simulate 7.8 s (2.8× real time), render 20.4 s
+    (a worker while simulating, 2 after; 9.1 s waited after), plot 0.6 s`` (render: with a
+    video, see :class:`wbcf.video.VideoFrames`)."""
+    wall = timing.get("simulate_s", 0.0)
+    speed = f" ({simulated / wall:.1f}× real time)" if wall > 0 else ""
+    render = ""
+    if "render_s" in timing:
+        after = ", 2 after" if timing.get("workers", 1) > 1 else ""
+        render = (
+            f", render {timing['render_s']:.1f} s (a worker while simulating{after}; "
+            f"{timing['wait_s']:.1f} s waited after)"
+        )
+    return f"time: simulate {wall:.1f} s{speed}{render}, plot {plot_s:.1f} s"
 
 
 _KINDS = {
@@ -278,14 +304,7 @@ def _run(args: argparse.Namespace) -> int:
     for fault in result.faults:
         print(f"  fault: {fault['detail']} ({fault['start']:.3f} s, {fault['ticks']} ticks)")
     print("wrote " + ", ".join(str(f) for f in files) + (f", {args.video}" if args.video else ""))
-    timing = result.timing
-    render = (
-        f", render {timing['render_s']:.1f} s (in a worker while simulating; "
-        f"{timing['wait_s']:.1f} s waited after)"
-        if "render_s" in timing
-        else ""
-    )
-    print(f"time: simulate {timing.get('simulate_s', 0.0):.1f} s{render}, plot {plot_s:.1f} s")
+    print(_time_line(result.duration, result.timing, plot_s))
     if result.outcome == "interrupted":
         return EXIT_INTERRUPTED
     return 0 if result.outcome == "success" else 1

@@ -29,7 +29,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
@@ -46,6 +46,9 @@ from wbcf.errors import (
     WbcfError,
 )
 from wbcf.robot import Robot
+
+if TYPE_CHECKING:
+    from wbcf.video import Look
 
 logger = logging.getLogger(__name__)
 
@@ -917,7 +920,9 @@ class VideoRecorder:
     recorder is created, so after a duration :math:`T` the file holds
     :math:`\\lfloor T \\cdot \\text{fps} \\rfloor + 1` frames. Rendering uses
     ``mujoco.Renderer`` with the backend of :func:`ensure_offscreen_gl`; writing uses imageio's
-    ffmpeg (H.264).
+    ffmpeg (H.264). It draws in the process that simulates (the simulation waits for each
+    picture); :class:`wbcf.video.VideoFrames`, a hook of the closed loop, draws the same
+    pictures in a worker process instead.
 
     Args:
         plant: the plant to film.
@@ -927,6 +932,8 @@ class VideoRecorder:
         height: image height [px], even.
         camera: a camera name or id of the plant model, or None for MuJoCo's default free
             camera.
+        look: how the pictures are drawn (:class:`wbcf.video.Look`; default
+            :data:`wbcf.video.SOFTWARE`, as :class:`wbcf.video.VideoFrames`).
 
     Raises:
         ConfigurationError: bad fps or size, or no offscreen GL backend.
@@ -946,6 +953,7 @@ class VideoRecorder:
         width: int = 640,
         height: int = 480,
         camera: str | int | None = None,
+        look: Look | None = None,
     ) -> None:
         if not (math.isfinite(fps) and fps > 0):
             raise ConfigurationError(f"fps must be finite and > 0, got {fps!r}")
@@ -959,16 +967,12 @@ class VideoRecorder:
         self.camera = self._camera_id(camera)
         self.frames_written = 0
         ensure_offscreen_gl()
-        import imageio.v2 as imageio
+        from wbcf.video import SOFTWARE, writer
 
-        visual = plant.model.vis.global_
-        visual.offwidth = max(int(visual.offwidth), self.width)
-        visual.offheight = max(int(visual.offheight), self.height)
-        self._renderer = mujoco.Renderer(plant.model, self.height, self.width)
+        self.look = SOFTWARE if look is None else look
+        self._renderer = self.look.renderer(plant.model, self.width, self.height)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._writer = imageio.get_writer(
-            str(self.path), format="FFMPEG", fps=self.fps, macro_block_size=2
-        )
+        self._writer = writer(self.path, self.fps)
         self._t0 = plant.time
         self._t_last = plant.time
         self._closed = False

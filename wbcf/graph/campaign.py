@@ -41,7 +41,7 @@ OUTPUT_FILES = (RUNS_FILE, "campaign.json", "campaign.csv", "campaign.png")
 
 #: What a run's summary holds that depends on the machine, not on the run: left out when two
 #: executors' results are compared.
-MACHINE_FIELDS = ("wall_time_s",)
+MACHINE_FIELDS = ("wall_time_s", "real_time_factor")
 
 
 @dataclass(frozen=True)
@@ -75,16 +75,14 @@ def run_seed(
     sets: Sequence[str] = (),
 ) -> dict[str, Any]:
     """One run of a graph file: its summary (outcome, phases, stored values, metrics), the
-    solver, the seed and the wall time [s]."""
+    solver, the seed, the closed loop's wall time [s] and real-time factor."""
     from wbcf.graph.runner import GraphRunner
 
     graph = load_graph(file, sets=list(sets))
     runner = GraphRunner(graph, solver=solver, seed=seed)
-    wall = time.perf_counter()
     result = runner.run()
-    summary = result.summary()
+    summary = result.summary()  # with the loop's wall time and real-time factor
     summary["solver"] = solver or graph.solver
-    summary["wall_time_s"] = time.perf_counter() - wall
     summary["ticks_not_ok"] = int(len(result.log.ok) - sum(result.log.ok))
     return summary
 
@@ -420,6 +418,7 @@ def summarize(runs: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
                 "failed_seeds": [r["seed"] for r in group if r["outcome"] != "success"],
                 "duration_s": _stats([r["duration_s"] for r in group]),
                 "wall_time_s": _stats([r["wall_time_s"] for r in group]),
+                "real_time_factor": _stats([_real_time_factor(r) for r in group]),
                 "phase_time_s": {
                     name: _stats(
                         [
@@ -437,6 +436,15 @@ def summarize(runs: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     return rows
 
 
+def _real_time_factor(run: dict[str, Any]) -> float:
+    """A run's simulated over wall time (NaN for a run that raised or was stored without it)."""
+    value = run.get("real_time_factor")
+    if value is not None:
+        return float(value)
+    duration, wall = run.get("duration_s", math.nan), run.get("wall_time_s", 0.0)
+    return duration / wall if wall and math.isfinite(duration) else math.nan
+
+
 def format_runs(runs: Sequence[dict[str, Any]]) -> str:
     """One line per run."""
     lines = []
@@ -448,7 +456,8 @@ def format_runs(runs: Sequence[dict[str, Any]]) -> str:
         reason = f" {r['reason']}" if r["outcome"] == "error" else ""
         lines.append(
             f"{r['solver']:>9} seed {r['seed']:>3}{setting} {r['outcome']:>7}{mark} "
-            f"{r['duration_s']:7.2f} s (wall {r['wall_time_s']:5.1f} s) {metrics}{reason}"
+            f"{r['duration_s']:7.2f} s (wall {r['wall_time_s']:5.1f} s, "
+            f"{_real_time_factor(r):.3g}× real time) {metrics}{reason}"
         )
     return "\n".join(lines)
 
@@ -480,6 +489,8 @@ def format_summary(rows: Sequence[dict[str, Any]]) -> str:
         for name, s in row["metrics"].items():
             lines.append(line(name, s))
         lines.append(line("wall time [s]", row["wall_time_s"]))
+        if "real_time_factor" in row:  # not in a table written before it was
+            lines.append(line("real-time factor", row["real_time_factor"]))
     return "\n".join(lines)
 
 
@@ -490,15 +501,14 @@ def runs_csv(runs: Sequence[dict[str, Any]]) -> str:
     metrics = list(dict.fromkeys(k for r in runs for k, v in r["metrics"].items() if _numeric(v)))
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
-    writer.writerow(
-        ["solver", "seed", *keys, "outcome", "passed", "duration_s", "wall_time_s", *metrics]
-    )
+    columns = ["solver", "seed", *keys, "outcome", "passed", "duration_s", "wall_time_s"]
+    writer.writerow([*columns, "real_time_factor", *metrics])
     for r in runs:
         swept = dict(s.partition("=")[::2] for s in r.get("setting", ()))
         passed = r["metrics"].get("passed", r["outcome"] == "success")
         writer.writerow(
             [r["solver"], r["seed"], *(swept.get(k, "") for k in keys), r["outcome"], passed]
-            + [f"{r['duration_s']:.6g}", f"{r['wall_time_s']:.3f}"]
+            + [f"{r['duration_s']:.6g}", f"{r['wall_time_s']:.3f}", f"{_real_time_factor(r):.4g}"]
             + [f"{r['metrics'][k]:.6g}" if _numeric(r["metrics"].get(k)) else "" for k in metrics]
         )
     return out.getvalue()

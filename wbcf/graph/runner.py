@@ -49,7 +49,8 @@ class RunResult:
         faults: every fault of the run (:class:`~wbcf.faults.FaultEvent` as dictionaries).
         timing: wall time [s]: ``simulate_s`` the closed loop (a video's capture included),
             and with a video its ``render_s`` (in the worker, while the loop ran) and
-            ``wait_s`` (the run waiting for the worker at the end); not in the summary.
+            ``wait_s`` (the run waiting for the worker at the end); the summary has the first
+            and the real-time factor (:meth:`speed`).
     """
 
     outcome: str
@@ -86,7 +87,17 @@ class RunResult:
             "store": jsonable(self.store),
             "metrics": jsonable(self.metrics),
             "faults": jsonable(self.faults),
+            **self.speed(),
         }
+
+    def speed(self) -> dict[str, float]:
+        """The closed loop's wall time ``wall_time_s`` [s] and ``real_time_factor`` (simulated
+        over wall time; a video's capture included, its drawing not), or {} before a run
+        (they depend on the machine: see :data:`wbcf.graph.campaign.MACHINE_FIELDS`)."""
+        wall = self.timing.get("simulate_s")
+        if not wall:
+            return {}
+        return {"wall_time_s": wall, "real_time_factor": self.duration / wall}
 
     def save(self, out: str | Path) -> list[Path]:
         """Write log.npz (with the phase of every tick) and summary.json into a folder, each
@@ -364,6 +375,7 @@ class GraphRunner:
                 "simulate_s": wall - timing["wait_s"],
                 "render_s": timing["render_s"],
                 "wait_s": timing["wait_s"],
+                "workers": timing["workers"],
             }
         return result
 
