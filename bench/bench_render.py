@@ -3,14 +3,15 @@
 Usage::
 
     MUJOCO_GL=egl python bench/bench_render.py [--frames N] [--json out.json]
-    MUJOCO_GL=egl python bench/bench_render.py --main 3 [--wbcf .venv/bin/wbcf] [--json out.json]
+    MUJOCO_GL=egl python bench/bench_render.py --main 3 [--wbcf A --wbcf B] [--json out.json]
 
 ``--main N`` runs the README's main command (``wbcf run peg_in_hole --out … --video …``) N
 times, each a fresh process in a fresh temporary folder, niced (``--nice``, default 10, the same
 before and after), and prints the median and 90th percentile of its wall time (process start to
-exit) with the breakdown the command prints (its ``time:`` line: simulate, render, waited after,
-plot) and the load average before each run. ``--wbcf`` times another install (a before/after),
-``PYTHONPATH`` in the environment reaches the command.
+exit), of its CPU time (the command's, its render workers' and ffmpeg's: what moves least with
+the load of a shared machine), the breakdown the command prints (its ``time:`` line: simulate,
+render, waited after, plot) and the load average before each run. ``--wbcf PATH`` (repeated)
+times several installs, taking turns run by run: a before/after in the same session.
 
 ``--looks`` times one video frame of the peg-in-hole scene (its ``closeup`` camera, the states
 of a short run of the app) drawn with each :class:`wbcf.video.Look` and size of :data:`LOOKS`:
@@ -93,35 +94,56 @@ def _stats(values: list[float]) -> dict[str, float]:
     }
 
 
-def main_command(wbcf: str, runs: int, nice: int, json_path: str | None) -> int:
-    """Time the README's main command ``runs`` times (see the module docstring)."""
-    rows: list[dict[str, float]] = []
-    lines = []
+def _once(wbcf: str, nice: int) -> tuple[dict[str, float], str]:
+    """One run of the main command in a fresh folder: its figures and its ``time:`` line."""
+    with tempfile.TemporaryDirectory(prefix="wbcf-bench-main-") as folder:
+        out = str(Path(folder) / "peg")
+        argv = ["nice", "-n", str(nice), wbcf, *(a.format(out=out) for a in MAIN)]
+        load = os.getloadavg()[0]
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        start = time.perf_counter()
+        done = subprocess.run(argv, capture_output=True, text=True, cwd=folder)
+        wall = time.perf_counter() - start
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        if done.returncode != 0:
+            raise SystemExit(f"{' '.join(argv)} failed ({done.returncode}):\n{done.stderr}")
+        size = Path(out, "peg_in_hole.mp4").stat().st_size
+    cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+    match = TIME_LINE.search(done.stdout)
+    line = match[0] if match else "(no time: line)"
+    return {"wall": wall, "cpu": cpu, "load": load, "mp4_bytes": size, **_seconds(line)}, line
+
+
+def main_command(installs: list[str], runs: int, nice: int, json_path: str | None) -> int:
+    """Time the README's main command ``runs`` times with each install, the installs taking
+    turns (a change of the machine's load falls on all of them; see the module docstring)."""
+    rows: dict[str, list[dict[str, float]]] = {w: [] for w in installs}
     for k in range(runs):
-        with tempfile.TemporaryDirectory(prefix="wbcf-bench-main-") as folder:
-            out = str(Path(folder) / "peg")
-            argv = ["nice", "-n", str(nice), wbcf, *(a.format(out=out) for a in MAIN)]
-            load = os.getloadavg()[0]
-            start = time.perf_counter()
-            done = subprocess.run(argv, capture_output=True, text=True, cwd=folder)
-            wall = time.perf_counter() - start
-            if done.returncode != 0:
-                raise SystemExit(f"{' '.join(argv)} failed ({done.returncode}):\n{done.stderr}")
-            size = Path(out, "peg_in_hole.mp4").stat().st_size
-        match = TIME_LINE.search(done.stdout)
-        line = match[0] if match else "(no time: line)"
-        rows.append({"wall": wall, "load": load, "mp4_bytes": size, **_seconds(line)})
-        lines.append(line)
-        print(f"run {k + 1}/{runs}: {wall:6.1f} s wall (load {load:.2f} before)  {line}")
-    names = [n for n in ("wall", "simulate", "render", "waited", "plot") if n in rows[0]]
-    summary = {n: _stats([r[n] for r in rows]) for n in names}
-    print(f"{wbcf} {' '.join(MAIN[:2])} … --video, {runs} runs, nice {nice}, {os.cpu_count()} CPUs")
-    print(f"{'[s]':<10} {'median':>8} {'p90':>8} {'min':>8} {'max':>8}")
-    for name, s in summary.items():
-        print(f"{name:<10} {s['median']:>8.1f} {s['p90']:>8.1f} {s['min']:>8.1f} {s['max']:>8.1f}")
+        for wbcf in installs:
+            row, line = _once(wbcf, nice)
+            rows[wbcf].append(row)
+            print(
+                f"run {k + 1}/{runs} {wbcf}: {row['wall']:6.1f} s wall, {row['cpu']:6.1f} s CPU "
+                f"(load {row['load']:.2f} before)  {line}",
+                flush=True,
+            )
+    summaries = {}
+    for wbcf, done in rows.items():
+        names = ["wall", "cpu", "load"]
+        names += [n for n in ("simulate", "render", "waited", "plot") if n in done[0]]
+        summaries[wbcf] = summary = {n: _stats([r[n] for r in done]) for n in names}
+        print(
+            f"\n{wbcf} {' '.join(MAIN[:2])} … --video, {runs} runs, nice {nice}, "
+            f"{os.cpu_count()} CPUs"
+        )
+        print(f"{'[s]':<10} {'median':>8} {'p90':>8} {'min':>8} {'max':>8}")
+        for name, s in summary.items():
+            print(
+                f"{name:<10} {s['median']:>8.1f} {s['p90']:>8.1f} {s['min']:>8.1f} {s['max']:>8.1f}"
+            )
     if json_path:
         Path(json_path).write_text(
-            json.dumps({"wbcf": wbcf, "nice": nice, "runs": rows, "summary": summary}, indent=1)
+            json.dumps({"nice": nice, "runs": rows, "summary": summaries}, indent=1)
         )
     return 0
 
@@ -220,7 +242,11 @@ def main() -> int:
     parser.add_argument("--frames", type=int, default=60)
     parser.add_argument("--json", default=None)
     parser.add_argument("--main", type=int, default=0, metavar="N", help="time the main command")
-    parser.add_argument("--wbcf", default=str(Path(sys.executable).with_name("wbcf")))
+    parser.add_argument(
+        "--wbcf",
+        action="append",
+        help="with --main: the install's wbcf (repeat: they take turns); default the venv's",
+    )
     parser.add_argument("--nice", type=int, default=10)
     parser.add_argument("--looks", action="store_true", help="time a video frame per look")
     parser.add_argument("--png", default=None, help="with --looks: a frame of each, here")
@@ -228,7 +254,8 @@ def main() -> int:
     if args.looks:
         return looks(args.frames, args.png, args.json)
     if args.main:
-        return main_command(args.wbcf, args.main, args.nice, args.json)
+        installs = args.wbcf or [str(Path(sys.executable).with_name("wbcf"))]
+        return main_command(installs, args.main, args.nice, args.json)
     backend = ensure_offscreen_gl()
     scene, _, q0, q_goal = regulation_scene()
     analytic = scene.sensor()

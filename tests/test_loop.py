@@ -5,6 +5,7 @@ Real parts: the TX90 in MuJoCo, the null-space solver."""
 from __future__ import annotations
 
 import copy
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -307,15 +308,17 @@ def test_a_second_worker_draws_the_rest_when_the_run_ends_first(
 ) -> None:
     """A run that ends with most of its states still to draw: a second worker draws the second
     part into its own file, and the two are joined: the video the in-process recorder draws,
-    frame for frame."""
+    frame for frame (both lossless: H.264 of the same image is then the same frame wherever it
+    is in a stream), none lost, repeated or out of order at the joint."""
     import time
 
     import wbcf.video
     from wbcf.sim import VideoRecorder
-    from wbcf.video import VideoFrames
+    from wbcf.video import LOSSLESS, SOFTWARE, VideoFrames
 
     monkeypatch.setattr(wbcf.video, "SPAWN_S", 0.0)  # split however short the rest
     monkeypatch.setattr(wbcf.video, "MIN_SPLIT", 2)
+    look = dataclasses.replace(SOFTWARE, encoder=LOSSLESS)
 
     class FirstDrawn(Hook):
         """Hold the loop at its first tick until the worker has drawn a state: its rate."""
@@ -325,20 +328,24 @@ def test_a_second_worker_draws_the_rest_when_the_run_ends_first(
             while tick.index == 0 and video._shared[0] < 1 and time.monotonic() < deadline:
                 time.sleep(0.05)
 
+    # 640 x 480: the worker draws slower than the loop simulates
     controller, plant, _ = tx90(offset=(0.0, 0.2, 0.1), scene="floor")
-    # a frame every other tick: the worker draws slower than the loop simulates
-    video = VideoFrames(tmp_path / "split.mp4", camera="overview", fps=250, width=160, height=120)
-    ClosedLoop(controller, plant, [video, FirstDrawn()]).run(300)  # 0.6 s: 151 frames
+    video = VideoFrames(tmp_path / "split.mp4", camera="overview", fps=60, look=look)
+    ClosedLoop(controller, plant, [video, FirstDrawn()]).run(500)  # 1 s: 61 frames, 61 states
     assert video.timing["workers"] == 2, video.timing
+    joint = int(video._shared[1])  # the second worker's first state: a frame
+    assert 1 < joint < 60
     assert sorted(p.name for p in tmp_path.iterdir()) == ["split.mp4"]  # the parts are gone
 
     controller, plant, _ = tx90(offset=(0.0, 0.2, 0.1), scene="floor")
     inline = tmp_path / "inline.mp4"
-    with VideoRecorder(plant, inline, camera="overview", fps=250, width=160, height=120):
-        ClosedLoop(controller, plant).run(300)
+    with VideoRecorder(plant, inline, camera="overview", fps=60, look=look):
+        ClosedLoop(controller, plant).run(500)
     joined, drawn = _frames(tmp_path / "split.mp4"), _frames(inline)
-    assert joined.shape == drawn.shape == (151, 120, 160, 3)
-    assert np.abs(joined.astype(int) - drawn.astype(int)).max() <= 2  # H.264 of equal images
+    assert joined.shape == drawn.shape == (61, 480, 640, 3)
+    assert np.abs(joined.astype(int) - drawn.astype(int)).max() <= 1
+    # the arm moved around the joint: a frame lost or repeated there would show
+    assert np.abs(drawn[joint].astype(int) - drawn[joint - 1]).max() > 10
 
 
 def test_ctrl_c_finishes_the_video_of_what_was_simulated(gl: str, tmp_path: Path) -> None:

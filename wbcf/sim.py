@@ -972,7 +972,7 @@ class VideoRecorder:
         self.look = SOFTWARE if look is None else look
         self._renderer = self.look.renderer(plant.model, self.width, self.height)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._writer = writer(self.path, self.fps)
+        self._writer = writer(self.path, self.fps, self.look.encoder)
         self._t0 = plant.time
         self._t_last = plant.time
         self._closed = False

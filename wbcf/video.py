@@ -41,9 +41,17 @@ class VideoError(WbcfError):
     """The render worker failed (the message has its error)."""
 
 
+#: Settings of the H.264 encoder (libx264 through imageio's ffmpeg): the ``veryfast`` preset
+#: encodes a frame in about a third of the default's time here, the files a little larger.
+ENCODER = ("-preset", "veryfast")
+#: Lossless H.264 (``-qp 0``): the same image gives the same decoded frame wherever it is in
+#: a stream (large files; for tests).
+LOSSLESS = ("-preset", "ultrafast", "-qp", "0")
+
+
 @dataclass(frozen=True)
 class Look:
-    """How a video's pictures are drawn: what the rasterizer does per frame.
+    """How a video's pictures are drawn (what the rasterizer does per frame) and encoded.
 
     Without a GPU (EGL on Mesa's llvmpipe, or OSMesa) every pixel costs CPU time; the defaults
     (:data:`SOFTWARE`) are the cheapest measured that still show the robot, the tool and the
@@ -60,6 +68,8 @@ class Look:
             pass of the whole scene per reflecting geom).
         skybox: the skybox texture, if the model has one (``mjRND_SKYBOX``).
         samples: multisampling of the offscreen buffer (``visual/quality/offsamples``; 0: none).
+        encoder: ffmpeg's output options for libx264 (:data:`ENCODER`: imageio's quality, CRF
+            25; with ``-qp`` or ``-crf`` among them, that quality instead; :data:`LOSSLESS`).
     """
 
     shadows: bool = False
@@ -67,6 +77,7 @@ class Look:
     reflections: bool = False
     skybox: bool = False
     samples: int = 0
+    encoder: tuple[str, ...] = ENCODER
 
     def prepare(self, model: mujoco.MjModel, width: int, height: int) -> None:
         """Set what the GL context reads from the model when it is made (its offscreen
@@ -94,6 +105,13 @@ class Look:
         self.prepare(own, width, height)
         renderer = mujoco.Renderer(own, height, width)
         self.apply(renderer.scene)
+        # a first picture, thrown away: a fresh context draws its first one a little apart
+        # (the floor's horizon) and slower; the workers draw it while they wait
+        data = mujoco.MjData(own)
+        mujoco.mj_kinematics(own, data)
+        mujoco.mj_camlight(own, data)
+        renderer.update_scene(data)
+        renderer.render()
         return renderer
 
 
@@ -122,9 +140,6 @@ def camera_id(model: mujoco.MjModel, camera: str | int | None) -> int:
     return int(camera)
 
 
-#: Settings of the H.264 encoder (libx264 through imageio's ffmpeg): the ``veryfast`` preset
-#: encodes a frame in about a third of the default's time here, the files a little larger.
-ENCODER = ("-preset", "veryfast")
 #: The wall time [s] a second worker takes to start drawing (spawn, imports, GL context), as
 #: measured here: counted against a split when the second worker is not ready yet (it starts
 #: with the run and is ready after that long).
@@ -150,12 +165,19 @@ def _next(states: Any) -> Any:
                 raise _Orphaned from None
 
 
-def writer(path: str | os.PathLike[str], fps: float) -> Any:
-    """imageio's H.264 writer of a video file (:data:`ENCODER`)."""
+def writer(path: str | os.PathLike[str], fps: float, encoder: tuple[str, ...] = ENCODER) -> Any:
+    """imageio's H.264 writer of a video file with ffmpeg's output options ``encoder`` (see
+    :attr:`Look.encoder`)."""
     import imageio.v2 as imageio
 
+    own_quality = "-qp" in encoder or "-crf" in encoder
     return imageio.get_writer(
-        str(path), format="FFMPEG", fps=fps, macro_block_size=2, output_params=list(ENCODER)
+        str(path),
+        format="FFMPEG",
+        fps=fps,
+        macro_block_size=2,
+        quality=None if own_quality else 5,
+        output_params=list(encoder),
     )
 
 
@@ -183,7 +205,7 @@ def _render(
         width, height = size
         data = mujoco.MjData(model)
         renderer = look.renderer(model, width, height)
-        out = writer(path, fps)
+        out = writer(path, fps, look.encoder)
         with shared.get_lock():
             shared[3] = 1.0
         try:
@@ -433,7 +455,9 @@ class VideoFrames:
 
 
 __all__ = [
+    "ENCODER",
     "FULL",
+    "LOSSLESS",
     "SOFTWARE",
     "Look",
     "VideoError",
