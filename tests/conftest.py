@@ -20,3 +20,18 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 def rng() -> np.random.Generator:
     """A fresh random generator seeded 0, so every test draws the same numbers."""
     return np.random.default_rng(0)
+
+
+def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
+    """The applications' runs of the session: simulated and wall time, real-time factor."""
+    import sys
+
+    helpers = sys.modules.get(f"{__package__}.helpers")  # imported by the tests that ran apps
+    runs = getattr(helpers, "RUN_SPEEDS", [])
+    if not runs:
+        return
+    terminalreporter.section("application runs: simulated / wall time (closed loop, no video)")
+    simulated, wall = sum(r[1] for r in runs), sum(r[2] for r in runs)
+    for label, s, w in [*runs, ("all", simulated, wall)]:
+        line = f"{label:<40} {s:7.2f} s in {w:7.2f} s: {s / w:5.2f}× real time"
+        terminalreporter.write_line(line)

@@ -84,6 +84,17 @@ def six_dvs_controller(scene: Any, goal: pin.SE3) -> Any:
     return controller
 
 
+#: (run, simulated time [s], the closed loop's wall time [s]) of each application run the
+#: regression tests made, printed with the real-time factors at the end of the session
+#: (conftest.py).
+RUN_SPEEDS: list[tuple[str, float, float]] = []
+
+
+def record_speed(label: str, result: Any) -> None:
+    """Note a run's simulated and wall time (a :class:`wbcf.graph.runner.RunResult`)."""
+    RUN_SPEEDS.append((label, float(result.duration), float(result.timing["simulate_s"])))
+
+
 def off_reference(
     measured: dict[str, Any], reference: dict[str, float], tolerance: dict[str, float]
 ) -> dict[str, tuple[Any, float]]:

@@ -21,7 +21,7 @@ from wbcf.apps.peg_in_hole import run_peg_in_hole
 from wbcf.graph import GraphRunner, load_graph
 from wbcf.graph.runner import RunResult
 
-from .helpers import off_reference, stored_reference
+from .helpers import off_reference, record_speed, stored_reference
 
 REFERENCE, RUNS = stored_reference("apps")
 #: how far a metric may move from its reference value before the test fails
@@ -44,6 +44,7 @@ def result(app: str, solver: str, seed: int, sets: str = "") -> RunResult:
     if key not in _results:
         graph = load_graph(apps.path(app), sets=[sets] if sets else None)
         _results[key] = GraphRunner(graph, solver=solver, seed=seed).run()
+        record_speed(" ".join([app, solver, str(seed), sets]).strip(), _results[key])
     return _results[key]
 
 

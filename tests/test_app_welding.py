@@ -37,7 +37,7 @@ from wbcf.graph.model import Context
 from wbcf.graph.runner import RunResult
 from wbcf.graph.schema import Ref
 
-from .helpers import off_reference, stored_reference
+from .helpers import off_reference, record_speed, stored_reference
 
 REFERENCE, RUNS = stored_reference("welding")
 TOLERANCE = REFERENCE["tolerance"]
@@ -48,6 +48,7 @@ def result(app: str, solver: str, seed: int) -> RunResult:
     key = (app, solver, seed)
     if key not in _results:
         _results[key] = GraphRunner(load_graph(apps.path(app)), solver=solver, seed=seed).run()
+        record_speed(f"{app} {solver} {seed}", _results[key])
     return _results[key]
 
 

@@ -1,0 +1,116 @@
+"""Real-time factor of the applications' regression runs, without video.
+
+Usage::
+
+    python bench/bench_apps.py [--json out.json] [--profile APP:SOLVER:SEED] [--top N]
+
+Runs every run of the applications' regression tests (tests/reference/apps.json and
+welding.json: each app, solver and seed the suite checks against stored metrics), one after
+the other in this process, headless and without video, and prints for each: the simulated
+time, the closed loop's wall time (``RunResult.timing["simulate_s"]``, what the run's summary
+reports as ``wall_time_s``), the same run's CPU time (``time.process_time``: what moves least
+with the load of a shared machine), the time to build the runner (load, robot, scene), and the
+real-time factors (simulated over wall time, and over CPU time). Last, the whole suite's: all
+simulated time over all wall time. Measured, never asserted.
+
+``--profile APP:SOLVER:SEED`` runs that one under cProfile instead and prints the ``--top``
+functions by internal time: where a tick's time goes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import json
+import os
+import pstats
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def regression_runs() -> list[tuple[str, str, int]]:
+    """(app, solver, seed) of every stored reference run of the applications."""
+    runs = []
+    for name in ("apps", "welding"):
+        reference = json.loads((ROOT / "tests" / "reference" / f"{name}.json").read_text())
+        for app, by_solver in reference["runs"].items():
+            for solver, by_seed in by_solver.items():
+                runs += [(app, solver, int(seed)) for seed in by_seed]
+    return runs
+
+
+def one(app: str, solver: str, seed: int) -> dict[str, Any]:
+    """Build and run one application run; its times."""
+    from wbcf import apps
+    from wbcf.graph import GraphRunner, load_graph
+
+    start = time.perf_counter()
+    runner = GraphRunner(load_graph(apps.path(app)), solver=solver, seed=seed)
+    build = time.perf_counter() - start
+    cpu = time.process_time()
+    result = runner.run()
+    cpu = time.process_time() - cpu
+    wall = result.timing["simulate_s"]
+    return {
+        "app": app,
+        "solver": solver,
+        "seed": seed,
+        "outcome": result.outcome,
+        "simulated_s": result.duration,
+        "ticks": len(result.log.t),
+        "wall_s": wall,
+        "cpu_s": cpu,
+        "build_s": build,
+        "real_time_factor": result.duration / wall,
+        "cpu_real_time_factor": result.duration / cpu,
+    }
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", default=None)
+    parser.add_argument("--profile", default=None, metavar="APP:SOLVER:SEED")
+    parser.add_argument("--top", type=int, default=25)
+    args = parser.parse_args()
+    if args.profile:
+        app, solver, seed = args.profile.split(":")
+        profile = cProfile.Profile()
+        profile.enable()
+        row = one(app, solver, int(seed))
+        profile.disable()
+        print(json.dumps(row, indent=1))
+        pstats.Stats(profile).sort_stats("tottime").print_stats(args.top)
+        return 0
+    rows = []
+    print(f"{os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f} at the start")
+    header = f"{'run':<30} {'sim s':>6} {'wall s':>7} {'CPU s':>6} {'build s':>7} {'×RT':>6}"
+    print(header + f" {'×RT CPU':>8} {'µs/tick':>8}")
+    for app, solver, seed in regression_runs():
+        row = one(app, solver, seed)
+        rows.append(row)
+        print(
+            f"{f'{app} {solver} {seed}':<30} {row['simulated_s']:>6.2f} {row['wall_s']:>7.2f} "
+            f"{row['cpu_s']:>6.2f} {row['build_s']:>7.2f} {row['real_time_factor']:>6.2f} "
+            f"{row['cpu_real_time_factor']:>8.2f} {1e6 * row['cpu_s'] / row['ticks']:>8.0f}",
+            flush=True,
+        )
+    simulated = sum(r["simulated_s"] for r in rows)
+    wall = sum(r["wall_s"] for r in rows)
+    cpu = sum(r["cpu_s"] for r in rows)
+    build = sum(r["build_s"] for r in rows)
+    print(
+        f"{'suite':<30} {simulated:>6.2f} {wall:>7.2f} {cpu:>6.2f} {build:>7.2f} "
+        f"{simulated / wall:>6.2f} {simulated / cpu:>8.2f}"
+    )
+    print(f"load {os.getloadavg()[0]:.2f} at the end")
+    if args.json:
+        Path(args.json).write_text(json.dumps({"runs": rows}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
