@@ -67,7 +67,7 @@ def _demo(args: argparse.Namespace) -> int:
     out = prepare_folder(args.out, DEMO_FILES, overwrite=args.overwrite)
     print(f"wbcf demo: {args.robot}, solver {args.solver}, {args.duration:g} s, dt {args.dt:g} s")
     print(stack)
-    hooks = []
+    hooks: list[Any] = []  # a VideoFrames: a hook by its methods
     if args.video:
         from wbcf.video import VideoFrames
 

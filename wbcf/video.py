@@ -448,9 +448,9 @@ class VideoFrames:
                 spare.path.unlink(missing_ok=True)
         self.timing["wait_s"] = time.perf_counter() - start
         if errors:
-            error = VideoError(f"video {self.path}: {'; '.join(errors)}")
-            self._file.__exit__(VideoError, error, None)  # the temporary file is removed
-            raise error
+            failure = VideoError(f"video {self.path}: {'; '.join(errors)}")
+            self._file.__exit__(VideoError, failure, None)  # the temporary file is removed
+            raise failure
         self._file.__exit__(None, None, None)
 
 
