@@ -17,17 +17,22 @@ from __future__ import annotations
 import abc
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 import numpy.typing as npt
-import pinocchio as pin
 
 from wbcf import checks
+from wbcf._lazy import LazyModule
 from wbcf.errors import ConfigurationError
 from wbcf.graph.paths import Path
 from wbcf.graph.schema import EntryType, Param, declare
 from wbcf.robot import Robot
+
+if TYPE_CHECKING:
+    import pinocchio as pin
+else:  # imported on first use: wbcf list reads the declaration here, computes nothing
+    pin = LazyModule("pinocchio", globals(), "pin")
 
 Array = npt.NDArray[np.float64]
 
@@ -96,6 +101,8 @@ class Context:
             takes over their state, see :meth:`wbcf.tasks.Task.carry_over`).
         building: while a phase's stack is built, the entries built so far, by name (a
             plane_alignment finds its plane task there).
+        vision: the run's cameras and markers (a :class:`wbcf.graph.vision.VisionRuntime`),
+            or None for a graph without them.
     """
 
     robot: Robot
@@ -110,10 +117,11 @@ class Context:
     left_paths: dict[tuple[str, str], ActivePath] = field(default_factory=dict)
     tasks: dict[str, Any] = field(default_factory=dict)
     building: dict[str, Any] = field(default_factory=dict)
+    vision: Any = None
     _worlds: dict[tuple[bool, bool], Any] = field(default_factory=dict, repr=False)
 
     def world(self, *, obstacles: bool = True, self_collision: bool = False) -> Any:
-        """The python-fcl collision world of the robot (with its scene's geoms as obstacles,
+        """The collision world of the robot, coal distances (with its scene's geoms as obstacles,
         and / or its self-collision pairs), built once per run and shared by the phases."""
         key = (obstacles, self_collision)
         if key not in self._worlds:
@@ -426,6 +434,7 @@ class TaskGraph:
             from run to run (e.g. a hole whose position is unknown to the graph).
         metrics: a function returning a fresh :class:`Metrics` that scores a run.
         camera: the camera a video is recorded from (None: "overview" if the scene has one).
+        vision: the cameras and markers (a :class:`wbcf.graph.vision.VisionSpec`), or None.
     """
 
     robot: str
@@ -444,6 +453,7 @@ class TaskGraph:
     scene_builder: Callable[[int], str] | None = None
     metrics: Callable[[], Metrics] | None = None
     camera: str | None = None
+    vision: Any = None
 
     def scene_for(self, seed: int) -> str | None:
         """The scene of the run with this seed."""
