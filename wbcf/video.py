@@ -14,8 +14,11 @@ temporary name and moved to its place when complete (:func:`wbcf.outputs.atomic`
 the run still finishes the frames captured so far (the worker ignores SIGINT).
 
 :attr:`VideoFrames.timing` tells where the time went: ``capture_s`` on the control path,
-``render_s`` drawing and encoding in the worker, ``wait_s`` the run waited for the worker
-after its last tick.
+``render_s`` drawing and encoding in the workers, ``wait_s`` the run waited for them after its
+last tick, ``workers`` how many drew (a second one takes half of what is left when the run
+ends). The pictures are drawn with a :class:`Look` made for a software rasterizer
+(:data:`SOFTWARE`: no shadows, reflections, skybox or multisampling, 14× less CPU a frame than
+MuJoCo's own look on llvmpipe).
 """
 
 from __future__ import annotations
