@@ -203,6 +203,10 @@ def _render(
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the run's: it finishes the video
+    # llvmpipe rasterizes on as many threads as there are cores: one here, so that a worker
+    # takes one core and leaves the other to the simulation (after the run, two workers, two
+    # cores); read when the GL context is made, below (a value set by the user is kept)
+    os.environ.setdefault("LP_NUM_THREADS", "1")
     frames, busy = 0, 0.0
     try:
         width, height = size
