@@ -403,8 +403,8 @@ def check_graph(
         visual: list[str] = []
         for i, level in enumerate(levels):
             for j, (entry, params, item_name) in enumerate(level):
-                if entry.name != "visual_servo" or entry.kind != "task":
-                    continue
+                if entry.kind != "task" or not _VISUAL_PARAMS <= {p.name for p in entry.params}:
+                    continue  # a visual task: visual_servo, or an application's (marker, camera)
                 where: Path_ = ("phases", phase, "stack", i) + ((j,) if len(level) > 1 else ())
                 visual.append(item_name or entry.default_name(params, {}))
                 _check_task(params, where, cameras, markers, invalid, source, problems)
@@ -462,6 +462,9 @@ def check_graph(
                 )
 
 
+_VISUAL_PARAMS = {"marker", "camera"}
+
+
 def _check_task(
     params: dict[str, Any],
     where: Path_,
@@ -497,7 +500,7 @@ def _check_task(
             )
         )
     goal = params.get("goal_position") is not None
-    if goal == (target is not None):
+    if "goal_position" in params and goal == (target is not None):
         problems.append(
             source.problem(where, "a visual_servo task has a goal_position or a target, one")
         )
@@ -745,6 +748,7 @@ class VisionRuntime:
         from wbcf.vision.stereo import StereoRig
 
         self.spec, self.ctx, self.plant = spec, ctx, runner.plant
+        self.seed = int(getattr(runner, "seed", 0))  # the run's (a demonstration per seed)
         self.model = runner.robot.model
         self._data = self.model.createData()
         ctx.vision = self
@@ -828,8 +832,10 @@ class VisionRuntime:
         smoothing: float,
         weight: float,
         name: str | None,
+        task_type: Any = None,
     ) -> Any:
-        """A visual task of the run (see :func:`visual_servo_task`)."""
+        """A visual task of the run (see :func:`visual_servo_task`); ``task_type``: a
+        subclass of :class:`~wbcf.tasks.VisualServoTask` to make (an application's)."""
         from wbcf.tasks import VisualServoTask
         from wbcf.vision import FeatureTracker, SlidingGains, make_scheme
         from wbcf.vision.scenario import VIRTUAL, perturbed_rotation
@@ -852,7 +858,7 @@ class VisionRuntime:
             smoothing=smoothing,
         )
         kp, k1, kv, hold_kd = gains
-        task = VisualServoTask(
+        task = (task_type or VisualServoTask)(
             tracker,
             gains=SlidingGains(kp=kp, k1=k1, kv=kv, hold_kd=hold_kd),
             weight=weight,
