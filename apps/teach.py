@@ -98,8 +98,15 @@ class ReplayTask(VisualServoTask):
         return pin.SE3(R, self.trajectory.position[k].copy())
 
     def carry_over(self, previous: Any) -> None:
+        """Continue the task of the phase before (the approach, or a replay): its frames, and
+        its nominal reference when the gains are the same (the replay's target starts where
+        the approach's is: no restart of the sliding reference, no transient)."""
         super().carry_over(previous)
-        if isinstance(previous, ReplayTask) and previous.play and self.play:
+        if not isinstance(previous, ReplayTask) or previous.trajectory is not self.trajectory:
+            return
+        if previous.gains == self.gains:
+            self.sliding, self.target = previous.sliding, previous.target
+        if previous.play and self.play:
             self.t_play = previous.t_play
 
 

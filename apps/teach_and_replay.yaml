@@ -1,6 +1,6 @@
 # Teach and replay (dissertation §7.3.1): a person shows the path with a marker in the hand —
 # two orthogonal straight lines on a table, then a curve over a sphere, turning the marker on
-# the way — while the robot is parked; the stereo rig records the marker's corners (0.5 px of
+# the way — while the robot is parked; the stereo rig records the marker's corners (0.3 px of
 # noise, 30 Hz, frames the detector misses and corners the sphere hides keep the last good
 # sample). The robot then replays it by 6DVS with its own marker of the same size: the
 # teach_replay task's target runs along the recorded features (apps/teach.py,
@@ -23,21 +23,21 @@ start: approach
 metrics: {type: teach_and_replay, task: teach, marker: tool, phase: replay}
 
 values:
-  recording_noise: 0.5        # the filming's (the same rig: tested at 0 for the noise-free replay)
+  recording_noise: 0.3        # the filming's (the same rig: tested at 0 for the noise-free replay)
   miss_rate: 0.02             # frames where the detector starts missing the marker (1-3 frames)
   speed: 80 mm/s              # the hand's mean speed over a motion
   turn: 25 deg                # how far it turns the marker about its normal per motion
   arc: 70 deg                 # the curve's angle over the sphere
-  window: 0.1 s               # width of the recorded features' regression
+  window: 0.2 s               # width of the recorded features' regression
   kp: 4                       # the 6DVS gains (rate [1/s]): stiffness kp·kv, damping kp + kv
   kv: 20
   smoothing: 0.1 s            # the live measurement's complementary filter (FeatureTracker)
 
 cameras:
   rig:
-    eye: [1.69, -0.185, 1.16]       # 1.3 m from the table's middle, 37° above it
-    look_at: [0.65, -0.185, 0.38]
-    noise: 0.5                      # pixel noise [px] (std); --set cameras.rig.noise=0
+    eye: [1.69, -0.16, 1.16]        # 1.3 m from the table's middle, 37° above it
+    look_at: [0.65, -0.16, 0.38]
+    noise: 0.3                      # pixel noise [px] (std); --set cameras.rig.noise=0
     rate: 30 Hz
     latency: 1
     sensor: analytic            # or rendered: MuJoCo images, ArUco detection

@@ -55,7 +55,7 @@ ENTRIES = (
             Param("start", "vector", "length", default=[0.55, -0.25], size=2, doc="line 1, x y"),
             Param("table_height", default=0.3, **_LENGTH),
             Param("line_length", default=0.18, **_LENGTH),
-            Param("sphere_center", "vector", "length", default=[0.7, 0.1], size=2, doc="x y"),
+            Param("sphere_center", "vector", "length", default=[0.72, 0.17], size=2, doc="x y"),
             Param("sphere_radius", default=0.1, **_LENGTH),
             Param("arc", dimension="angle", default=math.radians(70), low=0.0, high=math.pi),
             Param("speed", dimension="speed", default=0.08, low=1e-3, high=1.0),

@@ -172,7 +172,7 @@ def table_and_sphere(
     start: Sequence[float] = (0.55, -0.25),
     table_height: float = 0.3,
     line_length: float = 0.18,
-    sphere_center: Sequence[float] = (0.7, 0.1),
+    sphere_center: Sequence[float] = (0.72, 0.17),
     sphere_radius: float = 0.1,
     arc: float = math.radians(80.0),
     speed: float = 0.08,
@@ -362,7 +362,8 @@ def record(
 ) -> Recording:
     """Film a demonstration: a frame at each of the sensor's periods over the demonstration
     (the sensor's noise and visibility), the detector missing the marker in bursts (each frame
-    starts one with probability ``miss_rate``, lasting 1 to ``miss_frames`` frames); a frame
+    after the first starts one with probability ``miss_rate``, lasting 1 to ``miss_frames``
+    frames); a frame
     without the marker complete in both images keeps the last good sample.
 
     Args:
@@ -386,7 +387,7 @@ def record(
         BoxObstacle(p.center, p.size) if p.kind == "box" else SphereObstacle(p.center, p.size[0])
         for p in demonstration.props
     )
-    n = int(math.floor(demonstration.duration * sensor.rate)) + 1
+    n = math.floor(demonstration.duration * sensor.rate) + 1
     times = np.arange(n) / sensor.rate
     left = np.full((n, 4, 2), np.nan)
     right = np.full((n, 4, 2), np.nan)
@@ -396,7 +397,7 @@ def record(
         for k, t in enumerate(times):
             frame = sensor.capture(float(t), {marker.name: demonstration.pose(float(t))})
             view = frame[marker.name]
-            if missing == 0 and rng.uniform() < miss_rate:
+            if k > 0 and missing == 0 and rng.uniform() < miss_rate:
                 missing = int(rng.integers(1, miss_frames + 1))
             detected = view.complete and missing == 0
             missing = max(missing - 1, 0)
@@ -412,7 +413,7 @@ def record(
                 left[k], right[k] = left[k - 1], right[k - 1]
     finally:
         sensor.obstacles = obstacles
-    truth_t = np.arange(int(math.floor(demonstration.duration * truth_rate)) + 1) / truth_rate
+    truth_t = np.arange(math.floor(demonstration.duration * truth_rate) + 1) / truth_rate
     poses = [demonstration.pose(float(t)) for t in truth_t]
     return Recording(
         t=times,
