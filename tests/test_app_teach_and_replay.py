@@ -162,20 +162,27 @@ def test_the_replay_reproduces_the_demonstration_within_2_mm_1_deg_median_5_mm_3
 
 def test_the_recorded_noise_does_not_chatter_in_the_torques() -> None:
     """The same replay from noise-free recorded features (the live measurement of the tool's
-    marker keeps its noise): the torques' second-difference RMS grows by less than 30 % and
-    the share of their power above 5 Hz stays below 1 %."""
+    marker keeps its 0.3 px): the recorded noise adds less than 10 % to the torques'
+    second-difference RMS and to the share of their power above 5 Hz, and the noise-free
+    replay is closer to the demonstration.
+
+    Measured (seed 1, nullspace): 4.06e5 against 3.99e5 N·m/s² (+1.7 %), 2.36 % against
+    2.28 % of the power above 5 Hz (what there is comes from the live measurement's frames);
+    median 0.58 against 0.49 mm, max 3.9 against 1.6 mm."""
     noisy, clean = cached("nullspace"), cached("nullspace", "noise_free")
     assert noisy.outcome == "success" and clean.outcome == "success"
-    a, b = replay_errors(noisy)["ticks"], replay_errors(clean)["ticks"]
+    errors_noisy, errors_clean = replay_errors(noisy), replay_errors(clean)
+    a, b = errors_noisy["ticks"], errors_clean["ticks"]
     n = min(len(a), len(b))
     rough_noisy, rough_clean = roughness(noisy, a[:n]), roughness(clean, b[:n])
-    share_noisy = high_frequency_share(noisy, a[:n])
-    assert rough_noisy < 1.3 * rough_clean, (rough_noisy, rough_clean)
-    assert share_noisy < 0.01, share_noisy
-    # without the noise the replay is closer still
-    assert np.median(replay_errors(clean)["position"]) <= np.median(
-        replay_errors(noisy)["position"]
+    share_noisy, share_clean = (
+        high_frequency_share(noisy, a[:n]),
+        high_frequency_share(clean, b[:n]),
     )
+    assert rough_noisy < 1.1 * rough_clean, (rough_noisy, rough_clean)
+    assert share_noisy < 1.1 * share_clean, (share_noisy, share_clean)
+    assert np.median(errors_clean["position"]) < np.median(errors_noisy["position"])
+    assert np.max(errors_clean["position"]) < np.max(errors_noisy["position"])
 
 
 def test_a_short_replay_through_the_rendered_sensor_follows_the_demonstration() -> None:
