@@ -2,7 +2,7 @@
 stereo rig, replayed by 6DVS with the tool's own marker (``apps/teach_and_replay.yaml``).
 
 The ``teach_replay`` task is a ``visual_servo`` task of the graph's camera and tool marker
-whose target follows a recording: when it is first built in a run it draws the run's
+whose target follows a recording: at its first tick in a run it draws the run's
 demonstration (:func:`wbcf.vision.recording.table_and_sphere`, the run's seed), films it
 through a stereo sensor made like the camera (its pixel noise and rate, the teaching props
 hiding the marker, a detector missing frames) while the robot is parked out of the way,
@@ -66,10 +66,21 @@ class ReplayTask(VisualServoTask):
         t_play: when the replay started [s] (None before).
     """
 
-    trajectory: ReplayTrajectory
-    recording: Recording
+    trajectory: ReplayTrajectory | None = None
+    recording: Recording | None = None
     play: bool = True
     t_play: float | None = None
+    #: what the recording and trajectory are made of (the same in the phases that share them)
+    key: tuple[Any, ...] = ()
+    _prepare: Any = None
+
+    def prepared(self) -> ReplayTrajectory:
+        """The trajectory, filmed and fitted at the first tick (building a phase stays
+        cheap: ``wbcf validate`` and the fuzzer build every phase)."""
+        if self.trajectory is None:
+            self.recording, self.trajectory = self._prepare()
+        assert self.trajectory is not None
+        return self.trajectory
 
     @property
     def replay_time(self) -> float:
@@ -78,9 +89,15 @@ class ReplayTask(VisualServoTask):
 
     @property
     def done(self) -> bool:
-        return self.t_play is not None and self.replay_time >= self.trajectory.duration
+        return (
+            self.t_play is not None
+            and self.trajectory is not None
+            and self.replay_time >= self.trajectory.duration
+        )
 
     def compute(self, robot: Robot) -> TaskTerms:
+        self.prepared()
+        assert self.trajectory is not None
         if self.play:
             if self.t_play is None:
                 self.t_play = self.tracker.time
@@ -93,6 +110,8 @@ class ReplayTask(VisualServoTask):
     def desired_pose_left(self) -> pin.SE3 | None:
         """The target's marker pose in the left camera frame (the regression's centre, and
         the rotation of its visual orientation)."""
+        if self.trajectory is None:
+            return None
         k = self.trajectory.index(self.replay_time if self.play else 0.0)
         R = ROTATION_LEFT_TO_VIRTUAL.T @ rotation_zyx(self.trajectory.s[k, 3:])
         return pin.SE3(R, self.trajectory.position[k].copy())
@@ -102,8 +121,9 @@ class ReplayTask(VisualServoTask):
         its nominal reference when the gains are the same (the replay's target starts where
         the approach's is: no restart of the sliding reference, no transient)."""
         super().carry_over(previous)
-        if not isinstance(previous, ReplayTask) or previous.trajectory is not self.trajectory:
+        if not isinstance(previous, ReplayTask) or previous.key != self.key:
             return
+        self.recording, self.trajectory = previous.recording, previous.trajectory
         if previous.gains == self.gains:
             self.sliding, self.target = previous.sliding, previous.target
         if previous.play and self.play:
@@ -191,12 +211,6 @@ def teach_replay(
         "miss_frames": miss_frames,
         **demonstration,
     }
-    taught = _recording(vision, camera, marker, params)
-    if not math.isclose(taught.marker_size, vision.markers[marker].size, rel_tol=1e-9):
-        raise ConfigurationError(
-            f"the recording's marker is {taught.marker_size * 1e3:g} mm, the tool's "
-            f"{vision.markers[marker].size * 1e3:g} mm: a replay needs markers of the same size"
-        )
     task = vision.make_task(
         marker=marker,
         camera=camera,
@@ -212,24 +226,35 @@ def teach_replay(
         name=name,
         task_type=ReplayTask,
     )
-    trajectories = vision.__dict__.setdefault("teach_trajectories", {})
-    key = (id(taught), window, max_gap)
-    if key not in trajectories:
+    dt = ctx.dt if ctx is not None else 0.002
+
+    def prepare() -> tuple[Recording, ReplayTrajectory]:
         from wbcf.vision import Marker
 
-        tracker = task.tracker
-        trajectories[key] = ReplayTrajectory(
-            taught,
-            tracker.measure,
-            Marker("hand", taught.marker_size),
-            vision.rigs[camera],
-            tracker.scheme.angle_rows,
-            dt=ctx.dt if ctx is not None else 0.002,
-            window=window,
-            max_gap=max_gap,
-        )
-    task.trajectory, task.recording, task.play = trajectories[key], taught, bool(play)
-    vision.teach_task = task
+        taught = _recording(vision, camera, marker, params)
+        if not math.isclose(taught.marker_size, vision.markers[marker].size, rel_tol=1e-9):
+            raise ConfigurationError(
+                f"the recording's marker is {taught.marker_size * 1e3:g} mm, the tool's "
+                f"{vision.markers[marker].size * 1e3:g} mm: a replay needs markers of one size"
+            )
+        trajectories = vision.__dict__.setdefault("teach_trajectories", {})
+        key = (id(taught), window, max_gap)
+        if key not in trajectories:
+            tracker = task.tracker
+            trajectories[key] = ReplayTrajectory(
+                taught,
+                tracker.measure,
+                Marker("hand", taught.marker_size),
+                vision.rigs[camera],
+                tracker.scheme.angle_rows,
+                dt=dt,
+                window=window,
+                max_gap=max_gap,
+            )
+        return taught, trajectories[key]
+
+    task._prepare, task.play = prepare, bool(play)
+    task.key = (camera, marker, repr(sorted(params.items())), window, max_gap)
     return task
 
 
@@ -285,6 +310,8 @@ class TeachMetrics(Metrics):
             return
         vision = ctx.vision
         self.recording = task.recording
+        if self.recording is None:
+            return
         model = ctx.robot.model
         if self._data is None:
             self._data = model.createData()

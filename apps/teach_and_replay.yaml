@@ -31,6 +31,7 @@ values:
   window: 0.2 s               # width of the recorded features' regression
   kp: 4                       # the 6DVS gains (rate [1/s]): stiffness kp·kv, damping kp + kv
   kv: 20
+  approach: 2 mm              # the approach ends this close to the first sample (as measured)
   smoothing: 0.1 s            # the live measurement's complementary filter (FeatureTracker)
 
 cameras:
@@ -67,7 +68,7 @@ phases:
       - {type: joint_limits}
       - {<<: *teach, play: false}
     transitions:
-      - when: {visual_error_below: {task: teach, position: 2 mm, rotation: 1 deg, dwell: 0.3 s}}
+      - when: {visual_error_below: {task: teach, position: "${approach}", rotation: 1 deg, dwell: 0.3 s}}
         to: replay
       - when: {timeout: {after: 8 s}}
         to: failure

@@ -13,12 +13,15 @@ replay time in cyan) and the video ``teach_and_replay.mp4`` beside them.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from wbcf.loop import Hook
 
 APP = Path(__file__).resolve().parent / "teach_and_replay.yaml"
 
@@ -40,6 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     from wbcf.graph import load_graph
     from wbcf.graph.runner import GraphRunner
     from wbcf.plots import plot_graph_run
+    from wbcf.vision.recording import Recording
     from wbcf.vision.render import RenderedMarkerSensor
     from wbcf.vision.sensor import Marker
 
@@ -47,6 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--out", default="docs")
     parser.add_argument("--at", type=float, default=10.5, help="replay time of the frame [s]")
+    parser.add_argument("--compose-only", action="store_true", help="from the saved run")
     args = parser.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -54,18 +59,24 @@ def main(argv: list[str] | None = None) -> int:
     runner = GraphRunner(graph, seed=args.seed)
     video = out / "teach_and_replay.mp4"
     keep = _Keep()
-    result = runner.run(video=video, hooks=[keep])
-    print(result.outcome, result.reason, result.metrics)
-    plot_graph_run(result, runner.robot, out / "teach_and_replay_run.png", "flange")
-
-    replay = next(v for v in result.visits if v.name == "replay")
-    t = np.asarray(result.log.t)
-    at = replay.start + args.at
+    if not args.compose_only:
+        result = runner.run(video=video, hooks=[keep])
+        print(result.outcome, result.reason, result.metrics)
+        plot_graph_run(result, runner.robot, out / "teach_and_replay_run.png", "flange")
+        result.save(out / "teach_and_replay_log")
+        taught = keep.recording()
+        if taught is not None:
+            taught.save(out / "teach_and_replay_recording.npz")
+    log = np.load(out / "teach_and_replay_log" / "log.npz")
+    summary = json.loads((out / "teach_and_replay_log" / "summary.json").read_text())
+    start = next(p["start_s"] for p in summary["phases"] if p["name"] == "replay")
+    t = np.asarray(log["t"])
+    at = start + args.at
     k = int(np.clip(np.searchsorted(t, at), 0, len(t) - 1))
     frame = np.array(imageio.get_reader(video).get_data(round(at * 30.0)))
 
     vision = runner.plant  # the plant at the frame's state, for the rig's rendering
-    vision.reset(np.asarray(result.log.q[k]))
+    vision.reset(np.asarray(log["q"][k]))
     mujoco.mj_forward(vision.model, vision.data)
     spec = graph.vision.cameras["rig"]
     tool = graph.vision.markers["tool"]
@@ -81,7 +92,8 @@ def main(argv: list[str] | None = None) -> int:
     sensor = RenderedMarkerSensor(rig, [marker], spec.transform_left_to_world, vision)
     shot = sensor.capture(float(t[k]), vision)
     assert sensor.images is not None
-    taught = keep.recording()
+    recorded = out / "teach_and_replay_recording.npz"
+    taught = Recording.load(recorded) if recorded.exists() else None
     insets = []
     for side, image in zip(("left", "right"), sensor.images, strict=True):
         image = np.array(image)
@@ -91,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
             j = int(np.clip(np.searchsorted(taught.t, args.at), 0, len(taught.t) - 1))
             pixels = taught.pixels_left[j] if side == "left" else taught.pixels_right[j]
             _dots(image, pixels, (0, 255, 255))
-        insets.append(image[::2, ::2])
+        insets.append(image[::3, ::3])
     sensor.close()
     h, w = insets[0].shape[:2]
     canvas = frame.copy()
@@ -104,16 +116,17 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-class _Keep:
+class _Keep(Hook):
     """A hook that keeps the run's vision runtime (the recording is cached on it)."""
 
     def __init__(self) -> None:
         self.vision: Any = None
 
-    def start(self, loop: Any) -> None:
+    def start(self, loop: Any) -> str | None:
         from wbcf.graph.vision import VisionRuntime
 
         self.vision = next(h for h in loop.hooks if isinstance(h, VisionRuntime))
+        return None
 
     def recording(self) -> Any:
         cache = getattr(self.vision, "teach_recordings", {})

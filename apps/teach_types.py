@@ -23,7 +23,13 @@ def _context(ctx: Any, kwargs: dict[str, Any]) -> dict[str, Any]:
 
 
 _DWELL = Param("dwell", dimension="time", default=0.0, low=0.0, high=3600.0)
-_LENGTH = {"dimension": "length", "low": 0.0, "low_open": True, "high": 2.0}
+
+
+def _length(name: str, default: float, doc: str = "") -> Param:
+    return Param(
+        name, dimension="length", default=default, low=0.0, low_open=True, high=2.0, doc=doc
+    )
+
 
 ENTRIES = (
     EntryType(
@@ -53,10 +59,10 @@ ENTRIES = (
                 doc="missed frames up to this long are bridged",
             ),
             Param("start", "vector", "length", default=[0.55, -0.25], size=2, doc="line 1, x y"),
-            Param("table_height", default=0.3, **_LENGTH),
-            Param("line_length", default=0.18, **_LENGTH),
+            _length("table_height", 0.3),
+            _length("line_length", 0.18),
             Param("sphere_center", "vector", "length", default=[0.72, 0.17], size=2, doc="x y"),
-            Param("sphere_radius", default=0.1, **_LENGTH),
+            _length("sphere_radius", 0.1),
             Param("arc", dimension="angle", default=math.radians(70), low=0.0, high=math.pi),
             Param("speed", dimension="speed", default=0.08, low=1e-3, high=1.0),
             Param("turn", dimension="angle", default=math.radians(25), low=0.0, high=math.pi),

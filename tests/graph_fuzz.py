@@ -609,6 +609,15 @@ def dry_build(graph: Any) -> None:
     if graph.metrics is not None:
         graph.metrics()
     ctx = Context(robot=robot, dt=graph.control_dt, store=dict(graph.values))
+    if graph.vision is not None:  # cameras and markers: the run's vision hook, as a run has it
+        from types import SimpleNamespace
+
+        from wbcf.sim import MujocoPlant
+
+        plant = MujocoPlant(
+            robot.description, control_dt=graph.control_dt, physics_dt=graph.physics_dt
+        )
+        graph.vision.runtime(SimpleNamespace(robot=robot, plant=plant, seed=0), ctx)
     for phase in graph.phases.values():
         for transition in phase.transitions:
             for key, expression in transition.store.items():

@@ -246,6 +246,8 @@ _OWN_CRITERIA = {
     "settle",
     "max_distance",
     "end_margin",
+    "max_median_position",  # teach_and_replay: the 2 mm / 5 mm (and 1° / 3°)
+    "max_position",
 }
 
 
