@@ -27,13 +27,13 @@ APP = Path(__file__).resolve().parent / "teach_and_replay.yaml"
 
 
 def _dots(image: np.ndarray, pixels: np.ndarray, colour: tuple[int, int, int]) -> None:
-    """Draw 5×5 squares at the (finite) pixels, in place."""
+    """Draw 9×9 squares at the (finite) pixels, in place."""
     height, width = image.shape[:2]
     for u, v in pixels:
         if not (math.isfinite(u) and math.isfinite(v)):
             continue
         r, c = round(v), round(u)
-        image[max(r - 2, 0) : min(r + 3, height), max(c - 2, 0) : min(c + 3, width)] = colour
+        image[max(r - 4, 0) : min(r + 5, height), max(c - 4, 0) : min(c + 5, width)] = colour
 
 
 def main(argv: list[str] | None = None) -> int:
