@@ -484,6 +484,12 @@ class ReplayTrajectory:
         window: float = 0.1,
         max_gap: float = 0.5,
     ) -> None:
+        period = float(np.median(np.diff(recording.t))) if len(recording.t) > 1 else 0.0
+        if not window >= period:
+            raise ConfigurationError(
+                f"window must be at least the recording's frame period ({period:.4f} s), got "
+                f"{window!r} s: a narrower regression has fewer than three samples"
+            )
         seen = np.zeros(4, dtype=np.int_) + int(Visibility.SEEN)
         rows, positions, rotations = [], [], []
         for left, right in zip(recording.pixels_left, recording.pixels_right, strict=True):
