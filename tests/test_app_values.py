@@ -251,6 +251,8 @@ _OWN_CRITERIA = {
     "max_grasp_error",
     "lift_tolerance",
     "max_slip",
+    "max_median_position",  # teach_and_replay: the 2 mm / 5 mm (and 1° / 3°)
+    "max_position",
 }
 
 

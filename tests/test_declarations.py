@@ -96,9 +96,9 @@ def test_the_entries_of_every_kind_are_registered() -> None:
     assert {"pose", "plane_alignment", "seam_line", "torch_angles"} <= set(REGISTRY.names("task"))
     assert REGISTRY.names("scene") == ["cup_table", "peg_board", "weld_block", "weld_plate"]
     assert REGISTRY.names("metrics") == [
-        "peg_in_hole", "point_welding", "rim_grasp", "seam_welding", "wiping",
+        "peg_in_hole", "point_welding", "rim_grasp", "seam_welding", "teach_and_replay", "wiping",
     ]  # fmt: skip
-    assert len(REGISTRY.names("constraint")) == 5 and len(REGISTRY.names("condition")) == 12
+    assert len(REGISTRY.names("constraint")) == 5 and len(REGISTRY.names("condition")) == 13
 
 
 def test_the_docs_tables_are_the_declarations() -> None:
