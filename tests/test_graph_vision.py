@@ -461,3 +461,35 @@ def test_a_short_regulation_through_the_rendered_sensor(tmp_path: Path) -> None:
 
     png = plot_graph_run(analytic, analytic.robot, tmp_path / "run.png", "flange")
     assert png.stat().st_size > 20_000
+
+
+def _with_values(text: str, values: str) -> str:
+    return text.replace("\ncameras:\n", f"\nvalues:\n{values}\ncameras:\n", 1)
+
+
+def test_cameras_and_markers_read_the_graphs_values() -> None:
+    """A ${name} in cameras: or markers: reads values: (and --set), checked against the
+    parameter it gives like any other use; a value stored during a run is refused there."""
+    text = graph_text(REGULATION)
+    text = text.replace("    noise: 0.0\n", "    noise: ${noise}\n    baseline: ${base}\n", 1)
+    text = text.replace("{size: 8 cm, frame: flange,", "{size: '${side}', frame: flange,", 1)
+    text = _with_values(text, "  noise: 0.4\n  base: 30 cm\n  side: 6 cm")
+    graph = load_graph(text=text, path="visual.yaml")
+    rig, tool = graph.vision.cameras["rig"], graph.vision.markers["tool"]
+    assert rig.params["noise"] == pytest.approx(0.4)
+    assert rig.params["baseline"] == pytest.approx(0.3)
+    assert tool.size == pytest.approx(0.06)
+    graph = load_graph(text=text, path="visual.yaml", sets=["values.noise=0.1"])
+    assert graph.vision.cameras["rig"].params["noise"] == pytest.approx(0.1)
+
+    # a value the parameter cannot take: located where it is read, naming the value
+    problems = _problems(text.replace("  base: 30 cm", "  base: -30 cm", 1))
+    assert len(problems) == 1, problems
+    assert problems[0].field.endswith("baseline"), problems
+    assert "values.base" in problems[0].message and "out of range" in problems[0].message
+    assert problems[0].location is not None
+    assert problems[0].location.line == _line_of(text, "baseline: ${base}")
+    # a name that is not a constant of values:
+    problems = _problems(text.replace("${noise}", "${nois}", 1))
+    assert len(problems) == 1, problems
+    assert problems[0].field.endswith("noise") and "${nois}" in problems[0].message, problems

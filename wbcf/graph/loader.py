@@ -228,6 +228,10 @@ def robot_info(robot: str, tool: str | None) -> RobotInfo:
     )
 
 
+#: The sections made before the run: their references read the graph's constants only.
+_BEFORE_THE_RUN = (("metrics",), ("scene",), ("cameras",), ("markers",))
+
+
 class _Checker:
     def __init__(self, source: Source, robot: RobotInfo | None) -> None:
         self.source = source
@@ -406,7 +410,7 @@ class _Checker:
                     )
                 )
                 continue
-            if ref.path[:1] in (("metrics",), ("scene",)) and ref.name not in self.constants:
+            if ref.path[:1] in _BEFORE_THE_RUN and ref.name not in self.constants:
                 self.problems.append(
                     self.source.problem(
                         ref.path,
@@ -616,7 +620,7 @@ def build(source: Source, robot: RobotInfo | None = None) -> TaskGraph:
                 )
             )
     _check_periods(top, source, chk)
-    vision = parse_sections(data, source, chk.problems, chk.frames)
+    vision = parse_sections(data, source, chk.problems, chk.frames, values, chk.note_refs)
     visual_phases: dict[str, Any] = {}
     graph_phases: list[Phase] = []
     levels_of: dict[str, list] = {}

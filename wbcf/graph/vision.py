@@ -42,11 +42,13 @@ import pinocchio as pin
 
 from wbcf.errors import ConfigurationError
 from wbcf.graph.model import Condition, Context
-from wbcf.graph.schema import REQUIRED, EntryType, Param, PathSpec, declare, parse
+from wbcf.graph.schema import REQUIRED, EntryType, Param, PathSpec, Ref, declare, parse, resolve
 from wbcf.graph.source import Path_, Problem, Source, show
 from wbcf.tasks.params import WEIGHT
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
     from wbcf.vision.sensor import Marker, MarkerSensor, StereoFrame
 
 Array = npt.NDArray[np.float64]
@@ -249,10 +251,21 @@ class VisionSpec:
 
 # ------------------------------------------------------------------------- loading, checking
 def parse_sections(
-    data: dict[str, Any], source: Source, problems: list[Problem], frames: list[str] | None
+    data: dict[str, Any],
+    source: Source,
+    problems: list[Problem],
+    frames: list[str] | None,
+    values: dict[str, Any] | None = None,
+    note: Callable[[Any], None] | None = None,
 ) -> VisionSpec | None:
     """The ``cameras:`` and ``markers:`` of a file (None if it has neither), problems
-    recorded with their locations."""
+    recorded with their locations.
+
+    Cameras and markers are made before the run, so a ``${name}`` in them reads a constant of
+    the graph's ``values:`` (``--set`` included), like a scene's or the metrics'; ``note``
+    (the loader's) is given every reference, which the loader checks against the parameter it
+    gives and refuses if it names a value stored during a run."""
+    read = _Constants(values or {}, note)
     cameras_raw, markers_raw = data.get("cameras"), data.get("markers")
     if cameras_raw is None and markers_raw is None:
         return None
@@ -275,11 +288,11 @@ def parse_sections(
                 problems.append(source.problem(path, f"a {kind} is a mapping of its parameters"))
                 continue
             if kind == "camera":
-                camera = _camera(name, entry, path, source, problems)
+                camera = _camera(name, entry, path, source, problems, read)
                 if camera is not None:
                     cameras[name] = camera
             else:
-                marker = _marker(name, entry, path, source, problems, frames)
+                marker = _marker(name, entry, path, source, problems, frames, read)
                 if marker is not None:
                     markers[name] = marker
     sections = [data.get(key) for key in ("cameras", "markers")]
@@ -293,22 +306,56 @@ def parse_sections(
     return VisionSpec(cameras, markers, invalid)
 
 
+class _Constants:
+    """Reads the ``${name}`` references of a camera's or marker's parameters from the graph's
+    constants; :attr:`unresolved` if one names none (the loader reports it)."""
+
+    def __init__(self, values: dict[str, Any], note: Callable[[Any], None] | None) -> None:
+        self.values = values
+        self.note = note
+        self.unresolved = False
+
+    def __call__(self, params: dict[str, Any]) -> dict[str, Any]:
+        return {key: self._read(value) for key, value in params.items()}
+
+    def _read(self, value: Any) -> Any:
+        refs = [value] if isinstance(value, Ref) else []
+        if isinstance(value, list):
+            refs = [v for v in value if isinstance(v, Ref)]
+        if not refs:
+            return value
+        if self.note is not None:
+            self.note(value)
+        try:
+            if any(ref.name not in self.values for ref in refs):
+                raise ConfigurationError("not a constant")
+            return resolve(value, self.values)
+        except ConfigurationError:  # reported, located, by the loader's check of the refs
+            self.unresolved = True
+            return value
+
+
 def _camera(
-    name: str, raw: dict[str, Any], path: Path_, source: Source, problems: list[Problem]
+    name: str,
+    raw: dict[str, Any],
+    path: Path_,
+    source: Source,
+    problems: list[Problem],
+    read: _Constants,
 ) -> CameraSpec | None:
     before = len(problems)
-    params = parse(CAMERA, raw, path, source, problems, skip=())
+    params = read(parse(CAMERA, raw, path, source, problems, skip=()))
     occluders = []
     for i, item in enumerate(params.get("occluders") or []):
         where = (*path, "occluders", i)
         if not isinstance(item, dict):
             problems.append(source.problem(where, "an occluder is {center, radius, start, end}"))
             continue
-        occluders.append(parse(OCCLUDER, item, where, source, problems, skip=()))
+        occluders.append(read(parse(OCCLUDER, item, where, source, problems, skip=())))
     move = None
     if params.get("move") is not None:
-        move = parse(MOVE, params["move"], (*path, "move"), source, problems, skip=())
-    if len(problems) > before:
+        move = read(parse(MOVE, params["move"], (*path, "move"), source, problems, skip=()))
+    if len(problems) > before or read.unresolved:
         return None
     if _look_at(*(np.asarray(params[k], dtype=float) for k in ("eye", "look_at", "up"))) is None:
         problems.append(
@@ -327,11 +374,12 @@ def _marker(
     source: Source,
     problems: list[Problem],
     frames: list[str] | None,
+    read: _Constants,
 ) -> MarkerSpec | None:
     from wbcf.graph.types import REGISTRY
 
     before = len(problems)
-    params = parse(MARKER, raw, path, source, problems, skip=())
+    params = read(parse(MARKER, raw, path, source, problems, skip=()))
     if params.get("frame") is not None and params.get("body") is not None:
         problems.append(source.problem((*path, "body"), "a marker has a frame or a body, not both"))
     frame = params.get("frame")
@@ -364,8 +412,9 @@ def _marker(
                     )
                 )
             else:
-                spec = PathSpec(entry, parse(entry, raw_path, (*path, "path"), source, problems))
-    if len(problems) > before:
+                path_params = read(parse(entry, raw_path, (*path, "path"), source, problems))
+                spec = PathSpec(entry, path_params)
+    if len(problems) > before or read.unresolved:
         return None
     return MarkerSpec(
         name,
