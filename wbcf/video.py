@@ -365,7 +365,7 @@ class VideoFrames:
 
     def start(self, loop: ClosedLoop) -> str | None:
         """Start the worker and capture the first frame: the state the run starts from."""
-        from wbcf.sim import ensure_offscreen_gl
+        from wbcf.gl import ensure_offscreen_gl
 
         plant = loop.plant
         camera = camera_id(plant.model, self.camera)

@@ -622,7 +622,7 @@ def build(source: Source, robot: RobotInfo | None = None) -> TaskGraph:
                 )
             )
     _check_periods(top, source, chk)
-    vision = parse_sections(data, source, chk.problems, chk.frames, values, chk.note_refs)
+    vision = parse_sections(data, source, chk.problems, chk.frames, values, chk.note_refs, REGISTRY)
     visual_phases: dict[str, Any] = {}
     graph_phases: list[Phase] = []
     levels_of: dict[str, list] = {}

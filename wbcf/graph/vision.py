@@ -38,18 +38,33 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
-import pinocchio as pin
 
+from wbcf._lazy import LazyModule
 from wbcf.errors import ConfigurationError
 from wbcf.graph.model import Condition, Context
-from wbcf.graph.schema import REQUIRED, EntryType, Param, PathSpec, Ref, declare, parse, resolve
+from wbcf.graph.schema import (
+    DECLARED,
+    REQUIRED,
+    EntryType,
+    Param,
+    PathSpec,
+    Ref,
+    Registry,
+    declare,
+    parse,
+    resolve,
+)
 from wbcf.graph.source import Path_, Problem, Source, show
 from wbcf.tasks.params import WEIGHT
 
 if TYPE_CHECKING:
     from collections.abc import Callable
 
+    import pinocchio as pin
+
     from wbcf.vision.sensor import Marker, MarkerSensor, StereoFrame
+else:  # imported on first use: wbcf list reads the declarations here, computes nothing
+    pin = LazyModule("pinocchio", globals(), "pin")
 
 Array = npt.NDArray[np.float64]
 
@@ -257,6 +272,7 @@ def parse_sections(
     frames: list[str] | None,
     values: dict[str, Any] | None = None,
     note: Callable[[Any], None] | None = None,
+    registry: Registry | None = None,
 ) -> VisionSpec | None:
     """The ``cameras:`` and ``markers:`` of a file (None if it has neither), problems
     recorded with their locations.
@@ -264,8 +280,14 @@ def parse_sections(
     Cameras and markers are made before the run, so a ``${name}`` in them reads a constant of
     the graph's ``values:`` (``--set`` included), like a scene's or the metrics'; ``note``
     (the loader's) is given every reference, which the loader checks against the parameter it
-    gives and refuses if it names a value stored during a run."""
+    gives and refuses if it names a value stored during a run. A carried marker's path type is
+    one of ``registry``'s (the loader's: the applications' too; the declared ones if None)."""
     read = _Constants(values or {}, note)
+    paths = registry
+    if paths is None:
+        paths = Registry()
+        for entry in DECLARED:
+            paths.add(entry)
     cameras_raw, markers_raw = data.get("cameras"), data.get("markers")
     if cameras_raw is None and markers_raw is None:
         return None
@@ -292,7 +314,7 @@ def parse_sections(
                 if camera is not None:
                     cameras[name] = camera
             else:
-                marker = _marker(name, entry, path, source, problems, frames, read)
+                marker = _marker(name, entry, path, source, problems, frames, read, paths)
                 if marker is not None:
                     markers[name] = marker
     sections = [data.get(key) for key in ("cameras", "markers")]
@@ -375,9 +397,8 @@ def _marker(
     problems: list[Problem],
     frames: list[str] | None,
     read: _Constants,
+    registry: Registry,
 ) -> MarkerSpec | None:
-    from wbcf.graph.types import REGISTRY
-
     before = len(problems)
     params = read(parse(MARKER, raw, path, source, problems, skip=()))
     if params.get("frame") is not None and params.get("body") is not None:
@@ -399,16 +420,16 @@ def _marker(
         elif not isinstance(raw_path, dict) or "type" not in raw_path:
             problems.append(
                 source.problem(
-                    (*path, "path"), f"a path is {{type: ...}}; paths: {REGISTRY.names('path')}"
+                    (*path, "path"), f"a path is {{type: ...}}; paths: {registry.names('path')}"
                 )
             )
         else:
-            entry = REGISTRY.get("path", str(raw_path["type"]))
+            entry = registry.get("path", str(raw_path["type"]))
             if entry is None:
                 problems.append(
                     source.problem(
                         (*path, "path", "type"),
-                        f"unknown path {show(raw_path['type'])}; paths: {REGISTRY.names('path')}",
+                        f"unknown path {show(raw_path['type'])}; paths: {registry.names('path')}",
                     )
                 )
             else:
