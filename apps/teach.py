@@ -167,6 +167,26 @@ def _recording(vision: Any, camera: str, marker: str, params: dict[str, Any]) ->
     return recording
 
 
+def _checked_numbers(given: dict[str, Any]) -> dict[str, Any]:
+    """The numbers of a teach_replay task checked against its declaration (the ranges a
+    file's are checked against); other values as given."""
+    from wbcf import checks
+    from wbcf.apps.teach_types import ENTRIES
+
+    entry = next(e for e in ENTRIES if e.name == "teach_replay")
+    checked = dict(given)
+    for param in entry.params:
+        value = given.get(param.name)
+        if value is None:
+            continue
+        if param.kind == "quantity":
+            checked[param.name] = param.check("teach_replay", value)
+        elif param.kind == "int":
+            bounds = checks.Range(param.low, param.high)
+            checked[param.name] = checks.integer(f"teach_replay {param.name}", value, bounds)
+    return checked
+
+
 def teach_replay(
     marker: str,
     camera: str,
@@ -202,14 +222,32 @@ def teach_replay(
             bridged [s].
         demonstration: :func:`~wbcf.vision.recording.table_and_sphere`'s keywords.
     """
+    numbers = _checked_numbers(
+        {
+            "recording_noise": recording_noise,
+            "miss_rate": miss_rate,
+            "miss_frames": miss_frames,
+            "window": window,
+            "max_gap": max_gap,
+            "kp": kp,
+            "k1": k1,
+            "kv": kv,
+            "hold_kd": hold_kd,
+            "smoothing": smoothing,
+            "weight": weight,
+            **demonstration,
+        }
+    )  # refuse what a file refuses, before the graph's cameras are looked for
+    kp, k1, kv, hold_kd = (numbers[k] for k in ("kp", "k1", "kv", "hold_kd"))
+    window, max_gap, smoothing, weight = (
+        numbers[k] for k in ("window", "max_gap", "smoothing", "weight")
+    )
     if vision is None:
         raise ConfigurationError("a teach_replay task needs the graph's cameras and markers")
     params = {
         "recording": recording,
-        "recording_noise": recording_noise,
-        "miss_rate": miss_rate,
-        "miss_frames": miss_frames,
-        **demonstration,
+        **{k: numbers[k] for k in ("recording_noise", "miss_rate", "miss_frames")},
+        **{k: numbers.get(k, v) for k, v in demonstration.items()},
     }
     task = vision.make_task(
         marker=marker,
