@@ -335,6 +335,9 @@ class GraphRunner:
         vision = None if graph.vision is None else graph.vision.runtime(self, phases.ctx)
         if vision is not None:  # the sensor: after the phase logic, before the command
             chain.insert(1, vision)
+        scene_hook = getattr(graph.scene_builder, "hook", None)
+        if scene_hook is not None:  # a scene that moves (before the sensor sees it)
+            chain.insert(1, scene_hook(self, phases.ctx))
         frames = None
         if video is not None:
             from wbcf.video import VideoFrames

@@ -1,0 +1,157 @@
+"""apps/hri_tracking.yaml (dissertation §7.3.2, §7.5): the tool's marker follows the marker a
+person carries, 0.2 m from it along the base y axis, through the stereo rig; the hand is hidden
+for a second, the rig is moved once, the hand comes at the robot.
+
+Every figure is recomputed here from the run's log (the joint positions: the tool marker's
+true pose by the robot's kinematics), the scene's own definition of the person's path (the
+hand marker's true pose), the sensor's record of what it saw, and a collision world of the
+test's own placed at the true poses; the app's metrics are checked against them.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import wbcf
+from wbcf.collision import CollisionModel
+from wbcf.graph import load_graph
+from wbcf.graph.runner import GraphRunner, RunResult
+
+APP = Path(__file__).resolve().parents[1] / "apps" / "hri_tracking.yaml"
+SCENE = Path(__file__).resolve().parents[1] / "models" / "scenes" / "hri_cell.xml"
+
+#: What the file says (checked below against the loaded graph).
+OCCLUDED = (8.7, 9.7)
+RIG_MOVED = 10.8
+SAFETY, BAND = 0.05, 0.2
+OFFSET_BASE = np.array([0.0, 0.2, 0.0])  # the tool marker from the hand marker, base axes
+TOOL = pin.SE3(pin.rpy.rpyToMatrix(-math.pi / 2, 0, 0), np.array([0, 0.1, -0.03]))
+HAND = pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.05]))
+
+
+@functools.cache
+def run(solver: str) -> RunResult:
+    return GraphRunner(load_graph(path=APP), solver=solver).run()
+
+
+def truth(result: RunResult) -> dict[str, np.ndarray]:
+    """Per tick (at the tick's start): the tool marker's true position (kinematics of log.q)
+    and rotation, the desired one (the hand marker by the scene's path, plus the offset)."""
+    graph = load_graph(path=APP)
+    person = graph.scene_builder.person
+    robot = result.robot
+    model, data = robot.model, robot.model.createData()
+    fid = model.getFrameId("flange")
+    t = np.asarray(result.log.t)
+    tool, desired, angle = [], [], []
+    for tk, q in zip(t, result.log.q, strict=True):
+        pin.framesForwardKinematics(model, data, q)
+        T = data.oMf[fid] * TOOL
+        H = person.poses(float(tk))["hand"] * HAND
+        tool.append(np.array(T.translation))
+        desired.append(H.translation + OFFSET_BASE)
+        angle.append(np.linalg.norm(pin.log3(T.rotation @ H.rotation.T)))
+    tool, desired = np.asarray(tool), np.asarray(desired)
+    return {
+        "t": t,
+        "tool": tool,
+        "error": np.linalg.norm(tool - desired, axis=1),
+        "angle": np.asarray(angle),
+        "speed": np.r_[0.0, np.linalg.norm(np.diff(tool, axis=0), axis=1) / np.diff(t)],
+    }
+
+
+def test_the_file_and_the_nominal_scene() -> None:
+    """The shipped scene is the generator's for the file's person; the events are where the
+    docstring says; the offset is along the base y at the hand's start orientation."""
+    graph = load_graph(path=APP)
+    assert SCENE.read_text() == graph.scene_builder.xml
+    rig = graph.vision.cameras["rig"]
+    assert [(o["start"], o["end"]) for o in rig.occluders] == [OCCLUDED]
+    assert rig.move["at"] == RIG_MOVED
+    hand = graph.vision.markers["hand"]
+    R = graph.scene_builder.person.path.rotations[0]
+    offset = graph.values["offset"]
+    np.testing.assert_allclose(R @ np.asarray(offset, dtype=float), OFFSET_BASE, atol=1e-6)
+    assert hand.body == "hand"
+
+
+@pytest.mark.parametrize("solver", ["nullspace", "hqp"])
+def test_tracking_with_occlusion_rig_move_and_the_arm_as_obstacle(solver: str) -> None:
+    result = run(solver)
+    assert result.outcome == "success", result.reason
+    x = truth(result)
+    t, error = x["t"], x["error"]
+    vision = result.vision
+    seen = vision["vs/target_seen"].astype(bool) & vision["vs/marker_seen"].astype(bool)
+    # the occlusion (the file's interval) is what the sensor saw
+    hidden = (t >= OCCLUDED[0] + 0.1) & (t < OCCLUDED[1])
+    assert not seen[hidden].any() and seen[(t > 1.0) & (t < OCCLUDED[0])].all()
+
+    # tracking: median < 1 cm while the target is seen (in the tracking phases)
+    phase = np.array([result.visits[i].name for i in result.phase_index])
+    tracking = seen & np.isin(phase, ["track", "hold"])
+    median = float(np.median(error[tracking]))
+    assert median < 0.01, median
+    assert abs(result.metrics["tracking_error_median_mm"] - median * 1e3) < 0.5
+
+    # the hold: < 1 mm/s from 0.3 s after the marker was hidden until it is seen again
+    window = (t >= OCCLUDED[0] + 0.3) & (t < OCCLUDED[1])
+    assert x["speed"][(t > OCCLUDED[0] - 0.5) & (t < OCCLUDED[0])].max() > 0.01  # it moved
+    assert x["speed"][window].max() < 1e-3, x["speed"][window].max()
+    names = [v.name for v in result.visits]
+    assert "hold" in names and "reestimate" in names, names
+
+    # the rig moved: detected, re-estimated (the robot sweeps), tracking resumed, the error
+    # back under 1 cm within 3 s of the move
+    moved = next(v for v in result.visits if v.name == "reestimate")
+    assert RIG_MOVED < moved.start < RIG_MOVED + 0.3, moved.start
+    resumed = result.visits[result.visits.index(moved) + 1]
+    assert resumed.name == "track"
+    back = t[(t >= resumed.start) & (error < 0.01)][0]
+    assert back - RIG_MOVED < 3.0, back - RIG_MOVED
+    rotation_error = np.degrees(vision["vs/rotation_error"])
+    assert rotation_error[(t > RIG_MOVED) & (t < moved.start)].min() > 8.0  # stale: 10° off
+    assert rotation_error[t > moved.end + 0.1].max() < 3.0
+
+    # safety: joint limits, the q3 band, the distance to the person and the table
+    q = np.asarray(result.log.q)
+    model = result.robot.model
+    assert (q > model.lowerPositionLimit).all() and (q < model.upperPositionLimit).all()
+    assert np.abs(q[:, 2]).min() > BAND
+    closest = _closest_distance(result)
+    assert closest >= SAFETY - 1e-3, closest
+    metrics = result.metrics
+    assert metrics["obstacle_violations"] == 0 and metrics["contacts"] == 0
+    assert abs(metrics["min_obstacle_distance_mm"] - closest * 1e3) < 2.0
+    assert metrics["q3_band_violations"] == 0 and metrics["passed"], metrics
+
+
+def _closest_distance(result: RunResult, every: int = 2) -> float:
+    """The smallest robot-to-scene distance (the person at the scene's poses, the table) at
+    every ``every``-th tick, from a collision world of the test's own."""
+    graph = load_graph(path=APP)
+    person = graph.scene_builder.person
+    description = result.robot.description
+    world = CollisionModel.from_description(
+        description, influence_distance=0.2, self_collision=False
+    )
+    for name in [n for n in world.obstacles if n == "floor"]:
+        world.remove_obstacle(name)
+    robot = wbcf.Robot(description)
+    offset = pin.SE3(np.eye(3), np.array([0.0, 0.0, -0.5 * person.hand_radius]))
+    closest = math.inf
+    for k in range(0, len(result.log.t), every):
+        poses = person.poses(float(result.log.t[k]))
+        for name, pose in poses.items():
+            world.set_obstacle_pose(name, pose * offset if name == "forearm" else pose)
+        q = result.log.q[k]
+        robot.update(q, np.zeros_like(q))
+        closest = min(closest, min(world.measure(robot).values(), default=math.inf))
+    return closest
