@@ -22,6 +22,7 @@ joint positions.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -384,6 +385,20 @@ class Elapsed(Condition):
 
 
 # ------------------------------------------------------------------------------- metrics
+def acquiring(
+    t: Array, error: Array, visits: Any, tracking: Any, tolerance: float
+) -> npt.NDArray[np.bool_]:
+    """The ticks when the tool approaches the target after a phase that does not track (the
+    calibration, the re-estimation sweep): from the start of the tracking phase that follows
+    until the position error first drops under ``tolerance``."""
+    out = np.zeros(t.shape, dtype=bool)
+    for before, visit in itertools.pairwise(visits):
+        if visit.name in tracking and before.name not in tracking:
+            under = t[(t >= visit.start) & (error < tolerance)]
+            out |= (t >= visit.start) & (t < (under[0] if under.size else math.inf))
+    return out
+
+
 class HriMetrics(Metrics):
     """Tracking error, visibility, distances and joint margins on the plant's ground truth.
 
@@ -392,9 +407,10 @@ class HriMetrics(Metrics):
     the robot's smallest distance to the scene (a collision world of its own, the person at
     the plant's poses) and to itself, the joint positions. Scored (:meth:`score`): the
     median and 95th percentile of the position error while the target is seen in the
-    tracking phases, the tool's speed from ``hold_delay`` after each loss until the target is
-    seen again, the time from the rig's move until the error is under ``tolerance`` with the
-    tracking resumed, the minimum distances and joint margins.
+    tracking phases (once acquired: :func:`acquiring`), the tool's speed from ``hold_delay``
+    after each loss until the target is seen again, the time from the rig's move until the
+    error is under ``tolerance`` with the tracking resumed, the minimum distances and joint
+    margins.
     """
 
     def __init__(
@@ -483,7 +499,11 @@ class HriMetrics(Metrics):
             result.vision[f"{self.task}/marker_seen"], dtype=bool
         )
         phase = np.array([result.visits[i].name for i in result.phase_index])
-        tracking = seen & np.isin(phase, self.tracking_phases)
+        tracking = (
+            seen
+            & np.isin(phase, self.tracking_phases)
+            & ~acquiring(t, error, result.visits, self.tracking_phases, self.tolerance)
+        )
         lost_at = t[1:][~seen[1:] & seen[:-1] & np.isin(phase[1:], self.tracking_phases)]
         tool = np.asarray(self.tool)
         speed = np.r_[0.0, np.linalg.norm(np.diff(tool, axis=0), axis=1) / np.diff(t)]
@@ -544,6 +564,7 @@ __all__ = [
     "HriMetrics",
     "Person",
     "PersonMotion",
+    "acquiring",
     "cell_xml",
     "elbow_position",
     "hri_cell_scene",

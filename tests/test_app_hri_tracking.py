@@ -27,8 +27,8 @@ APP = Path(__file__).resolve().parents[1] / "apps" / "hri_tracking.yaml"
 SCENE = Path(__file__).resolve().parents[1] / "models" / "scenes" / "hri_cell.xml"
 
 #: What the file says (checked below against the loaded graph).
-OCCLUDED = (8.7, 9.7)
-RIG_MOVED = 10.8
+OCCLUDED = (9.9, 10.9)
+RIG_MOVED = 12.4
 SAFETY, BAND = 0.05, 0.2
 OFFSET_BASE = np.array([0.0, 0.2, 0.0])  # the tool marker from the hand marker, base axes
 TOOL = pin.SE3(pin.rpy.rpyToMatrix(-math.pi / 2, 0, 0), np.array([0, 0.1, -0.03]))
@@ -94,9 +94,16 @@ def test_tracking_with_occlusion_rig_move_and_the_arm_as_obstacle(solver: str) -
     hidden = (t >= OCCLUDED[0] + 0.1) & (t < OCCLUDED[1])
     assert not seen[hidden].any() and seen[(t > 1.0) & (t < OCCLUDED[0])].all()
 
-    # tracking: median < 1 cm while the target is seen (in the tracking phases)
+    # tracking: median < 1 cm while the target is seen (in the tracking phases, once the
+    # tool has reached the target after the calibration and the re-estimation sweeps)
     phase = np.array([result.visits[i].name for i in result.phase_index])
-    tracking = seen & np.isin(phase, ["track", "hold"])
+    approach = np.zeros(t.shape, dtype=bool)
+    for visit in result.visits:
+        if visit.name == "track" and phase[np.searchsorted(t, visit.start) - 1] != "hold":
+            under = t[(t >= visit.start) & (error < 0.01)]
+            approach |= (t >= visit.start) & (t < under[0])
+    tracking = seen & np.isin(phase, ["track", "hold"]) & ~approach
+    assert approach.mean() < 0.15, approach.mean()
     median = float(np.median(error[tracking]))
     assert median < 0.01, median
     assert abs(result.metrics["tracking_error_median_mm"] - median * 1e3) < 0.5
