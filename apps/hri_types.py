@@ -6,11 +6,29 @@ imported when first used.
 
 from __future__ import annotations
 
-from wbcf.graph.schema import EntryType, Param
+from typing import Any
+
+from wbcf.graph.schema import EntryType, Param, Ref
 
 
 def _lazy(name: str) -> str:
     return f"wbcf.apps.hri_tracking:{name}"
+
+
+def _check_cell(params: dict[str, Any], above: Any) -> list[tuple[str, str]]:
+    """The moves and the arm's reach, located at the scene's ``moves`` (the builder's checks)."""
+    from wbcf.apps.hri_tracking import hri_cell_scene
+    from wbcf.errors import ConfigurationError
+
+    if any(isinstance(v, Ref) for v in params.values()):
+        return []  # read from values: when the builder runs
+    try:
+        hri_cell_scene(**params)
+    except TypeError:  # a parameter missing: reported already
+        return []
+    except ConfigurationError as error:
+        return [("moves", str(error).removeprefix("scene hri_cell: "))]
+    return []
 
 
 _POSITION = {"kind": "vector", "dimension": "length", "size": 3}
@@ -36,6 +54,7 @@ ENTRIES = (
         ),
         _lazy("hri_cell_scene"),
         "a table and a person whose hand (a marker in it) and arm move along a human-like path",
+        check=_check_cell,
     ),
     EntryType(
         "elapsed",

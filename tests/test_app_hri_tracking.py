@@ -162,3 +162,34 @@ def _closest_distance(result: RunResult, every: int = 2) -> float:
         robot.update(q, np.zeros_like(q))
         closest = min(closest, min(world.measure(robot).values(), default=math.inf))
     return closest
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        (
+            "duration: 0.4, pause: 1.0}",
+            "duration: -1, pause: 1.0}",
+            "moves[2].duration: expected a number of seconds >= 0.05, got -1",
+        ),
+        (
+            "to: [0.60, -0.16, 0.80]",
+            "to: [0.60, 0.30, 0.80]",
+            "m from the shoulder; the arm reaches [0.040, 0.655] m",
+        ),
+        ("rotate: [0, 0.25, 0], ", "rotate: [0, 0.25], ", "moves[0].rotate: expected 3 finite"),
+        ("pause: 0.7}", "pause: 0.7, speed: 2}", "moves[1]: unknown keys ['speed']"),
+    ],
+)
+def test_a_bad_move_is_located(old: str, new: str, message: str) -> None:
+    from wbcf.graph.source import TaskGraphError
+
+    text = APP.read_text()
+    assert old in text
+    with pytest.raises(TaskGraphError) as caught:
+        load_graph(text=text.replace(old, new, 1), path="hri.yaml")
+    (problem,) = caught.value.problems
+    assert problem.field == "scene.moves" and message in problem.message, problem
+    assert problem.location is not None and problem.location.file == "hri.yaml"
+    moves = next(i for i, line in enumerate(text.splitlines(), 1) if line.startswith("  moves:"))
+    assert problem.location.line == moves + 1, problem  # the list (its first move)

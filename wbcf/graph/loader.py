@@ -299,6 +299,9 @@ class _Checker:
             )
             return None
         params = parse(entry, raw, path, self.source, self.problems)
+        if entry.check is not None and entry.kind in ("scene", "metrics"):
+            for key, message in entry.check(params, ()):  # what only the builder knows
+                self.problems.append(self.source.problem((*path, key) if key else path, message))
         if "name" in raw and not isinstance(raw["name"], str):
             self.problems.append(self.source.problem((*path, "name"), "a name is a text"))
         if isinstance(params.get("frame"), str):
