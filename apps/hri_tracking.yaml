@@ -22,8 +22,8 @@ values:
   k1: 10
   kv: 30
   hold_kd: 25
-  end: 18.8 s                  # the person's path is over (scene: moves)
-  rig_move_at: 12.4 s
+  end: 18.9 s                  # the person's path is over (scene: moves)
+  rig_move_at: 9.3 s
 scene:
   type: hri_cell
   hand: [0.6036, -0.3, 0.7314]        # the hand's centre; its marker 5 cm in front of it
@@ -33,13 +33,13 @@ scene:
   forearm: 0.32
   wait: 3.0    # while the robot calibrates the rig
   moves:                              # minimum-jerk segments, each then a pause (s, m, rad)
-    - {to: [0.58, -0.27, 0.82], rotate: [0, 0.25, 0], duration: 1.8, pause: 1.0}
-    - {to: [0.66, -0.34, 0.70], rotate: [0, -0.15, 0], duration: 1.8, pause: 0.7}
-    - {to: [0.60, -0.29, 0.78], rotate: [0, 0.05, 0], duration: 0.4, pause: 1.0}   # sudden
-    - {to: [0.64, -0.31, 0.76], rotate: [0, 0.1, 0], duration: 1.2, pause: 1.0}    # hidden
-    - {to: [0.57, -0.26, 0.74], rotate: [0, -0.1, 0], duration: 2.2, pause: 1.2}   # rig moved
-    - {to: [0.60, -0.16, 0.80], rotate: [0, 0.1, 0], duration: 0.5, pause: 1.0}    # at the robot
-    - {to: [0.62, -0.30, 0.76], rotate: [0, 0.0, 0], duration: 1.2, pause: 0.8}
+    - {to: [0.58, -0.27, 0.82], rotate: [0, 0.25, 0], duration: 1.8, pause: 0.8}
+    - {to: [0.62, -0.31, 0.76], rotate: [0, 0.05, 0], duration: 0.4, pause: 0.8}   # sudden
+    - {to: [0.66, -0.33, 0.72], rotate: [0, 0.1, 0], duration: 1.2, pause: 0.8}    # hidden
+    - {to: [0.57, -0.26, 0.76], rotate: [0, -0.1, 0], duration: 2.0, pause: 1.8}   # rig moved
+    - {to: [0.60, -0.12, 0.80], rotate: [0, 0.1, 0], duration: 0.5, pause: 1.0}    # at the robot
+    - {to: [0.62, -0.28, 0.635], rotate: [0, 0.0, 0], duration: 1.5, pause: 1.5}   # near the table
+    - {to: [0.62, -0.30, 0.76], rotate: [0, 0.0, 0], duration: 1.2, pause: 0.6}
 cameras:
   rig:
     eye: [1.9, -0.1, 1.25]
@@ -48,8 +48,8 @@ cameras:
     rate: 30 Hz
     latency: 1
     occluders:                       # something passes between the rig and the hand
-      - {center: [1.025, -0.24, 0.9], radius: 0.08, start: 9.9 s, end: 10.9 s}
-    move: {at: 12.4 s, rotate: [0, 0, 10 deg], translate: [-0.0364, 0.2155, 0.1]}  # and up
+      - {center: [1.05, -0.254, 0.906], radius: 0.08, start: 7.0 s, end: 8.0 s}
+    move: {at: 9.3 s, rotate: [0, 0, 10 deg], translate: [-0.0364, 0.2155, 0.1]}  # and up
     estimate_pairs: 20
 markers:
   tool: {size: 8 cm, frame: flange, position: [0, 0.1, -0.03], rpy_deg: [-90, 0, 0]}
@@ -84,7 +84,7 @@ defaults:
     name: sweep
     frame: flange
     kp: 100
-    path: {type: rectangle, size: [0.15, 0.15], speed: 0.3 m/s, normal: [0, -1, 0], loops: 2}
+    path: {type: rectangle, size: [0.15, 0.15], speed: 0.4 m/s, normal: [0, -1, 0], loops: 2}
 phases:
   calibrate:                         # the rig's rotation estimated before tracking starts
     stack: [*safety, *sweep]

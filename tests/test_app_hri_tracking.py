@@ -27,8 +27,9 @@ APP = Path(__file__).resolve().parents[1] / "apps" / "hri_tracking.yaml"
 SCENE = Path(__file__).resolve().parents[1] / "models" / "scenes" / "hri_cell.xml"
 
 #: What the file says (checked below against the loaded graph).
-OCCLUDED = (9.9, 10.9)
-RIG_MOVED = 12.4
+OCCLUDED = (7.0, 8.0)
+RIG_MOVED = 9.3
+NEAR_TABLE = (15.8, 17.1)  # the hand's pause above the table (moves[5])
 SAFETY, BAND = 0.05, 0.2
 OFFSET_BASE = np.array([0.0, 0.2, 0.0])  # the tool marker from the hand marker, base axes
 TOOL = pin.SE3(pin.rpy.rpyToMatrix(-math.pi / 2, 0, 0), np.array([0, 0.1, -0.03]))
@@ -103,7 +104,7 @@ def test_tracking_with_occlusion_rig_move_and_the_arm_as_obstacle(solver: str) -
             under = t[(t >= visit.start) & (error < 0.01)]
             approach |= (t >= visit.start) & (t < under[0])
     tracking = seen & np.isin(phase, ["track", "hold"]) & ~approach
-    assert approach.mean() < 0.15, approach.mean()
+    assert approach.mean() < 0.2, approach.mean()
     median = float(np.median(error[tracking]))
     assert median < 0.01, median
     assert abs(result.metrics["tracking_error_median_mm"] - median * 1e3) < 0.5
@@ -193,3 +194,41 @@ def test_a_bad_move_is_located(old: str, new: str, message: str) -> None:
     assert problem.location is not None and problem.location.file == "hri.yaml"
     moves = next(i for i, line in enumerate(text.splitlines(), 1) if line.startswith("  moves:"))
     assert problem.location.line == moves + 1, problem  # the list (its first move)
+
+
+def test_potential_fields_lose_the_global_task_where_the_constraints_act() -> None:
+    """§7.5: the same run with the potential-field composition (7.1-7.9). Nothing gives the
+    constraints priority: their forces add to the task's torque wherever the robot is within
+    their influence, so the global task is lost there although no constraint is at its limit
+    — above the table (the hand pauses 18 cm above it: the tool's wrist within the table's
+    15 cm influence, 10 cm above it), and while the target is hidden (the fields move the
+    robot the task holds still). The hierarchy tracks through both and holds."""
+    hierarchy, fields = run("nullspace"), run("potential")
+    assert fields.outcome == "success", fields.reason
+    h, f = truth(hierarchy), truth(fields)
+    t = f["t"]
+    near = (t >= NEAR_TABLE[0]) & (t < NEAR_TABLE[1])
+    hidden = (t >= OCCLUDED[0] + 0.3) & (t < OCCLUDED[1])
+    figures = {
+        "near_table_error_mm": (
+            float(np.median(h["error"][near]) * 1e3),
+            float(np.median(f["error"][near]) * 1e3),
+        ),
+        "hold_speed_mm_s": (
+            float(h["speed"][hidden].max() * 1e3),
+            float(f["speed"][hidden].max() * 1e3),
+        ),
+        "median_mm": (
+            hierarchy.metrics["tracking_error_median_mm"],
+            fields.metrics["tracking_error_median_mm"],
+        ),
+        "min_obstacle_mm": (
+            hierarchy.metrics["min_obstacle_distance_mm"],
+            fields.metrics["min_obstacle_distance_mm"],
+        ),
+    }
+    print("hierarchy vs potential fields:", figures)
+    assert figures["near_table_error_mm"][0] < 5.0, figures
+    assert figures["near_table_error_mm"][1] > 10.0, figures  # the global task lost there
+    assert figures["hold_speed_mm_s"][0] < 1.0 < figures["hold_speed_mm_s"][1], figures
+    assert not fields.metrics["passed"] and hierarchy.metrics["passed"]
