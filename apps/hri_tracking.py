@@ -279,6 +279,14 @@ class HriCell:
         return PersonMotion(self.person, runner.plant, ctx)
 
 
+def _vector(value: Any) -> Array:
+    """Numbers as an array, or an empty one for anything else (refused by the caller)."""
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return np.zeros(0)
+
+
 def _moves(moves: Any) -> list[dict[str, Any]]:
     """The scene's moves, checked: each {to: [x, y, z] m, rotate: [rx, ry, rz] rad,
     duration: s > 0, pause: s ≥ 0}."""
@@ -294,8 +302,7 @@ def _moves(moves: Any) -> list[dict[str, Any]]:
             raise ConfigurationError(
                 f"{where}: unknown keys {unknown}; known: to, rotate, duration, pause"
             )
-        to = np.asarray(move.get("to"), dtype=float)
-        rotate = np.asarray(move.get("rotate", [0.0, 0.0, 0.0]), dtype=float)
+        to, rotate = _vector(move.get("to")), _vector(move.get("rotate", [0.0, 0.0, 0.0]))
         duration, pause = move.get("duration"), move.get("pause", 0.0)
         if to.shape != (3,) or not np.isfinite(to).all():
             raise ConfigurationError(
@@ -304,7 +311,12 @@ def _moves(moves: Any) -> list[dict[str, Any]]:
         if rotate.shape != (3,) or not np.isfinite(rotate).all():
             raise ConfigurationError(f"{where}.rotate: expected 3 finite numbers [rad]")
         for key, value, low in (("duration", duration, 0.05), ("pause", pause, 0.0)):
-            if not isinstance(value, int | float) or not math.isfinite(value) or value < low:
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, int | float)
+                or not math.isfinite(value)
+                or value < low
+            ):
                 raise ConfigurationError(
                     f"{where}.{key}: expected a number of seconds >= {low}, got {value!r}"
                 )

@@ -609,6 +609,13 @@ def dry_build(graph: Any) -> None:
     if graph.metrics is not None:
         graph.metrics()
     ctx = Context(robot=robot, dt=graph.control_dt, store=dict(graph.values))
+    if graph.vision is not None:  # the cameras and markers a visual task reads (ctx.vision)
+        from wbcf.graph.runner import GraphRunner
+
+        runner = GraphRunner(graph)
+        ctx.robot = robot = runner.robot
+        robot.update(graph.q0, np.zeros(robot.model.nv))
+        graph.vision.runtime(runner, ctx)
     for phase in graph.phases.values():
         for transition in phase.transitions:
             for key, expression in transition.store.items():

@@ -94,9 +94,15 @@ def test_the_entries_of_every_kind_are_registered() -> None:
     """Those the modules declare and those the applications register (entry points)."""
     assert REGISTRY.names("path") == ["line", "rectangle", "spiral"]
     assert {"pose", "plane_alignment", "seam_line", "torch_angles"} <= set(REGISTRY.names("task"))
-    assert REGISTRY.names("scene") == ["peg_board", "weld_block", "weld_plate"]
-    assert REGISTRY.names("metrics") == ["peg_in_hole", "point_welding", "seam_welding", "wiping"]
-    assert len(REGISTRY.names("constraint")) == 5 and len(REGISTRY.names("condition")) == 11
+    assert REGISTRY.names("scene") == ["hri_cell", "peg_board", "weld_block", "weld_plate"]
+    assert REGISTRY.names("metrics") == [
+        "hri_tracking",
+        "peg_in_hole",
+        "point_welding",
+        "seam_welding",
+        "wiping",
+    ]
+    assert len(REGISTRY.names("constraint")) == 5 and len(REGISTRY.names("condition")) == 12
 
 
 def test_the_docs_tables_are_the_declarations() -> None:
