@@ -169,17 +169,17 @@ def _closest_distance(result: RunResult, every: int = 2) -> float:
     ("old", "new", "message"),
     [
         (
-            "duration: 0.4, pause: 1.0}",
-            "duration: -1, pause: 1.0}",
-            "moves[2].duration: expected a number of seconds >= 0.05, got -1",
+            "duration: 0.4, pause: 0.8}",
+            "duration: -1, pause: 0.8}",
+            "moves[1].duration: expected a number of seconds >= 0.05, got -1",
         ),
         (
-            "to: [0.60, -0.16, 0.80]",
+            "to: [0.60, -0.12, 0.80]",
             "to: [0.60, 0.30, 0.80]",
             "m from the shoulder; the arm reaches [0.040, 0.655] m",
         ),
         ("rotate: [0, 0.25, 0], ", "rotate: [0, 0.25], ", "moves[0].rotate: expected 3 finite"),
-        ("pause: 0.7}", "pause: 0.7, speed: 2}", "moves[1]: unknown keys ['speed']"),
+        ("pause: 0.6}", "pause: 0.6, speed: 2}", "moves[6]: unknown keys ['speed']"),
     ],
 )
 def test_a_bad_move_is_located(old: str, new: str, message: str) -> None:
