@@ -26,7 +26,7 @@ values:
   rig_move_at: 9.3 s
 scene:
   type: hri_cell
-  hand: [0.6036, -0.3, 0.7314]        # the hand's centre; its marker 5 cm in front of it
+  hand: [0.585, -0.3, 0.724]          # the hand's centre; its marker 7 cm in front of it
   hand_rpy: [1.19029, 0, 1.570796]    # the marker's face toward the rig
   shoulder: [0.75, -0.62, 1.15]
   upper_arm: 0.34
@@ -53,7 +53,7 @@ cameras:
     estimate_pairs: 20
 markers:
   tool: {size: 8 cm, frame: flange, position: [0, 0.1, -0.03], rpy_deg: [-90, 0, 0]}
-  hand: {size: 8 cm, body: hand, position: [0, 0, 0.05]}
+  hand: {size: 8 cm, body: hand, position: [0, 0, 0.07]}
 metrics:
   type: hri_tracking
   offset: "${offset}"

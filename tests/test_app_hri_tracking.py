@@ -33,7 +33,7 @@ NEAR_TABLE = (15.8, 17.1)  # the hand's pause above the table (moves[5])
 SAFETY, BAND = 0.05, 0.2
 OFFSET_BASE = np.array([0.0, 0.2, 0.0])  # the tool marker from the hand marker, base axes
 TOOL = pin.SE3(pin.rpy.rpyToMatrix(-math.pi / 2, 0, 0), np.array([0, 0.1, -0.03]))
-HAND = pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.05]))
+HAND = pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.07]))
 
 
 @functools.cache
@@ -153,7 +153,7 @@ def _closest_distance(result: RunResult, every: int = 2) -> float:
     for name in [n for n in world.obstacles if n == "floor"]:
         world.remove_obstacle(name)
     robot = wbcf.Robot(description)
-    offset = pin.SE3(np.eye(3), np.array([0.0, 0.0, -0.5 * person.hand_radius]))
+    offset = person.forearm_shift
     closest = math.inf
     for k in range(0, len(result.log.t), every):
         poses = person.poses(float(result.log.t[k]))

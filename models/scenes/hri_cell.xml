@@ -25,17 +25,17 @@
       <geom name="legs" type="capsule" fromto="0 0 0.1 0 0 0.75" size="0.12"
             material="shirt"/>
     </body>
-    <body name="upper_arm" mocap="true" pos="0.741183 -0.600728 0.981326"
-          quat="-0.0260674 0.00148235 0.998047 0.0567549">
+    <body name="upper_arm" mocap="true" pos="0.737856 -0.596448 0.982078"
+          quat="-0.036002 0.00250598 0.996936 0.0693933">
       <geom name="upper_arm" type="capsule" material="shirt"
             size="0.05 0.17"/>
     </body>
-    <body name="forearm" mocap="true" pos="0.675025 -0.45612 0.77647"
-          quat="-0.414803 0.247214 0.752225 0.44831">
-      <geom name="forearm" type="capsule" size="0.04 0.1425"
+    <body name="forearm" mocap="true" pos="0.678441 -0.48122 0.783869"
+          quat="-0.418635 0.234531 0.765417 0.428807">
+      <geom name="forearm" type="capsule" size="0.04 0.1075"
             material="skin"/>
     </body>
-    <body name="hand" mocap="true" pos="0.6036 -0.3 0.7314" quat="0.585532 0.396425 0.396424 0.585532">
+    <body name="hand" mocap="true" pos="0.585 -0.3 0.724" quat="0.585532 0.396425 0.396424 0.585532">
       <geom name="hand" type="sphere" size="0.035" material="skin"/>
     </body>
     <camera name="overview" pos="2.1 -1.5 1.6" xyaxes="0.6 0.8 0 -0.35 0.26 0.9"/>
