@@ -29,7 +29,8 @@ SCENE = Path(__file__).resolve().parents[1] / "models" / "scenes" / "hri_cell.xm
 #: What the file says (checked below against the loaded graph).
 OCCLUDED = (7.0, 8.0)
 RIG_MOVED = 9.3
-NEAR_TABLE = (15.8, 17.1)  # the hand's pause above the table (moves[5])
+CLOSE = (12.6, 14.1)  # the hand comes at the robot and pauses (moves[4])
+NEAR_TABLE = (15.6, 17.1)  # the hand's pause above the table (moves[5])
 SAFETY, BAND = 0.05, 0.2
 OFFSET_BASE = np.array([0.0, 0.2, 0.0])  # the tool marker from the hand marker, base axes
 TOOL = pin.SE3(pin.rpy.rpyToMatrix(-math.pi / 2, 0, 0), np.array([0, 0.1, -0.03]))
@@ -198,37 +199,30 @@ def test_a_bad_move_is_located(old: str, new: str, message: str) -> None:
 
 def test_potential_fields_lose_the_global_task_where_the_constraints_act() -> None:
     """§7.5: the same run with the potential-field composition (7.1-7.9). Nothing gives the
-    constraints priority: their forces add to the task's torque wherever the robot is within
-    their influence, so the global task is lost there although no constraint is at its limit
-    — above the table (the hand pauses 18 cm above it: the tool's wrist within the table's
-    15 cm influence, 10 cm above it), and while the target is hidden (the fields move the
-    robot the task holds still). The hierarchy tracks through both and holds."""
+    constraints priority: their forces are added to the task's torque. While the target is
+    hidden the task holds still, but the fields go on pushing the robot (it drifts at
+    21 mm/s, measured); when the hand comes at the robot the task's torque overpowers the
+    repulsion and the safety distance is crossed (44.6 mm for 50 mm, measured). The
+    hierarchy holds (0.03 mm/s) and keeps the distance (51.9 mm) on the same run.
+    Elsewhere both track alike (median 5.05 mm hierarchy, 5.33 mm fields; 2.2 and 2.4 mm
+    while the hand rests above the table, 10 cm above it: the fields' influence)."""
     hierarchy, fields = run("nullspace"), run("potential")
     assert fields.outcome == "success", fields.reason
     h, f = truth(hierarchy), truth(fields)
     t = f["t"]
     near = (t >= NEAR_TABLE[0]) & (t < NEAR_TABLE[1])
+    close = (t >= CLOSE[0]) & (t < CLOSE[1])
     hidden = (t >= OCCLUDED[0] + 0.3) & (t < OCCLUDED[1])
+    closest = (_closest_distance(hierarchy), _closest_distance(fields))
     figures = {
-        "near_table_error_mm": (
-            float(np.median(h["error"][near]) * 1e3),
-            float(np.median(f["error"][near]) * 1e3),
-        ),
-        "hold_speed_mm_s": (
-            float(h["speed"][hidden].max() * 1e3),
-            float(f["speed"][hidden].max() * 1e3),
-        ),
-        "median_mm": (
-            hierarchy.metrics["tracking_error_median_mm"],
-            fields.metrics["tracking_error_median_mm"],
-        ),
-        "min_obstacle_mm": (
-            hierarchy.metrics["min_obstacle_distance_mm"],
-            fields.metrics["min_obstacle_distance_mm"],
-        ),
+        "near_table_error_mm": [float(np.median(x["error"][near]) * 1e3) for x in (h, f)],
+        "hand_close_error_max_mm": [float(x["error"][close].max() * 1e3) for x in (h, f)],
+        "hold_speed_mm_s": [float(x["speed"][hidden].max() * 1e3) for x in (h, f)],
+        "median_mm": [r.metrics["tracking_error_median_mm"] for r in (hierarchy, fields)],
+        "closest_mm": [c * 1e3 for c in closest],
     }
     print("hierarchy vs potential fields:", figures)
-    assert figures["near_table_error_mm"][0] < 5.0, figures
-    assert figures["near_table_error_mm"][1] > 10.0, figures  # the global task lost there
     assert figures["hold_speed_mm_s"][0] < 1.0 < figures["hold_speed_mm_s"][1], figures
-    assert not fields.metrics["passed"] and hierarchy.metrics["passed"]
+    assert closest[0] >= SAFETY - 1e-3 > closest[1], figures  # the fields let the hand in
+    assert fields.metrics["obstacle_violations"] > 0 and hierarchy.metrics["passed"]
+    assert not fields.metrics["passed"]
