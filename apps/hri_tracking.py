@@ -25,7 +25,7 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import mujoco
 import numpy as np
@@ -331,7 +331,8 @@ def _moves(moves: Any) -> list[dict[str, Any]]:
                 raise ConfigurationError(
                     f"{where}.{key}: expected a number of seconds >= {low}, got {value!r}"
                 )
-        out.append({"to": to, "rotate": rotate, "duration": float(duration), "pause": float(pause)})
+        seconds = cast(float, duration), cast(float, pause)  # checked above
+        out.append({"to": to, "rotate": rotate, "duration": seconds[0], "pause": seconds[1]})
     return out
 
 
@@ -547,7 +548,7 @@ class HriMetrics(Metrics):
         lower, upper = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
         joint_margin = float(np.min(np.minimum(q - lower, upper - q)))
         q3 = float(np.min(np.abs(q[:, 2])))
-        out = {
+        out: dict[str, Any] = {
             "tracking_error_median_mm": float(np.median(error[tracking]) * 1e3),
             "tracking_error_p95_mm": float(np.percentile(error[tracking], 95) * 1e3),
             "tracking_error_max_mm": float(error[tracking].max() * 1e3),

@@ -31,16 +31,19 @@ def _check_cell(params: dict[str, Any], above: Any) -> list[tuple[str, str]]:
     return []
 
 
-_POSITION = {"kind": "vector", "dimension": "length", "size": 3}
+def _position(name: str, doc: str) -> Param:
+    """A point [m] (3 numbers)."""
+    return Param(name, "vector", "length", size=3, doc=doc)
+
 
 ENTRIES = (
     EntryType(
         "hri_cell",
         "scene",
         (
-            Param("hand", doc="the hand's centre at the start, world", **_POSITION),
+            _position("hand", "the hand's centre at the start, world"),
             Param("hand_rpy", "vector", "angle", size=3, doc="the hand's (its marker's) rotation"),
-            Param("shoulder", doc="the person's shoulder, world", **_POSITION),
+            _position("shoulder", "the person's shoulder, world"),
             Param(
                 "moves",
                 "list",
@@ -70,11 +73,7 @@ ENTRIES = (
             Param("task", "text", default="vs", doc="the visual_servo task that tracks"),
             Param("tool_marker", "text", default="tool"),
             Param("hand_marker", "text", default="hand"),
-            Param(
-                "offset",
-                doc="the tool marker's desired position in the hand marker's frame",
-                **_POSITION,
-            ),
+            _position("offset", "the tool marker's desired position in the hand marker's frame"),
             Param("safety_distance", dimension="length", low=0.0, doc="e.g. ${safety}"),
             Param("band", dimension="angle", low=0.0, doc="the q3 band, e.g. ${band}"),
             Param("tolerance", dimension="length", default=0.01, low=0.0),
