@@ -198,6 +198,7 @@ class Person:
         """Refuse a path the arm cannot follow (the hand farther from the shoulder than the
         arm's reach, or closer than its fold)."""
         longest, shortest = self.upper_arm + self.forearm, abs(self.upper_arm - self.forearm)
+        step = max(step, self.path.end / 10000)
         for t in np.arange(0.0, self.path.end + step, step):
             hand = self.path.sample(float(t))[0]
             d = float(np.linalg.norm(hand - self.shoulder))
@@ -321,15 +322,17 @@ def _moves(moves: Any) -> list[dict[str, Any]]:
             )
         if rotate.shape != (3,) or not np.isfinite(rotate).all():
             raise ConfigurationError(f"{where}.rotate: expected 3 finite numbers [rad]")
-        for key, value, low in (("duration", duration, 0.05), ("pause", pause, 0.0)):
+        for key, value, low, high in (
+            ("duration", duration, 0.05, 60.0),
+            ("pause", pause, 0.0, 600.0),
+        ):
             if (
                 isinstance(value, bool)
                 or not isinstance(value, int | float)
-                or not math.isfinite(value)
-                or value < low
+                or not low <= value <= high
             ):
                 raise ConfigurationError(
-                    f"{where}.{key}: expected a number of seconds >= {low}, got {value!r}"
+                    f"{where}.{key}: expected a number of seconds in [{low}, {high}], got {value!r}"
                 )
         seconds = cast(float, duration), cast(float, pause)  # checked above
         out.append({"to": to, "rotate": rotate, "duration": seconds[0], "pause": seconds[1]})

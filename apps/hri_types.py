@@ -24,10 +24,10 @@ def _check_cell(params: dict[str, Any], above: Any) -> list[tuple[str, str]]:
         return []  # read from values: when the builder runs
     try:
         hri_cell_scene(**params)
-    except TypeError:  # a parameter missing: reported already
-        return []
-    except ConfigurationError as error:
+    except ConfigurationError as error:  # before ValueError, its base
         return [("moves", str(error).removeprefix("scene hri_cell: "))]
+    except (TypeError, ValueError):  # a parameter missing or malformed: reported already
+        return []
     return []
 
 

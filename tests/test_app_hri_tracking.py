@@ -172,7 +172,7 @@ def _closest_distance(result: RunResult, every: int = 2) -> float:
         (
             "duration: 0.4, pause: 0.8}",
             "duration: -1, pause: 0.8}",
-            "moves[1].duration: expected a number of seconds >= 0.05, got -1",
+            "moves[1].duration: expected a number of seconds in [0.05, 60.0], got -1",
         ),
         (
             "to: [0.60, -0.12, 0.80]",

@@ -298,8 +298,10 @@ class _Checker:
                 )
             )
             return None
+        before = len(self.problems)
         params = parse(entry, raw, path, self.source, self.problems)
-        if entry.check is not None and entry.kind in ("scene", "metrics"):
+        valid = len(self.problems) == before  # each of its parameters
+        if entry.check is not None and entry.kind in ("scene", "metrics") and valid:
             for key, message in entry.check(params, ()):  # what only the builder knows
                 self.problems.append(self.source.problem((*path, key) if key else path, message))
         if "name" in raw and not isinstance(raw["name"], str):
