@@ -609,15 +609,13 @@ def dry_build(graph: Any) -> None:
     if graph.metrics is not None:
         graph.metrics()
     ctx = Context(robot=robot, dt=graph.control_dt, store=dict(graph.values))
-    if graph.vision is not None:  # cameras and markers: the run's vision hook, as a run has it
-        from types import SimpleNamespace
+    if graph.vision is not None:  # the cameras and markers a visual task reads (ctx.vision)
+        from wbcf.graph.runner import GraphRunner
 
-        from wbcf.sim import MujocoPlant
-
-        plant = MujocoPlant(
-            robot.description, control_dt=graph.control_dt, physics_dt=graph.physics_dt
-        )
-        graph.vision.runtime(SimpleNamespace(robot=robot, plant=plant, seed=0), ctx)
+        runner = GraphRunner(graph)
+        ctx.robot = robot = runner.robot
+        robot.update(graph.q0, np.zeros(robot.model.nv))
+        graph.vision.runtime(runner, ctx)
     for phase in graph.phases.values():
         for transition in phase.transitions:
             for key, expression in transition.store.items():

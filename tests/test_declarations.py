@@ -94,11 +94,14 @@ def test_the_entries_of_every_kind_are_registered() -> None:
     """Those the modules declare and those the applications register (entry points)."""
     assert REGISTRY.names("path") == ["line", "rectangle", "spiral"]
     assert {"pose", "plane_alignment", "seam_line", "torch_angles"} <= set(REGISTRY.names("task"))
-    assert REGISTRY.names("scene") == ["cup_table", "peg_board", "weld_block", "weld_plate"]
-    assert REGISTRY.names("metrics") == [
-        "peg_in_hole", "point_welding", "rim_grasp", "seam_welding", "teach_and_replay", "wiping",
+    assert REGISTRY.names("scene") == [
+        "cup_table", "hri_cell", "peg_board", "weld_block", "weld_plate",
     ]  # fmt: skip
-    assert len(REGISTRY.names("constraint")) == 5 and len(REGISTRY.names("condition")) == 13
+    assert REGISTRY.names("metrics") == [
+        "hri_tracking", "peg_in_hole", "point_welding", "rim_grasp", "seam_welding",
+        "teach_and_replay", "wiping",
+    ]  # fmt: skip
+    assert len(REGISTRY.names("constraint")) == 5 and len(REGISTRY.names("condition")) == 14
 
 
 def test_the_docs_tables_are_the_declarations() -> None:
