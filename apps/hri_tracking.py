@@ -33,7 +33,7 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from wbcf.errors import ConfigurationError
-from wbcf.graph.model import Condition, Context, Metrics
+from wbcf.graph.model import Context, Metrics
 
 Array = npt.NDArray[np.float64]
 
@@ -395,20 +395,6 @@ class PersonMotion:
 
 
 # ------------------------------------------------------------------------------- condition
-class Elapsed(Condition):
-    """The run has lasted ``after`` seconds (the person's path is over)."""
-
-    def __init__(self, after: float) -> None:
-        super().__init__(0.0)
-        self.after = after
-
-    def holds(self, ctx: Context) -> bool:
-        return ctx.t >= self.after
-
-    def describe(self) -> str:
-        return f"the run has lasted {self.after:g} s"
-
-
 # ------------------------------------------------------------------------------- metrics
 def acquiring(
     t: Array, error: Array, visits: Any, tracking: Any, tolerance: float
@@ -583,7 +569,6 @@ class HriMetrics(Metrics):
 
 __all__ = [
     "ARM_BODIES",
-    "Elapsed",
     "HandPath",
     "HriCell",
     "HriMetrics",

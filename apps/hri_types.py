@@ -60,13 +60,6 @@ ENTRIES = (
         check=_check_cell,
     ),
     EntryType(
-        "elapsed",
-        "condition",
-        (Param("after", dimension="time", low=0.0),),
-        _lazy("Elapsed"),
-        "the run has lasted this long",
-    ),
-    EntryType(
         "hri_tracking",
         "metrics",
         (

@@ -77,5 +77,5 @@ phases:
       - {type: joint_limits}
       - *teach
     transitions:
-      - when: {replay_done: {task: teach, dwell: 0.2 s}}
+      - when: {replay_done: {task: teach, dwell: 0.3 s}}
         to: success

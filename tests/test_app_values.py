@@ -253,6 +253,7 @@ _OWN_CRITERIA = {
     "max_slip",
     "max_median_position",  # teach_and_replay: the 2 mm / 5 mm (and 1° / 3°)
     "max_position",
+    "tolerance",  # hri_tracking: the 1 cm tracking error (median while seen, recovery)
 }
 
 

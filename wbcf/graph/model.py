@@ -234,6 +234,21 @@ class Timeout(Condition):
         return f"timeout {self.after:g} s"
 
 
+class Elapsed(Condition):
+    """The run has lasted ``after`` seconds (whichever phase it is in)."""
+
+    def __init__(self, after: float) -> None:
+        super().__init__(0.0)
+        self.after = after
+        self._check_numbers()
+
+    def holds(self, ctx: Context) -> bool:
+        return ctx.t >= self.after
+
+    def describe(self) -> str:
+        return f"the run has lasted {self.after:g} s"
+
+
 class ForceAbove(Condition):
     """The force the robot applies along ``axis`` (world, e.g. '-z': pushing down) exceeds
     ``value`` [N] for ``dwell`` [s]."""
@@ -331,6 +346,13 @@ Timeout.declared = declare(
     "timeout",
     Timeout,
     "the phase has lasted this long",
+    Param("after", dimension="time", low=0.0),
+)
+Elapsed.declared = declare(
+    "condition",
+    "elapsed",
+    Elapsed,
+    "the run has lasted this long",
     Param("after", dimension="time", low=0.0),
 )
 ForceAbove.declared = declare(
@@ -515,6 +537,7 @@ __all__ = [
     "Condition",
     "Context",
     "DropBelow",
+    "Elapsed",
     "ErrorBelow",
     "ForceAbove",
     "ForceBelow",
