@@ -60,6 +60,7 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from wbcf import checks
+from wbcf.apps.cell import FLOOR_ASSETS, ROOM
 from wbcf.errors import ConfigurationError
 
 Array = npt.NDArray[np.float64]
@@ -254,15 +255,12 @@ def cup_scene_xml(layout: CupLayout) -> str:
     <global offwidth="640" offheight="480"/>
   </visual>
   <asset>
-    <texture name="grid" type="2d" builtin="checker" width="256" height="256"
-             rgb1="0.25 0.28 0.32" rgb2="0.32 0.35 0.40"/>
-    <material name="grid" texture="grid" texrepeat="8 8" reflectance="0.1"/>
+{FLOOR_ASSETS}
     <material name="wood" rgba="0.62 0.45 0.30 1"/>
     <material name="cup" rgba="0.85 0.35 0.25 1"/>
   </asset>
   <worldbody>
-    <light name="sun" pos="0.5 -1 3" dir="-0.2 0.3 -1" directional="true"/>
-    <geom name="floor" type="plane" size="3 3 0.05" material="grid"/>
+{ROOM}
     <geom name="table" type="box" pos="{_fmt(tx, ty, TABLE_TOP / 2)}"
           size="{_fmt(hx, hy, TABLE_TOP / 2)}" material="wood" {_SOLID}/>
     <site name="table_surface" pos="{_fmt(tx, ty, TABLE_TOP)}" group="4"/>

@@ -32,6 +32,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
+from wbcf.apps.cell import FLOOR_ASSETS, ROOM
 from wbcf.errors import ConfigurationError
 from wbcf.graph.model import Context, Metrics
 
@@ -236,16 +237,13 @@ def cell_xml(person: Person) -> str:
     <global offwidth="640" offheight="480"/>
   </visual>
   <asset>
-    <texture name="grid" type="2d" builtin="checker" width="256" height="256"
-             rgb1="0.25 0.28 0.32" rgb2="0.32 0.35 0.40"/>
-    <material name="grid" texture="grid" texrepeat="8 8" reflectance="0.1"/>
+{FLOOR_ASSETS}
     <material name="wood" rgba="0.62 0.45 0.30 1"/>
     <material name="skin" rgba="0.87 0.67 0.55 1"/>
     <material name="shirt" rgba="0.25 0.42 0.70 1"/>
   </asset>
   <worldbody>
-    <light name="sun" pos="0.5 -1 3" dir="-0.2 0.3 -1" directional="true"/>
-    <geom name="floor" type="plane" size="3 3 0.05" material="grid"/>
+{ROOM}
     <body name="table" pos="0.65 0 0.225">
       <geom name="table_top" type="box" size="0.3 0.4 0.225" material="wood"/>
     </body>
