@@ -133,5 +133,8 @@ class _Keep(Hook):
         return next(iter(cache.values()), None)
 
 
+__all__ = ["main"]
+
+
 if __name__ == "__main__":
     sys.exit(main())
