@@ -61,6 +61,7 @@ import pinocchio as pin
 
 from wbcf import checks
 from wbcf.apps.cell import FLOOR_ASSETS, ROOM
+from wbcf.apps.grasping_types import CUP_RANGES  # rim radius, height, mass, x, y, yaw
 from wbcf.errors import ConfigurationError
 
 Array = npt.NDArray[np.float64]
@@ -74,16 +75,6 @@ TABLE_TOP = 0.30
 #: Centre of the table's top (x, y) [m] and its half sizes [m].
 TABLE_CENTER = (0.66, -0.02)
 TABLE_HALF = (0.3, 0.35)
-#: The cup's ranges per seed: rim radius r (the wall's mid-line) [m], height [m], mass [kg],
-#: the centre of its base on the table (x, y) [m], yaw [rad].
-CUP_RANGES: dict[str, tuple[float, float]] = {
-    "radius": (0.035, 0.05),
-    "height": (0.08, 0.12),
-    "mass": (0.1, 0.4),
-    "x": (0.64, 0.72),
-    "y": (-0.08, 0.0),
-    "yaw": (-math.pi, math.pi),
-}
 #: Contact of the cup and the table (as the pads': 4 ms time constant, MuJoCo's solimp).
 _SOLID = 'solref="0.004 1"'
 #: Physics options of the cell: elliptic cones, impratio 10 (see the module docstring).

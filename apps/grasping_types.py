@@ -17,8 +17,8 @@ from wbcf.tasks.params import MAX_ANGULAR_SPEED, MAX_LINEAR_SPEED
 from wbcf.tasks.params import MAX_SPEED as _MAX_SPEED
 from wbcf.tasks.params import WEIGHT as _WEIGHT
 
-#: The cup's ranges per seed (apps/grasping.py CUP_RANGES; the same numbers, checked by
-#: tests/test_app_rim_grasping.py).
+#: The cup's ranges per seed: rim radius r (the wall's mid-line) [m], height [m], mass [kg],
+#: the centre of its base on the table (x, y) [m], yaw [rad] (apps/grasping.py draws from them).
 CUP_RANGES: dict[str, tuple[float, float]] = {
     "radius": (0.035, 0.05),
     "height": (0.08, 0.12),
