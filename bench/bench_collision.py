@@ -149,12 +149,12 @@ def loop(solver: str) -> dict[str, Any]:
 
 def backends() -> dict[str, Any]:
     """Time and compare coal, python-fcl and mj_geomDistance on the reach's pairs."""
-    import coal
     import fcl
     import mujoco
+    import pinocchio as pin
 
     import wbcf
-    from wbcf.collision import Box, Capsule, CollisionModel, Cylinder, Sphere, _distance_request
+    from wbcf.collision import Box, Capsule, CollisionModel, Cylinder, Sphere
 
     description = wbcf.Description("tx90", tool="probe", scene="box_edge")
     states = [s for k, s in enumerate(loop_states()) if k % 10 == 0]
@@ -192,29 +192,21 @@ def backends() -> dict[str, Any]:
     fromto = np.zeros(6)
     spent = dict.fromkeys(("coal", "coal functor", "python-fcl", "mj_geomDistance"), 0)
     spent["mj_kinematics"] = 0
-    request_coal, result = _distance_request(), coal.DistanceResult()
-    raw: list[Any] = []  # (functor, transform, transform) of each pair, after the first state
     worst = {"python-fcl": 0.0, "mj_geomDistance": 0.0}
     near = 0
     for q, v in states:
         robot.update(q, v)
         world.place(robot)
+        scene = world._scene
+        ids = [scene.pairs[("obstacle", i, name)] for i, name in pairs]
         t0 = clock()
         ours = [
-            world._pair(("obstacle", i, name), world.robot_geoms[i].transform,
-                        world.obstacles[name].transform).distance
-            for i, name in pairs
-        ]  # fmt: skip
-        if not raw:
-            raw = [
-                (world._functors[("obstacle", i, name)], world.robot_geoms[i].transform,
-                 world.obstacles[name].transform)
-                for i, name in pairs
-            ]  # fmt: skip
+            world._pair(("obstacle", i, name), k, scene.data).distance
+            for (i, name), k in zip(pairs, ids, strict=True)
+        ]
         t1 = clock()
-        for functor, ta, tb in raw:
-            result.clear()
-            functor(ta, tb, request_coal, result)
+        for k in ids:  # the call alone: pinocchio's placements, its functor and request
+            pin.computeDistance(scene.geometry, scene.data, k)
         t1b = clock()
         theirs = []
         for i, name in pairs:
@@ -273,10 +265,9 @@ def phases() -> dict[str, Any]:
             t1 = clock()
             found = world._broad_phase()
             t2 = clock()
-            ahead = world._look_ahead(robot, list(found), DT)
+            ahead = world._look_ahead(robot, found, DT)
             t3 = clock()
-            for key, raw in found.items():
-                world._proximity(robot, key, raw, ahead[key], DT)
+            world._rows(robot, found, ahead, DT)
             t4 = clock()
             world.update(robot, DT, force=True)
             t5 = clock()

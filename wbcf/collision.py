@@ -317,7 +317,8 @@ class RobotGeom:
         shape: its shape in the geom frame.
         weld: MuJoCo ``body_weldid`` of its body (0: welded to the world, never moves).
         contype, conaffinity: MuJoCo's contact bitmasks.
-        pose: its placement in the world at the last :meth:`CollisionModel.place`.
+        pose: its placement in the world at the last :meth:`CollisionModel.place` (a copy).
+        transform: the same as a coal transform (a new one).
     """
 
     name: str
@@ -329,13 +330,21 @@ class RobotGeom:
     contype: int
     conaffinity: int
     geometry: coal.CollisionGeometry = field(repr=False)
-    transform: coal.Transform3s = field(repr=False)
     convex: bool = True
-    pose: pin.SE3 = field(default_factory=pin.SE3.Identity, repr=False)
+    #: a live view of its placement in the world's pinocchio GeometryData (set by the world)
+    _placement: pin.SE3 | None = field(default=None, repr=False, compare=False)
 
     @property
     def moves(self) -> bool:
         return self.weld != 0
+
+    @property
+    def pose(self) -> pin.SE3:
+        return pin.SE3.Identity() if self._placement is None else pin.SE3(self._placement)
+
+    @property
+    def transform(self) -> coal.Transform3s:
+        return _transform(self.pose)
 
 
 @dataclass
@@ -421,14 +430,19 @@ class Proximity(NamedTuple):
         return f"{self.a}–{self.b}"
 
 
-@dataclass
-class _Raw:
-    """A measured pair, before its rows are computed."""
+class _Raw(NamedTuple):
+    """A measured pair, before its rows are computed.
+
+    normal: None when the pair is apart (d > :data:`TOUCH_DISTANCE`: the rows take
+    (p_a − p_b) / d) or has no measured normal (touching, a mesh: the pair's last one);
+    pair: its index in the scene's collision pairs, -1 for a pair the world does not check.
+    """
 
     distance: float
     point_a: Array
     point_b: Array
     normal: Array | None
+    pair: int
 
 
 #: (kind, robot geom index, obstacle name or robot geom index)
@@ -444,6 +458,7 @@ class _Candidates:
 
     layout: int
     geoms: npt.NDArray[np.int64]
+    index: list[int]  # geoms, as a list
     names: list[str]
     rows: dict[str, slice]  # obstacle: its rows (contiguous)
     origin: Array
@@ -467,6 +482,7 @@ class _Candidates:
         return cls(
             layout=world._layout,
             geoms=index,
+            index=geoms,
             names=names,
             rows=rows,
             origin=np.array([o.pose.translation for o in obstacles]).reshape(-1, 3),
@@ -483,11 +499,131 @@ class _Candidates:
         self.rotation[rows] = pose.rotation
 
 
+@dataclass
+class _Scene:
+    """The world as pinocchio geometry, for one layout of obstacles and one robot model.
+
+    A ``pin.GeometryModel`` of the robot geoms (ids 0…n−1, each on its frame's parent joint at
+    the frame's placement times the geom's offset) and the obstacles (ids n…, on the universe
+    joint at their poses), whose collision pairs are the broad phase's candidates (pair k:
+    row k of :class:`_Candidates`) and then the self pairs, sorted. Two ``GeometryData``: one
+    at the robot's state (``pin.updateGeometryPlacements``: every placement in one call), one
+    at the look-ahead's, each with a coal distance functor and request per pair
+    (``pin.computeDistance``).
+
+    A pair of two primitives (sphere, capsule, cylinder, box, ellipsoid) is "direct": its
+    exact distance costs less in coal (~0.6 µs) than any bound of it in Python, so all of them
+    are measured in one ``pin.computeDistances`` a tick (the others are inactive there). A pair
+    with a mesh is bounded first (:meth:`CollisionModel._broad_phase`).
+    """
+
+    model: pin.Model
+    layout: int
+    geometry: pin.GeometryModel
+    data: pin.GeometryData
+    ahead: pin.GeometryData
+    kinematics: pin.Data  # the look-ahead's
+    ids: dict[str, int]  # obstacle: its geometry id
+    pairs: dict[_Key, int]  # pair: its collision pair index
+    keys: list[_Key]  # collision pair index: its pair
+    labels: list[tuple[Literal["obstacle", "self"], str, str]]  # its kind and names
+    poses: list[pin.SE3]  # live views of data.oMg
+    results: list[coal.DistanceResult]  # live views of data.distanceResults
+    first_self: int  # index of the first self pair
+    direct: list[int]  # the pairs of two primitives
+    bounded: npt.NDArray[np.bool_]  # per pair: it has a mesh (bounded first)
+    centred: list[int]  # the moving robot geoms of bounded pairs (their centres placed)
+    masks: Array  # per robot geom: 1 on the velocity indices of the joints moving its frame
+
+    @classmethod
+    def of(cls, world: CollisionModel, model: pin.Model, candidates: _Candidates) -> _Scene:
+        geometry = pin.GeometryModel()
+        masks = np.zeros((len(world.robot_geoms), model.nv))
+        for k, g in enumerate(world.robot_geoms):
+            frame = model.frames[g.frame_id]
+            placement = frame.placement * g.offset
+            geometry.addGeometryObject(
+                pin.GeometryObject(
+                    f"robot/{g.name}", frame.parentJoint, g.frame_id, placement, g.geometry
+                )
+            )
+            for joint in model.supports[frame.parentJoint]:
+                if joint > 0:
+                    start = model.joints[joint].idx_v
+                    masks[k, start : start + model.joints[joint].nv] = 1.0
+        ids = {}
+        for name, o in world.obstacles.items():
+            ids[name] = geometry.addGeometryObject(
+                pin.GeometryObject(f"obstacle/{name}", 0, 0, o.pose, o.geometry)
+            )
+        keys: list[_Key] = []
+        primitive: list[bool] = []
+        for i, name in zip(candidates.index, candidates.names, strict=True):
+            keys.append(("obstacle", i, name))
+            primitive.append(_primitive(world.robot_geoms[i].shape, world.obstacles[name].shape))
+            geometry.addCollisionPair(pin.CollisionPair(i, ids[name]))
+        first_self = len(keys)
+        for i, j in sorted(world.self_pairs):
+            keys.append(("self", i, j))
+            primitive.append(_primitive(world.robot_geoms[i].shape, world.robot_geoms[j].shape))
+            geometry.addCollisionPair(pin.CollisionPair(i, j))
+        data, ahead = geometry.createData(), geometry.createData()
+        for k, direct in enumerate(primitive):
+            data.distanceRequests[k] = _DISTANCE
+            ahead.distanceRequests[k] = _DISTANCE
+            if not direct:
+                data.deactivateCollisionPair(k)
+        return cls(
+            model=model,
+            layout=candidates.layout,
+            geometry=geometry,
+            data=data,
+            ahead=ahead,
+            kinematics=model.createData(),
+            ids=ids,
+            pairs={key: k for k, key in enumerate(keys)},
+            keys=keys,
+            labels=[
+                ("obstacle", world.robot_geoms[i].name, b)
+                if isinstance(b, str)
+                else ("self", world.robot_geoms[i].name, world.robot_geoms[b].name)
+                for _, i, b in keys
+            ],
+            poses=list(data.oMg),
+            results=list(data.distanceResults),
+            first_self=first_self,
+            direct=[k for k, direct in enumerate(primitive) if direct],
+            bounded=~np.array(primitive, dtype=bool),
+            centred=sorted(
+                {i for k, key in enumerate(keys) if not primitive[k] for i in _geoms_of(key)}
+                & set(world._moving_index)
+            ),
+            masks=masks,
+        )
+
+
+def _geoms_of(key: _Key) -> list[int]:
+    """The robot geoms of a pair."""
+    return [key[1]] if isinstance(key[2], str) else [key[1], key[2]]
+
+
+def _primitive(*shapes: Shape) -> bool:
+    """Whether all the shapes are primitives (not meshes)."""
+    return all(isinstance(s, Sphere | Capsule | Cylinder | Box | Ellipsoid) for s in shapes)
+
+
 def _cross(a: Array, b: Array) -> Array:
     """a × b of two 3-vectors (np.cross costs ~10 µs on 3-vectors, this ~1 µs)."""
     a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
     b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
+def _cross_rows(a: Array, b: Array) -> Array:
+    """a × b row by row of two (p, 3) arrays (np.cross costs ~10 µs on small arrays)."""
+    a0, a1, a2 = a.T
+    b0, b1, b2 = b.T
+    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=1)
 
 
 # ---------------------------------------------------------------------------------- world
@@ -531,31 +667,30 @@ class CollisionModel:
         self.obstacle_proximities: tuple[Proximity, ...] = ()
         self.self_proximities: tuple[Proximity, ...] = ()
         self._geom_index = {g.name: i for i, g in enumerate(self.robot_geoms)}
-        self._ahead: tuple[pin.Model, pin.Data] | None = None
         self._moving_index = [k for k, g in enumerate(self.robot_geoms) if g.moves]
-        self._placed = False
+        # the world as pinocchio geometry (made at the first placement and when obstacles
+        # are added or removed), and the robot it was last placed for
+        self._scene: _Scene | None = None
+        self._robot: Robot | None = None
         # broad phase: each robot geom's bounding sphere (its local box's centre, radius) ...
         bounds = [_bound(g.geometry) for g in self.robot_geoms]
         self._centre_local = np.array([c for c, _ in bounds]).reshape(-1, 3)
         self._radius = np.array([float(np.linalg.norm(h)) for _, h in bounds])
         self._centre = np.zeros((len(self.robot_geoms), 3))  # world, at the last placement
-        self._offcentre = [k for k, (c, _) in enumerate(bounds) if np.any(c != 0.0)]
+        self._offcentre = {k for k, (c, _) in enumerate(bounds) if np.any(c != 0.0)}
         # ... against each obstacle's box, and against each other for the self pairs
         pairs = sorted(self.self_pairs)
         self._self_i = np.array([i for i, _ in pairs], dtype=np.int64)
         self._self_j = np.array([j for _, j in pairs], dtype=np.int64)
         # the robot-obstacle pairs checked, with their obstacles' boxes (made when needed)
         self._candidates: _Candidates | None = None
+        # functors of the pairs the world does not check (distance() of any pair)
         self._functors: dict[_Key, coal.ComputeDistance] = {}
         self._stamp: tuple[int, int, int, float] | None = None
         self._version = 0  # bumped when an obstacle is added, removed or moved
         self._layout = 0  # bumped when an obstacle is added or removed
         self._normals: dict[_Key, Array] = {}
         self._result = coal.DistanceResult()  # reused (its witness points come out as copies)
-        # the look-ahead's transforms: one per moving robot geom and per moving obstacle
-        self._ahead_transforms: dict[int | str, coal.Transform3s] = {}
-        # each robot geom's frame origin in the world at the last placement
-        self._origins: list[Array] = [np.zeros(3) for _ in self.robot_geoms]
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -613,7 +748,6 @@ class CollisionModel:
                     contype=int(m.geom_contype[g]),
                     conaffinity=int(m.geom_conaffinity[g]),
                     geometry=geometry,
-                    transform=coal.Transform3s(),
                     convex=convex,
                 )
             )
@@ -691,7 +825,6 @@ class CollisionModel:
         del self.obstacles[name]
         self._normals = {k: v for k, v in self._normals.items() if k[2] != name}
         self._functors = {k: v for k, v in self._functors.items() if k[2] != name}
-        self._ahead_transforms.pop(name, None)
         self._version += 1
         self._layout += 1
 
@@ -725,6 +858,11 @@ class CollisionModel:
         _set_pose(obstacle.transform, obstacle.pose)
         if self._candidates is not None and self._candidates.layout == self._layout:
             self._candidates.move(name, obstacle.pose)
+        scene = self._scene
+        if scene is not None and scene.layout == self._layout:
+            gid = scene.ids[name]
+            scene.geometry.geometryObjects[gid].placement = obstacle.pose
+            scene.data.oMg[gid] = obstacle.pose  # distance() sees it before the next place
         self._version += 1
 
     def require_influence(self, distance: float) -> None:
@@ -759,22 +897,35 @@ class CollisionModel:
     def place(self, robot: Robot) -> None:
         """Put the robot geoms at the robot's current configuration (after robot.update).
 
-        The geoms welded to the world are placed at the first call only: they never move.
+        One ``pin.updateGeometryPlacements`` from the robot's joint placements; the broad
+        phase's bounding-sphere centres of the moving geoms of pairs with a mesh read from it.
         """
-        oMf = robot.data.oMf
-        origins = self._origins
-        indices = self._moving_index if self._placed else range(len(self.robot_geoms))
-        for k in indices:
-            g = self.robot_geoms[k]
-            g.pose = pose = oMf[g.frame_id] * g.offset
-            origins[k] = translation = pose.translation
-            g.transform.setRotation(pose.rotation)
-            g.transform.setTranslation(translation)
-        self._placed = True
-        self._centre = np.array(origins)
-        if self._offcentre:  # geoms whose bounding box is not centred on their frame (meshes)
-            for k in self._offcentre:
-                self._centre[k] = self.robot_geoms[k].pose.act(self._centre_local[k])
+        scene = self._scene
+        if scene is None or scene.layout != self._layout or scene.model is not robot.model:
+            scene = self._make_scene(robot.model)
+        pin.updateGeometryPlacements(robot.model, robot.data, scene.geometry, scene.data)
+        self._robot = robot
+        if scene.centred:
+            poses, centre, local = scene.poses, self._centre, self._centre_local
+            for k in scene.centred:  # (a mesh's bounding box need not be centred on its frame)
+                centre[k] = poses[k].act(local[k]) if k in self._offcentre else poses[k].translation
+
+    def _make_scene(self, model: pin.Model) -> _Scene:
+        """The pinocchio geometry of the world's present layout (and the broad phase's
+        candidates), the welded geoms' bounding centres placed once."""
+        candidates = self._candidates
+        if candidates is None or candidates.layout != self._layout:
+            candidates = self._candidates = _Candidates.of(self)
+        scene = self._scene = _Scene.of(self, model, candidates)
+        for k, g in enumerate(self.robot_geoms):
+            g._placement = scene.poses[k]
+        data = model.createData()
+        pin.forwardKinematics(model, data, pin.neutral(model))
+        pin.updateGeometryPlacements(model, data, scene.geometry, scene.data)
+        for k, g in enumerate(self.robot_geoms):
+            if not g.moves:
+                self._centre[k] = scene.poses[k].act(self._centre_local[k])
+        return scene
 
     def update(self, robot: Robot, horizon: float | None = None, force: bool = False) -> None:
         """Measure every pair within the influence distance at the robot's current state.
@@ -797,46 +948,59 @@ class CollisionModel:
             return
         self.place(robot)
         found = self._broad_phase()
-        ahead = self._look_ahead(robot, list(found), h)
-        rows = [self._proximity(robot, key, raw, ahead[key], h) for key, raw in found.items()]
+        ahead = self._look_ahead(robot, found, h)
+        rows = self._rows(robot, found, ahead, h)
         rows.sort(key=lambda p: (p.a, p.b))
         self.obstacle_proximities = tuple(p for p in rows if p.kind == "obstacle")
         self.self_proximities = tuple(p for p in rows if p.kind == "self")
         self._stamp = stamp
 
     def _broad_phase(self) -> dict[_Key, _Raw]:
-        """Every geom pair within the influence distance.
+        """Every geom pair within the influence distance (after :meth:`place`).
 
-        A pair is measured only when a lower bound of its distance is below the influence
-        distance: the distance from the robot geom's bounding sphere to the obstacle's
-        bounding box (both from the local bounding boxes of their geometries), or between the
-        two bounding spheres of a self pair.
+        The pairs of two primitives: their exact distances, all in one
+        ``pin.computeDistances``. A pair with a mesh is measured only when a lower bound of its
+        distance is below the influence distance: the distance from the robot geom's bounding
+        sphere to the obstacle's bounding box (both from the local bounding boxes of their
+        geometries), or between the two bounding spheres of a self pair.
         """
         found: dict[_Key, _Raw] = {}
         limit = self.influence_distance
+        scene, pairs = self._scene, self._candidates
+        assert scene is not None and pairs is not None and pairs.layout == scene.layout
+        data, keys = scene.data, scene.keys
+        if scene.direct:
+            pin.computeDistances(scene.geometry, data)
+            results = scene.results
+            for k in scene.direct:
+                result = results[k]
+                d = result.min_distance
+                if d < limit:
+                    if d > TOUCH_DISTANCE:  # apart: the witness points, the normal from them
+                        p_a, p_b = result.getNearestPoint1(), result.getNearestPoint2()
+                        found[keys[k]] = _Raw(d, p_a, p_b, None, k)
+                    else:
+                        raw = self._pair(keys[k], k, data)
+                        if raw.distance < limit:
+                            found[keys[k]] = raw
+        if len(scene.direct) == len(keys):
+            return found
         centre, radius = self._centre, self._radius
-        pairs = self._candidates
-        if pairs is None or pairs.layout != self._layout:
-            pairs = self._candidates = _Candidates.of(self)
+        near = []
         if pairs.geoms.shape[0]:
             local = np.einsum("pi,pij->pj", centre[pairs.geoms] - pairs.origin, pairs.rotation)
             outside = np.maximum(np.abs(local - pairs.middle) - pairs.half, 0.0)
             bound = np.sqrt((outside * outside).sum(axis=1)) - pairs.radius
-            for k in np.flatnonzero(bound < limit):
-                i, name = int(pairs.geoms[k]), pairs.names[k]
-                key: _Key = ("obstacle", i, name)
-                raw = self._pair(key, self.robot_geoms[i].transform, self.obstacles[name].transform)
-                if raw.distance < limit:
-                    found[key] = raw
+            near += np.flatnonzero((bound < limit) & scene.bounded[: scene.first_self]).tolist()
         if self._self_i.shape[0]:
             gap = centre[self._self_i] - centre[self._self_j]
             bound = np.sqrt((gap * gap).sum(axis=1)) - radius[self._self_i] - radius[self._self_j]
-            for k in np.flatnonzero(bound < limit):
-                i, j = int(self._self_i[k]), int(self._self_j[k])
-                key = ("self", i, j)
-                raw = self._pair(key, self.robot_geoms[i].transform, self.robot_geoms[j].transform)
-                if raw.distance < limit:
-                    found[key] = raw
+            mask = (bound < limit) & scene.bounded[scene.first_self :]
+            near += (np.flatnonzero(mask) + scene.first_self).tolist()
+        for k in near:
+            raw = self._pair(keys[k], k, data)
+            if raw.distance < limit:
+                found[keys[k]] = raw
         return found
 
     @staticmethod
@@ -852,27 +1016,40 @@ class CollisionModel:
         b = self.obstacles[other] if isinstance(other, str) else self.robot_geoms[other]
         return a.geometry, b.geometry, a.convex and b.convex
 
-    def _pair(self, key: _Key, ta: coal.Transform3s, tb: coal.Transform3s) -> _Raw:
-        """Distance, witness points and normal of a pair with its geometries at ta, tb.
+    def _transforms(
+        self, key: _Key, data: pin.GeometryData
+    ) -> tuple[coal.Transform3s, coal.Transform3s]:
+        """coal transforms of a pair's geometries at the placements of ``data``."""
+        scene = self._scene
+        assert scene is not None
+        other = key[2]
+        oMg = data.oMg
+        Ta, Tb = oMg[key[1]], oMg[scene.ids[other] if isinstance(other, str) else other]
+        return _transform(Ta), _transform(Tb)
+
+    def _pair(self, key: _Key, pair: int, data: pin.GeometryData) -> _Raw:
+        """Distance, witness points and normal of a pair (its collision pair index, -1 if the
+        world does not check it) at the placements of ``data``.
 
         Apart (d > :data:`TOUCH_DISTANCE`): GJK's distance and witness points, n = (p_a −
         p_b) / d. Overlapping convex geometries: EPA's depth (d < 0) and deepest points.
         Touching, or EPA without a direction, or a non-convex mesh: no normal (and for the
         mesh, minus the depth of its deepest triangle contact).
         """
-        d = self._distance(key, ta, tb)
-        result = self._result
+        result = self._distance(key, pair, data)
+        d = result.min_distance
         pa, pb = result.getNearestPoint1(), result.getNearestPoint2()
         if d > TOUCH_DISTANCE:
-            return _Raw(d, pa, pb, (pa - pb) / d)
+            return _Raw(d, pa, pb, None, pair)
         ga, gb, convex = self._geometries(key)
         # EPA can fail on a deep overlap (a depth of ~1e308): then as for a mesh, below
         failed = not d >= -self._reach(key)
         if convex and not failed:
             gap = pa - pb
             if d < -TOUCH_DISTANCE and float(gap @ gap) > (0.5 * d) ** 2:
-                return _Raw(d, pa, pb, gap / d)
-            return _Raw(min(d, 0.0), pa, pb, None)
+                return _Raw(d, pa, pb, gap / d, pair)
+            return _Raw(min(d, 0.0), pa, pb, None, pair)
+        ta, tb = self._transforms(key, data)
         contacts = coal.CollisionResult()  # a contact point, no direction
         coal.collide(ga, ta, gb, tb, _CONTACTS, contacts)
         reach = self._reach(key)
@@ -882,17 +1059,23 @@ class CollisionModel:
             point, d = np.array(deepest.pos), -abs(float(deepest.penetration_depth))
         else:
             point, d = np.array(ta.getTranslation()), 0.0
-        return _Raw(min(d, 0.0), point, point.copy(), None)
+        return _Raw(min(d, 0.0), point, point.copy(), None, pair)
 
-    def _distance(self, key: _Key, ta: coal.Transform3s, tb: coal.Transform3s) -> float:
-        """coal's distance of a pair at ta, tb (its result in ``self._result``) [m]."""
+    def _distance(self, key: _Key, pair: int, data: pin.GeometryData) -> coal.DistanceResult:
+        """coal's distance of a pair at the placements of ``data``: ``pin.computeDistance``
+        for a pair the world checks, else a functor of its own."""
+        scene = self._scene
+        assert scene is not None
+        if pair >= 0:
+            return pin.computeDistance(scene.geometry, data, pair)
         functor = self._functors.get(key)
         if functor is None:
             ga, gb, _ = self._geometries(key)
             functor = self._functors[key] = coal.ComputeDistance(ga, gb)
         result = self._result
         result.clear()  # the functor keeps a smaller distance of a result it was given
-        return float(functor(ta, tb, _DISTANCE, result))
+        functor(*self._transforms(key, data), _DISTANCE, result)
+        return result
 
     def _reach(self, key: _Key) -> float:
         """An upper bound of a pair's penetration depth [m]: the sum of the radii of the
@@ -920,79 +1103,109 @@ class CollisionModel:
         norm = float(np.linalg.norm(direction))
         return direction / norm if norm > 0 else np.array([0.0, 0.0, 1.0])
 
-    def _look_ahead(self, robot: Robot, keys: list[_Key], h: float) -> dict[_Key, float]:
-        """Distance of each pair at q + q̇ h (q̈ = 0), obstacles moved by their motion [m].
+    def _look_ahead(self, robot: Robot, found: dict[_Key, _Raw], h: float) -> list[float]:
+        """Distance of each pair found at q + q̇ h (q̈ = 0), obstacles moved by their motion
+        [m], in the order of ``found``.
 
-        Measured with transforms of its own, so that the placed geoms stay where the robot is.
+        Measured on the scene's second GeometryData, so that the placed geoms stay where the
+        robot is.
         """
-        if not keys:
-            return {}
-        if self._ahead is None or self._ahead[0] is not robot.model:
-            self._ahead = (robot.model, robot.model.createData())
-        model, data = self._ahead
-        pin.framesForwardKinematics(model, data, pin.integrate(model, robot.q, robot.v * h))
-        transforms: dict[int | str, coal.Transform3s] = {}
-        kept = self._ahead_transforms
-        for key in keys:
-            for part in key[1:]:
-                if part in transforms:
-                    continue
-                if isinstance(part, str):
-                    o = self.obstacles[part]
-                    pose = o.pose_after(h) if o.moves else None
-                    fixed = o.transform
-                else:
-                    g = self.robot_geoms[part]
-                    pose = data.oMf[g.frame_id] * g.offset if g.moves else None
-                    fixed = g.transform
-                if pose is None:
-                    transforms[part] = fixed
-                    continue
-                transform = kept.get(part)
-                if transform is None:
-                    transform = kept[part] = coal.Transform3s()
-                _set_pose(transform, pose)
-                transforms[part] = transform
-        ahead = {}
-        for key in keys:
-            ta, tb = transforms[key[1]], transforms[key[2]]
-            d = self._distance(key, ta, tb)  # apart: GJK's distance is _pair's
-            ahead[key] = d if d > TOUCH_DISTANCE else self._pair(key, ta, tb).distance
-        return ahead
+        if not found:
+            return []
+        scene = self._scene
+        assert scene is not None
+        model, geometry, ahead = robot.model, scene.geometry, scene.ahead
+        q = pin.integrate(model, robot.q, robot.v * h)
+        pin.updateGeometryPlacements(model, scene.kinematics, geometry, ahead, q)
+        moved = set()
+        for key in found:
+            name = key[2]
+            if isinstance(name, str) and name not in moved:
+                moved.add(name)
+                o = self.obstacles[name]
+                if o.moves:
+                    ahead.oMg[scene.ids[name]] = o.pose_after(h)
+        out = []
+        for key, raw in found.items():
+            d = pin.computeDistance(geometry, ahead, raw.pair).min_distance
+            # apart: GJK's distance is _pair's
+            out.append(d if d > TOUCH_DISTANCE else self._pair(key, raw.pair, ahead).distance)
+        return out
 
-    def _proximity(self, robot: Robot, key: _Key, raw: _Raw, ahead: float, h: float) -> Proximity:
-        """The row of a measured pair: J = nᵀ(J_pa − J_pb), ḋ, and the look-ahead drift."""
-        n = raw.normal if raw.normal is not None else self._fallback_normal(key)
-        nx, ny, nz = n.tolist()
-        n = n * (1.0 / math.sqrt(nx * nx + ny * ny + nz * nz))
-        self._normals[key] = n
-        a = self.robot_geoms[key[1]]
-        J = point_jacobian(robot, a.frame_id, raw.point_a, n)
-        other = key[2]
-        if isinstance(other, str):
-            name_b = other
-            velocity = float(J @ robot.v)
-            obstacle = self.obstacles[other]
-            if obstacle.moves:
-                velocity -= float(n @ obstacle.point_velocity(raw.point_b))
-        else:
-            b = self.robot_geoms[other]
-            name_b = b.name
-            J = J - point_jacobian(robot, b.frame_id, raw.point_b, n)
-            velocity = float(J @ robot.v)
-        return Proximity(
-            kind="obstacle" if isinstance(other, str) else "self",
-            a=a.name,
-            b=name_b,
-            distance=float(raw.distance),
-            point_a=raw.point_a,
-            point_b=raw.point_b,
-            normal=n,
-            J=J,
-            drift=2.0 * (ahead - raw.distance - velocity * h) / (h * h),
-            velocity=velocity,
-            penetrating=raw.distance <= 0.0,
-        )
+    def _rows(
+        self, robot: Robot, found: dict[_Key, _Raw], ahead: list[float], h: float
+    ) -> list[Proximity]:
+        """The rows of the measured pairs: J = nᵀ(J_pa − J_pb), ḋ, and the look-ahead drift.
+
+        A body-fixed point p (world) of a frame moves at v_p = J_lin q̇ + J_ang q̇ × p with
+        J_lin, J_ang the joint Jacobians in pinocchio's WORLD convention (``data.J``, which
+        ``Robot.update`` computes) over the joints that move the frame; so nᵀ J_p = (n, p ×
+        n)ᵀ J masked to those joints. Each pair's (n, p × n) in Python floats (numpy's ufuncs
+        cost ~1 µs a call on 3-vectors), then one product of the stacked rows with J.
+        """
+        if not found:
+            return []
+        scene = self._scene
+        assert scene is not None
+        labels = scene.labels
+        weights, index = [], []
+        pairs_self = False
+        for key, raw in found.items():
+            ax, ay, az = raw.point_a.tolist()
+            n = raw.normal
+            if n is None and raw.distance > TOUCH_DISTANCE:
+                bx, by, bz = raw.point_b.tolist()
+                d = raw.distance
+                nx, ny, nz = (ax - bx) / d, (ay - by) / d, (az - bz) / d
+            else:
+                nx, ny, nz = (n if n is not None else self._fallback_normal(key)).tolist()
+            scale = 1.0 / math.sqrt(nx * nx + ny * ny + nz * nz)
+            nx, ny, nz = nx * scale, ny * scale, nz * scale
+            weights.append((nx, ny, nz, ay * nz - az * ny, az * nx - ax * nz, ax * ny - ay * nx))
+            index.append(key[1])
+            pairs_self = pairs_self or key[0] == "self"
+        W = np.array(weights)
+        J = (W @ robot.data.J) * scene.masks.take(index, axis=0)
+        normal = W[:, :3]
+        if pairs_self:
+            for k, key in enumerate(found):
+                if key[0] == "self":
+                    b = self.robot_geoms[int(key[2])]
+                    J[k] -= point_jacobian(robot, b.frame_id, found[key].point_b, normal[k])
+        velocity = (J @ robot.v).tolist()
+        moving: dict[str, bool] = {}
+        rows = []
+        two_over_h2 = 2.0 / (h * h)
+        for k, (key, raw) in enumerate(found.items()):
+            kind, name_a, name_b = labels[raw.pair]
+            rate = velocity[k]
+            if kind == "obstacle":
+                moves = moving.get(name_b)
+                if moves is None:
+                    moves = moving[name_b] = self.obstacles[name_b].moves
+                if moves:
+                    vx, vy, vz = self.obstacles[name_b].point_velocity(raw.point_b).tolist()
+                    nx, ny, nz = weights[k][:3]
+                    rate -= nx * vx + ny * vy + nz * vz
+            n_k = self._normals[key] = normal[k]
+            d = raw.distance
+            drift = two_over_h2 * (ahead[k] - d - rate * h)
+            rows.append(
+                Proximity(
+                    kind,
+                    name_a,
+                    name_b,
+                    d,
+                    raw.point_a,
+                    raw.point_b,
+                    n_k,
+                    J[k],
+                    drift,
+                    rate,
+                    d <= 0.0,
+                )
+            )
+        return rows
 
     # ------------------------------------------------------------------ queries
     def measure(self, robot: Robot) -> dict[tuple[str, str], float]:
@@ -1020,8 +1233,17 @@ class CollisionModel:
             key = ("self", i, self._geom_index[b])
         else:
             raise ObstacleNotFound(b, [*self.obstacles, *self.geom_names], where="collision world")
-        b_record = self.obstacles[b] if key[0] == "obstacle" else self.robot_geoms[int(key[2])]
-        raw = self._pair(key, self.robot_geoms[i].transform, b_record.transform)
+        scene = self._scene
+        if scene is None:
+            raise ConfigurationError(
+                "collision world: no placement yet; call place(robot) or update(robot) first"
+            )
+        if scene.layout != self._layout:  # obstacles added or removed since the placement
+            assert self._robot is not None
+            self.place(self._robot)
+            scene = self._scene
+            assert scene is not None
+        raw = self._pair(key, scene.pairs.get(key, -1), scene.data)
         return raw.distance, raw.point_a, raw.point_b
 
     def min_obstacle_distance(self, robot: Robot) -> float:
