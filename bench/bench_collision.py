@@ -396,6 +396,7 @@ def main(argv: list[str] | None = None) -> int:
             Path(args.json).write_text(json.dumps(found, indent=1))
         return 0
     runs: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    start_load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     with tempfile.TemporaryDirectory() as tmp:
         versions: dict[str, Path | None] = {"after": None}
         if args.before != "none":
@@ -406,7 +407,8 @@ def main(argv: list[str] | None = None) -> int:
                     runs.setdefault((version, solver), []).append(child(site, solver))
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"box-edge reach, TX90 + probe, {round(DURATION / DT)} ticks × {args.repeats} repeats, "
-          f"before = {args.before}, clock {args.clock}, load(1 min) {load:.2f}")  # fmt: skip
+          f"before = {args.before}, clock {args.clock}, "
+          f"load(1 min) {start_load:.2f} at the start, {load:.2f} at the end")  # fmt: skip
     header = (
         f"{'solver':<10} {'code':<7} {'tick med µs':>11} {'tick p90 µs':>11} "
         f"{'coll med µs':>11} {'coll p90 µs':>11} {'cstr med µs':>11} {'bare med µs':>11} "
@@ -446,7 +448,8 @@ def main(argv: list[str] | None = None) -> int:
             f"{1e3 * row['final_error_m']:>10.2f} {100 * row['ok_fraction']:>6.1f}"
         )
     if args.json:
-        out = {"before": args.before, "clock": args.clock, "load_1m": load, "rows": report}
+        out = {"before": args.before, "clock": args.clock, "load_1m": [start_load, load],
+               "rows": report}  # fmt: skip
         Path(args.json).write_text(json.dumps(out, indent=1))
     return 0
 

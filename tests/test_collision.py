@@ -16,6 +16,7 @@ from scipy.optimize import minimize, minimize_scalar
 
 import wbcf
 from tests.helpers import random_state
+from wbcf import collision
 from wbcf.collision import (
     GJK_TOLERANCE,
     Box,
@@ -475,6 +476,136 @@ def test_the_broad_phase_follows_obstacles_added_moved_and_removed_after_a_tick(
     assert found == expected() and {b for _, b in found} == {"far"}
     world.remove_obstacle("far")
     assert near() == {} == expected()
+
+
+def test_pairs_with_a_mesh_are_bounded_first_and_follow_obstacles_moved_after_a_tick(
+    rng,
+) -> None:
+    """The pairs of two primitives are all measured exactly (one pin.computeDistances); a pair
+    with a mesh goes through the bounding-volume test of the candidate arrays first. Either
+    way the update hands on exactly the pairs within the influence distance, with
+    distance()'s values, as meshes (a convex box, a non-convex L) are moved, added and
+    removed between ticks."""
+    description = wbcf.Description("tx90", tool="probe")
+    robot = wbcf.Robot(description)
+    world = CollisionModel.from_description(description, scene_obstacles=False)
+    world.add_obstacle("ball", Sphere(0.05), [0.5, 0.05, 0.95])
+    world.add_obstacle("mesh", trimesh.creation.box((0.2, 0.3, 0.4)), [3.0, 0.0, 1.0])
+    part1, part2 = trimesh.creation.box((0.3, 0.1, 0.1)), trimesh.creation.box((0.1, 0.1, 0.3))
+    part2.apply_translation([0.1, 0.0, 0.2])
+    ell = trimesh.util.concatenate([part1, part2])
+
+    def check() -> set[tuple[str, str]]:
+        world.update(robot, force=True)
+        found = {p.pair: p.distance for p in world.obstacle_proximities + world.self_proximities}
+        expected = {}
+        for g in world.robot_geoms:
+            for name in world.obstacles:
+                d = world.distance(g.name, name)[0]
+                if g.moves and d < world.influence_distance:
+                    expected[(g.name, name)] = d
+        for a, b in world.self_pair_names:
+            d = world.distance(a, b)[0]
+            if d < world.influence_distance:
+                expected[(a, b)] = d
+        assert found == expected
+        return {b for _, b in found}
+
+    seen: set[str] = set()
+    for k in range(40):
+        q, v = random_state(robot, rng)
+        robot.update(q, v)
+        if k == 10:
+            world.add_obstacle("ell", ell, [0.4, -0.3, 0.8])
+        if k == 30:
+            world.remove_obstacle("ell")
+        centre = robot.position("flange") + rng.uniform(-0.15, 0.15, 3)
+        world.set_obstacle_pose("mesh", pin.SE3(pin.SE3.Random().rotation, centre))
+        if "ell" in world.obstacles:
+            world.set_obstacle_pose("ell", robot.position("link4") + rng.uniform(-0.2, 0.2, 3))
+        seen |= check()
+    assert seen >= {"ball", "mesh", "ell"}, seen
+
+
+@pytest.mark.parametrize("robot_name", ["tx90", "iiwa14"])
+def test_a_distance_moves_no_more_than_its_sweep_bound(robot_name: str, rng, monkeypatch) -> None:
+    """The bound that lets the broad phase skip a pair: between two configurations, small or
+    large steps, a checked pair apart at one of them is at the other no closer than that
+    distance less Σ_j |Δq_j| L_j (its geoms' L_j: hinges of both robots, the iiwa's unaligned
+    one included). (Penetration depths are left out: EPA's jump between features, and a pair
+    below the influence distance is measured anyway.)"""
+    monkeypatch.setattr(collision, "SWEEP_PAIRS", 0)  # the bound with a few pairs too
+    description = wbcf.Description(robot_name, scene=OBSTACLES_MJCF)
+    robot = wbcf.Robot(description)
+    world = CollisionModel.from_description(description)
+    robot.update(*random_state(robot, rng))
+    world.update(robot)
+    scene = world._scene
+    assert scene is not None and scene.sweep is not None
+    keys = [scene.keys[k] for k in scene.direct]
+    assert any(key[0] == "self" for key in keys) and any(key[0] == "obstacle" for key in keys)
+
+    def distances(q: np.ndarray) -> np.ndarray:
+        robot.update(q, np.zeros(robot.nv))
+        world.place(robot)
+        names = [
+            (world.robot_geoms[i].name, b if isinstance(b, str) else world.robot_geoms[b].name)
+            for _, i, b in keys
+        ]
+        return np.array([world.distance(a, b)[0] for a, b in names])
+
+    tightest = np.inf
+    for step in (1e-3, 1e-2, 0.1, 1.0):
+        for _ in range(15):
+            q0, _ = random_state(robot, rng)
+            q1 = q0 + step * rng.uniform(-1.0, 1.0, robot.nv)
+            bound = scene.sweep @ np.abs(q1 - q0)
+            d0, d1 = distances(q0), distances(q1)
+            for a, b in ((d0, d1), (d1, d0)):
+                apart = a > 0
+                assert np.all(b[apart] >= a[apart] - bound[apart] - 1e-9), step
+                if apart.any():
+                    tightest = min(tightest, float((b - (a - bound))[apart].min()))
+    assert tightest < 0.05  # not a vacuous bound
+
+
+def test_pairs_skipped_by_the_sweep_bound_are_the_far_ones_along_a_smooth_path(
+    rng, monkeypatch
+) -> None:
+    """Along a smooth closed path (small steps, as in a control loop, with a moving ball) the
+    update measures only the pairs its sweep bound cannot rule out, and hands on exactly the
+    pairs within the influence distance, with distance()'s values, at every tick."""
+    monkeypatch.setattr(collision, "SWEEP_PAIRS", 0)
+    description = wbcf.Description("tx90", tool="probe", scene="box_edge")
+    robot = wbcf.Robot(description)
+    world = CollisionModel.from_description(description)
+    world.add_obstacle("ball", Sphere(0.06), [0.6, 0.0, 0.8])
+    q0, _ = random_state(robot, rng)
+    q1 = q0 + rng.uniform(-1.0, 1.0, robot.nv)
+    skipped = measured = 0
+    for t in np.linspace(0.0, 1.0, 300):
+        q = q0 + (q1 - q0) * (3 * t**2 - 2 * t**3)
+        robot.update(q, np.zeros(robot.nv))
+        world.set_obstacle_pose("ball", [0.6, 0.0, 0.5 + 0.5 * t])
+        world.update(robot)
+        found = {p.pair: p.distance for p in world.obstacle_proximities + world.self_proximities}
+        expected = {}
+        for g in world.robot_geoms:
+            for name in world.obstacles:
+                d = world.distance(g.name, name)[0]
+                if g.moves and d < world.influence_distance:
+                    expected[(g.name, name)] = d
+        for a, b in world.self_pair_names:
+            d = world.distance(a, b)[0]
+            if d < world.influence_distance:
+                expected[(a, b)] = d
+        assert found == expected
+        scene = world._scene
+        assert scene is not None
+        fresh = np.all(scene.anchor_q == q, axis=1)
+        skipped += int((~fresh).sum())
+        measured += int(fresh.sum())
+    assert skipped > measured, (skipped, measured)
 
 
 MESH_ROBOT = """

@@ -5,10 +5,13 @@ MuJoCo geom of the robot description whose ``contype`` or ``conaffinity`` is non
 capsule, cylinder, box, ellipsoid, mesh), each attached to the pinocchio BODY frame of its
 MuJoCo body at the geom's offset from the body, and for the obstacles (the scene's geoms, or
 shapes added at run time, static or moved each tick). :meth:`CollisionModel.update`, once per
-control tick after :meth:`wbcf.Robot.update`, runs a broad phase (bounding spheres of the
-robot geoms against the obstacles' bounding boxes and against each other) that hands on only
-the pairs within the influence distance, computes for each of them the
-signed distance d, the witness points on both geometries and the unit normal n (world frame,
+control tick after :meth:`wbcf.Robot.update`, places them all at once (a pinocchio
+``GeometryModel`` of the robot geoms and the obstacles: ``pin.updateGeometryPlacements``), runs
+a broad phase that hands on only the pairs within the influence distance (the exact distances
+of the pairs of two primitives in one ``pin.computeDistances``, cheaper than any bound of
+them in Python; for a pair with a mesh, bounding spheres of the robot geoms against the
+obstacles' bounding boxes and against each other first), computes for each pair it hands on
+the signed distance d, the witness points on both geometries and the unit normal n (world frame,
 pointing from the obstacle, or the second robot geom, to the robot point), and the distance's
 row of the joint space:
 
@@ -44,10 +47,11 @@ null-space lock adds rows for such geoms' body-fixed rim points or corners, with
 point drifts (:class:`wbcf.constraints.DistanceConstraint`, contact-patch rows).
 
 Units and accuracy. Everything is in metres. The distances are coal's (the successor of
-hpp-fcl, installed with pinocchio), called through a ``coal.ComputeDistance`` per pair, with
-its GJK and EPA tolerance set to :data:`GJK_TOLERANCE` (10⁻¹⁰ m): the drift above divides a
-difference of two distances by h²/2 (2·10⁻⁶ s² at 2 ms), so a distance error of 10⁻⁸ m is
-5·10⁻³ m/s² of drift. Measured against MuJoCo's closed-form capsule-box distance, 2,355
+hpp-fcl, installed with pinocchio), computed by pinocchio's ``computeDistance(s)`` (a coal
+``ComputeDistance`` functor and request per pair of the geometry model), with its GJK and
+EPA tolerance set to :data:`GJK_TOLERANCE` (10⁻¹⁰ m): the drift above divides a difference
+of two distances by h²/2 (2·10⁻⁶ s² at 2 ms), so a distance error of 10⁻⁸ m is 5·10⁻³ m/s²
+of drift. Measured against MuJoCo's closed-form capsule-box distance, 2,355
 random poses: 10⁻¹⁵ m (python-fcl in millimetres, which this module used before: 2·10⁻⁷ m).
 
 Penetration. Overlapping convex geometries are measured by EPA: d < 0 is minus the
@@ -86,6 +90,10 @@ Array = npt.NDArray[np.float64]
 GJK_TOLERANCE = 1e-10
 #: Below this |d| [m] two geometries are taken as touching: the normal is not measured.
 TOUCH_DISTANCE = 1e-7
+#: From this many pairs of primitives on, the broad phase skips those its sweep bound rules
+#: out (see ``_Scene``); below, measuring them all in one ``pin.computeDistances`` costs less
+#: (bench/README.md: 85 vs 112 µs a tick with 18 pairs, 286 vs 125 µs with 378).
+SWEEP_PAIRS = 100
 #: Half extent [m] of the box standing in for an infinite MuJoCo plane (its top face).
 PLANE_EXTENT = 50.0
 #: Thickness [m] of that box, below the plane.
@@ -511,10 +519,21 @@ class _Scene:
     at the look-ahead's, each with a coal distance functor and request per pair
     (``pin.computeDistance``).
 
-    A pair of two primitives (sphere, capsule, cylinder, box, ellipsoid) is "direct": its
-    exact distance costs less in coal (~0.6 µs) than any bound of it in Python, so all of them
-    are measured in one ``pin.computeDistances`` a tick (the others are inactive there). A pair
-    with a mesh is bounded first (:meth:`CollisionModel._broad_phase`).
+    A pair of two primitives (sphere, capsule, cylinder, box, ellipsoid) is "direct": with
+    :data:`SWEEP_PAIRS` of them or more, it is measured exactly unless its last exact
+    distance, less how far its geoms can have moved since, is still beyond the influence
+    distance (see ``sweep``); with fewer, or failing such a bound (a joint other than hinge or
+    slide, a slide without limits), all of them in one ``pin.computeDistances`` a tick (the
+    others are inactive there). A pair with a mesh is
+    bounded first by bounding volumes (:meth:`CollisionModel._broad_phase`).
+
+    The sweep bound: a point of a geom moves by at most Σ_j |Δq_j| L_j between two
+    configurations (along the straight path in q), L_j an upper bound of its distance from
+    joint j's axis (a hinge: the lengths of the joint placements from j down to the geom, plus
+    the geom's reach about its frame; a slide: 1, and its travel counts in the lengths above
+    it); a distance moves by at most its two geoms' motion. ``anchor_q``, ``anchor_d``: the
+    configuration and the distance of each direct pair's last exact measure (−∞: none yet,
+    or its obstacle moved since).
     """
 
     model: pin.Model
@@ -534,6 +553,10 @@ class _Scene:
     bounded: npt.NDArray[np.bool_]  # per pair: it has a mesh (bounded first)
     centred: list[int]  # the moving robot geoms of bounded pairs (their centres placed)
     masks: Array  # per robot geom: 1 on the velocity indices of the joints moving its frame
+    sweep: Array | None  # per direct pair: Σ of its geoms' L_j (None: no bound, all measured)
+    anchor_q: Array  # per direct pair: q at its last exact distance
+    anchor_d: Array  # per direct pair: that distance [m] (−∞: to be measured)
+    direct_rows: dict[str, list[int]]  # obstacle: its rows in direct
 
     @classmethod
     def of(cls, world: CollisionModel, model: pin.Model, candidates: _Candidates) -> _Scene:
@@ -567,11 +590,17 @@ class _Scene:
             keys.append(("self", i, j))
             primitive.append(_primitive(world.robot_geoms[i].shape, world.robot_geoms[j].shape))
             geometry.addCollisionPair(pin.CollisionPair(i, j))
+        direct = [k for k, is_direct in enumerate(primitive) if is_direct]
+        lengths = _sweep_lengths(world, model) if len(direct) >= SWEEP_PAIRS else None
+        sweep = None
+        if lengths is not None:
+            sweep = np.array([lengths[list(_geoms_of(keys[k]))].sum(axis=0) for k in direct])
+            sweep = sweep.reshape(len(direct), model.nv)
         data, ahead = geometry.createData(), geometry.createData()
-        for k, direct in enumerate(primitive):
+        for k, direct_pair in enumerate(primitive):
             data.distanceRequests[k] = _DISTANCE
             ahead.distanceRequests[k] = _DISTANCE
-            if not direct:
+            if not direct_pair:
                 data.deactivateCollisionPair(k)
         return cls(
             model=model,
@@ -592,14 +621,52 @@ class _Scene:
             poses=list(data.oMg),
             results=list(data.distanceResults),
             first_self=first_self,
-            direct=[k for k, direct in enumerate(primitive) if direct],
+            direct=direct,
             bounded=~np.array(primitive, dtype=bool),
+            sweep=sweep,
+            anchor_q=np.zeros((len(direct), model.nv)),
+            anchor_d=np.full(len(direct), -np.inf),
+            direct_rows={
+                name: [r for r, k in enumerate(direct) if keys[k][2] == name] for name in ids
+            },
             centred=sorted(
                 {i for k, key in enumerate(keys) if not primitive[k] for i in _geoms_of(key)}
                 & set(world._moving_index)
             ),
             masks=masks,
         )
+
+
+_HINGES = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned")
+_SLIDES = ("JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned")
+
+
+def _sweep_lengths(world: CollisionModel, model: pin.Model) -> Array | None:
+    """Per robot geom and joint, L_j: how far a point of the geom moves at most per unit of
+    q_j (see :class:`_Scene`); None when a joint is neither a hinge nor a slide with limits."""
+    travel = np.zeros(model.njoints)
+    for j in range(1, model.njoints):
+        kind = model.joints[j].shortname()
+        if kind in _SLIDES:
+            i = model.joints[j].idx_q
+            lo, hi = model.lowerPositionLimit[i], model.upperPositionLimit[i]
+            if not (math.isfinite(lo) and math.isfinite(hi)):
+                return None
+            travel[j] = max(abs(lo), abs(hi))
+        elif kind not in _HINGES:
+            return None
+    lengths = np.zeros((len(world.robot_geoms), model.nv))
+    for k, g in enumerate(world.robot_geoms):
+        frame = model.frames[g.frame_id]
+        local = frame.placement * g.offset
+        reach = float(np.linalg.norm(local.act(world._centre_local[k]))) + world._radius[k]
+        j = frame.parentJoint
+        while j > 0:
+            hinge = model.joints[j].shortname() in _HINGES
+            lengths[k, model.joints[j].idx_v] = reach if hinge else 1.0
+            reach += float(np.linalg.norm(model.jointPlacements[j].translation)) + travel[j]
+            j = model.parents[j]
+    return lengths
 
 
 def _geoms_of(key: _Key) -> list[int]:
@@ -863,6 +930,7 @@ class CollisionModel:
             gid = scene.ids[name]
             scene.geometry.geometryObjects[gid].placement = obstacle.pose
             scene.data.oMg[gid] = obstacle.pose  # distance() sees it before the next place
+            scene.anchor_d[scene.direct_rows[name]] = -np.inf  # its pairs measured again
         self._version += 1
 
     def require_influence(self, distance: float) -> None:
@@ -969,7 +1037,28 @@ class CollisionModel:
         scene, pairs = self._scene, self._candidates
         assert scene is not None and pairs is not None and pairs.layout == scene.layout
         data, keys = scene.data, scene.keys
-        if scene.direct:
+        if scene.direct and scene.sweep is not None:
+            # the pairs whose last distance, less their geoms' motion since, is not beyond
+            assert self._robot is not None  # set by place
+            q = self._robot.q
+            anchor_q, anchor_d, direct = scene.anchor_q, scene.anchor_d, scene.direct
+            moved = (np.abs(anchor_q - q) * scene.sweep).sum(axis=1)
+            stale = np.flatnonzero(anchor_d - moved < limit).tolist()
+            geometry = scene.geometry
+            for r in stale:
+                k = direct[r]
+                result = pin.computeDistance(geometry, data, k)
+                d = anchor_d[r] = result.min_distance
+                if d < limit:
+                    if d > TOUCH_DISTANCE:  # apart: the witness points, the normal from them
+                        p_a, p_b = result.getNearestPoint1(), result.getNearestPoint2()
+                        found[keys[k]] = _Raw(d, p_a, p_b, None, k)
+                    else:
+                        raw = self._pair(keys[k], k, data)
+                        if raw.distance < limit:
+                            found[keys[k]] = raw
+            anchor_q[stale] = q
+        elif scene.direct:
             pin.computeDistances(scene.geometry, data)
             results = scene.results
             for k in scene.direct:
