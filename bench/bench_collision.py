@@ -13,7 +13,7 @@ with up to ~4 pairs within the influence distance), timed tick by tick, ``Contro
 whole and the collision world's part (``CollisionModel.update``: placement, broad phase,
 distances, look-ahead, rows) on its own.
 
-``--before REV`` (default: the branch's base, 4c59034) times the same loop on the code of that
+``--before REV`` (default: the branch's base, 152c275) times the same loop on the code of that
 git revision too, in a subprocess that imports wbcf from ``git archive REV`` laid out as the
 package, in the same run; ``--before none`` times this tree only. Each configuration runs
 ``--repeats`` times (default 3, alternating before and after) and the medians and p90s are
@@ -21,12 +21,12 @@ over all the ticks of its repeats.
 
 ``--backends`` compares instead the three distance libraries at hand on the same pairs: the
 states of one reach (every 10th tick), every robot-geom-obstacle pair the world checks, each
-measured by coal (the world's ``ComputeDistance``, as the tick does), python-fcl (the world's
-backend before, in millimetres) and ``mujoco.mj_geomDistance`` on the compiled plant: the time
-per pair (transforms set in place, ``mj_kinematics`` once per state counted apart) and the
-largest difference to coal's distance over the pairs within the influence distance; "coal"
-is the world's whole narrow phase of a pair (witness points and normal included), "coal
-functor" the ``ComputeDistance`` call alone.
+measured by coal (pinocchio's ``computeDistance`` on the world's geometry model, as the tick
+does), python-fcl (the world's backend before, in millimetres) and ``mujoco.mj_geomDistance``
+on the compiled plant: the time per pair (placements set in place, ``mj_kinematics`` once per
+state counted apart) and the largest difference to coal's distance over the pairs within the
+influence distance; "coal" is the world's whole narrow phase of a pair (witness points
+included), "coal functor" the ``pin.computeDistance`` call alone.
 
 ``--phases`` splits the collision world's update into its steps on the same states (every 5th
 tick of one reach, each step's minimum over 5 replays): placing the geoms, the broad phase
@@ -349,7 +349,7 @@ def stats(ns: list[int]) -> tuple[float, float]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--before", default="4c59034", help="git revision, or 'none'")
+    parser.add_argument("--before", default="152c275", help="git revision, or 'none'")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--solver", choices=SOLVERS, action="append", help="default: both")
     parser.add_argument("--json", metavar="PATH")
