@@ -686,13 +686,6 @@ def _cross(a: Array, b: Array) -> Array:
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
-def _cross_rows(a: Array, b: Array) -> Array:
-    """a × b row by row of two (p, 3) arrays (np.cross costs ~10 µs on small arrays)."""
-    a0, a1, a2 = a.T
-    b0, b1, b2 = b.T
-    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=1)
-
-
 # ---------------------------------------------------------------------------------- world
 class CollisionModel:
     """The robot's collision geometry and its obstacles, measured once per tick with coal.
