@@ -1,9 +1,10 @@
 """Start-up time of the command line: each command run N times as a fresh subprocess.
 
 Prints, per command, the median and the 90th percentile of the wall time [s] (process start
-to exit, output discarded), the median CPU time [s] of the process (user + system, its own
-children included: less sensitive than the wall time to other jobs on a shared machine), and
-the heavy modules the command imported (one extra run with ``-X importtime``, not timed).
+to exit, output discarded), the median and 90th percentile CPU time [s] of the process (user +
+system, its own children included: less sensitive than the wall time to other jobs on a shared
+machine), and the heavy modules the command imported (one extra run with ``-X importtime``,
+not timed). ``--only TEXT`` measures the commands whose name contains TEXT.
 Nothing is asserted: speed is measured here, never in a test.
 
     python bench/bench_startup.py                    # 10 runs of each command
@@ -41,22 +42,31 @@ from wbcf._lazy import HEAVY_MODULES
 CWD = tempfile.gettempdir()
 #: Modules a command that does not simulate, plot or see should not need (reported, not timed).
 HEAVY = HEAVY_MODULES
-#: What ``wbcf validate erasing`` cannot do without: read the app's robot and tool (MuJoCo
-#: composes them, pinocchio builds the model whose frames, limits and gravity it checks).
-VALIDATE_FLOOR = "from wbcf.description import Description; Description('tx90', tool='eraser')"
+#: What ``wbcf validate`` cannot do without: MuJoCo (with numpy), which reads and compiles the
+#: app's robot and tool and computes the frames, Jacobians and gravity it checks, and yaml.
+VALIDATE_FLOOR = "import os; os.environ['MUJOCO_GL'] = 'disable'; import mujoco, yaml"
+#: What it imported until 152c275 as well: pinocchio (and coal, which pinocchio imports).
+PINOCCHIO_FLOOR = VALIDATE_FLOOR + "; import pinocchio"
+#: Reading the robot as the controller does: MuJoCo composes it, pinocchio builds its model.
+READ_ROBOT = "from wbcf.description import Description; Description('tx90', tool='eraser')"
 
 
 def commands(wbcf: str, python: str) -> dict[str, list[str]]:
-    # the app by name: the apps/erasing.yaml of the install measured
+    from wbcf import apps
+
+    # each application by name: the apps/<name>.yaml of the install measured
+    validate = {f"wbcf validate {name}": [wbcf, "validate", name] for name in apps.available()}
     return {
         "wbcf --help": [wbcf, "--help"],
         "wbcf run --help": [wbcf, "run", "--help"],
         "wbcf list": [wbcf, "list"],
-        "wbcf validate erasing": [wbcf, "validate", "erasing"],
+        **validate,
         "python -c 'import wbcf'": [python, "-c", "import wbcf"],
         "floor: python -c pass": [python, "-c", "pass"],
         "floor: numpy": [python, "-c", "import numpy"],
-        "floor of validate: read its robot": [python, "-c", VALIDATE_FLOOR],
+        "floor of validate: MuJoCo, yaml": [python, "-c", VALIDATE_FLOOR],
+        "floor of 152c275's: + pinocchio": [python, "-c", PINOCCHIO_FLOOR],
+        "read tx90 + eraser with pinocchio": [python, "-c", READ_ROBOT],
     }
 
 
@@ -121,6 +131,7 @@ def summary(samples: list[tuple[float, float]]) -> dict[str, float]:
         "median_s": statistics.median(walls),
         "p90_s": percentile(walls, 0.9),
         "cpu_median_s": statistics.median(cpus),
+        "cpu_p90_s": percentile(cpus, 0.9),
     }
 
 
@@ -130,6 +141,7 @@ def main() -> int:
     parser.add_argument("--wbcf", default=None, help="the wbcf script (default: on PATH)")
     parser.add_argument("--base", default=None, help="a git revision to measure alongside")
     parser.add_argument("--json", default=None, help="write every time [s] here")
+    parser.add_argument("--only", default=None, help="only the commands containing this text")
     args = parser.parse_args()
     wbcf = args.wbcf or shutil.which("wbcf") or str(Path(sys.executable).with_name("wbcf"))
     wbcf = str(Path(wbcf).absolute())  # the commands run in another folder
@@ -141,22 +153,28 @@ def main() -> int:
         load = os.getloadavg()[0]
         print(f"{args.runs} runs each, {wbcf}, {os.cpu_count()} cores, load {load:.1f}")
         if args.base is not None:
-            print(f"base: {args.base}; wall median and p90 [s], CPU median [s]")
-        header = "  ".join(f"{v + ' wall':>10} {'p90':>6} {'cpu':>6}" for v in variants)
+            print(f"base: {args.base}; wall median and p90 [s], CPU median and p90 [s]")
+        header = "  ".join(f"{v + ' wall':>10} {'p90':>6} {'cpu':>6} {'p90':>6}" for v in variants)
         print(f"{'command':<36} {header}  heavy modules imported ({list(variants)[-1]})")
         results: dict[str, dict] = {}
         for name, argv in commands(wbcf, python).items():
+            if args.only is not None and args.only not in name:
+                continue
             for env in variants.values():
                 timed(argv, env)  # writes the bytecode; not counted
             samples: dict[str, list[tuple[float, float]]] = {v: [] for v in variants}
             for _ in range(args.runs):  # alternating: a load change hits both alike
                 for variant, env in variants.items():
                     samples[variant].append(timed(argv, env))
-            row = {v: {**summary(s), "times_s": [w for w, _ in s]} for v, s in samples.items()}
+            row = {
+                v: {**summary(s), "times_s": [w for w, _ in s], "cpu_s": [c for _, c in s]}
+                for v, s in samples.items()
+            }
             heavy = {v: imported(argv, env) for v, env in variants.items()}
             results[name] = {"runs": row, "heavy": heavy}
             cells = "  ".join(
-                f"{r['median_s']:>10.3f} {r['p90_s']:>6.3f} {r['cpu_median_s']:>6.3f}"
+                f"{r['median_s']:>10.3f} {r['p90_s']:>6.3f} {r['cpu_median_s']:>6.3f} "
+                f"{r['cpu_p90_s']:>6.3f}"
                 for r in row.values()
             )
             print(f"{name:<36} {cells}  {', '.join(heavy['this']) or '-'}", flush=True)

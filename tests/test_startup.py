@@ -7,6 +7,7 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -157,3 +158,169 @@ def test_list_finds_the_qp_backends_qpsolvers_finds() -> None:
     from wbcf.cli import installed_qp_backends
 
     assert installed_qp_backends() == sorted(qpsolvers.available_solvers)
+
+
+# ------------------------------------------------ validate on MuJoCo's model (no pinocchio)
+#: Every shipped robot with no tool and with each shipped tool.
+SHIPPED = [
+    (robot, tool)
+    for robot in ("cobot6", "iiwa14", "ind6", "tx90")
+    for tool in (None, "eraser", "gripper", "peg", "peg_12", "probe", "torch")
+]
+
+
+def test_the_shipped_list_is_every_shipped_robot_and_tool() -> None:
+    from wbcf import models
+
+    assert {r for r, _ in SHIPPED} == set(models.available("robot"))
+    assert {t for _, t in SHIPPED} - {None} == set(models.available("tool"))
+
+
+@pytest.mark.parametrize(("robot", "tool"), SHIPPED, ids=[f"{r}-{t}" for r, t in SHIPPED])
+def test_mujoco_frames_equal_pinocchios_on_every_shipped_robot_and_tool(
+    robot: str, tool: str | None
+) -> None:
+    """What validate checks a file against without pinocchio (MujocoFrames, on MuJoCo's
+    compiled model) is pinocchio's: the frames' names in its order, their placements, the
+    translational Jacobians, the gravity torques, the joints and their position limits; at q0
+    and at 5 random configurations within the limits."""
+    import numpy as np
+    import pinocchio as pin
+
+    from wbcf.description import Description, MujocoFrames
+
+    description = Description(robot, tool=tool)
+    model = description.pin_model
+    frames = MujocoFrames(description.robot_model)
+    assert frames.names == [f.name for f in model.frames][1:]  # all but "universe"
+    assert [model.names[j] for j in range(1, model.njoints)] == description.joint_names
+    limits = description.limits
+    np.testing.assert_allclose(model.lowerPositionLimit, limits.q_min, atol=1e-12)
+    np.testing.assert_allclose(model.upperPositionLimit, limits.q_max, atol=1e-12)
+    data = model.createData()
+    rng = np.random.default_rng(15)
+    low, high = np.maximum(limits.q_min, -np.pi), np.minimum(limits.q_max, np.pi)
+    configurations = [description.robot_model.qpos0.copy()]
+    configurations += [rng.uniform(low, high) for _ in range(5)]
+    loaded = 0.0  # the largest gravity torque seen: the comparison is not of zeros
+    for q in configurations:
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        gravity = pin.computeGeneralizedGravity(model, data, q)
+        np.testing.assert_allclose(frames.gravity(q), gravity, atol=1e-9)
+        loaded = max(loaded, float(np.max(np.abs(gravity))))
+        for i, frame in enumerate(model.frames[1:], start=1):
+            rotation, position = frames.placement(frame.name, q)
+            if model.getFrameId(frame.name) != i:
+                continue  # a second frame of the name: getFrameId (and a file) finds the first
+            np.testing.assert_allclose(position, data.oMf[i].translation, atol=1e-12)
+            np.testing.assert_allclose(rotation, data.oMf[i].rotation, atol=1e-12)
+            J = pin.getFrameJacobian(model, data, i, pin.LOCAL_WORLD_ALIGNED)[:3]
+            np.testing.assert_allclose(frames.jacobian(frame.name, q), J, atol=1e-12)
+    assert loaded > 1.0
+
+
+def _app_files() -> list[str]:
+    from wbcf import apps
+
+    return sorted(str(apps.path(name)) for name in apps.available())
+
+
+@pytest.mark.parametrize("path", _app_files(), ids=lambda p: p.rsplit("/", 1)[-1])
+def test_every_app_is_checked_alike_on_mujocos_model_and_on_pinocchios(path: str) -> None:
+    """An application's file, checked against its robot read by MuJoCo alone (what validate
+    does) and by pinocchio (what it did, and does for a user's robot file): the same frames,
+    the same push capability of every frame at the file's q0, the same placements (the
+    cameras' view of the markers), and the same graph."""
+    import numpy as np
+
+    from wbcf.graph.loader import RobotInfo, build, robot_info
+    from wbcf.graph.source import load
+
+    source = load(path)
+    robot, tool = source.data["robot"], source.data.get("tool")
+    light = robot_info(robot, tool)
+    assert light.mujoco_frames is not None and not light.description.has_pin_model
+    full = robot_info.__wrapped__(robot, tool)  # a fresh description
+    full = RobotInfo(
+        [f.name for f in full.description.pin_model.frames][1:],
+        full.joints, full.q_min, full.q_max, full.tau_max, full.description, None,
+    )  # fmt: skip
+    assert light.frames == full.frames
+    graph_light, graph_full = build(source, light), build(load(path), full)
+    assert (graph_light.start, list(graph_light.phases)) == (
+        graph_full.start,
+        list(graph_full.phases),
+    )
+    q0 = graph_light.q0
+    for frame in light.frames:
+        np.testing.assert_allclose(
+            light.push_capability(q0, frame), full.push_capability(q0, frame), rtol=1e-9
+        )
+        for a, b in zip(light.placement(frame, q0), full.placement(frame, q0), strict=True):
+            np.testing.assert_allclose(a, b, atol=1e-12)
+
+
+def test_a_push_beyond_the_torque_limits_is_refused_alike_by_both() -> None:
+    """The push capability's message, from MuJoCo's model and from pinocchio's: the same text,
+    located at the same field."""
+    from wbcf import apps
+    from wbcf.graph.loader import RobotInfo, build, robot_info
+    from wbcf.graph.source import TaskGraphError, load
+
+    messages = []
+    for use_mujoco in (True, False):
+        source = load(apps.path("erasing"))
+        for phase in source.data["phases"].values():
+            for level in phase["stack"]:
+                for item in level if isinstance(level, list) else [level]:
+                    if item.get("type") == "contact_force":
+                        item["force"] = [-900.0]
+        info = robot_info("tx90", "eraser")
+        if not use_mujoco:
+            info = RobotInfo(
+                info.frames, info.joints, info.q_min, info.q_max, info.tau_max,
+                robot_info.__wrapped__("tx90", "eraser").description, None,
+            )  # fmt: skip
+        with pytest.raises(TaskGraphError) as error:
+            build(source, info)
+        messages.append([(p.field, p.message) for p in error.value.problems])
+    assert messages[0] == messages[1]
+    assert messages[0] and all(
+        "needs more torque than the joints give" in m for _, m in messages[0]
+    )
+
+
+#: Applications whose own check of the file imports their module, which imports pinocchio:
+#: hri_tracking's scene check (apps/hri_types.py) builds the cell.
+CHECKS_IMPORT_PINOCCHIO = ("hri_tracking",)
+
+
+@pytest.mark.parametrize("name", sorted({Path(p).stem for p in _app_files()}))
+def test_validate_reads_a_shipped_robot_with_mujoco_alone(name: str) -> None:
+    """``wbcf validate`` of an application imports MuJoCo, not pinocchio: its robot and tool
+    are shipped, their frames read on MuJoCo's model (checked equal to pinocchio's above);
+    its scene builder is made when a run uses it."""
+    imported, printed = run_cli([["validate", name]], ("pinocchio", "coal", "mujoco"))
+    assert "ok — " in printed
+    if name not in CHECKS_IMPORT_PINOCCHIO:
+        assert imported == ["mujoco"]
+
+
+def test_validate_reads_a_robot_file_with_pinocchio_too(tmp_path: Path) -> None:
+    """A file naming a robot file (not a shipped robot) is read by pinocchio as well, so that
+    validate refuses what the controller's model cannot read, as it did; its frames are
+    pinocchio's."""
+    from wbcf import apps, models
+    from wbcf.graph.loader import load_graph, robot_info
+
+    robot = tmp_path / "arm.xml"
+    robot.write_text(models.path("tx90", kind="robot").read_text())
+    info = robot_info.__wrapped__(str(robot), "eraser")
+    assert info.description.has_pin_model
+    assert info.frames == [f.name for f in info.description.pin_model.frames][1:]
+    assert info.frames == robot_info("tx90", "eraser").frames
+    text = apps.path("erasing").read_text().replace("robot: tx90", f"robot: {robot}")
+    assert f"robot: {robot}" in text
+    graph = load_graph(tmp_path / "erasing.yaml", text=text)
+    assert graph.robot == str(robot)

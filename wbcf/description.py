@@ -377,6 +377,9 @@ class Description:
             robots that have none; the tool is attached there. Default: the site
             ``attachment_site`` (MuJoCo Menagerie's flange) or the body ``tool0``
             (ROS-Industrial's flange link), if there is one.
+        pinocchio: build the controller's pinocchio model now (the default); with False it is
+            built when :attr:`pin_model` is first read, so that reading the robot's joints,
+            limits and (with :class:`MujocoFrames`) frames imports MuJoCo only.
 
     Raises:
         ConfigurationError: a file MuJoCo cannot read, or a robot the controller cannot model
@@ -391,6 +394,8 @@ class Description:
         tool: str | os.PathLike[str] | mujoco.MjSpec | None = None,
         scene: str | os.PathLike[str] | mujoco.MjSpec | None = None,
         tool_frame: str | None = None,
+        *,
+        pinocchio: bool = True,
     ) -> None:
         self.robot_spec = _spec_from(robot, "robot")
         self.name = self.robot_spec.modelname or "robot"
@@ -430,12 +435,25 @@ class Description:
         ]
         self._check_usable()
         self.xml = _pinocchio_xml(text)
-        self.pin_model = self._build_pinocchio(self.xml)
-        _place_sites(self.pin_model, self.robot_model)
-        self._check_fixed_base()
         self.passive = self._read_passive()
+        self._pin_model: pin.Model | None = None
+        if pinocchio:
+            self._pin_model = self._build_controller_model()
         self.limits = self._read_limits()
         self.scene_spec = self._compose_scene(scene)
+
+    @property
+    def pin_model(self) -> pin.Model:
+        """The controller's pinocchio model (built by the constructor, or when first read if
+        the description was made with ``pinocchio=False``)."""
+        if self._pin_model is None:
+            self._pin_model = self._build_controller_model()
+        return self._pin_model
+
+    @property
+    def has_pin_model(self) -> bool:
+        """Whether the pinocchio model is built (reading :attr:`pin_model` builds it)."""
+        return self._pin_model is not None
 
     # ------------------------------------------------------------------ construction
     def _spec_frame(self, frame: str) -> mujoco.MjsSite | mujoco.MjsBody | None:
@@ -640,14 +658,28 @@ class Description:
                 "(stiffnesspoly / dampingpoly), which the controller does not model"
             )
 
-    def _check_fixed_base(self) -> None:
+    def _build_controller_model(self) -> pin.Model:
+        """pinocchio's model of the robot (+ rigid tool), read from :attr:`xml`, its sites
+        placed as MuJoCo's, checked to have MuJoCo's joints, with the passive properties."""
+        model = self._build_pinocchio(self.xml)
+        _place_sites(model, self.robot_model)
+        self._check_fixed_base(model)
+        # pinocchio's crba / aba / computeMinverse add model.armature to the mass matrix; set
+        # it from the compiled model so the two never differ (damping and friction are kept
+        # for reference: no pinocchio algorithm applies them, Robot.update does).
+        model.armature = self.passive.armature.copy()
+        model.damping = self.passive.damping.copy()
+        model.friction = self.passive.friction_loss.copy()
+        return model
+
+    def _check_fixed_base(self, model: pin.Model) -> None:
         m = self.robot_model
-        if m.nq != self.pin_model.nq or m.nv != self.pin_model.nv:
+        if m.nq != model.nq or m.nv != model.nv:
             raise ConfigurationError(
-                f"robot {self.name!r}: MuJoCo has nq={m.nq}, pinocchio nq={self.pin_model.nq}"
+                f"robot {self.name!r}: MuJoCo has nq={m.nq}, pinocchio nq={model.nq}"
             )
         for j in range(m.njnt):
-            joint = self.pin_model.joints[self.pin_model.getJointId(self.joint_names[j])]
+            joint = model.joints[model.getJointId(self.joint_names[j])]
             if joint.idx_v != m.jnt_dofadr[j] or joint.idx_q != m.jnt_qposadr[j]:
                 raise ConfigurationError(
                     f"robot {self.name!r}: joint {self.joint_names[j]!r} has another index in "
@@ -664,13 +696,6 @@ class Description:
             stiffness=m.jnt_stiffness.copy(),
             spring_ref=m.qpos_spring[m.jnt_qposadr].copy(),
         )
-        # pinocchio's crba / aba / computeMinverse add model.armature to the mass matrix; set
-        # it from the compiled model so the two never differ (damping and friction are kept
-        # for reference: no pinocchio algorithm applies them, Robot.update does).
-        model = self.pin_model
-        model.armature = passive.armature.copy()
-        model.damping = passive.damping.copy()
-        model.friction = passive.friction_loss.copy()
         return passive
 
     def _read_limits(self) -> JointLimits:
@@ -784,4 +809,121 @@ class Description:
         return f"Description({self.name!r}, joints={self.joint_names})"
 
 
-__all__ = ["Description", "FrameInfo", "GeomInfo", "JointLimits", "JointPassive"]
+#: The gravity of pinocchio's models (``pinocchio.Model().gravity``) [m/s²], which the
+#: controller compensates: :class:`MujocoFrames` uses it, not the file's ``<option gravity>``.
+PINOCCHIO_GRAVITY = (0.0, 0.0, -9.81)
+
+
+class FramesUnknown(ConfigurationError):
+    """A robot whose pinocchio frames :class:`MujocoFrames` does not derive (read them from
+    pinocchio's model)."""
+
+
+class MujocoFrames:
+    """The frames of the controller's model, read from MuJoCo's compiled robot alone.
+
+    What ``wbcf validate`` checks a file against without importing pinocchio: the names
+    pinocchio's model gives its frames (the mount, then each body depth first: its joint's
+    frame or, for a welded body, ``<body>_fixed``, the body, its sites; the sites on the world
+    body last, as :func:`_place_sites` adds them), their placements, the translational
+    Jacobian of their origins in world axes (pinocchio's ``LOCAL_WORLD_ALIGNED``) and the
+    gravity torques (with :data:`PINOCCHIO_GRAVITY`). tests/test_startup.py checks that they
+    equal pinocchio's on every shipped robot and tool and the frames of every application.
+
+    Args:
+        model: :attr:`Description.robot_model` (the robot and its rigid tool).
+
+    Raises:
+        FramesUnknown: a body with more than one joint, or a body, joint or site without a
+            name (pinocchio names those its own way).
+    """
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        self.model = model
+        #: name -> (kind, MuJoCo id): "mount" (0), "body", "joint", "site"
+        self._frames: dict[str, tuple[str, int]] = {}
+        order: list[tuple[str, str, int]] = [(PINOCCHIO_MOUNT, "mount", 0)]
+        sites_of: dict[int, list[int]] = {}
+        for s in range(model.nsite):
+            sites_of.setdefault(int(model.site_bodyid[s]), []).append(s)
+        for b in range(1, model.nbody):
+            joints = [j for j in range(model.njnt) if int(model.jnt_bodyid[j]) == b]
+            if len(joints) > 1:
+                raise FramesUnknown(f"body {model.body(b).name!r} has {len(joints)} joints")
+            body = model.body(b).name
+            if joints:
+                order.append((model.joint(joints[0]).name, "joint", joints[0]))
+            else:
+                order.append((f"{body}_fixed", "body", b))
+            order.append((body, "body", b))
+            order.extend((model.site(s).name, "site", s) for s in sites_of.get(b, []))
+        order.extend((model.site(s).name, "site", s) for s in sites_of.get(0, []))
+        if any(not name for name, _, _ in order):
+            raise FramesUnknown("a body, joint or site has no name")
+        #: the frames' names, in pinocchio's order
+        self.names = [name for name, _, _ in order]
+        for name, kind, index in order:
+            self._frames.setdefault(name, (kind, index))  # pinocchio's getFrameId: the first
+        self._data = mujoco.MjData(model)
+        self._q: npt.NDArray[np.float64] | None = None
+
+    def _at(self, q: npt.ArrayLike) -> mujoco.MjData:
+        q = np.asarray(q, dtype=float)
+        if self._q is None or not np.array_equal(q, self._q):
+            self._data.qpos[:] = q
+            mujoco.mj_kinematics(self.model, self._data)
+            mujoco.mj_comPos(self.model, self._data)
+            self._q = q.copy()
+        return self._data
+
+    def _frame(self, name: str) -> tuple[str, int]:
+        found = self._frames.get(name)
+        if found is None:
+            raise ConfigurationError(f"no frame {name!r}; frames: {self.names}")
+        return found
+
+    def placement(
+        self, name: str, q: npt.ArrayLike
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """The frame's rotation (3, 3) and position (3,) [m] in the world frame at q."""
+        data, (kind, i) = self._at(q), self._frame(name)
+        if kind == "mount":
+            return np.eye(3), np.zeros(3)
+        if kind == "site":
+            return data.site_xmat[i].reshape(3, 3).copy(), data.site_xpos[i].copy()
+        b = i if kind == "body" else int(self.model.jnt_bodyid[i])
+        position = data.xanchor[i] if kind == "joint" else data.xpos[b]
+        return data.xmat[b].reshape(3, 3).copy(), position.copy()
+
+    def jacobian(self, name: str, q: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """The velocity of the frame's origin in world axes per joint velocity (3, nv)."""
+        data, (kind, i) = self._at(q), self._frame(name)
+        jacp = np.zeros((3, self.model.nv))
+        if kind == "mount":
+            return jacp
+        body = {"site": self.model.site_bodyid, "joint": self.model.jnt_bodyid}
+        b = i if kind == "body" else int(body[kind][i])
+        mujoco.mj_jac(self.model, data, jacp, None, self.placement(name, q)[1], b)
+        return jacp
+
+    def gravity(self, q: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """The joint torques that hold the robot still against gravity at q (pinocchio's
+        ``computeGeneralizedGravity``) [N·m or N]."""
+        data, m = self._at(q), self.model
+        weight = np.asarray(PINOCCHIO_GRAVITY)
+        jacp, torque = np.zeros((3, m.nv)), np.zeros(m.nv)
+        for b in range(1, m.nbody):
+            mujoco.mj_jacBodyCom(m, data, jacp, None, b)
+            torque -= m.body_mass[b] * (jacp.T @ weight)
+        return torque
+
+
+__all__ = [
+    "Description",
+    "FrameInfo",
+    "FramesUnknown",
+    "GeomInfo",
+    "JointLimits",
+    "JointPassive",
+    "MujocoFrames",
+]

@@ -13,13 +13,13 @@ import functools
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pinocchio as pin
 
 from wbcf import models
-from wbcf.description import Description
+from wbcf._lazy import LazyModule
+from wbcf.description import Description, FramesUnknown, MujocoFrames
 from wbcf.errors import ConfigurationError, WbcfError
 from wbcf.graph.gripper import parse_command
 from wbcf.graph.model import OUTCOMES, Condition, Context, Not, Phase, TaskGraph, Transition
@@ -49,6 +49,11 @@ from wbcf.graph.units import UnitError, describe, to_si, to_si_any
 from wbcf.graph.vision import check_graph, parse_sections
 from wbcf.sim import _check_dt as physics_steps
 from wbcf.solvers import SOLVERS
+
+if TYPE_CHECKING:
+    import pinocchio as pin
+else:  # a user's robot file only: a shipped one is checked on MuJoCo's model (MujocoFrames)
+    pin = LazyModule("pinocchio", globals(), "pin")
 
 SOLVER_NAMES = tuple(SOLVERS)
 _NOT_DWELL = Param("dwell", dimension="time", low=0.0, high=3600.0)
@@ -193,7 +198,13 @@ _STORED_SIZE = {"x": 1, "y": 1, "z": 1, "xy": 2, "position": 3}
 
 @dataclass(frozen=True)
 class RobotInfo:
-    """What a file is checked against: the robot's (and tool's) frames, joints and limits."""
+    """What a file is checked against: the robot's (and tool's) frames, joints and limits.
+
+    ``mujoco_frames`` computes the frames' placements, Jacobians and the gravity torques on
+    MuJoCo's model (no pinocchio: a shipped robot and tool, whose frames tests/test_startup.py
+    checks equal pinocchio's); without it (a user's robot file, read by pinocchio too, so that
+    validate refuses what the controller cannot read) pinocchio's model computes them.
+    """
 
     frames: list[str]
     joints: list[str]
@@ -201,32 +212,68 @@ class RobotInfo:
     q_max: np.ndarray
     tau_max: np.ndarray
     description: Description
+    mujoco_frames: MujocoFrames | None = None
 
     def push_capability(self, q: np.ndarray, frame: str) -> np.ndarray:
         """The largest force [N] the torque limits can apply at a frame along world x, y, z
         in configuration q, what gravity leaves of each joint's limit counted."""
+        if self.mujoco_frames is not None:
+            J = self.mujoco_frames.jacobian(frame, q)
+            gravity = self.mujoco_frames.gravity(q)
+        else:
+            model = self.description.pin_model
+            data = model.createData()
+            pin.computeJointJacobians(model, data, q)
+            pin.updateFramePlacements(model, data)
+            frame_id = model.getFrameId(frame)
+            J = pin.getFrameJacobian(model, data, frame_id, pin.LOCAL_WORLD_ALIGNED)[:3]
+            gravity = pin.computeGeneralizedGravity(model, data, q)
+        room = self.tau_max - np.abs(gravity)
+        lever = np.abs(J.T)  # |∂tau_i / ∂f_axis|
+        return np.array([float(np.min(room / np.maximum(lever[:, k], 1e-12))) for k in range(3)])
+
+    def placement(self, frame: str, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A frame's rotation (3, 3) and position (3,) [m] in the world frame at q."""
+        if self.mujoco_frames is not None:
+            return self.mujoco_frames.placement(frame, q)
         model = self.description.pin_model
         data = model.createData()
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        J = pin.getFrameJacobian(model, data, model.getFrameId(frame), pin.LOCAL_WORLD_ALIGNED)
-        room = self.tau_max - np.abs(pin.computeGeneralizedGravity(model, data, q))
-        lever = np.abs(J[:3].T)  # |∂tau_i / ∂f_axis|
-        return np.array([float(np.min(room / np.maximum(lever[:, k], 1e-12))) for k in range(3)])
+        pin.framesForwardKinematics(model, data, q)
+        pose = data.oMf[model.getFrameId(frame)]
+        return np.array(pose.rotation), np.array(pose.translation)
+
+
+def _shipped(robot: Any, tool: Any) -> bool:
+    return robot in models.available("robot") and tool in (None, *models.available("tool"))
 
 
 @functools.lru_cache(maxsize=8)
 def robot_info(robot: str, tool: str | None) -> RobotInfo:
-    """Frames, joints and limits of a robot (+ tool), for checking a file against them."""
-    description = Description(robot, tool=tool)
+    """Frames, joints and limits of a robot (+ tool), for checking a file against them.
+
+    A shipped robot and tool are read by MuJoCo alone (:class:`MujocoFrames`); a robot or tool
+    file by pinocchio as well, whose frames are then the names checked."""
+    shipped = _shipped(robot, tool)
+    description = Description(robot, tool=tool, pinocchio=not shipped)
+    try:
+        frames: MujocoFrames | None = MujocoFrames(description.robot_model)
+    except FramesUnknown:
+        frames = None
+    if shipped and frames is not None:
+        names = frames.names
+    else:
+        names = [f.name for f in description.pin_model.frames if f.name != "universe"]
+        if frames is not None and frames.names != names:
+            frames = None  # a file pinocchio names otherwise: its model computes the checks
     limits = description.limits
     return RobotInfo(
-        [f.name for f in description.pin_model.frames if f.name != "universe"],
+        names,
         list(description.joint_names),
         limits.q_min,
         limits.q_max,
         limits.tau_max,
         description,
+        frames,
     )
 
 
@@ -764,9 +811,11 @@ def build(source: Source, robot: RobotInfo | None = None) -> TaskGraph:
             chk.problems.append(source.problem(where, text))
         _check_q0(graph, top, source, chk)
         chk.pushes(graph, levels_of)
-    model = chk.robot.description.pin_model if chk.robot is not None else None
-    q0 = graph.q0 if graph is not None else None
-    check_graph(vision, visual_phases, source, chk.problems, model, q0)
+    robot, q0 = chk.robot, graph.q0 if graph is not None else None
+    frame_pose = None
+    if robot is not None and q0 is not None and q0.shape == robot.q_min.shape:
+        frame_pose = functools.partial(robot.placement, q=q0)
+    check_graph(vision, visual_phases, source, chk.problems, frame_pose)
     if chk.problems:
         raise TaskGraphError(chk.problems)
     assert graph is not None
@@ -838,7 +887,30 @@ def _made_before_the_run(
     entry, params = checked
     if entry.kind == "metrics":  # a fresh one for each run
         return functools.partial(entry.build, values, params)
-    return entry.build(values, params)
+    return _SceneBuilder(entry, values, params)
+
+
+class _SceneBuilder:
+    """A scene type's builder (a seed → the scene's MJCF), made when a run first uses it and
+    not when the file loads: its module (an application's, which imports what its runs need,
+    pinocchio among them) is not needed to check the file; the scene type's parameters are
+    checked at load (their declaration, its ``check``, the references by ``check_refs``).
+    Its other attributes are the builder's (``hook``: a scene that moves)."""
+
+    def __init__(self, entry: EntryType, values: dict[str, Any], params: dict[str, Any]) -> None:
+        self._entry, self._values, self._params = entry, values, params
+
+    @functools.cached_property
+    def _builder(self) -> Any:
+        return self._entry.build(self._values, self._params)
+
+    def __call__(self, seed: int) -> str:
+        return self._builder(seed)  # type: ignore[no-any-return]
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("_"):  # its own (unpickling looks up __setstate__ before __init__)
+            raise AttributeError(name)
+        return getattr(self._builder, name)
 
 
 def _check_periods(top: dict[str, Any], source: Source, chk: _Checker) -> None:
@@ -1013,7 +1085,7 @@ def load_graph(
     data = source.data if isinstance(source.data, dict) else {}
     name, tool = data.get("robot"), data.get("tool")
     if _model_given(name, "robot") and (tool is None or _model_given(tool, "tool")):
-        known = name in models.available("robot") and tool in (None, *models.available("tool"))
+        known = _shipped(name, tool)
         try:
             robot = robot_info(name, tool) if known else robot_info.__wrapped__(name, tool)
         except (WbcfError, ValueError) as exc:  # a robot or tool file MuJoCo cannot read

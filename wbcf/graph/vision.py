@@ -34,7 +34,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -163,6 +163,12 @@ def _placement(position: Any, rpy: Any) -> pin.SE3:
 
 def _look_at(eye: Array, target: Array, up: Array) -> pin.SE3 | None:
     """The camera's pose (OpenCV axes: z forward, y down), or None if it is undefined."""
+    axes = _look_at_axes(eye, target, up)
+    return None if axes is None else pin.SE3(axes, eye.copy())
+
+
+def _look_at_axes(eye: Array, target: Array, up: Array) -> Array | None:
+    """The rotation of :func:`_look_at` (columns x, y, z), or None if it is undefined."""
     z = target - eye
     if np.linalg.norm(z) < 1e-9:
         return None
@@ -171,7 +177,32 @@ def _look_at(eye: Array, target: Array, up: Array) -> pin.SE3 | None:
     if np.linalg.norm(x) < 1e-9:
         return None
     x = x / np.linalg.norm(x)
-    return pin.SE3(np.column_stack((x, np.cross(z, x), z)), eye.copy())
+    return np.column_stack((x, np.cross(z, x), z))
+
+
+class _Pose(NamedTuple):
+    """A rotation and a translation, for the checks at load (which import no pinocchio)."""
+
+    rotation: Array
+    translation: Array
+
+    def __mul__(self, other: Any) -> _Pose:  # type: ignore[override]
+        R, p = self.rotation, self.translation
+        return _Pose(R @ other.rotation, R @ other.translation + p)
+
+    @staticmethod
+    def of(position: Any, rpy: Any) -> _Pose:
+        """:func:`_placement` (pinocchio's ``rpyToMatrix``: R = Rz(yaw) Ry(pitch) Rx(roll))."""
+        r, p, y = [0.0, 0.0, 0.0] if rpy is None else np.asarray(rpy, dtype=float)
+        cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+        R = np.array(
+            [
+                [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                [-sp, cp * sr, cp * cr],
+            ]
+        )
+        return _Pose(R, np.zeros(3) if position is None else np.asarray(position, dtype=float))
 
 
 @dataclass
@@ -201,10 +232,10 @@ class CameraSpec:
         """Pixels (N, 2) and depths (N,) of world points in the left and right cameras."""
         fx, fy, cx, cy, _, _ = self.intrinsics()
         out = []
+        T = transform_left_to_world  # a pin.SE3 or a _Pose
+        R, p = np.asarray(T.rotation), np.asarray(T.translation)
         for shift in (0.0, self.params["baseline"]):
-            T = transform_left_to_world.inverse()
-            X = points_world @ np.asarray(T.rotation).T + np.asarray(T.translation)
-            X = X - np.array([shift, 0.0, 0.0])
+            X = (points_world - p) @ R - np.array([shift, 0.0, 0.0])
             z = X[:, 2]
             with np.errstate(divide="ignore", invalid="ignore"):
                 uv = np.column_stack((fx * X[:, 0] / z + cx, fy * X[:, 1] / z + cy))
@@ -214,7 +245,11 @@ class CameraSpec:
     def sees(self, corners_world: Array) -> str | None:
         """Why the rig does not see these corners in both images (None if it does)."""
         _, _, _, _, width, height = self.intrinsics()
-        uv_l, z_l, uv_r, z_r = self.project(corners_world, self.transform_left_to_world)
+        p = self.params
+        eye = np.asarray(p["eye"], dtype=float)
+        axes = _look_at_axes(eye, *(np.asarray(p[k], dtype=float) for k in ("look_at", "up")))
+        assert axes is not None
+        uv_l, z_l, uv_r, z_r = self.project(corners_world, _Pose(axes, eye))
         for side, uv, z in (("left", uv_l, z_l), ("right", uv_r, z_r)):
             if np.any(z <= 0.01):
                 return f"behind the {side} camera (depth {float(np.min(z)):.3f} m)"
@@ -241,10 +276,17 @@ class MarkerSpec:
     size: float
     frame: str | None
     body: str | None
-    placement: pin.SE3
+    #: its position [m] and roll-pitch-yaw [rad] in its frame, body or the world
+    position: Any
+    rpy: Any
     path: PathSpec | None = None
 
-    def corners(self, pose: pin.SE3) -> Array:
+    @property
+    def placement(self) -> pin.SE3:
+        """Its pose in its frame, body or the world."""
+        return _placement(self.position, self.rpy)
+
+    def corners(self, pose: pin.SE3 | _Pose) -> Array:
         h = 0.5 * self.size
         local = np.array([[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]])
         return local @ np.asarray(pose.rotation).T + np.asarray(pose.translation)
@@ -379,7 +421,8 @@ def _camera(
         move = read(parse(MOVE, params["move"], (*path, "move"), source, problems, skip=()))
     if len(problems) > before or read.unresolved:
         return None
-    if _look_at(*(np.asarray(params[k], dtype=float) for k in ("eye", "look_at", "up"))) is None:
+    eye, look_at, up = (np.asarray(params[k], dtype=float) for k in ("eye", "look_at", "up"))
+    if _look_at_axes(eye, look_at, up) is None:
         problems.append(
             source.problem(
                 (*path, "look_at"), "eye and look_at coincide, or the view is parallel to up"
@@ -442,21 +485,24 @@ def _marker(
         params["size"],
         frame,
         params["body"],
-        _placement(params["position"], params["rpy"]),
+        params["position"],
+        params["rpy"],
         spec,
     )
 
 
-def _marker_pose_at(marker: MarkerSpec, model: pin.Model, q: Array) -> pin.SE3 | None:
-    """Where a marker is at q (a robot marker) or at the start (a world one); None for a
-    scene body's (known only with the scene)."""
+def _marker_pose_at(
+    marker: MarkerSpec, frame_pose: Callable[[str], tuple[Array, Array]]
+) -> _Pose | None:
+    """Where a marker is at q0 (a robot marker: ``frame_pose`` gives its frame's rotation and
+    position) or at the start (a world one); None for a scene body's (known only with the
+    scene)."""
     if marker.body is not None:
         return None
+    placement = _Pose.of(marker.position, marker.rpy)
     if marker.frame is None:
-        return marker.placement
-    data = model.createData()
-    pin.framesForwardKinematics(model, data, q)
-    return data.oMf[model.getFrameId(marker.frame)] * marker.placement
+        return placement
+    return _Pose(*frame_pose(marker.frame)) * placement
 
 
 def check_graph(
@@ -464,8 +510,7 @@ def check_graph(
     phases: dict[str, Any],
     source: Source,
     problems: list[Problem],
-    model: pin.Model | None,
-    q0: Array | None,
+    frame_pose: Callable[[str], tuple[Array, Array]] | None,
 ) -> None:
     """What the vision entries of the phases name (markers, cameras, visual tasks) exists, and
     each camera sees the markers where the run starts (the robot's at q0, the goals).
@@ -473,11 +518,13 @@ def check_graph(
     Args:
         phases: by phase name, its levels as the loader holds them and its conditions
             (name, parameters, path).
+        frame_pose: a robot frame's rotation and position at q0 (None: no robot, or a q0 of
+            another size: the visibility is not checked).
     """
     cameras = {} if spec is None else spec.cameras
     markers = {} if spec is None else spec.markers
     invalid = set() if spec is None else spec.invalid
-    seen: list[tuple[str, Path_, pin.SE3]] = []  # marker, where, pose to see
+    seen: list[tuple[str, Path_, _Pose]] = []  # marker, where, pose to see
     for phase, (levels, conditions) in phases.items():
         visual: list[str] = []
         for i, level in enumerate(levels):
@@ -489,8 +536,9 @@ def check_graph(
                 _check_task(params, where, cameras, markers, invalid, source, problems)
                 marker = markers.get(params.get("marker") or "")
                 if marker is not None and params.get("goal_position") is not None:
-                    goal = _placement(params["goal_position"], params.get("goal_rpy"))
-                    seen.append((marker.name, (*where, "goal_position"), goal * marker.placement))
+                    goal = _Pose.of(params["goal_position"], params.get("goal_rpy"))
+                    pose = goal * _Pose.of(marker.position, marker.rpy)
+                    seen.append((marker.name, (*where, "goal_position"), pose))
         for name, params, where in conditions:
             if name in ("visual_error_below", "target_lost", "target_seen"):
                 task = params.get("task")
@@ -521,12 +569,12 @@ def check_graph(
                     f"no marker {show(chosen)} on the robot; the robot's markers: {on_robot}",
                 )
             )
-    if model is None or q0 is None or q0.shape != (model.nq,):
+    if frame_pose is None:
         return
     for marker in markers.values():
-        pose = _marker_pose_at(marker, model, q0)
-        if pose is not None:
-            seen.insert(0, (marker.name, ("markers", marker.name), pose))
+        start = _marker_pose_at(marker, frame_pose)
+        if start is not None:
+            seen.insert(0, (marker.name, ("markers", marker.name), start))
     for name, camera in cameras.items():
         for marker_name, where, pose in seen:
             why = camera.sees(markers[marker_name].corners(pose))
