@@ -324,3 +324,27 @@ def test_validate_reads_a_robot_file_with_pinocchio_too(tmp_path: Path) -> None:
     assert f"robot: {robot}" in text
     graph = load_graph(tmp_path / "erasing.yaml", text=text)
     assert graph.robot == str(robot)
+
+
+def test_the_poses_of_the_visibility_check_at_load_are_pinocchios() -> None:
+    """The check that each camera sees each marker at load composes its poses in numpy
+    (wbcf.graph.vision._Pose): the roll-pitch-yaw rotation, the product and the camera's
+    look-at are pinocchio's (``rpy.rpyToMatrix``, ``SE3.__mul__``, the run's rig pose)."""
+    import numpy as np
+
+    from wbcf.graph.vision import _look_at, _look_at_axes, _placement, _Pose
+
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        (p1, r1), (p2, r2) = [(rng.normal(size=3), rng.uniform(-np.pi, np.pi, 3)) for _ in "ab"]
+        light = _Pose.of(p1, r1) * _Pose.of(p2, r2)
+        full = _placement(p1, r1) * _placement(p2, r2)
+        np.testing.assert_allclose(light.rotation, full.rotation, atol=1e-12)
+        np.testing.assert_allclose(light.translation, full.translation, atol=1e-12)
+        eye, target = rng.normal(size=3), rng.normal(size=3)
+        up = np.array([0.0, 0.0, 1.0])
+        axes, pose = _look_at_axes(eye, target, up), _look_at(eye, target, up)
+        assert axes is not None and pose is not None
+        np.testing.assert_allclose(axes, pose.rotation, atol=1e-15)
+    identity = _Pose.of(None, None)
+    assert np.array_equal(identity.rotation, np.eye(3)) and not identity.translation.any()
