@@ -19,14 +19,16 @@ state 30 times a second (every joint, the mocap bodies, each rig's true pose), t
 The saved run (``--work``: ``log/``, ``states.npz``, the teach recording) lets
 ``--compose-only`` draw the picture again without running.
 
-What the picture adds to the run's cell is drawn only (geoms in group 3, which the cameras'
-renderers do not draw, no contacts; none is in the run's plant, so no figure of the run can
-change): for teach_and_replay the room (floor, light: the cell of the replay has none), the
-table and sphere the demonstration was shown on, translucent (they were there when the person
-taught, not in the replay: the tool's wrist is 10 cm behind its marker, inside them), the
-demonstrated path of the marker (cyan) and the tool marker's replayed path so far (red); for
-hri_tracking, a camera ``occluder`` when the moment falls in its window (it is seen by the
-cameras, as by the run's sensor).
+The picture is drawn in a model of its own (the run's scene and robot, and what the picture
+adds, none of it in the run's plant: no figure of a run can change by it): a grey-blue sky
+beyond the floor; for teach_and_replay, whose replay cell is the robot alone, the room every
+generated cell stands in (``apps/cell.py``: floor, light), seen by the cameras too; the
+markers as printed plates, the table and sphere the demonstration was shown on (translucent:
+they were there when the person taught, not in the replay, the tool's wrist 10 cm behind its
+marker inside them), the tool marker's path so far (red) and the demonstration's ahead (cyan),
+all geoms of group :data:`DRAWN` without contacts, which the cameras' renderers do not draw
+(their images are the rendered sensor's, its own plates); for hri_tracking, a camera's
+``occluder`` when the moment falls in its window, seen by the cameras as by the run's sensor.
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ import json
 import math
 import sys
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -70,10 +72,9 @@ class View:
 
 @dataclass
 class Saved:
-    """A saved run: the log's arrays, the summary, the states kept (``Capture``), how it was
-    run (``gallery.json``: app, seed, sets) and, for a teach run, its recording."""
+    """A saved run: its summary, the states kept (``Capture``), how it was run
+    (``gallery.json``: app, seed, sets) and, for a teach run, its recording."""
 
-    log: Any
     summary: dict[str, Any]
     states: dict[str, Array]
     settings: dict[str, Any]
@@ -97,6 +98,7 @@ class GalleryApp:
             by the cameras where the run's sensor saw it too), given the graph, a plant of the
             run's cell, the saved run and the time.
         legend: the picture's caption line.
+        seed: the gallery's seed.
     """
 
     name: str
@@ -106,7 +108,6 @@ class GalleryApp:
     dress: Callable[[Any, Any, Any, Saved, float], None]
     legend: str
     seed: int = 0
-    markers_drawn: tuple[str, ...] = field(default=("tool",))
 
 
 def graph_of(app: GalleryApp, sets: list[str] | None = None) -> Any:
@@ -201,7 +202,6 @@ def load(work: Path) -> Saved:
         states = {key: data[key] for key in data.files}
     recorded = work / "recording.npz"
     return Saved(
-        np.load(work / "log" / "log.npz"),
         json.loads((work / "log" / "summary.json").read_text()),
         states,
         json.loads((work / "gallery.json").read_text()),
@@ -210,7 +210,8 @@ def load(work: Path) -> Saved:
 
 
 # ------------------------------------------------------------------------------ picture
-def _plant(graph: Any, seed: int, scene: Any) -> Any:
+def _plant(graph: Any, scene: Any) -> Any:
+    """A plant of the graph's robot and tool in ``scene`` (a spec)."""
     from wbcf.description import Description
     from wbcf.sim import MujocoPlant
 
@@ -491,14 +492,14 @@ def picture(app: GalleryApp, out: Path, work: Path, at: float | None = None) -> 
         raise SystemExit(f"{work} holds a run of {saved.settings['app']}, not {app.name}")
     seed = int(saved.settings["seed"])
     graph = graph_of(app, saved.settings["sets"])
-    plain = _plant(graph, seed, _scene_spec(graph, seed))
+    plain = _plant(graph, _scene_spec(graph, seed))
     t, note = app.moment(saved, graph, plain) if at is None else (float(at), "")
     times = saved.states["t"]
     k = int(np.argmin(np.abs(times - t)))
     spec = _scene_spec(graph, seed)
     app.dress(spec, graph, plain, saved, float(times[k]))
     _add_plates(spec, graph)
-    plant = _plant(graph, seed, spec)
+    plant = _plant(graph, spec)
     _pose(plant, saved.states, k, _plates(plant, graph))
     scene = render_view(plant, app.view)
     rigs = {name: saved.states[f"rig/{name}"][k] for name in graph.vision.cameras}
@@ -682,7 +683,6 @@ APPS = {
         moment=_hri_moment,
         dress=_hri_dress,
         legend="corners ArUco finds: red the tool's marker, yellow the hand's",
-        markers_drawn=("tool", "hand"),
     ),
 }
 
