@@ -10,7 +10,7 @@ state 30 times a second (every joint, the mocap bodies, each rig's true pose), t
 * ``<app>_run.png``: the visual run's plot (:func:`wbcf.plots.plot_graph_run`: the 6-D visual
   error, the Cartesian error, the visibility over time, the phases);
 * ``<app>_frame.png``: the run's state at the moment (``--at``, or the application's own: the
-  middle of the curve over the sphere in the replay; the person's hand closest to the robot)
+  replay 40 % into the curve over the sphere; the person's hand closest to the robot)
   drawn from a view of the cell, with each stereo camera's image inset in a top corner,
   bordered and labelled: the rig's two images as MuJoCo renders them at that state and pose
   of the rig (the rendered sensor's, :class:`~wbcf.vision.render.RenderedMarkerSensor`), the
@@ -551,12 +551,12 @@ def _small_png(path: Path, colours: int = 256, limit: int = 200_000) -> None:
 
 # ------------------------------------------------------------------------------ the apps
 def _teach_moment(saved: Saved, graph: Any, plant: Any) -> tuple[float, str]:
-    """The middle of the curve over the sphere, in the replay."""
+    """In the replay, 40 % into the curve over the sphere (the plate lies tilted on it)."""
     taught = saved.recording
     if taught is None:
         raise SystemExit("the saved teach run has no recording.npz")
     curve = taught.truth_t[taught.segment == "curve"]
-    tau = 0.5 * (curve[0] + curve[-1]) - float(taught.t[0])
+    tau = curve[0] + 0.4 * (curve[-1] - curve[0]) - float(taught.t[0])
     return saved.phase_start("replay") + tau, f" (replay {tau:.1f} s, over the sphere)"
 
 
@@ -608,11 +608,14 @@ def _teach_dress(spec: Any, graph: Any, plant: Any, saved: Saved, t: float) -> N
     )
     tau = t - saved.phase_start("replay") + float(taught.t[0])
     ahead = taught.truth_position[taught.truth_t >= tau]
-    if len(ahead) > 1:
-        _polyline(world, ahead, 0.003, (0.0, 0.85, 1.0, 1.0))
     tool = _marker_positions(graph, plant, saved, "tool", t, since=saved.phase_start("replay"))
-    if len(tool) > 1:
-        _polyline(world, tool, 0.003, (0.9, 0.1, 0.1, 1.0))
+    # not under the tool's plate (the paths run through its centre): 0.9 of its half side
+    clear = 0.9 * 0.5 * graph.vision.markers["tool"].size * 10.0 / 6.0
+    for path, rgba in ((ahead, (0.0, 0.85, 1.0, 1.0)), (tool, (0.9, 0.1, 0.1, 1.0))):
+        if len(tool) and len(path):
+            path = path[np.linalg.norm(path - tool[-1], axis=1) > clear]
+        if len(path) > 1:
+            _polyline(world, path, 0.003, rgba)
 
 
 def _marker_positions(
@@ -673,7 +676,7 @@ APPS = {
         moment=_teach_moment,
         dress=_teach_dress,
         legend="red: the tool marker's path so far, its corners as ArUco finds them; "
-        "cyan: the demonstration ahead, its recorded corners",
+        "cyan: the demonstration's recorded corners (and its path ahead)",
         seed=1,
     ),
     "hri_tracking": GalleryApp(
