@@ -72,6 +72,10 @@ Array = npt.NDArray[np.float64]
 SCHEME_NAMES = ("6dvs", "ibvs", "ibvs-left", "pbvs", "2.5d")
 #: The sensors a camera may be.
 SENSORS = ("analytic", "rendered")
+#: The rigs a camera may be: a stereo pair, or calibrated cameras around the workspace (§4.2).
+CAMERA_TYPES = ("stereo", "orthogonal")
+#: The schemes a visual_servo task may use with an orthogonal rig: those of a located pose.
+ORTHOGONAL_SCHEMES = ("6dvs", "pbvs")
 
 
 def _vector3(name: str, dimension: str = "none", default: Any = REQUIRED, doc: str = "") -> Param:
@@ -83,7 +87,7 @@ CAMERA = EntryType(
     "camera",
     "camera",
     (
-        Param("type", "text", default="stereo", choices=("stereo",)),
+        Param("type", "text", default="stereo", choices=CAMERA_TYPES),
         _vector3("eye", dimension="length", doc="the left camera's optical centre"),
         _vector3("look_at", dimension="length", doc="a point on its optical axis"),
         _vector3("up", default=[0.0, 0.0, 1.0], doc="the world direction up in the image"),
@@ -112,6 +116,66 @@ CAMERA = EntryType(
     ),
     target=dict,
     doc="a stereo rig",
+)
+_INTRINSICS = (
+    Param("width", "int", default=640, low=1, high=10000),
+    Param("height", "int", default=480, low=1, high=10000),
+    Param("fx", default=800.0, low=0.0, low_open=True, doc="focal length [px]"),
+    Param("fy", default=800.0, low=0.0, low_open=True, doc="focal length [px]"),
+    Param("cx", default=None, low=0.0, doc="principal point [px] (default: the centre)"),
+    Param("cy", default=None, low=0.0, doc="principal point [px] (default: the centre)"),
+)
+ORTHOGONAL = EntryType(
+    "orthogonal",
+    "camera",
+    (
+        Param("type", "text", choices=("orthogonal",)),
+        Param("cameras", "list", doc="2 to 8 cameras: {eye, look_at, up, intrinsics}"),
+        _vector3(
+            "origin", dimension="length", default=None, doc="of O_v (default: look_ats' mean)"
+        ),
+        *_INTRINSICS,
+        Param(
+            "tolerance",
+            dimension="angle",
+            default=math.radians(1.0),
+            low=0.0,
+            low_open=True,
+            high=math.radians(10.0),
+            doc="how far two cameras may be from orthogonal",
+        ),
+        Param("noise", default=0.0, low=0.0, high=100.0, doc="pixel noise, std [px]"),
+        Param("rate", dimension="rate", default=30.0, low=0.0, low_open=True, high=1000.0),
+        Param("latency", "int", default=1, low=0, high=100, doc="whole frames late"),
+        Param("occlusion", "bool", default=True, doc="the scene's geoms hide markers"),
+        Param("seed", "int", default=0, low=0, doc="of the pixel noise"),
+        Param("occluders", "list", default=None, doc="spheres hiding markers for a while"),
+    ),
+    target=dict,
+    doc="calibrated cameras around the workspace, two orthogonal ones used at a time (§4.2.3)",
+)
+ORTHOGONAL_VIEW = EntryType(
+    "orthogonal camera",
+    "camera",
+    (
+        _vector3("eye", dimension="length", doc="the camera's optical centre"),
+        _vector3("look_at", dimension="length", doc="a point on its optical axis"),
+        _vector3("up", default=[0.0, 0.0, 1.0], doc="the world direction up in the image"),
+        *(
+            Param(
+                p.name,
+                p.kind,
+                default=None,
+                low=p.low,
+                high=p.high,
+                low_open=p.low_open,
+                doc=f"{p.doc or p.name} (default: the rig's)",
+            )
+            for p in _INTRINSICS
+        ),
+    ),
+    target=dict,
+    doc="one camera of an orthogonal rig",
 )
 OCCLUDER = EntryType(
     "occluder",
@@ -182,6 +246,8 @@ class CameraSpec:
     params: dict[str, Any]
     occluders: list[dict[str, Any]] = field(default_factory=list)
     move: dict[str, Any] | None = None
+    #: "stereo" or "orthogonal" (:class:`OrthogonalSpec`)
+    kind = "stereo"
 
     @property
     def transform_left_to_world(self) -> pin.SE3:
@@ -231,6 +297,108 @@ class CameraSpec:
                     f"({uv[k, 0]:.0f}, {uv[k, 1]:.0f}) px"
                 )
         return None
+
+
+def _look_at_rotation(eye: Array, target: Array, up: Array) -> Array | None:
+    """A camera's rotation (camera to world, OpenCV axes), or None if it is undefined."""
+    z = target - eye
+    if np.linalg.norm(z) < 1e-9:
+        return None
+    z = z / np.linalg.norm(z)
+    x = np.cross(z, up)
+    if np.linalg.norm(x) < 1e-9:
+        return None
+    x = x / np.linalg.norm(x)
+    return np.column_stack((x, np.cross(z, x), z))
+
+
+#: The axes of camera one and camera two in O_v that the composite model assumes (as
+#: :func:`wbcf.vision.orthogonal.orthogonal_frame`, which this mirrors without importing the
+#: vision package: ``wbcf validate`` stays light).
+_AXES1 = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+_AXES2 = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+
+
+def _orthogonal_frame(R1: Array, R2: Array) -> tuple[Array, float]:
+    """R_v^w of camera one and camera two (4.27-4.28), and how far they are from the
+    orthogonal configuration [rad]."""
+    U, _, Vt = np.linalg.svd(np.vstack((R1[:, 0], R2[:, 0], R2[:, 1])))
+    R_vw = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+
+    def angle(R: Array) -> float:
+        return float(np.arccos(np.clip(0.5 * (np.trace(R) - 1.0), -1.0, 1.0)))
+
+    return R_vw, max(angle(R_vw @ R1 @ _AXES1.T), angle(R_vw @ R2 @ _AXES2.T))
+
+
+@dataclass
+class OrthogonalSpec(CameraSpec):
+    """An orthogonal rig as the file gives it (SI units): its cameras (each with its
+    placement and intrinsics resolved) and the ordered pairs (camera one, camera two) in the
+    orthogonal configuration."""
+
+    views: list[dict[str, Any]] = field(default_factory=list)
+    pairs: list[tuple[int, int]] = field(default_factory=list)
+    kind = "orthogonal"
+
+    def rotation(self, k: int) -> Array:
+        v = self.views[k]
+        R = _look_at_rotation(
+            *(np.asarray(v[key], dtype=float) for key in ("eye", "look_at", "up"))
+        )
+        assert R is not None
+        return R
+
+    @property
+    def transform_left_to_world(self) -> pin.SE3:
+        """The reference camera's (the first's) pose: the frame the located poses are in."""
+        return pin.SE3(self.rotation(0), np.asarray(self.views[0]["eye"], dtype=float))
+
+    @property
+    def origin(self) -> Array:
+        """The origin of O_v in the world [m]."""
+        if self.params["origin"] is not None:
+            return np.asarray(self.params["origin"], dtype=float)
+        return np.mean([np.asarray(v["look_at"], dtype=float) for v in self.views], axis=0)
+
+    def intrinsics(self, k: int = 0) -> tuple[float, float, float, float, int, int]:
+        v = self.views[k]
+        width, height = int(v["width"]), int(v["height"])
+        cx = (width - 1) / 2 if v["cx"] is None else v["cx"]
+        cy = (height - 1) / 2 if v["cy"] is None else v["cy"]
+        return v["fx"], v["fy"], cx, cy, width, height
+
+    def view_sees(self, k: int, corners_world: Array) -> str | None:
+        """Why camera k does not see these points in its image (None if it does)."""
+        fx, fy, cx, cy, width, height = self.intrinsics(k)
+        R, eye = self.rotation(k), np.asarray(self.views[k]["eye"], dtype=float)
+        X = (corners_world - eye) @ R
+        if np.any(X[:, 2] <= 0.01):
+            return f"behind it (depth {float(np.min(X[:, 2])):.3f} m)"
+        uv = np.column_stack((fx * X[:, 0] / X[:, 2] + cx, fy * X[:, 1] / X[:, 2] + cy))
+        inside = (
+            (uv[:, 0] >= -0.5)
+            & (uv[:, 0] < width - 0.5)
+            & (uv[:, 1] >= -0.5)
+            & (uv[:, 1] < height - 0.5)
+        )
+        if not inside.all():
+            k_out = int(np.argmin(inside))
+            return (
+                f"outside its image ({width}x{height} px): a corner at "
+                f"({uv[k_out, 0]:.0f}, {uv[k_out, 1]:.0f}) px"
+            )
+        return None
+
+    def sees(self, corners_world: Array) -> str | None:
+        """Why no orthogonal pair sees these corners (None if one does)."""
+        why = [self.view_sees(k, corners_world) for k in range(len(self.views))]
+        if any(why[i] is None and why[j] is None for i, j in self.pairs):
+            return None
+        cameras = "; ".join(
+            f"camera {k}: {'sees them' if w is None else w}" for k, w in enumerate(why)
+        )
+        return f"no orthogonal pair sees all four corners ({cameras})"
 
 
 @dataclass
@@ -365,15 +533,11 @@ def _camera(
     problems: list[Problem],
     read: _Constants,
 ) -> CameraSpec | None:
+    if raw.get("type") == "orthogonal":
+        return _orthogonal(name, raw, path, source, problems, read)
     before = len(problems)
     params = read(parse(CAMERA, raw, path, source, problems, skip=()))
-    occluders = []
-    for i, item in enumerate(params.get("occluders") or []):
-        where = (*path, "occluders", i)
-        if not isinstance(item, dict):
-            problems.append(source.problem(where, "an occluder is {center, radius, start, end}"))
-            continue
-        occluders.append(read(parse(OCCLUDER, item, where, source, problems, skip=())))
+    occluders = _occluders(params, path, source, problems, read)
     move = None
     if params.get("move") is not None:
         move = read(parse(MOVE, params["move"], (*path, "move"), source, problems, skip=()))
@@ -387,6 +551,101 @@ def _camera(
         )
         return None
     return CameraSpec(name, params, occluders, move)
+
+
+def _occluders(
+    params: dict[str, Any], path: Path_, source: Source, problems: list[Problem], read: _Constants
+) -> list[dict[str, Any]]:
+    occluders = []
+    for i, item in enumerate(params.get("occluders") or []):
+        where = (*path, "occluders", i)
+        if not isinstance(item, dict):
+            problems.append(source.problem(where, "an occluder is {center, radius, start, end}"))
+            continue
+        occluders.append(read(parse(OCCLUDER, item, where, source, problems, skip=())))
+    return occluders
+
+
+def _orthogonal(
+    name: str,
+    raw: dict[str, Any],
+    path: Path_,
+    source: Source,
+    problems: list[Problem],
+    read: _Constants,
+) -> OrthogonalSpec | None:
+    """An orthogonal rig: each camera parsed and placed, every camera in an orthogonal pair
+    (within ``tolerance``), the origin of O_v in front of both cameras of each pair."""
+    before = len(problems)
+    params = read(parse(ORTHOGONAL, raw, path, source, problems, skip=()))
+    occluders = _occluders(params, path, source, problems, read)
+    items = params.get("cameras")
+    views: list[dict[str, Any]] = []
+    if isinstance(items, list) and not 2 <= len(items) <= 8:
+        problems.append(
+            source.problem(
+                (*path, "cameras"), f"an orthogonal rig has 2 to 8 cameras, got {len(items)}"
+            )
+        )
+    for k, item in enumerate(items if isinstance(items, list) else []):
+        where: Path_ = (*path, "cameras", k)
+        if not isinstance(item, dict):
+            problems.append(source.problem(where, "a camera is {eye, look_at, up, fx, ...}"))
+            continue
+        view = read(parse(ORTHOGONAL_VIEW, item, where, source, problems, skip=()))
+        if any(view.get(key) is None for key in ("eye", "look_at", "up")):
+            continue
+        for key in ("width", "height", "fx", "fy", "cx", "cy"):
+            if view.get(key) is None:
+                view[key] = params.get(key)
+        axes = (np.asarray(view[key], dtype=float) for key in ("eye", "look_at", "up"))
+        if _look_at_rotation(*axes) is None:
+            problems.append(
+                source.problem(
+                    (*where, "look_at"), "eye and look_at coincide, or the view is parallel to up"
+                )
+            )
+        views.append(view)
+    if len(problems) > before or read.unresolved:
+        return None
+    spec = OrthogonalSpec(name, params, occluders, None, views)
+    rotations = [spec.rotation(k) for k in range(len(views))]
+    tolerance = params["tolerance"]
+    errors = {
+        (i, j): _orthogonal_frame(rotations[i], rotations[j])
+        for i in range(len(views))
+        for j in range(len(views))
+        if i != j
+    }
+    spec.pairs = [pair for pair, (_, error) in errors.items() if error <= tolerance]
+    for k in range(len(views)):
+        off = {j: min(errors[(k, j)][1], errors[(j, k)][1]) for j in range(len(views)) if j != k}
+        if min(off.values()) > tolerance:
+            listed = ", ".join(f"{math.degrees(e):.2f}° from camera {j}" for j, e in off.items())
+            problems.append(
+                source.problem(
+                    (*path, "cameras", k),
+                    f"camera {k} of {name!r} is orthogonal to no other (tolerance "
+                    f"{math.degrees(tolerance):.2f}°): {listed}; two orthogonal cameras have "
+                    "perpendicular optical axes and parallel image v axes (up)",
+                )
+            )
+    origin = spec.origin
+    for i, j in spec.pairs:
+        R_vw = errors[(i, j)][0]
+        lam1 = float((R_vw @ (np.asarray(views[i]["eye"]) - origin))[1])
+        lam2 = float(-(R_vw @ (np.asarray(views[j]["eye"]) - origin))[0])
+        if lam1 <= 0.0 or lam2 <= 0.0:
+            problems.append(
+                source.problem(
+                    (*path, "origin"),
+                    f"the origin of O_v {np.round(origin, 4).tolist()} is not in front of "
+                    f"cameras {i} and {j} (λ1 = {lam1:.3f} m, λ2 = {lam2:.3f} m): put it "
+                    "inside the workspace the cameras look at",
+                )
+            )
+            break
+    return None if len(problems) > before else spec
 
 
 def _marker(
@@ -511,6 +770,8 @@ def check_graph(
                             f"no camera {show(camera)}; cameras: {sorted(cameras)}",
                         )
                     )
+                elif isinstance(camera, str) and camera in cameras:
+                    _check_estimated(cameras[camera], (*where, "camera"), source, problems)
     for name, camera in cameras.items():
         chosen = camera.params.get("estimate_with")
         if chosen is not None and (chosen not in markers or markers[chosen].frame is None):
@@ -539,6 +800,50 @@ def check_graph(
                         f"({source.where(where)}): {why}",
                     )
                 )
+    _check_views(cameras, markers, seen, source, problems)
+
+
+def _check_views(
+    cameras: dict[str, CameraSpec],
+    markers: dict[str, MarkerSpec],
+    seen: list[tuple[str, Path_, pin.SE3]],
+    source: Source,
+    problems: list[Problem],
+) -> None:
+    """Each camera of an orthogonal rig sees a marker somewhere the run starts or a task
+    aims (in front of it, inside its image): a camera looking away is refused."""
+    for name, camera in cameras.items():
+        if not isinstance(camera, OrthogonalSpec) or not seen:
+            continue
+        for k in range(len(camera.views)):
+            why = []
+            for marker_name, where, pose in seen:
+                reason = camera.view_sees(k, markers[marker_name].corners(pose))
+                if reason is None:
+                    break
+                at = "at q0" if where[:1] == ("markers",) else "at the goal"
+                why.append(f"marker {marker_name!r} {at} ({source.where(where)}): {reason}")
+            else:
+                problems.append(
+                    source.problem(
+                        ("cameras", name, "cameras", k),
+                        f"camera {k} of {name!r} cannot see the workspace: " + "; ".join(why),
+                    )
+                )
+
+
+def _check_estimated(
+    camera: CameraSpec, where: Path_, source: Source, problems: list[Problem]
+) -> None:
+    if camera.kind == "orthogonal":
+        problems.append(
+            source.problem(
+                where,
+                f"camera {camera.name!r} is an orthogonal rig, calibrated in the world: it has "
+                "no online rotation estimate (rig_moved, rig_estimated and rotation: estimated "
+                "are a stereo rig's)",
+            )
+        )
 
 
 _VISUAL_PARAMS = {"marker", "camera"}
@@ -569,6 +874,19 @@ def _check_task(
                 (*where, "camera"), f"no camera {show(camera)}; cameras: {sorted(cameras)}"
             )
         )
+    rig = cameras.get(camera) if isinstance(camera, str) else None
+    if rig is not None and rig.kind == "orthogonal":
+        scheme = params.get("scheme", "6dvs")
+        if isinstance(scheme, str) and scheme not in ORTHOGONAL_SCHEMES:
+            problems.append(
+                source.problem(
+                    (*where, "scheme"),
+                    f"scheme {show(scheme)} needs a stereo rig's pixels; an orthogonal rig "
+                    f"locates the marker's pose: its schemes are {list(ORTHOGONAL_SCHEMES)}",
+                )
+            )
+        if params.get("rotation") == "estimated":
+            _check_estimated(rig, (*where, "rotation"), source, problems)
     if (
         isinstance(target, str)
         and target not in invalid
@@ -657,9 +975,9 @@ VISUAL_SERVO = declare(
     "task",
     "visual_servo",
     "wbcf.graph.vision:visual_servo_task",  # by name: files built in tests need cameras
-    "a marker on the robot driven by what a stereo rig sees (6DVS, IBVS, PBVS, 2.5D)",
+    "a marker on the robot driven by what a rig sees (6DVS, IBVS, PBVS, 2.5D)",
     Param("marker", "text", doc="a marker on a robot frame (markers:)"),
-    Param("camera", "text", doc="the stereo rig that sees it (cameras:)"),
+    Param("camera", "text", doc="the rig that sees it (cameras:)"),
     Param("scheme", "text", default="6dvs", choices=("6dvs", "ibvs", "ibvs-left", "pbvs", "2.5d")),
     Param(
         "goal_position",
@@ -863,8 +1181,23 @@ class VisionRuntime:
         self._estimate_with: dict[str, str | None] = {}
         self._occluders: dict[str, list[tuple[float, float, Any]]] = {}
         on_robot = [n for n, m in spec.markers.items() if m.frame is not None]
+        self.orthogonal: dict[str, Any] = {}  # the OrthogonalRig of each orthogonal camera
         for name, camera in spec.cameras.items():
             p = camera.params
+            self._occluders[name] = [
+                (
+                    o["start"],
+                    o["end"],
+                    SphereObstacle(center=np.asarray(o["center"]), radius=o["radius"]),
+                )
+                for o in camera.occluders
+            ]
+            self.estimators[name] = RigRotationEstimator(min_pairs=p.get("estimate_pairs", 20))
+            self.frames[name] = None
+            if isinstance(camera, OrthogonalSpec):
+                self._orthogonal_sensor(name, camera)
+                self._estimate_with[name] = None  # calibrated: never fed
+                continue
             fx, fy, cx, cy, width, height = camera.intrinsics()
             rig = StereoRig.parallel(
                 PinholeCamera(fx=fx, fy=fy, cx=cx, cy=cy, width=width, height=height),
@@ -892,25 +1225,38 @@ class VisionRuntime:
                     seed=p["seed"],
                 )
             self.sensors[name] = sensor
-            self.estimators[name] = RigRotationEstimator(min_pairs=p["estimate_pairs"])
-            self.frames[name] = None
             self._estimate_with[name] = p["estimate_with"] or (
                 on_robot[0] if len(on_robot) == 1 else None
             )
-            self._occluders[name] = [
-                (
-                    o["start"],
-                    o["end"],
-                    SphereObstacle(center=np.asarray(o["center"]), radius=o["radius"]),
-                )
-                for o in camera.occluders
-            ]
         self._moved: set[str] = set()
         self._history: deque[tuple[float, dict[str, pin.SE3]]] = deque()
         self._processed: dict[str, Any] = {}
         self.tasks: dict[str, Any] = {}  # every visual task made, by name, with its camera
         self.signals: dict[str, list[Any]] = {}
         self._ticks = 0
+
+    def _orthogonal_sensor(self, name: str, camera: OrthogonalSpec) -> None:
+        """The rig and sensor of an orthogonal camera (its first camera the reference)."""
+        from wbcf.vision import PinholeCamera
+        from wbcf.vision.orthogonal import OrthogonalRig, OrthogonalSensor
+
+        p = camera.params
+        cameras, poses = [], []
+        for k, view in enumerate(camera.views):
+            fx, fy, cx, cy, width, height = camera.intrinsics(k)
+            cameras.append(PinholeCamera(fx=fx, fy=fy, cx=cx, cy=cy, width=width, height=height))
+            poses.append(pin.SE3(camera.rotation(k), np.asarray(view["eye"], dtype=float)))
+        rig = OrthogonalRig(cameras, poses, origin=camera.origin, tolerance=p["tolerance"])
+        self.orthogonal[name] = rig
+        self.sensors[name] = OrthogonalSensor(  # type: ignore[assignment]
+            rig,
+            list(self.markers.values()),
+            noise_px=p["noise"],
+            rate=p["rate"],
+            latency_frames=p["latency"],
+            plant=self.plant if p["occlusion"] else None,
+            seed=p["seed"],
+        )
 
     # ------------------------------------------------------------------ tasks
     def estimator(self, camera: str) -> Any:
@@ -941,7 +1287,28 @@ class VisionRuntime:
         from wbcf.vision import FeatureTracker, SlidingGains, make_scheme
         from wbcf.vision.scenario import VIRTUAL, perturbed_rotation
 
-        rig, robot_marker = self.rigs[camera], self.markers[marker]
+        if camera not in self.sensors:
+            raise ConfigurationError(f"no camera {camera!r}; cameras: {sorted(self.sensors)}")
+        robot_marker = self.markers[marker]
+        orthogonal = camera in self.orthogonal
+        if orthogonal:
+            if scheme not in ORTHOGONAL_SCHEMES:
+                raise ConfigurationError(
+                    f"scheme {scheme!r} needs a stereo rig's pixels; the orthogonal rig "
+                    f"{camera!r} locates the marker's pose: its schemes are "
+                    f"{list(ORTHOGONAL_SCHEMES)}"
+                )
+            if rotation == "estimated":
+                raise ConfigurationError(
+                    f"camera {camera!r} is an orthogonal rig, calibrated in the world: it has "
+                    "no online rotation estimate (rotation: known)"
+                )
+            from wbcf.vision.stereo import StereoRig
+
+            # the schemes' stereo model is not read: an orthogonal view gives its located pose
+            rig = StereoRig.parallel(self.orthogonal[camera].cameras[0], 1.0)
+        else:
+            rig = self.rigs[camera]
         # the rig where the file put it: what the controller knows of it (the goal's
         # features, the rotation's guess), whether or not it was moved since
         declared = self.spec.cameras[camera].transform_left_to_world
@@ -957,6 +1324,7 @@ class VisionRuntime:
             target=target,
             target_offset=offset,
             smoothing=smoothing,
+            refine=not orthogonal,  # a located pose has no stereo reprojection to refine
         )
         kp, k1, kv, hold_kd = gains
         task = (task_type or VisualServoTask)(
@@ -1009,6 +1377,8 @@ class VisionRuntime:
             )
             frame = sensor.update(t, poses)
             self.frames[name] = frame
+            if name in self.orthogonal:
+                continue  # calibrated: no rotation estimate to feed
             if frame is not None and self._processed.get(name) is not frame:
                 self._processed[name] = frame
                 self._feed(name, frame)
@@ -1069,6 +1439,11 @@ class VisionRuntime:
                 "rotation_error": float(np.linalg.norm(pin.log3(R_used @ R_true.T))),
                 "rig_stale": float(estimator.stale),
             }
+            if task.camera in self.orthogonal:  # the pair that located the marker
+                frame = self.frames[task.camera]
+                view = None if frame is None else frame.views.get(task.tracker.marker.name)
+                pair = getattr(view, "pair", None)
+                rows["pair"] = np.full(2, np.nan) if pair is None else np.asarray(pair, float)
             for key, value in rows.items():
                 values = self.signals.setdefault(f"{name}/{key}", [])
                 blank = np.full_like(np.atleast_1d(np.asarray(value, dtype=float)), np.nan)

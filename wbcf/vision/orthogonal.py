@@ -32,16 +32,21 @@ Calibrated cameras in a world frame give :math:`O_v` (4.24-4.30): its axes are
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
+import mujoco
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from wbcf.errors import ConfigurationError, ShapeError
+from wbcf.errors import ConfigurationError, ShapeError, WbcfError
+from wbcf.sim import MujocoPlant
 from wbcf.vision.camera import PinholeCamera
-from wbcf.vision.sensor import Obstacle
+from wbcf.vision.geometry import fit_rigid
+from wbcf.vision.sensor import Marker, MarkerView, Obstacle, PoseSource, StereoFrame, Visibility
+from wbcf.vision.stereo import StereoRig
 
 Array = npt.NDArray[np.float64]
 
@@ -56,6 +61,34 @@ def _vector3(x: npt.ArrayLike, what: str) -> Array:
     if a.shape != (3,):
         raise ShapeError(f"{what}: expected shape (3,), got {a.shape}")
     return a
+
+
+#: The axes of camera 1 and camera 2 in :math:`O_v` that the composite model assumes (θ = 0):
+#: the transposes of the maps from :math:`O_v` to each camera (see
+#: :meth:`OrthogonalPair.transform_virtual_to_camera`).
+_AXES1 = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+_AXES2 = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+
+
+def _angle(R: Array) -> float:
+    """The rotation angle of a rotation matrix [rad]."""
+    return float(np.arccos(np.clip(0.5 * (np.trace(R) - 1.0), -1.0, 1.0)))
+
+
+def orthogonal_frame(R1: npt.ArrayLike, R2: npt.ArrayLike) -> tuple[Array, float]:
+    """:math:`R_v^w` of two cameras (4.27-4.28) and how far they are from the orthogonal
+    configuration [rad] (0: camera 1 looks along :math:`-y_v = -x_{c_2}` and both images' v
+    axes are parallel).
+
+    Args:
+        R1, R2: the cameras' rotations (camera to world).
+    """
+    R1, R2 = np.asarray(R1, dtype=np.float64), np.asarray(R2, dtype=np.float64)
+    rows = np.vstack((R1[:, 0], R2[:, 0], R2[:, 1]))  # R_v^w (4.28)
+    U, _, Vt = np.linalg.svd(rows)
+    R_vw = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+    error = max(_angle(R_vw @ R1 @ _AXES1.T), _angle(R_vw @ R2 @ _AXES2.T))
+    return R_vw, error
 
 
 @dataclass(frozen=True)
@@ -218,18 +251,8 @@ class OrthogonalPair:
                 1 looking along :math:`-y_v`, both image v axes along :math:`z_v`) within
                 ``tolerance`` [rad].
         """
-        R1 = np.asarray(transform_camera1_to_world.rotation)
-        R2 = np.asarray(transform_camera2_to_world.rotation)
-        rows = np.vstack((R1[:, 0], R2[:, 0], R2[:, 1]))  # R_v^w (4.28)
-        U, _, Vt = np.linalg.svd(rows)
-        R_vw = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
-        # the cameras' axes in O_v that the model assumes (θ = 0): the transposes of the maps
-        # from O_v to each camera (see transform_virtual_to_camera)
-        expected1 = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
-        expected2 = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
-        error = max(
-            float(np.linalg.norm(pin.log3(R_vw @ R1 @ expected1.T))),
-            float(np.linalg.norm(pin.log3(R_vw @ R2 @ expected2.T))),
+        R_vw, error = orthogonal_frame(
+            transform_camera1_to_world.rotation, transform_camera2_to_world.rotation
         )
         if error > tolerance:
             raise ConfigurationError(
@@ -252,6 +275,34 @@ class OrthogonalPair:
             o22=float(c2[2]),
         )
         return pair, pin.SE3(R_vw.T, o)
+
+
+def orthogonality_errors(rotations: Sequence[npt.ArrayLike]) -> dict[tuple[int, int], float]:
+    """For each ordered pair of cameras (i, j), how far camera i as camera one and camera j as
+    camera two are from the orthogonal configuration [rad] (:func:`orthogonal_frame`)."""
+    return {
+        (i, j): orthogonal_frame(rotations[i], rotations[j])[1]
+        for i in range(len(rotations))
+        for j in range(len(rotations))
+        if i != j
+    }
+
+
+def unpaired(
+    k: int, errors: dict[tuple[int, int], float], tolerance: float, name: str = "camera"
+) -> str | None:
+    """Why camera ``k`` is in no orthogonal pair (None if it is in one), from
+    :func:`orthogonality_errors`."""
+    others = sorted({j for i, j in errors if i == k})
+    off = {j: min(errors[(k, j)], errors[(j, k)]) for j in others}
+    if min(off.values(), default=math.inf) <= tolerance:
+        return None
+    listed = ", ".join(f"{math.degrees(e):.2f}° from {name} {j}" for j, e in off.items())
+    return (
+        f"{name} {k} is orthogonal to no other (tolerance {math.degrees(tolerance):.2f}°): "
+        f"{listed}; two orthogonal cameras have perpendicular optical axes and parallel "
+        "image v axes"
+    )
 
 
 @dataclass(frozen=True)
@@ -287,9 +338,12 @@ class OrthogonalRig:
         transforms_camera_to_world: each camera's calibrated pose in the world.
         origin: origin of every :math:`O_v` in the world [m].
         noise_px: Gaussian pixel noise [px]; seed: its seed.
+        tolerance: how far two cameras may be from the orthogonal configuration [rad].
 
     Raises:
-        ConfigurationError: fewer than two cameras, or no orthogonal pair among them.
+        ConfigurationError: fewer than two cameras; a camera in no orthogonal pair (the
+            message gives, for each other camera, how far the two are from it); ``origin``
+            not in front of both cameras of an orthogonal pair.
     """
 
     def __init__(
@@ -299,25 +353,40 @@ class OrthogonalRig:
         origin: npt.ArrayLike = (0.0, 0.0, 0.0),
         noise_px: float = 0.0,
         seed: int | None = None,
+        tolerance: float = math.radians(1.0),
     ) -> None:
         if len(cameras) != len(transforms_camera_to_world) or len(cameras) < 2:
             raise ConfigurationError("give at least two cameras, each with its pose")
+        for k, camera in enumerate(cameras):
+            if not isinstance(camera, PinholeCamera):
+                raise ConfigurationError(
+                    f"camera {k}: expected a PinholeCamera, got {type(camera).__name__}"
+                )
+        if not (math.isfinite(tolerance) and 0.0 < tolerance < math.pi / 4):
+            raise ConfigurationError(f"tolerance must be in (0, π/4) rad, got {tolerance!r}")
         self.cameras = list(cameras)
         self.poses = list(transforms_camera_to_world)
         self.origin = _vector3(origin, "origin")
+        self.tolerance = float(tolerance)
+        rotations = [np.asarray(T.rotation) for T in self.poses]
+        errors = orthogonality_errors(rotations)
         self.pairs: dict[tuple[int, int], tuple[OrthogonalPair, pin.SE3]] = {}
-        for i in range(len(cameras)):
-            for j in range(len(cameras)):
-                if i == j:
-                    continue
-                try:
-                    self.pairs[(i, j)] = OrthogonalPair.from_cameras(
-                        cameras[i], self.poses[i], cameras[j], self.poses[j], self.origin
-                    )
-                except ConfigurationError:
-                    continue
-        if not self.pairs:
-            raise ConfigurationError("no two cameras are in the orthogonal configuration")
+        for (i, j), error in errors.items():
+            if error > tolerance:
+                continue
+            try:
+                self.pairs[(i, j)] = OrthogonalPair.from_cameras(
+                    cameras[i], self.poses[i], cameras[j], self.poses[j], self.origin, tolerance
+                )
+            except ConfigurationError as exc:  # λ ≤ 0: the origin behind a camera
+                raise ConfigurationError(
+                    f"cameras {i} and {j} are orthogonal but the origin of O_v "
+                    f"{self.origin.tolist()} is not in front of both ({exc})"
+                ) from None
+        for k in range(len(cameras)):
+            why = unpaired(k, errors, tolerance)
+            if why is not None:
+                raise ConfigurationError(why)
         self.noise_px = float(noise_px)
         self._rng = np.random.default_rng(seed)
         self.current: tuple[int, int] | None = None
@@ -358,6 +427,25 @@ class OrthogonalRig:
             uv = uv + self._rng.normal(scale=self.noise_px, size=2)
         return uv
 
+    def select(
+        self, seen: Sequence[bool], current: tuple[int, int] | None
+    ) -> tuple[int, int] | None:
+        """The pair to use when camera k sees the target iff ``seen[k]``: ``current`` while
+        both its cameras see it, else the first orthogonal pair that does (None if none)."""
+        usable = [pair for pair in self.pairs if seen[pair[0]] and seen[pair[1]]]
+        if current in usable:
+            return current
+        return usable[0] if usable else None
+
+    def locate(self, pair: tuple[int, int], uv1: npt.ArrayLike, uv2: npt.ArrayLike) -> Array:
+        """World positions (N, 3) [m] of points seen at ``uv1`` (N, 2) by the pair's camera one
+        and ``uv2`` by its camera two (4.20-4.23, 4.30)."""
+        model, T_world_v = self.pairs[pair]
+        a = np.atleast_2d(np.asarray(uv1, dtype=np.float64))
+        b = np.atleast_2d(np.asarray(uv2, dtype=np.float64))
+        X_v = np.array([model.position(p, q) for p, q in zip(a, b, strict=True)])
+        return np.asarray(X_v @ np.asarray(T_world_v.rotation).T + T_world_v.translation)
+
     def measure(
         self, point_world: npt.ArrayLike, obstacles: Sequence[Obstacle] = ()
     ) -> OrthogonalMeasurement:
@@ -365,9 +453,7 @@ class OrthogonalRig:
         point = _vector3(point_world, "point_world")
         pixels = [self._observe(k, point, obstacles) for k in range(len(self.cameras))]
         seen = tuple(p is not None for p in pixels)
-        usable = [pair for pair in self.pairs if seen[pair[0]] and seen[pair[1]]]
-        if self.current not in usable:
-            self.current = usable[0] if usable else None
+        self.current = self.select(seen, self.current)
         nan = np.full(3, np.nan)
         if self.current is None:
             return OrthogonalMeasurement(None, nan, nan, nan, seen)
@@ -381,4 +467,243 @@ class OrthogonalRig:
         )
 
 
-__all__ = ["OrthogonalMeasurement", "OrthogonalPair", "OrthogonalRig"]
+# ---------------------------------------------------------------------------------- sensor
+@dataclass(frozen=True, eq=False)
+class OrthogonalView(MarkerView):
+    """One marker as an orthogonal rig locates it: its corners' pixels in every camera, the
+    pair used and the pose fitted to the corners it located.
+
+    ``pixels_left`` and ``pixels_right`` are the pixels of the pair's camera one and camera two
+    (NaN without a pair); :attr:`complete`, :meth:`pose_in_left` and :meth:`corners_left` give
+    the located marker (in the rig's reference camera frame), so a
+    :class:`~wbcf.vision.FeatureTracker` (``refine=False``) reads it as it reads a stereo view.
+
+    Attributes:
+        pixels: per camera, the corners' pixels (4, 2) [px], NaN where not seen.
+        visibility: per camera, a :class:`~wbcf.vision.Visibility` code per corner, (K, 4).
+        pair: the pair (camera one, camera two) used, or None if no orthogonal pair saw all
+            four corners.
+        corners_reference: the located corners in the reference camera frame (4, 3) [m], NaN
+            without a pair.
+        pose: the marker's pose fitted to them (marker to reference camera), or None.
+    """
+
+    pixels: Array = field(default_factory=lambda: np.zeros((0, 4, 2)))
+    visibility: npt.NDArray[np.int_] = field(default_factory=lambda: np.zeros((0, 4), int))
+    pair: tuple[int, int] | None = None
+    corners_reference: Array = field(default_factory=lambda: np.full((4, 3), np.nan))
+    pose: pin.SE3 | None = None
+
+    @property
+    def complete(self) -> bool:
+        """Whether an orthogonal pair saw all four corners (the marker is located)."""
+        return self.pose is not None
+
+    @property
+    def seen(self) -> tuple[bool, ...]:
+        """Per camera, whether it sees all four corners."""
+        return tuple(bool(np.all(v == Visibility.SEEN)) for v in self.visibility)
+
+    def corners_left(self, rig: StereoRig | None = None) -> Array:
+        """The located corners in the reference camera frame [m] (``rig`` is not used)."""
+        return self.corners_reference.copy()
+
+    def pose_in_left(self, rig: StereoRig | None = None) -> pin.SE3 | None:
+        """The located marker's pose in the reference camera frame (``rig`` is not used)."""
+        return None if self.pose is None else self.pose.copy()
+
+
+class OrthogonalSensor:
+    """Simulated observation of markers by an :class:`OrthogonalRig` (§4.2.3, Appendix B.1).
+
+    Every camera projects each marker's four corners (pinhole, Gaussian pixel noise); a
+    corner is not seen behind a camera, outside its image, or when the segment from the
+    camera's centre to it crosses an obstacle or one of the plant's visible geoms. The
+    corners are points seen from every side (coloured balls, as Appendix B's cubes, not a
+    printed square: no back-facing rule). At each frame the rig keeps, per marker, the pair in
+    use while both its cameras see all four corners, and otherwise switches to the first pair
+    that does (:meth:`OrthogonalRig.select`); that pair locates the corners in the world
+    (4.20-4.23, 4.30) and the marker's pose is fitted to them. Frames come at ``rate``,
+    ``latency_frames`` late, as :class:`~wbcf.vision.MarkerSensor`'s do.
+
+    Args:
+        rig: the calibrated cameras (their poses are the truth and the calibration: the rig
+            is not moved).
+        markers: the markers to observe (unique names).
+        reference: the camera whose frame the located poses are given in (the tracker's
+            "left" frame).
+        noise_px, rate, latency_frames, obstacles, plant, min_depth, occlusion_margin, seed:
+            as :class:`~wbcf.vision.MarkerSensor`'s.
+    """
+
+    def __init__(
+        self,
+        rig: OrthogonalRig,
+        markers: Sequence[Marker],
+        *,
+        reference: int = 0,
+        noise_px: float = 0.0,
+        rate: float = 30.0,
+        latency_frames: int = 1,
+        obstacles: Sequence[Obstacle] = (),
+        plant: MujocoPlant | None = None,
+        min_depth: float = 0.01,
+        occlusion_margin: float = 1e-3,
+        seed: int | None = None,
+    ) -> None:
+        if not isinstance(rig, OrthogonalRig):
+            raise ConfigurationError(f"rig must be an OrthogonalRig, got {type(rig).__name__}")
+        names = [m.name for m in markers]
+        if len(set(names)) != len(names) or not names:
+            raise ConfigurationError(f"markers need unique names (at least one), got {names}")
+        if reference not in range(len(rig.cameras)):
+            raise ConfigurationError(
+                f"reference must be a camera index in [0, {len(rig.cameras) - 1}], got "
+                f"{reference!r}"
+            )
+        if not (math.isfinite(noise_px) and noise_px >= 0.0):
+            raise ConfigurationError(f"noise_px must be finite and >= 0 px, got {noise_px!r}")
+        if not (math.isfinite(rate) and rate > 0.0):
+            raise ConfigurationError(f"rate must be finite and > 0 Hz, got {rate!r}")
+        if int(latency_frames) != latency_frames or latency_frames < 0:
+            raise ConfigurationError(
+                f"latency_frames must be an integer >= 0, got {latency_frames!r}"
+            )
+        self.rig = rig
+        self.markers: dict[str, Marker] = {m.name: m for m in markers}
+        self.reference = int(reference)
+        self.noise_px = float(noise_px)
+        self.rate = float(rate)
+        self.latency_frames = int(latency_frames)
+        self.obstacles = tuple(obstacles)
+        self.plant = plant
+        self.min_depth = float(min_depth)
+        self.occlusion_margin = float(occlusion_margin)
+        self._seed = seed
+        self.reset()
+
+    @property
+    def transform_left_to_world(self) -> pin.SE3:
+        """The reference camera's pose in the world (its calibration)."""
+        return self.rig.poses[self.reference].copy()
+
+    def reset(self) -> None:
+        """Forget pending frames and the pairs in use; restart the noise from the seed."""
+        self._rng = np.random.default_rng(self._seed)
+        self._queue: deque[StereoFrame] = deque()
+        self._latest: StereoFrame | None = None
+        self._next_index: int | None = None
+        self._last_t = -math.inf
+        self.current: dict[str, tuple[int, int] | None] = dict.fromkeys(self.markers)
+
+    def _occluded(self, origin: Array, corner: Array) -> bool:
+        length = float(np.linalg.norm(corner - origin))
+        if length == 0.0:
+            return False
+        s_max = 1.0 - self.occlusion_margin / length
+        if any(o.hit(origin, corner) < s_max for o in self.obstacles):
+            return True
+        if self.plant is not None:
+            geom = np.full(1, -1, dtype=np.int32)
+            s = mujoco.mj_ray(
+                self.plant.model, self.plant.data, origin, corner - origin, None, True, -1, geom
+            )
+            if 0.0 <= s < s_max:
+                return True
+        return False
+
+    def capture(self, t: float, source: PoseSource = None) -> StereoFrame:
+        """Observe the markers now (no latency) and locate them."""
+        if self.plant is not None:
+            self.plant.forward()
+        rig, K = self.rig, len(self.rig.cameras)
+        T_ref = self.rig.poses[self.reference]
+        views: dict[str, MarkerView] = {}
+        for marker in self.markers.values():
+            T = marker.transform_to_world(source)
+            corners = marker.corners @ np.asarray(T.rotation).T + np.asarray(T.translation)
+            noise = self._rng.normal(scale=self.noise_px, size=(K, 4, 2))
+            pixels = np.full((K, 4, 2), np.nan)
+            visibility = np.full((K, 4), int(Visibility.SEEN))
+            for k, (camera, pose) in enumerate(zip(rig.cameras, rig.poses, strict=True)):
+                X = (corners - np.asarray(pose.translation)) @ np.asarray(pose.rotation)
+                visibility[k, X[:, 2] <= self.min_depth] = Visibility.BEHIND_CAMERA
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    uv = np.column_stack(
+                        (
+                            camera.fx * X[:, 0] / X[:, 2] + camera.cx,
+                            camera.fy * X[:, 1] / X[:, 2] + camera.cy,
+                        )
+                    )
+                inside = camera.in_image(np.nan_to_num(uv, nan=-1.0, posinf=-1.0, neginf=-1.0))
+                visibility[k, (visibility[k] == Visibility.SEEN) & ~inside] = (
+                    Visibility.OUTSIDE_IMAGE
+                )
+                centre = np.asarray(pose.translation)
+                for i in np.flatnonzero(visibility[k] == Visibility.SEEN):
+                    if self._occluded(centre, corners[i]):
+                        visibility[k, i] = Visibility.OCCLUDED
+                seen = visibility[k] == Visibility.SEEN
+                pixels[k, seen] = uv[seen] + noise[k, seen]
+            complete = [bool(np.all(v == Visibility.SEEN)) for v in visibility]
+            pair = rig.select(complete, self.current[marker.name])
+            self.current[marker.name] = pair
+            located, pose_ref = np.full((4, 3), np.nan), None
+            left = right = np.full((4, 2), np.nan)
+            v_left = v_right = np.full(4, int(Visibility.OCCLUDED))
+            if pair is not None:
+                i, j = pair
+                world = rig.locate(pair, pixels[i], pixels[j])
+                located = (world - np.asarray(T_ref.translation)) @ np.asarray(T_ref.rotation)
+                fit = fit_rigid(marker.corners, located)
+                pose_ref = pin.SE3(fit.R, fit.t)
+                left, right, v_left, v_right = pixels[i], pixels[j], visibility[i], visibility[j]
+            views[marker.name] = OrthogonalView(
+                marker=marker,
+                rig=None,  # type: ignore[arg-type]  # no stereo rig: the pose is located
+                pixels_left=left.copy(),
+                pixels_right=right.copy(),
+                visibility_left=np.asarray(v_left).copy(),
+                visibility_right=np.asarray(v_right).copy(),
+                pixels=pixels,
+                visibility=visibility,
+                pair=pair,
+                corners_reference=located,
+                pose=pose_ref,
+            )
+        return StereoFrame(
+            index=math.floor(t * self.rate + 1e-9),
+            t_capture=float(t),
+            t_available=float(t) + self.latency_frames / self.rate,
+            views=views,
+        )
+
+    def update(self, t: float, source: PoseSource = None) -> StereoFrame | None:
+        """The newest frame available at time t, capturing one when due (see
+        :meth:`wbcf.vision.MarkerSensor.update`)."""
+        t = float(t)
+        if t < self._last_t:
+            raise WbcfError(
+                f"OrthogonalSensor.update: time went backwards ({t} s after {self._last_t} s); "
+                "call reset() to start over"
+            )
+        self._last_t = t
+        index = math.floor(t * self.rate + 1e-9)
+        if self._next_index is None or index >= self._next_index:
+            self._queue.append(self.capture(t, source))
+            self._next_index = index + 1
+        while self._queue and self._queue[0].t_available <= t + 1e-12:
+            self._latest = self._queue.popleft()
+        return self._latest
+
+
+__all__ = [
+    "OrthogonalMeasurement",
+    "OrthogonalPair",
+    "OrthogonalRig",
+    "OrthogonalSensor",
+    "OrthogonalView",
+    "orthogonal_frame",
+    "orthogonality_errors",
+    "unpaired",
+]
