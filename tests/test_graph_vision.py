@@ -493,3 +493,125 @@ def test_cameras_and_markers_read_the_graphs_values() -> None:
     problems = _problems(text.replace("${noise}", "${nois}", 1))
     assert len(problems) == 1, problems
     assert problems[0].field.endswith("noise") and "${nois}" in problems[0].message, problems
+
+
+# ------------------------------------------------------------------ the orthogonal rig
+#: tests/graphs/vision/orthogonal.yaml: four cameras on a 2 m ring around the workspace; a
+#: ball hides camera 0 for t in [1, 2) s, two balls hide cameras 1 and 3 for t in [2.5, 3) s.
+ORTHOGONAL = Path(__file__).parent / "graphs" / "vision" / "orthogonal.yaml"
+HIDDEN_0, HIDDEN_13 = (1.0, 2.0), (2.5, 3.0)
+#: the marker's corners 12 cm beyond the flange on its axis (tool_marker's frame: the flange's)
+ORTHOGONAL_PLACEMENT = pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.12]))
+FRAME = 1 / 30
+
+
+def _flange_poses(result: RunResult, placement: pin.SE3) -> tuple[np.ndarray, np.ndarray]:
+    robot = result.robot
+    assert robot is not None
+    model, data = robot.model, robot.model.createData()
+    fid = model.getFrameId("flange")
+    positions, rotations = [], []
+    for q in result.log.q:
+        pin.framesForwardKinematics(model, data, q)
+        T = data.oMf[fid] * placement
+        positions.append(np.array(T.translation))
+        rotations.append(np.array(T.rotation))
+    return np.asarray(positions), np.asarray(rotations)
+
+
+def _orthogonal_python_run(duration: float) -> np.ndarray:
+    """The file's run in ten lines of Python: the rig, its sensor (the balls given by time),
+    a tracker of the located pose, the task, the same stack; the marker's positions."""
+    import dataclasses
+
+    import wbcf
+    from wbcf.constraints import JointLimits
+    from wbcf.tasks import VisualServoTask
+    from wbcf.vision import (
+        FeatureTracker,
+        Marker,
+        PinholeCamera,
+        SlidingGains,
+        SphereObstacle,
+        look_at,
+        make_scheme,
+    )
+    from wbcf.vision.orthogonal import OrthogonalRig, OrthogonalSensor
+    from wbcf.vision.scenario import VIRTUAL, StackServo, VisionScene, simulate
+
+    graph = load_graph(ORTHOGONAL)
+    spec = graph.vision.cameras["ring"]
+    poses = [look_at(v["eye"], v["look_at"]) for v in spec.views]
+    rig = OrthogonalRig([PinholeCamera(800.0, 800.0, 319.5, 239.5)] * 4, poses, spec.origin)
+    marker = Marker("tool", 0.08, "flange", ORTHOGONAL_PLACEMENT)
+    scene = dataclasses.replace(VisionScene.create(poses[0]), marker=marker)
+    sensor = OrthogonalSensor(rig, [marker], plant=scene.plant)
+    balls = [(o, SphereObstacle(o["center"], o["radius"])) for o in spec.occluders]
+
+    def hide(tick: int, t: float, plant: object) -> None:
+        sensor.obstacles = tuple(b for o, b in balls if o["start"] <= t < o["end"])
+
+    scheme = make_scheme("6dvs", scene.rig, marker, virtual=VIRTUAL)
+    tracker = FeatureTracker(scheme, marker, R_base_to_left=poses[0].rotation.T, refine=False)
+    task = VisualServoTask(tracker, gains=SlidingGains(kp=2.0, k1=0.5, kv=10.0, hold_kd=25.0))
+    goal = pin.SE3(pin.rpy.rpyToMatrix(*GOAL[1]), np.array(GOAL[0])) * ORTHOGONAL_PLACEMENT
+    task.set_target_pose(poses[0].inverse() * goal)
+    controller = wbcf.Controller(scene.robot, wbcf.Stack(JointLimits(), task), "nullspace", 0.002)
+    log = simulate(
+        scene, StackServo(controller, task), sensor, duration, q0=np.array(Q0), on_tick=hide
+    )
+    return np.asarray(log.position)
+
+
+@pytest.mark.parametrize("solver", ["nullspace", "hqp"])
+def test_the_orthogonal_rig_regulates_and_another_pair_takes_over(solver: str) -> None:
+    """6DVS from the pose the four-camera rig locates (§4.2.3): the pair (0, 3) locates the
+    marker until a ball hides camera 0; from the next frame delivered the pair (2, 1) does,
+    without a held tick (noise-free pixels: the located pose is the same whatever the pair);
+    with cameras 1 and 3 hidden no orthogonal pair is left (0 and 2 face each other): the
+    task holds, target_lost takes the graph to 'hold', the tool stops (< 1 mm/s 0.3 s
+    later), and when the balls are gone the pair (0, 3) is taken again and the regulation
+    ends on its visual condition, the true marker < 1 mm and 0.01 rad from its goal. The same
+    run in Python (OrthogonalRig, OrthogonalSensor, FeatureTracker, VisualServoTask) ends at
+    the same place.
+
+    Measured (nullspace): pair (2, 1) from 1.034 s, no pair 2.568-3.068 s, 'hold' 2.67-3.17 s,
+    0.05 mm/s at 2.8 s, success at 5.47 s."""
+    result = GraphRunner(load_graph(ORTHOGONAL, sets=[f"solver={solver}"])).run()
+    assert result.outcome == "success", result.reason
+    assert [v.name for v in result.visits] == ["servo", "hold", "servo"]
+    hold = result.visits[1]
+    assert HIDDEN_13[0] < hold.start <= HIDDEN_13[0] + 0.1 + 2 * FRAME + 0.01, hold.start
+    assert HIDDEN_13[1] < hold.end <= HIDDEN_13[1] + 0.1 + 2 * FRAME + 0.01, hold.end
+    t = np.asarray(result.log.t)
+    pair = result.vision["vs/pair"]
+    holding = result.vision["vs/holding"].astype(bool)
+
+    def during(a: float, b: float) -> np.ndarray:
+        return (t >= a + 2 * FRAME + 0.004) & (t < b)  # a frame late, at most one more to come
+
+    np.testing.assert_array_equal(pair[during(0.0, HIDDEN_0[0])], [[0, 3]] * during(0.0, 1.0).sum())
+    in_2_1 = during(*HIDDEN_0) | during(HIDDEN_0[1], HIDDEN_13[0])
+    np.testing.assert_array_equal(pair[in_2_1], [[2, 1]] * in_2_1.sum())
+    assert np.isnan(pair[during(*HIDDEN_13)]).all() and holding[during(*HIDDEN_13)].all()
+    assert not holding[(t > 0.1) & (t < HIDDEN_13[0] + FRAME)].any()  # the take-over: no hold
+    np.testing.assert_array_equal(
+        pair[t > HIDDEN_13[1] + 2 * FRAME], [[0, 3]] * (t > 3.0 + 2 * FRAME).sum()
+    )
+
+    position, rotation = _flange_poses(result, ORTHOGONAL_PLACEMENT)
+    speed = np.linalg.norm(np.diff(position, axis=0), axis=1) / 0.002
+    assert speed[(t[:-1] > HIDDEN_0[0]) & (t[:-1] < HIDDEN_0[0] + 0.2)].min() > 0.05  # moving
+    still = (t[:-1] >= HIDDEN_13[0] + 0.3) & (t[:-1] < HIDDEN_13[1])
+    assert speed[still].max() < 1e-3, speed[still].max()
+    goal = pin.SE3(pin.rpy.rpyToMatrix(*GOAL[1]), np.array(GOAL[0])) * ORTHOGONAL_PLACEMENT
+    error = np.linalg.norm(position[-1] - goal.translation)
+    angle = np.linalg.norm(pin.log3(rotation[-1] @ goal.rotation.T))
+    assert np.linalg.norm(position[0] - goal.translation) > 0.3
+    assert error < 1e-3 and angle < 0.01, (error, angle)
+    np.testing.assert_allclose(
+        result.vision["vs/cartesian_error"][-1, :3], position[-1] - goal.translation, atol=1e-9
+    )
+    if solver == "nullspace":
+        python = _orthogonal_python_run(result.duration)
+        np.testing.assert_allclose(python[-1], position[-1], atol=1e-4)
