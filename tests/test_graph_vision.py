@@ -615,3 +615,127 @@ def test_the_orthogonal_rig_regulates_and_another_pair_takes_over(solver: str) -
     if solver == "nullspace":
         python = _orthogonal_python_run(result.duration)
         np.testing.assert_allclose(python[-1], position[-1], atol=1e-4)
+
+
+_RING = ORTHOGONAL.read_text()
+_CAMERA_1 = "- {eye: [-1.256, 0.895, 0.581], look_at: [0.158, -0.519, 0.581]}"
+_CAMERA_2 = "- {eye: [-1.256, -1.933, 0.581], look_at: [0.158, -0.519, 0.581]}"
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "field", "message"),
+    [
+        # camera 2 looking 0.2 m up at 2 m: tilted 5.71°, its image's v axis no longer vertical
+        (
+            _CAMERA_2,
+            _CAMERA_2.replace("0.581]}", "0.781]}"),
+            "cameras.ring.cameras[2]",
+            "camera 2 of 'ring' is orthogonal to no other (tolerance 1.00°): 45.34° from "
+            "camera 0, 5.71° from camera 1, 2.86° from camera 3",
+        ),
+        # camera 1 moved 3 m to its left (still orthogonal): the workspace is out of its image
+        (
+            _CAMERA_1,
+            "- {eye: [-4.256, -2.105, 0.581], look_at: [-2.842, -3.519, 0.581]}",
+            "cameras.ring.cameras[1]",
+            "camera 1 of 'ring' cannot see the workspace: marker 'tool' at q0 (visual.yaml:",
+        ),
+        ("    fx: 800\n", "    fx: .nan\n", "cameras.ring.fx", "expected a finite number"),
+        (
+            _CAMERA_2,
+            _CAMERA_2.replace("0.581]}", "0.581], fy: .inf}"),
+            "cameras.ring.cameras[2].fy",
+            "expected a finite number, got inf",
+        ),
+        (
+            "    noise: 0.0\n",
+            "    noise: 0.0\n    origin: [3, 3, 0.581]\n",
+            "cameras.ring.origin",
+            "the origin of O_v [3.0, 3.0, 0.581] is not in front of cameras 0 and 3",
+        ),
+        (
+            "{eye: [1.572, 0.895, 0.581],",
+            "{zoom: 2, eye: [1.572, 0.895, 0.581],",
+            "cameras.ring.cameras[0].zoom",
+            "its parameters are: ['cx', 'cy', 'eye', 'fx', 'fy', 'height', 'look_at', 'up', ",
+        ),
+        (
+            "    fy: 800\n",
+            "    fy: 800\n    baseline: 0.25\n",
+            "cameras.ring.baseline",
+            "unknown parameter of camera 'orthogonal'; its parameters are: ['cameras', 'cx',",
+        ),
+        (
+            "{target_lost: {task: vs, dwell: 0.1 s}}",
+            "{rig_moved: {camera: ring}}",
+            "rig_moved.camera",
+            "camera 'ring' is an orthogonal rig, calibrated in the world: it has no online "
+            "rotation estimate",
+        ),
+    ],
+)
+def test_bad_orthogonal_rigs_are_located(old: str, new: str, field: str, message: str) -> None:
+    """A non-orthogonal placement, a camera that cannot see the workspace, intrinsics that are
+    not finite, an origin of O_v behind a camera, unknown names (the valid ones listed): one
+    problem each, at the line written."""
+    text = _RING
+    assert old in text, old
+    bad = text.replace(old, new, 1)
+    problems = _problems(bad)
+    assert len(problems) == 1, problems
+    (problem,) = problems
+    assert problem.field.endswith(field), problem
+    assert message in problem.message, problem
+    assert problem.location is not None and problem.location.file == "visual.yaml"
+    assert problem.location.line == _line_of(bad, new.strip().splitlines()[-1]), problem
+
+
+@pytest.mark.parametrize(
+    ("old", "new"), [("scheme: 6dvs", "scheme: ibvs"), ("scheme: 6dvs", "scheme: 2.5d")]
+)
+def test_an_orthogonal_rig_drives_only_the_schemes_of_a_located_pose(old: str, new: str) -> None:
+    """IBVS and 2½D need a stereo rig's pixels: refused in the file (each phase's task,
+    the valid schemes listed) and by the Python API."""
+    problems = _problems(_RING.replace(old, new, 1))
+    assert [p.field for p in problems] == [
+        "phases.servo.stack[1].scheme",
+        "phases.hold.stack[1].scheme",
+    ]
+    assert all("its schemes are ['6dvs', 'pbvs']" in p.message for p in problems), problems
+    from wbcf.errors import ConfigurationError
+    from wbcf.graph.model import Context
+    from wbcf.graph.vision import visual_servo_task
+
+    graph = load_graph(ORTHOGONAL)
+    runner = GraphRunner(graph)
+    vision = graph.vision.runtime(runner, Context(robot=runner.robot, dt=graph.control_dt))
+    with pytest.raises(ConfigurationError, match=r"its schemes are \['6dvs', 'pbvs'\]"):
+        visual_servo_task("tool", "ring", new.split()[-1], GOAL[0], GOAL[1], vision=vision)
+    assert visual_servo_task("tool", "ring", "pbvs", GOAL[0], GOAL[1], vision=vision).dim == 6
+
+
+def test_the_python_orthogonal_rig_refuses_what_a_file_refuses() -> None:
+    """The same placements through wbcf.vision: the tilted camera is refused with the file's
+    figures (one computation of the orthogonality, mirrored without pinocchio at load), the
+    non-finite focal length by the camera."""
+    from wbcf.errors import ConfigurationError
+    from wbcf.vision import PinholeCamera, look_at
+    from wbcf.vision.orthogonal import OrthogonalRig
+
+    spec = load_graph(ORTHOGONAL).vision.cameras["ring"]
+    poses = [look_at(v["eye"], v["look_at"]) for v in spec.views]
+    camera = PinholeCamera(800.0, 800.0, 319.5, 239.5)
+    rig = OrthogonalRig([camera] * 4, poses, spec.origin)
+    assert sorted(rig.pairs) == sorted(spec.pairs) == [(0, 3), (1, 0), (2, 1), (3, 2)]
+    tilted = [*poses]
+    tilted[2] = look_at(spec.views[2]["eye"], spec.views[2]["look_at"] + np.array([0, 0, 0.2]))
+    with pytest.raises(ConfigurationError) as error:
+        OrthogonalRig([camera] * 4, tilted, spec.origin)
+    assert (
+        "camera 2 is orthogonal to no other (tolerance 1.00°): 45.34° from camera 0, 5.71° from "
+        "camera 1, 2.86° from camera 3" in str(error.value)
+    )
+    with pytest.raises(ConfigurationError, match="not in front of both"):
+        OrthogonalRig([camera] * 4, poses, origin=[3.0, 3.0, 0.581])
+    with pytest.raises(ConfigurationError, match="fx must be finite"):
+        PinholeCamera(math.nan, 800.0, 319.5, 239.5)

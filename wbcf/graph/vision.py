@@ -822,7 +822,9 @@ def _check_views(
                 if reason is None:
                     break
                 at = "at q0" if where[:1] == ("markers",) else "at the goal"
-                why.append(f"marker {marker_name!r} {at} ({source.where(where)}): {reason}")
+                text = f"marker {marker_name!r} {at} ({source.where(where)}): {reason}"
+                if text not in why:  # a goal several phases give
+                    why.append(text)
             else:
                 problems.append(
                     source.problem(

@@ -652,12 +652,13 @@ class OrthogonalSensor:
             left = right = np.full((4, 2), np.nan)
             v_left = v_right = np.full(4, int(Visibility.OCCLUDED))
             if pair is not None:
-                i, j = pair
-                world = rig.locate(pair, pixels[i], pixels[j])
+                one, two = pair
+                world = rig.locate(pair, pixels[one], pixels[two])
                 located = (world - np.asarray(T_ref.translation)) @ np.asarray(T_ref.rotation)
                 fit = fit_rigid(marker.corners, located)
                 pose_ref = pin.SE3(fit.R, fit.t)
-                left, right, v_left, v_right = pixels[i], pixels[j], visibility[i], visibility[j]
+                left, right = pixels[one], pixels[two]
+                v_left, v_right = visibility[one], visibility[two]
             views[marker.name] = OrthogonalView(
                 marker=marker,
                 rig=None,  # type: ignore[arg-type]  # no stereo rig: the pose is located
