@@ -8,6 +8,7 @@ above it; the start is 0.36 m and 0.6 rad from the goal.
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 
@@ -326,7 +327,8 @@ CARRIED = (
 
 def test_the_tool_follows_a_marker_carried_along_a_path() -> None:
     """``target: hand`` with the hand carried on a line path: while the hand moves (1 cm/s)
-    the tool lags it by v / kp = 10 mm (the target's velocity is not fed forward), then the
+    the tool lags it by v / kp = 10 mm (the target's velocity is not fed forward: see the
+    next test), then the
     graph ends on its visual condition after the hand stops (8 s), the tool < 1 mm from it."""
     result = run(CARRIED)
     assert result.outcome == "success", result.reason
@@ -340,6 +342,37 @@ def test_the_tool_follows_a_marker_carried_along_a_path() -> None:
     assert error[-1] < 1e-3, error[-1]
     seen = result.vision["vs/target_seen"].astype(bool)
     assert seen[t > 0.1].all()
+
+
+def test_the_target_velocity_fed_forward_removes_the_lag() -> None:
+    """The same carried hand with ``feed_forward: 0.1 s``: the task estimates the hand's
+    feature velocity from the frames (the change between the last two, filtered) and feeds
+    it forward, its features carried to now: while the hand moves the tool is < 2 mm from
+    where it should be (10 mm without), the graph ends on its condition while the hand still
+    moves (error < 1 mm for 0.5 s), < 1 mm from it.
+
+    Measured: lag during t in (6, 8) s median 10.19 mm without, 0.74 mm with (max 1.87 mm);
+    success at 10.46 s without (after the hand stops), 7.90 s with."""
+    text = CARRIED.replace("    target: hand\n", "    target: hand\n    feed_forward: 0.1 s\n", 1)
+    assert text != CARRIED
+    result = run(text)
+    assert result.outcome == "success", result.reason
+    t = np.asarray(result.log.t)
+    assert 6.5 < t[-1] < 8.0, t[-1]  # before the hand stops at 8 s
+    position, _ = marker_poses(result)
+    wanted = goal_marker_pose().translation + np.outer(np.minimum(0.01 * t, 0.08), [0, 1, 0])
+    error = np.linalg.norm(position - wanted, axis=1)
+    moving = (t > 6.0) & (t < t[-1])
+    assert error[moving].max() < 2e-3 and np.median(error[moving]) < 1e-3, error[moving]
+    assert error[-1] < 1e-3, error[-1]
+    # a goal does not move: feed_forward without a target is refused, located
+    problems = _problems(
+        graph_text(REGULATION).replace(
+            "    hold_kd: 25\n", "    hold_kd: 25\n    feed_forward: 0.1 s\n"
+        )
+    )
+    assert [p.field for p in problems] == ["phases.servo.stack[1].feed_forward"], problems
+    assert "feed_forward follows a target marker: give target" in problems[0].message
 
 
 @pytest.mark.parametrize(
@@ -385,6 +418,8 @@ def test_bad_vision_input_is_located(old: str, new: str, field: str, message: st
         ("kp", -1.0, "visual_servo kp must be in (0, 1000] [1/s], got -1"),
         ("weight", math.nan, "visual_servo weight must be a finite number"),
         ("rotation_error", 5.0, "visual_servo rotation_error must be in [0, 1.6], got 5"),
+        ("feed_forward", -1.0, "visual_servo feed_forward must be in [0, 10] [s], got -1"),
+        ("feed_forward", 0.1, "visual_servo feed_forward follows a target marker: give target"),
     ],
 )
 def test_the_python_visual_servo_task_refuses_what_a_file_refuses(
@@ -737,5 +772,104 @@ def test_the_python_orthogonal_rig_refuses_what_a_file_refuses() -> None:
     )
     with pytest.raises(ConfigurationError, match="not in front of both"):
         OrthogonalRig([camera] * 4, poses, origin=[3.0, 3.0, 0.581])
-    with pytest.raises(ConfigurationError, match="fx must be finite"):
+    with pytest.raises(ConfigurationError, match=r"fx \[px\] must be finite and > 0, got nan"):
         PinholeCamera(math.nan, 800.0, 319.5, 239.5)
+
+
+# ------------------------------------------------------------------ the schemes of chapter 6
+#: tests/graphs/vision/schemes.yaml: §5.6.2's regulation (the scene above), kp = 2 /s.
+SCHEMES = Path(__file__).parent / "graphs" / "vision" / "schemes.yaml"
+
+
+@functools.cache
+def _python_scheme_run(scheme: str, duration: float) -> tuple[np.ndarray, np.ndarray]:
+    """The graph's task in Python: make_scheme, the tracker, the task, the same stack and
+    sensor through wbcf.vision.scenario.simulate (nullspace); the marker's positions and
+    rotations."""
+    import wbcf
+    from wbcf.constraints import JointLimits
+    from wbcf.tasks import VisualServoTask
+    from wbcf.vision import FeatureTracker, SlidingGains, make_scheme
+    from wbcf.vision.scenario import VIRTUAL, StackServo, VisionScene, rig_facing, simulate
+
+    scene = VisionScene.create(rig_facing(goal_marker_pose(), distance=1.4, lift=0.3))
+    features = make_scheme(scheme, scene.rig, scene.marker, virtual=VIRTUAL)
+    R = scene.transform_left_to_world.rotation.T
+    tracker = FeatureTracker(features, scene.marker, R_base_to_left=R)
+    task = VisualServoTask(tracker, gains=SlidingGains(kp=2.0, k1=0.5, kv=10.0))
+    task.set_target_pose(scene.pose_in_left(goal_marker_pose()))
+    controller = wbcf.Controller(scene.robot, wbcf.Stack(JointLimits(), task), "nullspace", 0.002)
+    log = simulate(scene, StackServo(controller, task), scene.sensor(), duration, q0=np.array(Q0))
+    return np.asarray(log.position), np.asarray(log.rotation)
+
+
+@pytest.mark.parametrize("solver", ["nullspace", "hqp"])
+@pytest.mark.parametrize("scheme", ["pbvs", "ibvs", "2.5d", "ibvs-left"])
+def test_a_graph_regulates_with_the_schemes_of_chapter_6(scheme: str, solver: str) -> None:
+    """IBVS (stereo, and the left camera's), PBVS and 2½D through a task-graph file, both
+    solvers: the graph ends on its visual condition (1 mm, 0.01 rad for 0.2 s) within 5 s,
+    the true marker then < 1 mm and < 0.05° from its goal, the marker seen all along; the
+    Python run of the scheme (make_scheme, the same task, stack and sensor) is at the same
+    place at the same time (1e-4 m). What tells the schemes apart: PBVS drives the marker
+    centre along a straight line (it regulates its position in the left camera frame), IBVS
+    does not.
+
+    Measured (nullspace): success at 4.29 s (PBVS), 4.34 (IBVS), 4.36 (2½D), 4.34 (left IBVS);
+    final 0.70, 0.67, 0.70, 0.71 mm, 0.038, 0.027, 0.034, 0.038°; the centre's largest
+    distance off the start-goal chord PBVS 0.1 mm, IBVS 11 mm."""
+    graph = load_graph(SCHEMES, sets=[f"phases.servo.stack[1].scheme={scheme}", f"solver={solver}"])
+    result = GraphRunner(graph).run()
+    assert result.outcome == "success", result.reason
+    assert 3.0 < result.duration < 5.0, result.duration
+    position, rotation = marker_poses(result)
+    goal = goal_marker_pose()
+    error = np.linalg.norm(position[-1] - goal.translation)
+    angle = np.degrees(np.linalg.norm(pin.log3(rotation[-1] @ goal.rotation.T)))
+    assert np.linalg.norm(position[0] - goal.translation) > 0.3
+    assert error < 1e-3 and angle < 0.05, (error, angle)
+    assert result.vision["vs/marker_seen"][100:].all()
+    assert not result.vision["vs/holding"][100:].any()
+    from wbcf.vision.scenario import path_straightness
+
+    deviation, _ = path_straightness(position)
+    if scheme == "pbvs":
+        assert deviation < 1e-3, deviation
+    elif scheme == "ibvs":
+        assert deviation > 5e-3, deviation
+    python_position, python_rotation = _python_scheme_run(scheme, result.duration)
+    np.testing.assert_allclose(python_position[-1], position[-1], atol=1e-4)
+    R = python_rotation[-1] @ rotation[-1].T
+    assert np.linalg.norm(pin.log3(R)) < 1e-3
+
+
+#: tests/graphs/vision/scene_target.yaml: a plate (a scene body) 15 cm below the goal, its marker
+#: the visual target; the offset puts the tool's marker on §5.6.2's goal.
+SCENE_TARGET = Path(__file__).parent / "graphs" / "vision" / "scene_target.yaml"
+
+
+def test_a_marker_on_a_scene_body_is_the_visual_target() -> None:
+    """``target: plate`` with the marker on the scene's body ``plate``: the sensor reads the
+    plate's pose from the plant (MuJoCo body) every frame, the desired features come from the
+    marker it sees there, and the tool's marker reaches the goal the offset puts it on: the
+    graph ends on its visual condition within 5 s, the true marker < 1 mm and 0.05° from the
+    goal; noise-free, the desired pose the task aims at is the goal itself (the recorded
+    Cartesian error equals the truth's to 1e-9 m); the plate seen in every frame.
+
+    Measured: success at 4.29 s, 0.70 mm and 0.039° from the goal (the fixed goal's run of
+    schemes.yaml with 6DVS ends at the same place)."""
+    graph = load_graph(SCENE_TARGET)
+    plate = graph.vision.markers["plate"]
+    assert plate.body == "plate" and plate.frame is None
+    result = GraphRunner(graph).run()
+    assert result.outcome == "success", result.reason
+    assert result.duration < 5.0
+    position, rotation = marker_poses(result)
+    goal = goal_marker_pose()
+    assert np.linalg.norm(position[0] - goal.translation) > 0.3
+    error = np.linalg.norm(position[-1] - goal.translation)
+    angle = np.degrees(np.linalg.norm(pin.log3(rotation[-1] @ goal.rotation.T)))
+    assert error < 1e-3 and angle < 0.05, (error, angle)
+    cartesian = result.vision["vs/cartesian_error"]
+    np.testing.assert_allclose(cartesian[-1, :3], position[-1] - goal.translation, atol=1e-9)
+    assert result.vision["vs/target_seen"][100:].all()
+    assert not result.vision["vs/holding"][100:].any()

@@ -900,6 +900,12 @@ def _check_task(
                 (*where, "target"), f"no target marker {show(target)}; other markers: {others}"
             )
         )
+    if params.get("feed_forward") is not None and target is None:
+        problems.append(
+            source.problem(
+                (*where, "feed_forward"), "feed_forward follows a target marker: give target"
+            )
+        )
     goal = params.get("goal_position") is not None
     if "goal_position" in params and goal == (target is not None):
         problems.append(
@@ -926,6 +932,7 @@ def visual_servo_task(
     smoothing: float = 0.0,
     weight: float = 1.0,
     name: str | None = None,
+    feed_forward: float | None = None,
     vision: VisionRuntime | None = None,
 ) -> Any:
     """A :class:`~wbcf.tasks.VisualServoTask` of a task graph: the robot's ``marker`` seen by
@@ -940,6 +947,11 @@ def visual_servo_task(
             moved; "estimated": the camera's online estimate once it has one (from that
             guess before), re-estimated when the rig is moved. The goal's features are those
             the rig sees there from where the file puts it.
+        feed_forward: with a ``target``: feed the target's feature velocity forward, as
+            estimated from the frames (the change of its features between the last two frames
+            it was seen in, filtered with this time constant [s]; the target's features
+            carried to now by it, so the frame's latency is made up too); None: not fed (the
+            task lags a moving target by v / kp).
         vision: the run's :class:`VisionRuntime` (``ctx.vision``).
     """
     numbers = {
@@ -953,6 +965,9 @@ def visual_servo_task(
     }
     for key, value in numbers.items():  # refuse what a file refuses
         numbers[key] = VISUAL_SERVO.param(key).check("visual_servo", value)
+    feed_forward = VISUAL_SERVO.param("feed_forward").check_optional("visual_servo", feed_forward)
+    if feed_forward is not None and target is None:
+        raise ConfigurationError("visual_servo feed_forward follows a target marker: give target")
     if vision is None:
         raise ConfigurationError("a visual_servo task needs the graph's cameras and markers")
     return vision.make_task(
@@ -970,7 +985,51 @@ def visual_servo_task(
         smoothing=numbers["smoothing"],
         weight=numbers["weight"],
         name=name,
+        task_type=None if feed_forward is None else _feed_forward_task(feed_forward),
     )
+
+
+def _feed_forward_task(tau: float) -> Any:
+    """A :class:`~wbcf.tasks.VisualServoTask` type whose target marker's feature velocity is
+    estimated from the frames and fed forward (see :func:`visual_servo_task`)."""
+    from wbcf.tasks import VisualServoTask
+    from wbcf.tasks.task import Kinematics
+    from wbcf.vision import VisualTarget
+
+    class FeedForwardVisualServoTask(VisualServoTask):
+        """Follows a moving target marker with its estimated feature velocity fed forward."""
+
+        time_constant = tau
+
+        def __init__(self, *args: Any, **kwargs: Any) -> None:
+            super().__init__(*args, **kwargs)
+            self._last: tuple[float, Array] | None = None  # capture time, target features
+            self.target_rate: Array | None = None  # the estimate [feature units / s]
+
+        def kinematics(self, robot: Any) -> Kinematics:
+            k = super().kinematics(robot)
+            state, aim, tracker = self.state, self._aim, self.tracker
+            if state is None or aim is None or not state.target_seen:
+                self._last, self.target_rate = None, None  # restart once seen again
+                return k
+            scheme = tracker.scheme
+            t_capture = tracker._target_seen_at
+            if self._last is None:
+                self._last, self.target_rate = (t_capture, aim.features), np.zeros(scheme.dim)
+            elif t_capture > self._last[0]:
+                dt = t_capture - self._last[0]
+                rate = scheme.difference(aim.features, self._last[1]) / dt
+                a = 1.0 if self.time_constant == 0.0 else 1.0 - math.exp(-dt / self.time_constant)
+                assert self.target_rate is not None
+                self.target_rate = self.target_rate + a * (rate - self.target_rate)
+                self._last = (t_capture, aim.features)
+            assert self.target_rate is not None
+            features = aim.features + self.target_rate * (tracker.time - t_capture)
+            self._aim = VisualTarget(features, self.target_rate.copy())
+            error = scheme.difference(features, state.s)
+            return Kinematics(k.J, k.drift, error, velocity=k.velocity)
+
+    return FeedForwardVisualServoTask
 
 
 VISUAL_SERVO = declare(
@@ -1015,6 +1074,14 @@ VISUAL_SERVO = declare(
     ),
     Param("smoothing", dimension="time", default=0.0, low=0.0, high=10.0),
     WEIGHT,
+    Param(
+        "feed_forward",
+        dimension="time",
+        default=None,
+        low=0.0,
+        high=10.0,
+        doc="feed a target's velocity forward, estimated with this filter (default: not)",
+    ),
     context=lambda ctx, kwargs: {"vision": getattr(ctx, "vision", None)},
     naming="visual_servo:{marker}",
 )
