@@ -2,7 +2,9 @@
 task, the visual conditions, and the stereo sensor as a hook of the closed loop.
 
 A file declares its cameras (a stereo rig: placement, intrinsics, pixel noise, rate, latency,
-the analytic or the rendered sensor, occluders and a scripted move of the rig) and its
+the analytic or the rendered sensor, occluders and a scripted move of the rig; or the
+orthogonal rig of §4.2.3, ``type: orthogonal``: calibrated cameras around the workspace, two
+orthogonal ones locating the marker at each frame, see :class:`OrthogonalSpec`) and its
 markers (on a robot frame, on a scene body, fixed in the world or carried along a path)::
 
     cameras:
@@ -13,7 +15,8 @@ markers (on a robot frame, on a scene body, fixed in the world or carried along 
 A phase's stack then holds ``{type: visual_servo, marker: tool, camera: rig, goal_position:
 ..., goal_rpy: ...}`` (or ``target: <marker>``), and its transitions may wait on
 ``visual_error_below``, ``target_lost``, ``target_seen``, ``rig_moved`` and
-``rig_estimated``. Everything is checked when the file loads, located (file:line:column,
+``rig_estimated``; a task with a ``target`` may feed the target's velocity forward
+(``feed_forward``). Everything is checked when the file loads, located (file:line:column,
 field): names of markers and cameras (with the valid ones), intrinsics, and that each camera
 sees every marker where the run starts (in front of it, inside its image).
 
@@ -1532,7 +1535,8 @@ class VisionRuntime:
         """The recorded signals, ``<task>/<signal>``, one row per tick: visual_error (6: the
         measured position error [m], then the rotation error [rad], left camera frame),
         cartesian_error (6, world frame, the truth), marker_seen, target_seen, holding,
-        rotation_error (of the rotation the task used [rad]), rig_stale."""
+        rotation_error (of the rotation the task used [rad]), rig_stale; for a task on an
+        orthogonal rig, pair (2: the cameras that located its marker, NaN without a pair)."""
         out = {}
         for key, values in self.signals.items():
             a = np.asarray(values, dtype=float)

@@ -1,5 +1,7 @@
-"""Orthogonal cameras (§4.2): the composite model of two orthogonal cameras (4.7-4.23) and a
-rig of four that picks, at every update, two orthogonal cameras still seeing the target.
+"""Orthogonal cameras (§4.2): the composite model of two orthogonal cameras (4.7-4.23), a
+rig of four that picks, at every update, two orthogonal cameras still seeing the target, and
+its simulated sensor (:class:`OrthogonalSensor`: the markers' corners located by the pair in
+use, frames a :class:`~wbcf.vision.FeatureTracker` reads as it reads a stereo rig's).
 
 Two cameras around a reference frame :math:`O_v` (Fig. 4.2): camera 1 at
 :math:`(o_{11}, \\lambda_1, o_{12})` looking along :math:`-y_v`, its image axes along
