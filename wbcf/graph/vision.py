@@ -601,15 +601,19 @@ def _orthogonal(
         for key in ("width", "height", "fx", "fy", "cx", "cy"):
             if view.get(key) is None:
                 view[key] = params.get(key)
+        views.append(view)
+    if len(problems) > before or read.unresolved:
+        return None
+    for k, view in enumerate(views):
         axes = (np.asarray(view[key], dtype=float) for key in ("eye", "look_at", "up"))
         if _look_at_rotation(*axes) is None:
             problems.append(
                 source.problem(
-                    (*where, "look_at"), "eye and look_at coincide, or the view is parallel to up"
+                    (*path, "cameras", k, "look_at"),
+                    "eye and look_at coincide, or the view is parallel to up",
                 )
             )
-        views.append(view)
-    if len(problems) > before or read.unresolved:
+    if len(problems) > before:
         return None
     spec = OrthogonalSpec(name, params, occluders, None, views)
     rotations = [spec.rotation(k) for k in range(len(views))]
@@ -750,7 +754,9 @@ def check_graph(
                 visual.append(item_name or entry.default_name(params, {}))
                 _check_task(params, where, cameras, markers, invalid, source, problems)
                 marker = markers.get(params.get("marker") or "")
-                if marker is not None and params.get("goal_position") is not None:
+                goal_given = [params.get(k) for k in ("goal_position", "goal_rpy")]
+                stored = any(isinstance(v, list | Ref) for v in goal_given)  # ${ref}: run time
+                if marker is not None and goal_given[0] is not None and not stored:
                     goal = _placement(params["goal_position"], params.get("goal_rpy"))
                     seen.append((marker.name, (*where, "goal_position"), goal * marker.placement))
         for name, params, where in conditions:
