@@ -782,10 +782,9 @@ SCHEMES = Path(__file__).parent / "graphs" / "vision" / "schemes.yaml"
 
 
 @functools.cache
-def _python_scheme_run(scheme: str, duration: float) -> tuple[np.ndarray, np.ndarray]:
-    """The graph's task in Python: make_scheme, the tracker, the task, the same stack and
-    sensor through wbcf.vision.scenario.simulate (nullspace); the marker's positions and
-    rotations."""
+def _python_scheme_run(scheme: str, duration: float, solver: str) -> tuple[np.ndarray, np.ndarray]:
+    """The graph's task in Python: make_scheme, the tracker, the task, the same stack, solver
+    and sensor through wbcf.vision.scenario.simulate; the marker's positions and rotations."""
     import wbcf
     from wbcf.constraints import JointLimits
     from wbcf.tasks import VisualServoTask
@@ -798,7 +797,7 @@ def _python_scheme_run(scheme: str, duration: float) -> tuple[np.ndarray, np.nda
     tracker = FeatureTracker(features, scene.marker, R_base_to_left=R)
     task = VisualServoTask(tracker, gains=SlidingGains(kp=2.0, k1=0.5, kv=10.0))
     task.set_target_pose(scene.pose_in_left(goal_marker_pose()))
-    controller = wbcf.Controller(scene.robot, wbcf.Stack(JointLimits(), task), "nullspace", 0.002)
+    controller = wbcf.Controller(scene.robot, wbcf.Stack(JointLimits(), task), solver, 0.002)
     log = simulate(scene, StackServo(controller, task), scene.sensor(), duration, q0=np.array(Q0))
     return np.asarray(log.position), np.asarray(log.rotation)
 
@@ -818,9 +817,11 @@ def test_a_graph_regulates_with_the_schemes_of_chapter_6(scheme: str, solver: st
     """IBVS (stereo, and the left camera's), PBVS and 2½D through a task-graph file, both
     solvers: the graph ends on its visual condition (1 mm, 0.01 rad for 0.2 s) within 5 s,
     the true marker then < 1 mm and < 0.05° from its goal, the marker seen all along; the
-    Python run of the scheme (make_scheme, the same task, stack and sensor) is at the same
-    place at the same time (1e-4 m). What tells them apart here: PBVS regulates the marker
-    centre's position, which goes straight to the goal (< 0.2 mm off the start-goal chord);
+    Python run of the scheme (make_scheme, the same task, stack, solver and sensor) is at the
+    same place at the same time (1e-4 m; IBVS's 16 rows for 6 joints are solved in the
+    least-squares sense, differently by the two solvers: its hqp run ends 0.12 mm from the
+    Python nullspace run). What tells them apart here: PBVS regulates the marker centre's
+    position, which goes straight to the goal (< 0.2 mm off the start-goal chord);
     2½D regulates a corner's image point and depth (Malis' reference point, corner 0), so
     the centre's path bends while the marker turns (> 1 mm off).
 
@@ -846,7 +847,7 @@ def test_a_graph_regulates_with_the_schemes_of_chapter_6(scheme: str, solver: st
         assert deviation < 2e-4, deviation
     elif scheme == "2.5d":
         assert deviation > 1e-3, deviation
-    python_position, python_rotation = _python_scheme_run(scheme, result.duration)
+    python_position, python_rotation = _python_scheme_run(scheme, result.duration, solver)
     np.testing.assert_allclose(python_position[-1], position[-1], atol=1e-4)
     R = python_rotation[-1] @ rotation[-1].T
     assert np.linalg.norm(pin.log3(R)) < 1e-3
