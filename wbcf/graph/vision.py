@@ -2,7 +2,9 @@
 task, the visual conditions, and the stereo sensor as a hook of the closed loop.
 
 A file declares its cameras (a stereo rig: placement, intrinsics, pixel noise, rate, latency,
-the analytic or the rendered sensor, occluders and a scripted move of the rig) and its
+the analytic or the rendered sensor, occluders and a scripted move of the rig; or the
+orthogonal rig of §4.2.3, ``type: orthogonal``: calibrated cameras around the workspace, two
+orthogonal ones locating the marker at each frame, see :class:`OrthogonalSpec`) and its
 markers (on a robot frame, on a scene body, fixed in the world or carried along a path)::
 
     cameras:
@@ -13,7 +15,8 @@ markers (on a robot frame, on a scene body, fixed in the world or carried along 
 A phase's stack then holds ``{type: visual_servo, marker: tool, camera: rig, goal_position:
 ..., goal_rpy: ...}`` (or ``target: <marker>``), and its transitions may wait on
 ``visual_error_below``, ``target_lost``, ``target_seen``, ``rig_moved`` and
-``rig_estimated``. Everything is checked when the file loads, located (file:line:column,
+``rig_estimated``; a task with a ``target`` may feed the target's velocity forward
+(``feed_forward``). Everything is checked when the file loads, located (file:line:column,
 field): names of markers and cameras (with the valid ones), intrinsics, and that each camera
 sees every marker where the run starts (in front of it, inside its image).
 
@@ -72,6 +75,10 @@ Array = npt.NDArray[np.float64]
 SCHEME_NAMES = ("6dvs", "ibvs", "ibvs-left", "pbvs", "2.5d")
 #: The sensors a camera may be.
 SENSORS = ("analytic", "rendered")
+#: The rigs a camera may be: a stereo pair, or calibrated cameras around the workspace (§4.2).
+CAMERA_TYPES = ("stereo", "orthogonal")
+#: The schemes a visual_servo task may use with an orthogonal rig: those of a located pose.
+ORTHOGONAL_SCHEMES = ("6dvs", "pbvs")
 
 
 def _vector3(name: str, dimension: str = "none", default: Any = REQUIRED, doc: str = "") -> Param:
@@ -83,7 +90,7 @@ CAMERA = EntryType(
     "camera",
     "camera",
     (
-        Param("type", "text", default="stereo", choices=("stereo",)),
+        Param("type", "text", default="stereo", choices=CAMERA_TYPES),
         _vector3("eye", dimension="length", doc="the left camera's optical centre"),
         _vector3("look_at", dimension="length", doc="a point on its optical axis"),
         _vector3("up", default=[0.0, 0.0, 1.0], doc="the world direction up in the image"),
@@ -112,6 +119,66 @@ CAMERA = EntryType(
     ),
     target=dict,
     doc="a stereo rig",
+)
+_INTRINSICS = (
+    Param("width", "int", default=640, low=1, high=10000),
+    Param("height", "int", default=480, low=1, high=10000),
+    Param("fx", default=800.0, low=0.0, low_open=True, doc="focal length [px]"),
+    Param("fy", default=800.0, low=0.0, low_open=True, doc="focal length [px]"),
+    Param("cx", default=None, low=0.0, doc="principal point [px] (default: the centre)"),
+    Param("cy", default=None, low=0.0, doc="principal point [px] (default: the centre)"),
+)
+ORTHOGONAL = EntryType(
+    "orthogonal",
+    "camera",
+    (
+        Param("type", "text", choices=("orthogonal",)),
+        Param("cameras", "list", doc="2 to 8 cameras: {eye, look_at, up, intrinsics}"),
+        _vector3(
+            "origin", dimension="length", default=None, doc="of O_v (default: look_ats' mean)"
+        ),
+        *_INTRINSICS,
+        Param(
+            "tolerance",
+            dimension="angle",
+            default=math.radians(1.0),
+            low=0.0,
+            low_open=True,
+            high=math.radians(10.0),
+            doc="how far two cameras may be from orthogonal",
+        ),
+        Param("noise", default=0.0, low=0.0, high=100.0, doc="pixel noise, std [px]"),
+        Param("rate", dimension="rate", default=30.0, low=0.0, low_open=True, high=1000.0),
+        Param("latency", "int", default=1, low=0, high=100, doc="whole frames late"),
+        Param("occlusion", "bool", default=True, doc="the scene's geoms hide markers"),
+        Param("seed", "int", default=0, low=0, doc="of the pixel noise"),
+        Param("occluders", "list", default=None, doc="spheres hiding markers for a while"),
+    ),
+    target=dict,
+    doc="calibrated cameras around the workspace, two orthogonal ones used at a time (§4.2.3)",
+)
+ORTHOGONAL_VIEW = EntryType(
+    "orthogonal camera",
+    "camera",
+    (
+        _vector3("eye", dimension="length", doc="the camera's optical centre"),
+        _vector3("look_at", dimension="length", doc="a point on its optical axis"),
+        _vector3("up", default=[0.0, 0.0, 1.0], doc="the world direction up in the image"),
+        *(
+            Param(
+                p.name,
+                p.kind,
+                default=None,
+                low=p.low,
+                high=p.high,
+                low_open=p.low_open,
+                doc=f"{p.doc or p.name} (default: the rig's)",
+            )
+            for p in _INTRINSICS
+        ),
+    ),
+    target=dict,
+    doc="one camera of an orthogonal rig",
 )
 OCCLUDER = EntryType(
     "occluder",
@@ -213,6 +280,8 @@ class CameraSpec:
     params: dict[str, Any]
     occluders: list[dict[str, Any]] = field(default_factory=list)
     move: dict[str, Any] | None = None
+    #: "stereo" or "orthogonal" (:class:`OrthogonalSpec`)
+    kind = "stereo"
 
     @property
     def transform_left_to_world(self) -> pin.SE3:
@@ -266,6 +335,93 @@ class CameraSpec:
                     f"({uv[k, 0]:.0f}, {uv[k, 1]:.0f}) px"
                 )
         return None
+
+
+#: The axes of camera one and camera two in O_v that the composite model assumes (as
+#: :func:`wbcf.vision.orthogonal.orthogonal_frame`, which this mirrors without importing the
+#: vision package: ``wbcf validate`` stays light).
+_AXES1 = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+_AXES2 = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+
+
+def _orthogonal_frame(R1: Array, R2: Array) -> tuple[Array, float]:
+    """R_v^w of camera one and camera two (4.27-4.28), and how far they are from the
+    orthogonal configuration [rad]."""
+    U, _, Vt = np.linalg.svd(np.vstack((R1[:, 0], R2[:, 0], R2[:, 1])))
+    R_vw = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+
+    def angle(R: Array) -> float:
+        return float(np.arccos(np.clip(0.5 * (np.trace(R) - 1.0), -1.0, 1.0)))
+
+    return R_vw, max(angle(R_vw @ R1 @ _AXES1.T), angle(R_vw @ R2 @ _AXES2.T))
+
+
+@dataclass
+class OrthogonalSpec(CameraSpec):
+    """An orthogonal rig as the file gives it (SI units): its cameras (each with its
+    placement and intrinsics resolved) and the ordered pairs (camera one, camera two) in the
+    orthogonal configuration."""
+
+    views: list[dict[str, Any]] = field(default_factory=list)
+    pairs: list[tuple[int, int]] = field(default_factory=list)
+    kind = "orthogonal"
+
+    def rotation(self, k: int) -> Array:
+        v = self.views[k]
+        R = _look_at_axes(*(np.asarray(v[key], dtype=float) for key in ("eye", "look_at", "up")))
+        assert R is not None
+        return R
+
+    @property
+    def transform_left_to_world(self) -> pin.SE3:
+        """The reference camera's (the first's) pose: the frame the located poses are in."""
+        return pin.SE3(self.rotation(0), np.asarray(self.views[0]["eye"], dtype=float))
+
+    @property
+    def origin(self) -> Array:
+        """The origin of O_v in the world [m]."""
+        if self.params["origin"] is not None:
+            return np.asarray(self.params["origin"], dtype=float)
+        return np.mean([np.asarray(v["look_at"], dtype=float) for v in self.views], axis=0)
+
+    def intrinsics(self, k: int = 0) -> tuple[float, float, float, float, int, int]:
+        v = self.views[k]
+        width, height = int(v["width"]), int(v["height"])
+        cx = (width - 1) / 2 if v["cx"] is None else v["cx"]
+        cy = (height - 1) / 2 if v["cy"] is None else v["cy"]
+        return v["fx"], v["fy"], cx, cy, width, height
+
+    def view_sees(self, k: int, corners_world: Array) -> str | None:
+        """Why camera k does not see these points in its image (None if it does)."""
+        fx, fy, cx, cy, width, height = self.intrinsics(k)
+        R, eye = self.rotation(k), np.asarray(self.views[k]["eye"], dtype=float)
+        X = (corners_world - eye) @ R
+        if np.any(X[:, 2] <= 0.01):
+            return f"behind it (depth {float(np.min(X[:, 2])):.3f} m)"
+        uv = np.column_stack((fx * X[:, 0] / X[:, 2] + cx, fy * X[:, 1] / X[:, 2] + cy))
+        inside = (
+            (uv[:, 0] >= -0.5)
+            & (uv[:, 0] < width - 0.5)
+            & (uv[:, 1] >= -0.5)
+            & (uv[:, 1] < height - 0.5)
+        )
+        if not inside.all():
+            k_out = int(np.argmin(inside))
+            return (
+                f"outside its image ({width}x{height} px): a corner at "
+                f"({uv[k_out, 0]:.0f}, {uv[k_out, 1]:.0f}) px"
+            )
+        return None
+
+    def sees(self, corners_world: Array) -> str | None:
+        """Why no orthogonal pair sees these corners (None if one does)."""
+        why = [self.view_sees(k, corners_world) for k in range(len(self.views))]
+        if any(why[i] is None and why[j] is None for i, j in self.pairs):
+            return None
+        cameras = "; ".join(
+            f"camera {k}: {'sees them' if w is None else w}" for k, w in enumerate(why)
+        )
+        return f"no orthogonal pair sees all four corners ({cameras})"
 
 
 @dataclass
@@ -407,15 +563,11 @@ def _camera(
     problems: list[Problem],
     read: _Constants,
 ) -> CameraSpec | None:
+    if raw.get("type") == "orthogonal":
+        return _orthogonal(name, raw, path, source, problems, read)
     before = len(problems)
     params = read(parse(CAMERA, raw, path, source, problems, skip=()))
-    occluders = []
-    for i, item in enumerate(params.get("occluders") or []):
-        where = (*path, "occluders", i)
-        if not isinstance(item, dict):
-            problems.append(source.problem(where, "an occluder is {center, radius, start, end}"))
-            continue
-        occluders.append(read(parse(OCCLUDER, item, where, source, problems, skip=())))
+    occluders = _occluders(params, path, source, problems, read)
     move = None
     if params.get("move") is not None:
         move = read(parse(MOVE, params["move"], (*path, "move"), source, problems, skip=()))
@@ -430,6 +582,105 @@ def _camera(
         )
         return None
     return CameraSpec(name, params, occluders, move)
+
+
+def _occluders(
+    params: dict[str, Any], path: Path_, source: Source, problems: list[Problem], read: _Constants
+) -> list[dict[str, Any]]:
+    occluders = []
+    for i, item in enumerate(params.get("occluders") or []):
+        where = (*path, "occluders", i)
+        if not isinstance(item, dict):
+            problems.append(source.problem(where, "an occluder is {center, radius, start, end}"))
+            continue
+        occluders.append(read(parse(OCCLUDER, item, where, source, problems, skip=())))
+    return occluders
+
+
+def _orthogonal(
+    name: str,
+    raw: dict[str, Any],
+    path: Path_,
+    source: Source,
+    problems: list[Problem],
+    read: _Constants,
+) -> OrthogonalSpec | None:
+    """An orthogonal rig: each camera parsed and placed, every camera in an orthogonal pair
+    (within ``tolerance``), the origin of O_v in front of both cameras of each pair."""
+    before = len(problems)
+    params = read(parse(ORTHOGONAL, raw, path, source, problems, skip=()))
+    occluders = _occluders(params, path, source, problems, read)
+    items = params.get("cameras")
+    views: list[dict[str, Any]] = []
+    if isinstance(items, list) and not 2 <= len(items) <= 8:
+        problems.append(
+            source.problem(
+                (*path, "cameras"), f"an orthogonal rig has 2 to 8 cameras, got {len(items)}"
+            )
+        )
+    for k, item in enumerate(items if isinstance(items, list) else []):
+        where: Path_ = (*path, "cameras", k)
+        if not isinstance(item, dict):
+            problems.append(source.problem(where, "a camera is {eye, look_at, up, fx, ...}"))
+            continue
+        view = read(parse(ORTHOGONAL_VIEW, item, where, source, problems, skip=()))
+        if any(view.get(key) is None for key in ("eye", "look_at", "up")):
+            continue
+        for key in ("width", "height", "fx", "fy", "cx", "cy"):
+            if view.get(key) is None:
+                view[key] = params.get(key)
+        views.append(view)
+    if len(problems) > before or read.unresolved:
+        return None
+    for k, view in enumerate(views):
+        axes = (np.asarray(view[key], dtype=float) for key in ("eye", "look_at", "up"))
+        if _look_at_axes(*axes) is None:
+            problems.append(
+                source.problem(
+                    (*path, "cameras", k, "look_at"),
+                    "eye and look_at coincide, or the view is parallel to up",
+                )
+            )
+    if len(problems) > before:
+        return None
+    spec = OrthogonalSpec(name, params, occluders, None, views)
+    rotations = [spec.rotation(k) for k in range(len(views))]
+    tolerance = params["tolerance"]
+    errors = {
+        (i, j): _orthogonal_frame(rotations[i], rotations[j])
+        for i in range(len(views))
+        for j in range(len(views))
+        if i != j
+    }
+    spec.pairs = [pair for pair, (_, error) in errors.items() if error <= tolerance]
+    for k in range(len(views)):
+        off = {j: min(errors[(k, j)][1], errors[(j, k)][1]) for j in range(len(views)) if j != k}
+        if min(off.values()) > tolerance:
+            listed = ", ".join(f"{math.degrees(e):.2f}° from camera {j}" for j, e in off.items())
+            problems.append(
+                source.problem(
+                    (*path, "cameras", k),
+                    f"camera {k} of {name!r} is orthogonal to no other (tolerance "
+                    f"{math.degrees(tolerance):.2f}°): {listed}; two orthogonal cameras have "
+                    "perpendicular optical axes and parallel image v axes (up)",
+                )
+            )
+    origin = spec.origin
+    for i, j in spec.pairs:
+        R_vw = errors[(i, j)][0]
+        lam1 = float((R_vw @ (np.asarray(views[i]["eye"]) - origin))[1])
+        lam2 = float(-(R_vw @ (np.asarray(views[j]["eye"]) - origin))[0])
+        if lam1 <= 0.0 or lam2 <= 0.0:
+            problems.append(
+                source.problem(
+                    (*path, "origin"),
+                    f"the origin of O_v {np.round(origin, 4).tolist()} is not in front of "
+                    f"cameras {i} and {j} (λ1 = {lam1:.3f} m, λ2 = {lam2:.3f} m): put it "
+                    "inside the workspace the cameras look at",
+                )
+            )
+            break
+    return None if len(problems) > before else spec
 
 
 def _marker(
@@ -535,7 +786,9 @@ def check_graph(
                 visual.append(item_name or entry.default_name(params, {}))
                 _check_task(params, where, cameras, markers, invalid, source, problems)
                 marker = markers.get(params.get("marker") or "")
-                if marker is not None and params.get("goal_position") is not None:
+                goal_given = [params.get(k) for k in ("goal_position", "goal_rpy")]
+                stored = any(isinstance(v, list | Ref) for v in goal_given)  # ${ref}: run time
+                if marker is not None and goal_given[0] is not None and not stored:
                     goal = _Pose.of(params["goal_position"], params.get("goal_rpy"))
                     pose = goal * _Pose.of(marker.position, marker.rpy)
                     seen.append((marker.name, (*where, "goal_position"), pose))
@@ -559,6 +812,8 @@ def check_graph(
                             f"no camera {show(camera)}; cameras: {sorted(cameras)}",
                         )
                     )
+                elif isinstance(camera, str) and camera in cameras:
+                    _check_estimated(cameras[camera], (*where, "camera"), source, problems)
     for name, camera in cameras.items():
         chosen = camera.params.get("estimate_with")
         if chosen is not None and (chosen not in markers or markers[chosen].frame is None):
@@ -587,6 +842,52 @@ def check_graph(
                         f"({source.where(where)}): {why}",
                     )
                 )
+    _check_views(cameras, markers, seen, source, problems)
+
+
+def _check_views(
+    cameras: dict[str, CameraSpec],
+    markers: dict[str, MarkerSpec],
+    seen: list[tuple[str, Path_, pin.SE3]],
+    source: Source,
+    problems: list[Problem],
+) -> None:
+    """Each camera of an orthogonal rig sees a marker somewhere the run starts or a task
+    aims (in front of it, inside its image): a camera looking away is refused."""
+    for name, camera in cameras.items():
+        if not isinstance(camera, OrthogonalSpec) or not seen:
+            continue
+        for k in range(len(camera.views)):
+            why = []
+            for marker_name, where, pose in seen:
+                reason = camera.view_sees(k, markers[marker_name].corners(pose))
+                if reason is None:
+                    break
+                at = "at q0" if where[:1] == ("markers",) else "at the goal"
+                text = f"marker {marker_name!r} {at} ({source.where(where)}): {reason}"
+                if text not in why:  # a goal several phases give
+                    why.append(text)
+            else:
+                problems.append(
+                    source.problem(
+                        ("cameras", name, "cameras", k),
+                        f"camera {k} of {name!r} cannot see the workspace: " + "; ".join(why),
+                    )
+                )
+
+
+def _check_estimated(
+    camera: CameraSpec, where: Path_, source: Source, problems: list[Problem]
+) -> None:
+    if camera.kind == "orthogonal":
+        problems.append(
+            source.problem(
+                where,
+                f"camera {camera.name!r} is an orthogonal rig, calibrated in the world: it has "
+                "no online rotation estimate (rig_moved, rig_estimated and rotation: estimated "
+                "are a stereo rig's)",
+            )
+        )
 
 
 _VISUAL_PARAMS = {"marker", "camera"}
@@ -617,6 +918,19 @@ def _check_task(
                 (*where, "camera"), f"no camera {show(camera)}; cameras: {sorted(cameras)}"
             )
         )
+    rig = cameras.get(camera) if isinstance(camera, str) else None
+    if rig is not None and rig.kind == "orthogonal":
+        scheme = params.get("scheme", "6dvs")
+        if isinstance(scheme, str) and scheme not in ORTHOGONAL_SCHEMES:
+            problems.append(
+                source.problem(
+                    (*where, "scheme"),
+                    f"scheme {show(scheme)} needs a stereo rig's pixels; an orthogonal rig "
+                    f"locates the marker's pose: its schemes are {list(ORTHOGONAL_SCHEMES)}",
+                )
+            )
+        if params.get("rotation") == "estimated":
+            _check_estimated(rig, (*where, "rotation"), source, problems)
     if (
         isinstance(target, str)
         and target not in invalid
@@ -626,6 +940,12 @@ def _check_task(
         problems.append(
             source.problem(
                 (*where, "target"), f"no target marker {show(target)}; other markers: {others}"
+            )
+        )
+    if params.get("feed_forward") is not None and target is None:
+        problems.append(
+            source.problem(
+                (*where, "feed_forward"), "feed_forward follows a target marker: give target"
             )
         )
     goal = params.get("goal_position") is not None
@@ -654,6 +974,7 @@ def visual_servo_task(
     smoothing: float = 0.0,
     weight: float = 1.0,
     name: str | None = None,
+    feed_forward: float | None = None,
     vision: VisionRuntime | None = None,
 ) -> Any:
     """A :class:`~wbcf.tasks.VisualServoTask` of a task graph: the robot's ``marker`` seen by
@@ -668,6 +989,11 @@ def visual_servo_task(
             moved; "estimated": the camera's online estimate once it has one (from that
             guess before), re-estimated when the rig is moved. The goal's features are those
             the rig sees there from where the file puts it.
+        feed_forward: with a ``target``: feed the target's feature velocity forward, as
+            estimated from the frames (the change of its features between the last two frames
+            it was seen in, filtered with this time constant [s]; the target's features
+            carried to now by it, so the frame's latency is made up too); None: not fed (the
+            task lags a moving target by v / kp).
         vision: the run's :class:`VisionRuntime` (``ctx.vision``).
     """
     numbers = {
@@ -681,6 +1007,9 @@ def visual_servo_task(
     }
     for key, value in numbers.items():  # refuse what a file refuses
         numbers[key] = VISUAL_SERVO.param(key).check("visual_servo", value)
+    feed_forward = VISUAL_SERVO.param("feed_forward").check_optional("visual_servo", feed_forward)
+    if feed_forward is not None and target is None:
+        raise ConfigurationError("visual_servo feed_forward follows a target marker: give target")
     if vision is None:
         raise ConfigurationError("a visual_servo task needs the graph's cameras and markers")
     return vision.make_task(
@@ -698,16 +1027,60 @@ def visual_servo_task(
         smoothing=numbers["smoothing"],
         weight=numbers["weight"],
         name=name,
+        task_type=None if feed_forward is None else _feed_forward_task(feed_forward),
     )
+
+
+def _feed_forward_task(tau: float) -> Any:
+    """A :class:`~wbcf.tasks.VisualServoTask` type whose target marker's feature velocity is
+    estimated from the frames and fed forward (see :func:`visual_servo_task`)."""
+    from wbcf.tasks import VisualServoTask
+    from wbcf.tasks.task import Kinematics
+    from wbcf.vision import VisualTarget
+
+    class FeedForwardVisualServoTask(VisualServoTask):
+        """Follows a moving target marker with its estimated feature velocity fed forward."""
+
+        time_constant = tau
+
+        def __init__(self, *args: Any, **kwargs: Any) -> None:
+            super().__init__(*args, **kwargs)
+            self._last: tuple[float, Array] | None = None  # capture time, target features
+            self.target_rate: Array | None = None  # the estimate [feature units / s]
+
+        def kinematics(self, robot: Any) -> Kinematics:
+            k = super().kinematics(robot)
+            state, aim, tracker = self.state, self._aim, self.tracker
+            if state is None or aim is None or not state.target_seen:
+                self._last, self.target_rate = None, None  # restart once seen again
+                return k
+            scheme = tracker.scheme
+            t_capture = tracker._target_seen_at
+            if self._last is None:
+                self._last, self.target_rate = (t_capture, aim.features), np.zeros(scheme.dim)
+            elif t_capture > self._last[0]:
+                dt = t_capture - self._last[0]
+                rate = scheme.difference(aim.features, self._last[1]) / dt
+                a = 1.0 if self.time_constant == 0.0 else 1.0 - math.exp(-dt / self.time_constant)
+                assert self.target_rate is not None
+                self.target_rate = self.target_rate + a * (rate - self.target_rate)
+                self._last = (t_capture, aim.features)
+            assert self.target_rate is not None
+            features = aim.features + self.target_rate * (tracker.time - t_capture)
+            self._aim = VisualTarget(features, self.target_rate.copy())
+            error = scheme.difference(features, state.s)
+            return Kinematics(k.J, k.drift, error, velocity=k.velocity)
+
+    return FeedForwardVisualServoTask
 
 
 VISUAL_SERVO = declare(
     "task",
     "visual_servo",
     "wbcf.graph.vision:visual_servo_task",  # by name: files built in tests need cameras
-    "a marker on the robot driven by what a stereo rig sees (6DVS, IBVS, PBVS, 2.5D)",
+    "a marker on the robot driven by what a rig sees (6DVS, IBVS, PBVS, 2.5D)",
     Param("marker", "text", doc="a marker on a robot frame (markers:)"),
-    Param("camera", "text", doc="the stereo rig that sees it (cameras:)"),
+    Param("camera", "text", doc="the rig that sees it (cameras:)"),
     Param("scheme", "text", default="6dvs", choices=("6dvs", "ibvs", "ibvs-left", "pbvs", "2.5d")),
     Param(
         "goal_position",
@@ -743,6 +1116,14 @@ VISUAL_SERVO = declare(
     ),
     Param("smoothing", dimension="time", default=0.0, low=0.0, high=10.0),
     WEIGHT,
+    Param(
+        "feed_forward",
+        dimension="time",
+        default=None,
+        low=0.0,
+        high=10.0,
+        doc="feed a target's velocity forward, estimated with this filter (default: not)",
+    ),
     context=lambda ctx, kwargs: {"vision": getattr(ctx, "vision", None)},
     naming="visual_servo:{marker}",
 )
@@ -911,8 +1292,23 @@ class VisionRuntime:
         self._estimate_with: dict[str, str | None] = {}
         self._occluders: dict[str, list[tuple[float, float, Any]]] = {}
         on_robot = [n for n, m in spec.markers.items() if m.frame is not None]
+        self.orthogonal: dict[str, Any] = {}  # the OrthogonalRig of each orthogonal camera
         for name, camera in spec.cameras.items():
             p = camera.params
+            self._occluders[name] = [
+                (
+                    o["start"],
+                    o["end"],
+                    SphereObstacle(center=np.asarray(o["center"]), radius=o["radius"]),
+                )
+                for o in camera.occluders
+            ]
+            self.estimators[name] = RigRotationEstimator(min_pairs=p.get("estimate_pairs", 20))
+            self.frames[name] = None
+            if isinstance(camera, OrthogonalSpec):
+                self._orthogonal_sensor(name, camera)
+                self._estimate_with[name] = None  # calibrated: never fed
+                continue
             fx, fy, cx, cy, width, height = camera.intrinsics()
             rig = StereoRig.parallel(
                 PinholeCamera(fx=fx, fy=fy, cx=cx, cy=cy, width=width, height=height),
@@ -940,25 +1336,38 @@ class VisionRuntime:
                     seed=p["seed"],
                 )
             self.sensors[name] = sensor
-            self.estimators[name] = RigRotationEstimator(min_pairs=p["estimate_pairs"])
-            self.frames[name] = None
             self._estimate_with[name] = p["estimate_with"] or (
                 on_robot[0] if len(on_robot) == 1 else None
             )
-            self._occluders[name] = [
-                (
-                    o["start"],
-                    o["end"],
-                    SphereObstacle(center=np.asarray(o["center"]), radius=o["radius"]),
-                )
-                for o in camera.occluders
-            ]
         self._moved: set[str] = set()
         self._history: deque[tuple[float, dict[str, pin.SE3]]] = deque()
         self._processed: dict[str, Any] = {}
         self.tasks: dict[str, Any] = {}  # every visual task made, by name, with its camera
         self.signals: dict[str, list[Any]] = {}
         self._ticks = 0
+
+    def _orthogonal_sensor(self, name: str, camera: OrthogonalSpec) -> None:
+        """The rig and sensor of an orthogonal camera (its first camera the reference)."""
+        from wbcf.vision import PinholeCamera
+        from wbcf.vision.orthogonal import OrthogonalRig, OrthogonalSensor
+
+        p = camera.params
+        cameras, poses = [], []
+        for k, view in enumerate(camera.views):
+            fx, fy, cx, cy, width, height = camera.intrinsics(k)
+            cameras.append(PinholeCamera(fx=fx, fy=fy, cx=cx, cy=cy, width=width, height=height))
+            poses.append(pin.SE3(camera.rotation(k), np.asarray(view["eye"], dtype=float)))
+        rig = OrthogonalRig(cameras, poses, origin=camera.origin, tolerance=p["tolerance"])
+        self.orthogonal[name] = rig
+        self.sensors[name] = OrthogonalSensor(  # type: ignore[assignment]
+            rig,
+            list(self.markers.values()),
+            noise_px=p["noise"],
+            rate=p["rate"],
+            latency_frames=p["latency"],
+            plant=self.plant if p["occlusion"] else None,
+            seed=p["seed"],
+        )
 
     # ------------------------------------------------------------------ tasks
     def estimator(self, camera: str) -> Any:
@@ -989,7 +1398,28 @@ class VisionRuntime:
         from wbcf.vision import FeatureTracker, SlidingGains, make_scheme
         from wbcf.vision.scenario import VIRTUAL, perturbed_rotation
 
-        rig, robot_marker = self.rigs[camera], self.markers[marker]
+        if camera not in self.sensors:
+            raise ConfigurationError(f"no camera {camera!r}; cameras: {sorted(self.sensors)}")
+        robot_marker = self.markers[marker]
+        orthogonal = camera in self.orthogonal
+        if orthogonal:
+            if scheme not in ORTHOGONAL_SCHEMES:
+                raise ConfigurationError(
+                    f"scheme {scheme!r} needs a stereo rig's pixels; the orthogonal rig "
+                    f"{camera!r} locates the marker's pose: its schemes are "
+                    f"{list(ORTHOGONAL_SCHEMES)}"
+                )
+            if rotation == "estimated":
+                raise ConfigurationError(
+                    f"camera {camera!r} is an orthogonal rig, calibrated in the world: it has "
+                    "no online rotation estimate (rotation: known)"
+                )
+            from wbcf.vision.stereo import StereoRig
+
+            # the schemes' stereo model is not read: an orthogonal view gives its located pose
+            rig = StereoRig.parallel(self.orthogonal[camera].cameras[0], 1.0)
+        else:
+            rig = self.rigs[camera]
         # the rig where the file put it: what the controller knows of it (the goal's
         # features, the rotation's guess), whether or not it was moved since
         declared = self.spec.cameras[camera].transform_left_to_world
@@ -1005,6 +1435,7 @@ class VisionRuntime:
             target=target,
             target_offset=offset,
             smoothing=smoothing,
+            refine=not orthogonal,  # a located pose has no stereo reprojection to refine
         )
         kp, k1, kv, hold_kd = gains
         task = (task_type or VisualServoTask)(
@@ -1057,6 +1488,8 @@ class VisionRuntime:
             )
             frame = sensor.update(t, poses)
             self.frames[name] = frame
+            if name in self.orthogonal:
+                continue  # calibrated: no rotation estimate to feed
             if frame is not None and self._processed.get(name) is not frame:
                 self._processed[name] = frame
                 self._feed(name, frame)
@@ -1117,6 +1550,11 @@ class VisionRuntime:
                 "rotation_error": float(np.linalg.norm(pin.log3(R_used @ R_true.T))),
                 "rig_stale": float(estimator.stale),
             }
+            if task.camera in self.orthogonal:  # the pair that located the marker
+                frame = self.frames[task.camera]
+                view = None if frame is None else frame.views.get(task.tracker.marker.name)
+                pair = getattr(view, "pair", None)
+                rows["pair"] = np.full(2, np.nan) if pair is None else np.asarray(pair, float)
             for key, value in rows.items():
                 values = self.signals.setdefault(f"{name}/{key}", [])
                 blank = np.full_like(np.atleast_1d(np.asarray(value, dtype=float)), np.nan)
@@ -1136,7 +1574,8 @@ class VisionRuntime:
         """The recorded signals, ``<task>/<signal>``, one row per tick: visual_error (6: the
         measured position error [m], then the rotation error [rad], left camera frame),
         cartesian_error (6, world frame, the truth), marker_seen, target_seen, holding,
-        rotation_error (of the rotation the task used [rad]), rig_stale."""
+        rotation_error (of the rotation the task used [rad]), rig_stale; for a task on an
+        orthogonal rig, pair (2: the cameras that located its marker, NaN without a pair)."""
         out = {}
         for key, values in self.signals.items():
             a = np.asarray(values, dtype=float)
