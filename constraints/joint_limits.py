@@ -31,6 +31,8 @@ MARGIN = checks.Range(0.0, 1.0, "rad")
 BRAKE_SHARE = 0.5
 #: Braking acceleration counted on where gravity takes all the torque [rad/s²].
 A_FLOOR = 0.05
+#: The share of a widened bound's hardest stop given up [1], leaving the QP room.
+STOP_BACKOFF = 1e-3
 #: Share of the damped speed v_a = velocity_activation · v_max from which a joint's speed row
 #: is handed to the null-space solver (which keeps it only when the rest of the stack would
 #: accelerate the joint faster than the row allows).
@@ -212,17 +214,25 @@ class JointLimits(Constraint):
     def _reachable(self, lower: Array, upper: Array) -> Array | None:
         """A q̈ the torque limits allow that keeps the bounds as far as they can be kept, or
         None when the bounds' point nearest to q̈ = 0 is allowed already (then the bounds are
-        feasible together with the torque limits). That point, q̈* = clip(0, lower, upper),
-        needs τ* = M q̈* + h; clipped to ±τ_lim it gives q̈ = M⁻¹(clip(τ*) − h): the joints
-        that must brake brake with all the torque they have."""
+        feasible together with the torque limits).
+
+        That point is q̈* = clip(0, lower, upper). When τ* = M q̈* + h is outside ±τ_lim, the
+        q̈ returned is the one nearest to the bounds that the torques can give (a small QP
+        over q̈ and slacks on the bounds, :func:`_nearest_within_torques`), always feasible
+        (τ = 0 gives q̈ = −M⁻¹h). The joints that must brake brake with all
+        the torque the coupled arm has for them, and no joint is driven toward a limit to
+        free torque for another (clipping τ* joint by joint and mapping back through M⁻¹
+        could, a stop accelerating the joint past its limit). It runs only in the ticks
+        where the bounds cannot be kept.
+        """
         robot = self._robot
         assert robot is not None
         target = np.minimum(np.maximum(0.0, lower), upper)
         tau = robot.M @ target + robot.h
-        clipped = np.minimum(np.maximum(tau, -self._tau_limit), self._tau_limit)
-        if np.array_equal(clipped, tau):
+        limit = self._tau_limit
+        if (np.abs(tau) <= limit).all():
             return None
-        return target + robot.M_inv @ (clipped - tau)
+        return _nearest_within_torques(robot.M, robot.h, limit, lower, upper)
 
     # ------------------------------------------------------------------ QP bounds
     def acceleration_bounds(self, q: Array, v: Array, dt: float) -> tuple[Array, Array]:
@@ -254,9 +264,15 @@ class JointLimits(Constraint):
             # fallback a mere damped hold): widen them to the hardest stop the torques allow
             stop = self._reachable(lower, upper)
             if stop is not None:
-                widened = (stop < lower) | (stop > upper)
-                lower, upper = np.minimum(lower, stop), np.maximum(upper, stop)
-                return lower, upper, widened
+                # beyond a bound by more than the QP's tolerance (1e-9 on its rows)
+                tol = 1e-7 * (1.0 + np.abs(stop))
+                below, above = stop < lower - tol, stop > upper + tol
+                # a hair short of the hardest stop: on it the QP's feasible set would be a
+                # single vertex of the torque box (proxqp ran out of iterations on it)
+                back = STOP_BACKOFF * (1.0 + np.abs(stop))
+                lower = np.where(below, stop - back, lower)
+                upper = np.where(above, stop + back, upper)
+                return lower, upper, below | above
         return lower, upper, None
 
     # ------------------------------------------------------------------ null-space locks
@@ -358,6 +374,43 @@ class JointLimits(Constraint):
             self.bind(robot)
         J, F = self._potential(robot.q, robot.v, robot.limits.tau_max)
         return Potentials(name=self.name, J=J, force=F)
+
+
+def _nearest_within_torques(
+    M: Array, h: Array, tau_limit: Array, lower: Array, upper: Array
+) -> Array:
+    """The q̈ nearest to the box [lower, upper] among those −τ_lim ≤ M q̈ + h ≤ τ_lim allows
+    (:meth:`JointLimits._reachable`): the least total excess Σ |s_i| [rad/s²] (an exact
+    penalty: a bound the torques can keep is given up only where that lets another bound be
+    kept by more), then the least ‖q̈‖::
+
+        min Σ (s⁺ + s⁻) + ε (‖q̈‖² + ‖s‖²)   s.t.   lower ≤ q̈ + s⁺ − s⁻ ≤ upper,
+                                                  −τ_lim ≤ M q̈ + h ≤ τ_lim,   s± ≥ 0
+    """
+    import proxsuite
+
+    n = M.shape[0]
+    eye = np.eye(n)
+    H = 1e-9 * np.eye(3 * n)
+    g = np.concatenate((np.zeros(n), np.ones(2 * n)))
+    C = np.zeros((2 * n, 3 * n))
+    C[:n, :n], C[:n, n : 2 * n], C[:n, 2 * n :] = eye, eye, -eye
+    C[n:, :n] = M
+    big = 1e20  # proxsuite's infinite bound
+    l = np.concatenate((np.maximum(lower, -big), -tau_limit - h))
+    u = np.concatenate((np.minimum(upper, big), tau_limit - h))
+    box_l = np.concatenate((np.full(n, -big), np.zeros(2 * n)))
+    box_u = np.full(3 * n, big)
+    qp = proxsuite.proxqp.dense.QP(3 * n, 0, 2 * n, True)
+    qp.settings.eps_abs = 1e-9
+    qp.settings.max_iter = 10_000
+    qp.settings.verbose = False
+    qp.init(H, g, None, None, C, l, u, box_l, box_u)
+    qp.solve()
+    qdd = np.array(qp.results.x[:n])
+    # the torque rows are met to the solver's tolerance: clip what is left onto the box
+    applied = np.minimum(np.maximum(M @ qdd + h, -tau_limit), tau_limit)
+    return np.linalg.solve(M, applied - h)
 
 
 declare(

@@ -124,8 +124,11 @@ def test_unreachable_target_keeps_every_limit(solver: str) -> None:
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
-@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("seed", [0, 1, 2])
 def test_joints_driven_past_their_limits_stop_at_them(solver: str, seed: int) -> None:
+    """Seed 2 is the stacked QP's hard case: joint 2 reaches its lower limit with gravity
+    pulling it on, and the bounds are widened to what the torques can do (before: to a
+    "stop" accelerating it past the limit, 0.0023 rad with torques within bounds)."""
     m = _run("past_limit", solver, seed)
     assert m.outcome == "completed"
     _limits_held(m)

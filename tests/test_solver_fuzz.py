@@ -231,11 +231,67 @@ def test_joint_limits_the_torques_cannot_hold_brake_hardest_and_say_so(robot_nam
     assert not command.status.ok
     assert "stop:" in command.status.message and "cannot be kept" in command.status.message
     if command.status.fallback is None:
-        assert np.abs(command.tau).max() <= 1e-3 * (1 + 1e-6) + 1e-9
+        # to the QP's primal tolerance (proxsuite's eps_abs, 1e-7): the hardest stop is a
+        # vertex of the torque box, every torque on its bound (3.2e-9 N·m over, TX90)
+        assert np.abs(command.tau).max() <= 1e-3 + 1e-7
     else:
         assert command.status.fallback == 2 and "level 2" in command.status.message
         hold = robot.h - HOLD_DAMPING * (robot.M @ v)
         np.testing.assert_allclose(command.tau, hold, rtol=1e-5, atol=1e-4)
+
+
+@pytest.mark.parametrize("robot_name", ["tx90", "iiwa14"])
+def test_a_widened_joint_bound_is_the_hardest_stop_the_coupled_torques_give(
+    robot_name: str,
+) -> None:
+    """One joint at or past a limit, moving on toward it, the others inside: where the
+    torques cannot meet its bound, the bound is widened to (0.1 % short of) the largest
+    acceleration back inside that the coupled arm can give with every torque in its box and
+    every other joint within its bounds — a linear program, solved here independently by
+    scipy's HiGHS. Before: τ* = M q̈* + h clipped joint by joint and mapped back through M⁻¹
+    gave TX90 joint 2 −38.7 rad/s², on toward its limit, with torques within bounds."""
+    from scipy.optimize import linprog
+
+    rng = np.random.default_rng(7)
+    robot = wbcf.Robot(robot_name)
+    lim = robot.limits
+    torques = TorqueLimits(scale=rng.uniform(0.3, 1.0))
+    limits = JointLimits()
+    torques.bind(robot)
+    limits.bind(robot)
+    limits.bind_stack([torques])
+    tau_lim = torques.tau_max
+    assert tau_lim is not None
+    checked = 0
+    for _ in range(80):
+        q = rng.uniform(lim.q_min + 0.3, lim.q_max - 0.3)
+        v = rng.uniform(-0.1, 0.1, robot.nv)
+        j = int(rng.integers(robot.nv))
+        side = rng.choice([-1.0, 1.0])  # +1: at the upper limit
+        q[j] = (lim.q_max[j] if side > 0 else lim.q_min[j]) + side * rng.uniform(-1e-3, 5e-3)
+        v[j] = side * rng.uniform(0.2, 0.8) * lim.v_max[j]
+        robot.update(q, v)
+        bounds = limits.inequalities(robot, DT)
+        lower, upper = bounds.acc_lower, bounds.acc_upper
+        alone = f"{robot.joint_names[j]} cannot be kept within their limits by the torques"
+        if bounds.unmet != alone:
+            continue  # met, or another joint's bound was widened too
+        got = -side * (lower[j] if side < 0 else upper[j])  # the bound's, back inside
+        box = [(lower[i], upper[i]) for i in range(robot.nv)]
+        box[j] = (None, upper[j]) if side < 0 else (lower[j], None)  # the far side kept
+        lp = linprog(
+            side * np.eye(robot.nv)[j],  # maximise −side q̈_j
+            A_ub=np.vstack((robot.M, -robot.M)),
+            b_ub=np.concatenate((tau_lim - robot.h, tau_lim + robot.h)),
+            bounds=box,
+            method="highs",
+        )
+        if lp.status != 0:
+            continue  # the other joints' bounds cannot all be kept either
+        best = -lp.fun
+        assert best - 2e-3 * (1 + abs(best)) - 1e-6 <= got <= best + 1e-6, (got, best)
+        checked += 1
+    assert checked >= 10, f"only {checked} states needed a widened bound"
 
 
 @pytest.mark.parametrize("solver", ["nullspace", "hqp"])
