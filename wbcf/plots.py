@@ -208,34 +208,36 @@ def _phase_bands(ax: Any, result: Any) -> None:
 
 def plot_visual_run(result: Any, path: str | Path) -> Path:
     """PNG of a task-graph run with cameras (``result.vision``), one column per visual task:
-    the 6-D visual error as the rig measures it (position [mm], rotation [mrad], left camera
-    axes), the true Cartesian error (world axes) and the visibility (marker seen, target
-    seen, holding) against time, the phases marked."""
+    the position error [mm] and the rotation error [°] of the task's marker, each as the rig
+    measures it (the 6-D visual error) and as it truly is (the Cartesian error), on log
+    scales, and the visibility (marker seen, target seen, holding, rig moved) against time,
+    the phases marked. (The errors' components, in the left camera's and the world's axes,
+    are in ``result.vision``: noise flipping their signs hides what a reader looks for.)"""
     t = np.asarray(result.log.t)
     vision = result.vision
     tasks = sorted({key.split("/", 1)[0] for key in vision})
     fig, axes = plt.subplots(
         3, len(tasks), figsize=(13, 9), sharex=True, squeeze=False, constrained_layout=True
     )
-    labels = ("x", "y", "z")
     for column, task in enumerate(tasks):
-        ax_v, ax_c, ax_s = axes[:, column]
-        for ax, key, frame in (
-            (ax_v, "visual_error", "measured, left camera"),
-            (ax_c, "cartesian_error", "true, world"),
+        ax_p, ax_r, ax_s = axes[:, column]
+        for key, label, style in (
+            ("visual_error", "measured (visual error)", "-"),
+            ("cartesian_error", "true (Cartesian error)", "--"),
         ):
-            error = vision[f"{task}/{key}"]
+            error = np.asarray(vision[f"{task}/{key}"])
             n = min(len(t), len(error))
-            for i in range(3):
-                ax.plot(t[:n], 1e3 * error[:n, i], lw=1, label=f"{labels[i]} [mm]")
-            for i in range(3):
-                ax.plot(t[:n], 1e3 * error[:n, 3 + i], lw=1, ls="--", label=f"θ{labels[i]} [mrad]")
-            ax.set_ylabel(f"{key.replace('_', ' ')}\n({frame})")
-            ax.set_yscale("symlog", linthresh=1.0)
-            ax.grid(True, alpha=0.3)
+            position = 1e3 * np.linalg.norm(error[:n, :3], axis=1)
+            rotation = np.degrees(np.linalg.norm(error[:n, 3:6], axis=1))
+            ax_p.plot(t[:n], position, lw=1, ls=style, label=label)
+            ax_r.plot(t[:n], rotation, lw=1, ls=style, label=label)
+        for ax, name in ((ax_p, "position error [mm]"), (ax_r, "rotation error [°]")):
+            ax.set_ylabel(name)
+            ax.set_yscale("log")
+            ax.grid(True, which="both", alpha=0.3)
             _phase_bands(ax, result)
-        ax_v.legend(fontsize=7, ncol=2, loc="upper right")
-        ax_v.set_title(task, pad=14)
+        ax_p.legend(fontsize=8, loc="upper right")
+        ax_p.set_title(task, pad=14)
         for offset, key in enumerate(("marker_seen", "target_seen", "holding", "rig_stale")):
             values = vision.get(f"{task}/{key}")
             if values is None:

@@ -968,6 +968,8 @@ class _LazyCondition(Condition):
             self.condition.reset()
 
     def describe(self) -> str:
+        if self.condition is not None:  # built: what it checks, the stored values read
+            return self.condition.describe()
         values = ", ".join(f"{k}={_show(v)}" for k, v in self.params.items())
         return f"{self.entry.name}({values})"
 
