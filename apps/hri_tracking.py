@@ -504,9 +504,12 @@ class HriMetrics(Metrics):
         t = np.asarray(self.t)
         error = np.linalg.norm(np.asarray(self.error)[:, :3], axis=1)
         angle = np.linalg.norm(np.asarray(self.error)[:, 3:], axis=1)
-        seen = np.asarray(result.vision[f"{self.task}/target_seen"], dtype=bool) & np.asarray(
-            result.vision[f"{self.task}/marker_seen"], dtype=bool
-        )
+        # a run that ended before its visual task started (a short --set max_duration) has
+        # no visibility recorded: nothing was seen, and nothing tracked
+        unseen = np.zeros(len(t), dtype=bool)
+        seen = np.asarray(
+            result.vision.get(f"{self.task}/target_seen", unseen), dtype=bool
+        ) & np.asarray(result.vision.get(f"{self.task}/marker_seen", unseen), dtype=bool)
         phase = np.array([result.visits[i].name for i in result.phase_index])
         tracking = (
             seen
@@ -535,11 +538,14 @@ class HriMetrics(Metrics):
         lower, upper = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
         joint_margin = float(np.min(np.minimum(q - lower, upper - q)))
         q3 = float(np.min(np.abs(q[:, 2])))
+        tracked, turned = error[tracking], angle[tracking]
+        if not tracked.size:  # no tick tracked a seen target: no figure, and not passed
+            tracked = turned = np.array([math.nan])
         out: dict[str, Any] = {
-            "tracking_error_median_mm": float(np.median(error[tracking]) * 1e3),
-            "tracking_error_p95_mm": float(np.percentile(error[tracking], 95) * 1e3),
-            "tracking_error_max_mm": float(error[tracking].max() * 1e3),
-            "tracking_angle_median_deg": float(np.degrees(np.median(angle[tracking]))),
+            "tracking_error_median_mm": float(np.median(tracked) * 1e3),
+            "tracking_error_p95_mm": float(np.percentile(tracked, 95) * 1e3),
+            "tracking_error_max_mm": float(tracked.max() * 1e3),
+            "tracking_angle_median_deg": float(np.degrees(np.median(turned))),
             "seen_fraction": float(seen.mean()),
             "losses": len(lost_at),
             "hold_speed_max_mm_s": [h * 1e3 for h in holds],

@@ -226,3 +226,16 @@ def test_potential_fields_lose_the_global_task_where_the_constraints_act() -> No
     assert closest[0] >= SAFETY - 1e-3 > closest[1], figures  # the fields let the hand in
     assert fields.metrics["obstacle_violations"] > 0 and hierarchy.metrics["passed"]
     assert not fields.metrics["passed"]
+
+
+def test_a_run_ended_before_tracking_is_scored_not_passed_without_a_traceback() -> None:
+    """``--set max_duration=0.3 s``: the run ends in the calibration phase, before the visual
+    task ever saw the target (before: a KeyError on its visibility, and at 1.6 s an
+    IndexError on the percentile of no tracked samples)."""
+    graph = load_graph(path=APP, sets=["max_duration=0.3 s"])
+    result = GraphRunner(graph).run()
+    m = result.metrics
+    assert result.duration == pytest.approx(0.3, abs=0.01)
+    assert m["seen_fraction"] == 0.0 and m["losses"] == 0
+    assert math.isnan(m["tracking_error_median_mm"]) and m["passed"] is False
+    assert m["obstacle_violations"] == 0 and m["joint_limit_margin_rad"] > 0.0
