@@ -169,11 +169,17 @@ def test_ctrl_c_keeps_the_finished_runs_and_resume_completes(tmp_path: Path) -> 
     out = tmp_path / "campaign"
     runs_file = out / "runs.jsonl"
     proc = _run_campaign_cli("--seeds", "6", "--jobs", "2", "--out", str(out))
-    deadline = time.monotonic() + 120
+    # wait for the first finished run on disk, however loaded the machine (at a load of 10
+    # the imports and the pool's start took over 120 s: a SIGINT sent while the pool forks
+    # its workers is not the campaign's to handle)
+    deadline = time.monotonic() + 600
+    finished_one = False
     while time.monotonic() < deadline and proc.poll() is None:
         if runs_file.is_file() and len(runs_file.read_text().splitlines()) >= 2:
+            finished_one = True
             break
         time.sleep(0.05)
+    assert finished_one, "no run finished in 600 s"
     assert proc.poll() is None, "the campaign ended before it could be interrupted"
     proc.send_signal(signal.SIGINT)
     _, stderr = proc.communicate(timeout=60)

@@ -312,14 +312,22 @@ def _run(args: argparse.Namespace) -> int:
         check_file(args.video, "--video")
     runner = GraphRunner(graph, solver=args.solver, seed=args.seed)
     out = prepare_folder(args.out, RUN_FILES, overwrite=args.overwrite)
-    print(
-        f"{graph.name}: running (at most {graph.max_duration:g} s simulated; Ctrl-C stops the "
-        "run and saves what was simulated)",
-        file=sys.stderr,
-        flush=True,
-    )
+
+    class Started:
+        """A hook of the loop saying, just before the first tick, that the run has started."""
+
+        def start(self, loop: object) -> None:
+            print(
+                f"{graph.name}: running (at most {graph.max_duration:g} s simulated; Ctrl-C "
+                "stops the run and saves what was simulated)",
+                file=sys.stderr,
+                flush=True,
+            )
+
     try:
-        result = runner.run(progress=not args.quiet, video=args.video, render=args.viewer)
+        result = runner.run(
+            progress=not args.quiet, video=args.video, render=args.viewer, hooks=[Started()]
+        )
     except RunInterrupted as interrupt:
         result = interrupt.partial
     files = result.save(out)
