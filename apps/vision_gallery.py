@@ -7,8 +7,8 @@ a telling moment with each camera's view inset.
 runs the application (its file in ``apps/``, unchanged) with a hook that keeps the plant's
 state 30 times a second (every joint, the mocap bodies, each rig's true pose), then writes
 
-* ``<app>_run.png``: the visual run's plot (:func:`wbcf.plots.plot_graph_run`: the 6-D visual
-  error, the Cartesian error, the visibility over time, the phases);
+* ``<app>_run.png``: the visual run's plot (:func:`wbcf.plots.plot_graph_run`: the position and
+  rotation errors, measured and true, the visibility over time, the phases);
 * ``<app>_frame.png``: the run's state at the moment (``--at``, or the application's own: the
   replay 40 % into the curve over the sphere; the person's hand closest to the robot)
   drawn from a view of the cell, with each stereo camera's image inset in a top corner,
