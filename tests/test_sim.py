@@ -140,6 +140,52 @@ def test_zero_torque_falls_and_matches_a_hand_stepped_mujoco(tx90):
     np.testing.assert_allclose(state.v, data.qvel[vadr], rtol=0, atol=1e-12)
 
 
+# SCENE and a mocap slab under the arm's hand, which the falling arm lands on.
+SLAB_SCENE = SCENE.replace(
+    "<camera",
+    '<body name="slab" mocap="true" pos="0.55 0 0.55"><geom type="box" size="0.3 0.3 0.02"/>'
+    "</body>\n    <camera",
+)
+
+
+def test_split_steps_are_mujocos_steps_with_contacts_and_moves():
+    """A control period reuses the position and velocity stages its predecessor ended with
+    (mj_step1, then mj_step2): the same trajectory to the last bit as mj_step, in contact,
+    with a mocap body and a free body moved between periods (which the plant must notice);
+    the stages a reader gets at the tick's end are mj_forward's."""
+    description = wbcf.Description("tx90", tool=TOOL, scene=SLAB_SCENE)
+    plant = MujocoPlant(description, control_dt=0.002, physics_dt=0.001)
+    plant.reset(Q_TILTED)
+    model = description.compile_plant()
+    model.opt.timestep = 0.001
+    data = mujoco.MjData(model)
+    qadr = [model.joint(name).qposadr[0] for name in description.joint_names]
+    data.qpos[qadr] = Q_TILTED
+    ball = model.joint(model.body("ball").jntadr[0]).qposadr[0]
+    fresh = mujoco.MjData(model)
+    contacts = 0
+    for tick in range(300):
+        if tick % 50 == 25:  # move the slab (a mocap body) and the ball between two periods
+            for d in (plant.data, data):
+                d.mocap_pos[0, 2] -= 0.002
+                d.qpos[ball] += 0.01
+        plant.step(np.zeros(6))
+        mujoco.mj_step(model, data, nstep=2)
+        assert np.array_equal(plant.data.qpos, data.qpos), tick
+        assert np.array_equal(plant.data.qvel, data.qvel), tick
+        if tick % 20 == 0:  # what a reader gets at the tick's end: mj_forward's, all stages
+            mujoco.mj_copyData(fresh, model, plant.data)
+            mujoco.mj_forward(model, fresh)
+            assert np.array_equal(plant.data.xpos, fresh.xpos)
+            assert plant.data.ncon == fresh.ncon
+            assert np.array_equal(plant.data.contact.dist, fresh.contact.dist)
+            plant.forward()
+            assert np.array_equal(plant.data.sensordata, fresh.sensordata)
+            assert np.array_equal(plant.data.efc_force, fresh.efc_force)
+        contacts += plant.data.ncon > 0
+    assert contacts > 100  # the arm lies on the slab most of the run
+
+
 def test_gravity_compensated_hold(tx90):
     plant = MujocoPlant(tx90)
     plant.reset(Q_GENERIC)

@@ -167,8 +167,10 @@ class Hook:
 
     def after(self, tick: Tick) -> None:
         """After the plant's step and the log: recorders and metrics. The plant's derived
-        quantities (contacts, site poses, sensors) are at the tick's end (``mj_forward``, once
-        per tick for every hook); ``tick.after`` is None if the simulation diverged."""
+        quantities (contacts, site poses, sensors, contact forces) are at the tick's end: the
+        step ends with the position and velocity stages of its last state (``mj_step1``) and
+        the loop adds the acceleration stage (:meth:`MujocoPlant.forward`), once per tick for
+        every hook; ``tick.after`` is None if the simulation diverged."""
 
     def stop(self, tick: Tick) -> str | None:
         """A stop condition, checked after the loop's own (diverged, safe stop over): an
@@ -302,7 +304,7 @@ class ClosedLoop:
         )
         if self._after:
             if tick.after is not None:
-                plant.forward()  # contacts, sites, sensors at the tick's end, for every hook
+                plant.forward()  # contact forces, F/T sensors at the tick's end (acc stage)
             for hook in self._after:
                 hook.after(tick)
         if tick.after is None:

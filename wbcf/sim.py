@@ -61,6 +61,9 @@ ACTUATION_MODES = ("auto", "torque", "position")
 
 StepHook = Callable[["MujocoPlant"], None]
 
+# How much of MuJoCo's forward dynamics is computed for the current state (MujocoPlant._stage).
+_STAGE_STALE, _STAGE_VEL, _STAGE_ACC = 0, 1, 2
+
 
 # ---------------------------------------------------------------------------------- plant
 @dataclass(frozen=True)
@@ -187,9 +190,12 @@ class MujocoPlant:
 
     Attributes:
         model: the compiled MuJoCo model (scene + robot + tool).
-        data: its MuJoCo data. After :meth:`step`, derived quantities (positions of bodies,
-            sensors, bias forces) belong to the last physics sub-step; call :meth:`forward` to
-            bring them to the current state.
+        data: its MuJoCo data. After :meth:`step`, the position and velocity stages (poses
+            of bodies and sites, centres of mass, the contacts and their distances, position
+            and velocity sensors) are at the current state; the acceleration stage (contact
+            and actuator forces ``efc_force``, ``actuator_force``, force/torque sensors,
+            ``qacc``) still belongs to the last physics step until :meth:`forward`, which the
+            closed loop calls before its ``after`` hooks.
         n_substeps: physics steps per control period.
         qpos_addresses: ``qpos`` index of each robot joint.
         dof_addresses: ``qvel`` index of each robot joint.
@@ -249,7 +255,8 @@ class MujocoPlant:
         self._dynamics: Robot | None = Robot(description) if self.actuation == "position" else None
         self._hooks: list[StepHook] = []
         self._viewer: Any = None
-        self._stale = True
+        self._stage = _STAGE_STALE
+        self._computed_at: tuple[Any, ...] = ()
         self._last_clip_warning = -math.inf
         self.reset(self.model.qpos0[self.qpos_addresses])
         if render:
@@ -484,7 +491,7 @@ class MujocoPlant:
             j = self._tool_joint_ids
             self.set_gripper(float(np.sum(self.model.qpos0[self.model.jnt_qposadr[j]])))
         self._last_clip_warning = -math.inf
-        self._stale = True
+        self._stage = _STAGE_STALE
         self.forward()
         return self.state()
 
@@ -498,13 +505,77 @@ class MujocoPlant:
         )
 
     def forward(self) -> None:
-        """Recompute MuJoCo's derived quantities (kinematics, sensors, ...) for the current state.
+        """Recompute MuJoCo's derived quantities (kinematics, contacts, sensors, contact forces,
+        ...) for the current state, as ``mj_forward`` does.
 
-        Called by :meth:`wrench` and the recorder; it does not change the trajectory.
+        Called by :meth:`wrench`, the closed loop and the recorders; it does not change the
+        trajectory. After :meth:`step` the position and velocity stages are already computed
+        for the state it returns (the step ends with ``mj_step1``), so this computes only the
+        acceleration stage (``mj_forwardSkip`` from the velocity stage: actuator forces,
+        constraint forces, acceleration-stage sensors such as force and torque), ~5-10 µs.
         """
-        if self._stale:
+        if self._stage == _STAGE_ACC:
+            return
+        if self._stage == _STAGE_VEL and self._unchanged():
+            mujoco.mj_forwardSkip(self.model, self.data, mujoco.mjtStage.mjSTAGE_VEL, 0)
+        else:
             mujoco.mj_forward(self.model, self.data)
-            self._stale = False
+            self._remember()
+        self._stage = _STAGE_ACC
+
+    def kinematics(self) -> None:
+        """Bring the position and velocity stages (body and site poses, centres of mass,
+        contacts and their distances, position and velocity sensors) to the current state,
+        without the acceleration stage: what :meth:`tool_weight` needs."""
+        if self._stage == _STAGE_STALE or not self._unchanged():
+            self.forward()
+
+    def _remember(self) -> None:
+        """Keep what the position and velocity stages were computed from (see :meth:`step`)."""
+        d = self.data
+        self._computed_at = (
+            float(d.time),
+            d.qpos.copy(),
+            d.qvel.copy(),
+            d.mocap_pos.copy(),
+            d.mocap_quat.copy(),
+        )
+
+    def _unchanged(self) -> bool:
+        """Whether the state is still the one :meth:`_remember` kept: no one moved a joint or a
+        mocap body (``data.qpos``, ``qvel``, ``mocap_pos``/``quat``) since."""
+        t, qpos, qvel, mocap_pos, mocap_quat = self._computed_at
+        d = self.data
+        return (
+            t == d.time
+            and np.array_equal(qpos, d.qpos)
+            and np.array_equal(qvel, d.qvel)
+            and np.array_equal(mocap_pos, d.mocap_pos)
+            and np.array_equal(mocap_quat, d.mocap_quat)
+        )
+
+    def _physics(self, nstep: int) -> None:
+        """``nstep`` physics steps with the controls already in ``data.ctrl``, ending with the
+        position and velocity stages of the new state computed (``mj_step1``).
+
+        ``mj_step`` is ``mj_step1`` (position and velocity stages, at the current state) then
+        ``mj_step2`` (actuation, acceleration, constraint forces, integration); the controls
+        enter only ``mj_step2``. So the first physics step of a control period reuses the
+        ``mj_step1`` the previous one ended with (when the state has not been changed since,
+        :meth:`_unchanged`; otherwise it is a whole ``mj_step``), and the period ends with the
+        ``mj_step1`` of its last state: what the hooks read at the tick's end and what the next
+        period starts from. Same trajectory to the last bit as ``mj_step`` (Euler and implicit
+        integrators; tests/test_sim.py), one ``mj_forward`` a tick less than before.
+        """
+        m, d = self.model, self.data
+        if self._stage != _STAGE_STALE and self._unchanged():
+            mujoco.mj_step2(m, d)
+            nstep -= 1
+        if nstep:
+            mujoco.mj_step(m, d, nstep=nstep)
+        mujoco.mj_step1(m, d)
+        self._remember()
+        self._stage = _STAGE_VEL
 
     def step(self, tau: npt.ArrayLike) -> PlantState:
         """Apply joint torques for one control period (zero-order hold) and return the state.
@@ -542,11 +613,10 @@ class MujocoPlant:
         bad = mujoco.mjtWarning.mjWARN_BADQACC
         warnings_before = int(self.data.warning[bad].number)
         self.data.ctrl[self.actuator_ids] = tau / (self._gear * self._gain)
-        mujoco.mj_step(self.model, self.data, nstep=self.n_substeps)
+        self._physics(self.n_substeps)
         return self._after_step(warnings_before)
 
     def _after_step(self, warnings_before: int) -> PlantState:
-        self._stale = True
         if int(self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number) != warnings_before:
             raise WbcfError(
                 f"simulation diverged before t={self.time:.4f} s (MuJoCo: bad acceleration, "
@@ -582,7 +652,7 @@ class MujocoPlant:
                 q_des = np.clip(q_des, self._q_des_min, self._q_des_max)
                 v_des = np.where(outside, 0.0, v_des)
             d.ctrl[self.actuator_ids] = self._servo_ctrl(q_des, v_des)
-            mujoco.mj_step(self.model, d)
+            self._physics(1)
         self.q_des, self.v_des = q_des, v_des
         self.tau_applied = d.qfrc_actuator[self.dof_addresses].copy()
         force = d.actuator_force[self.actuator_ids]
@@ -693,7 +763,7 @@ class MujocoPlant:
             ``[force; torque]`` in the sensor site frame, torque about the site origin [N, N·m].
         """
         self._require_sensor()
-        self.forward()
+        self.kinematics()
         m, d = self.model, self.data
         body = int(m.site_bodyid[self._sensor_site])
         R = d.site_xmat[self._sensor_site].reshape(3, 3)
