@@ -145,7 +145,7 @@ class _Guard:
         self.event: FaultEvent | None = None
 
     def __call__(self, t: float, sample: Any, predict: Callable[[float, Any], Any]) -> Any:
-        bad = sample is None or not all(np.isfinite(np.asarray(s)).all() for s in sample)
+        bad = sample is None or not all(np.isfinite(s).all() for s in sample)
         if not bad:
             self.good = (t, sample)
             if self.event is not None:
@@ -207,6 +207,7 @@ class FaultMonitor:
         self._wrench = _Guard("wrench", hold_time, self)
         self._limit_events: dict[str, FaultEvent] = {}
         self._saturated = np.zeros(robot.nv, dtype=bool)
+        self._robot_bound: tuple[Array, Array] | None = None  # (limits, |τ| bound) cached
         self._bound = self._torque_bound(None)
         self._rest_since: float | None = None
         self._done = False
@@ -338,10 +339,12 @@ class FaultMonitor:
 
     # ------------------------------------------------------------------ internals
     def _limit(self, t: float, kind: str, over: Array, tol: Array | float, unit: str) -> None:
-        names = self.robot.joint_names
         bad = over > tol
-        if not bad.any() and not any(e.kind == kind for e in self._limit_events.values()):
+        if not bad.any() and (
+            not self._limit_events or not any(e.kind == kind for e in self._limit_events.values())
+        ):
             return  # the common case: nothing past this kind of limit, nothing to close
+        names = self.robot.joint_names
         for i, name in enumerate(names):
             key = f"{kind} {name}"
             event = self._limit_events.get(key)
@@ -371,9 +374,9 @@ class FaultMonitor:
     def _within_bounds(self, command: Command) -> Command:
         """The command with τ clipped to the torque limits (a QP meets its bounds to its
         tolerance only; the plant must never get more than the limits)."""
-        tau = np.clip(command.tau, -self._bound, self._bound)
-        if np.array_equal(tau, command.tau):
+        if (np.abs(command.tau) <= self._bound).all():  # finite (checked): clipping is a no-op
             return command
+        tau = np.clip(command.tau, -self._bound, self._bound)
         return dataclasses.replace(command, tau=tau)
 
     def _annotated(self, command: Command) -> Command:
@@ -391,7 +394,10 @@ class FaultMonitor:
 
     def _torque_bound(self, controller: Controller | None) -> Array:
         """|τ| allowed: the robot's limits and those of the controller's TorqueLimits."""
-        bound = np.where(np.isfinite(self.robot.limits.tau_max), self.robot.limits.tau_max, 1e12)
+        tau_max = self.robot.limits.tau_max
+        if self._robot_bound is None or self._robot_bound[0] is not tau_max:
+            self._robot_bound = (tau_max, np.where(np.isfinite(tau_max), tau_max, 1e12))
+        bound = self._robot_bound[1]
         if controller is not None:
             for c in controller.stack.constraints:
                 if isinstance(c, TorqueLimits):

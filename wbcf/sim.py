@@ -25,7 +25,7 @@ import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from types import TracebackType
+from types import SimpleNamespace, TracebackType
 from typing import TYPE_CHECKING, Any
 
 import mujoco
@@ -81,12 +81,6 @@ class PlantState:
     v: npt.NDArray[np.float64]
 
 
-def _frozen(array: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-    out = np.array(array, dtype=np.float64, copy=True)
-    out.setflags(write=False)
-    return out
-
-
 def _check_dt(control_dt: float, physics_dt: float) -> int:
     """Number of physics steps per control period; raises if they do not divide."""
     for name, value in (("control_dt", control_dt), ("physics_dt", physics_dt)):
@@ -101,6 +95,11 @@ def _check_dt(control_dt: float, physics_dt: float) -> int:
             f"{n * physics_dt!r} s ({n} x physics_dt)"
         )
     return n
+
+
+def _cross(a: list[float], b: list[float]) -> list[float]:
+    """a × b of two 3-vectors given as lists (numpy's ``cross`` costs ~10 µs a call)."""
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 
 
 def _site_pose(
@@ -242,6 +241,21 @@ class MujocoPlant:
         self.model: mujoco.MjModel = description.compile_plant()
         self.model.opt.timestep = self.physics_dt
         self.data = mujoco.MjData(self.model)
+        # views of the data's own arrays, read every tick (an attribute of MjData makes a new
+        # view each time it is read, ~1 µs)
+        d = self.data
+        self._qpos, self._qvel = d.qpos, d.qvel
+        self._mocap_pos, self._mocap_quat = d.mocap_pos, d.mocap_quat
+        self._views = SimpleNamespace(
+            site_xmat=d.site_xmat,
+            site_xpos=d.site_xpos,
+            subtree_com=d.subtree_com,
+            sensordata=d.sensordata,
+            body_subtreemass=self.model.body_subtreemass,
+            gravity=self.model.opt.gravity,
+        )
+        bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
+        self._bad_qacc = d.warning.number[bad_qacc : bad_qacc + 1]
         self._map_joints()
         self.actuation = self._map_actuators(actuation)
         self._map_tool_joints()
@@ -333,6 +347,18 @@ class MujocoPlant:
         self._force_range = m.actuator_forcerange[ids].copy()
         self._joint_limited = m.jnt_actfrclimited[self.joint_ids].astype(bool)
         self._joint_range = m.jnt_actfrcrange[self.joint_ids].copy()
+        self._ctrl_scale = self._gear * self._gain
+
+        def bounds(limited: npt.NDArray[np.bool_], ranges: npt.NDArray[np.float64]) -> Any:
+            # ±inf where a stage does not limit: min(max(x, lo), hi) is then x itself
+            lo = np.where(limited, ranges[:, 0], -np.inf)
+            return lo, np.where(limited, ranges[:, 1], np.inf)
+
+        self._clip_chain = (
+            bounds(self._ctrl_limited, self._ctrl_range),
+            bounds(self._force_limited, self._force_range),
+            bounds(self._joint_limited, self._joint_range),
+        )
         if mode == "position":
             # u = gear (c_q q_d + c_v q̇_d) - b0 / kp: see the class docstring
             bias = m.actuator_biasprm[ids]
@@ -382,7 +408,7 @@ class MujocoPlant:
     def _map_sensors(self, force_sensor: str, torque_sensor: str) -> None:
         m = self.model
         self._sensor_names = (force_sensor, torque_sensor)
-        self._force_adr = self._torque_adr = self._sensor_site = -1
+        self._force_adr = self._torque_adr = self._sensor_site = self._sensor_body = -1
         ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, s) for s in self._sensor_names]
         if min(ids) < 0:
             return  # no wrist sensor: wrench() raises when called
@@ -397,7 +423,11 @@ class MujocoPlant:
                 "sensor on the same site"
             )
         self._force_adr, self._torque_adr = int(m.sensor_adr[f]), int(m.sensor_adr[t])
+        self._wrench_index = np.r_[
+            self._force_adr : self._force_adr + 3, self._torque_adr : self._torque_adr + 3
+        ]
         self._sensor_site = int(m.sensor_objid[f])
+        self._sensor_body = int(m.site_bodyid[self._sensor_site])
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -423,7 +453,7 @@ class MujocoPlant:
                 f"{name} must have shape ({self.n_joints},) (one per joint "
                 f"{self.joint_names}), got {array.shape}"
             )
-        if not np.all(np.isfinite(array)):
+        if not np.isfinite(array).all():
             raise NonFiniteError(f"{name} must be finite, got {array}")
         return array
 
@@ -443,24 +473,10 @@ class MujocoPlant:
 
     def _applied_torque(self, tau: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         """The joint torque MuJoCo applies for the command ``tau`` (its clipping chain)."""
-        ctrl = tau / (self._gear * self._gain)
-        ctrl = np.where(
-            self._ctrl_limited,
-            np.clip(ctrl, self._ctrl_range[:, 0], self._ctrl_range[:, 1]),
-            ctrl,
-        )
-        force = self._gain * ctrl
-        force = np.where(
-            self._force_limited,
-            np.clip(force, self._force_range[:, 0], self._force_range[:, 1]),
-            force,
-        )
-        torque = self._gear * force
-        return np.where(
-            self._joint_limited,
-            np.clip(torque, self._joint_range[:, 0], self._joint_range[:, 1]),
-            torque,
-        )
+        (ctrl_lo, ctrl_hi), (force_lo, force_hi), (joint_lo, joint_hi) = self._clip_chain
+        ctrl = np.minimum(np.maximum(tau / self._ctrl_scale, ctrl_lo), ctrl_hi)
+        force = np.minimum(np.maximum(self._gain * ctrl, force_lo), force_hi)
+        return np.minimum(np.maximum(self._gear * force, joint_lo), joint_hi)
 
     # ------------------------------------------------------------------ simulation
     def reset(self, q: npt.ArrayLike, v: npt.ArrayLike | None = None) -> PlantState:
@@ -497,12 +513,9 @@ class MujocoPlant:
 
     def state(self) -> PlantState:
         """The current joint state (copies)."""
-        d = self.data
-        return PlantState(
-            t=float(d.time),
-            q=_frozen(d.qpos[self.qpos_addresses]),
-            v=_frozen(d.qvel[self.dof_addresses]),
-        )
+        q, v = self._qpos[self.qpos_addresses], self._qvel[self.dof_addresses]  # copies
+        q.flags.writeable = v.flags.writeable = False
+        return PlantState(t=self.data.time, q=q, v=v)
 
     def forward(self) -> None:
         """Recompute MuJoCo's derived quantities (kinematics, contacts, sensors, contact forces,
@@ -527,32 +540,30 @@ class MujocoPlant:
         """Bring the position and velocity stages (body and site poses, centres of mass,
         contacts and their distances, position and velocity sensors) to the current state,
         without the acceleration stage: what :meth:`tool_weight` needs."""
-        if self._stage == _STAGE_STALE or not self._unchanged():
-            self.forward()
+        if self._stage == _STAGE_ACC or (self._stage == _STAGE_VEL and self._unchanged()):
+            return
+        self.forward()
 
     def _remember(self) -> None:
         """Keep what the position and velocity stages were computed from (see :meth:`step`)."""
-        d = self.data
-        self._computed_at = (
-            float(d.time),
-            d.qpos.copy(),
-            d.qvel.copy(),
-            d.mocap_pos.copy(),
-            d.mocap_quat.copy(),
+        self._computed_at = self._inputs()
+
+    def _inputs(self) -> tuple[Any, ...]:
+        """What the position and velocity stages are computed from and a user may set
+        between two steps: time, ``qpos``, ``qvel``, ``mocap_pos``/``quat`` (as bytes: a
+        comparison is a ``memcmp``, and a value is unchanged only if its bits are)."""
+        return (
+            self.data.time,
+            self._qpos.tobytes(),
+            self._qvel.tobytes(),
+            self._mocap_pos.tobytes(),
+            self._mocap_quat.tobytes(),
         )
 
     def _unchanged(self) -> bool:
         """Whether the state is still the one :meth:`_remember` kept: no one moved a joint or a
         mocap body (``data.qpos``, ``qvel``, ``mocap_pos``/``quat``) since."""
-        t, qpos, qvel, mocap_pos, mocap_quat = self._computed_at
-        d = self.data
-        return (
-            t == d.time
-            and np.array_equal(qpos, d.qpos)
-            and np.array_equal(qvel, d.qvel)
-            and np.array_equal(mocap_pos, d.mocap_pos)
-            and np.array_equal(mocap_quat, d.mocap_quat)
-        )
+        return self._computed_at == self._inputs()
 
     def _physics(self, nstep: int) -> None:
         """``nstep`` physics steps with the controls already in ``data.ctrl``, ending with the
@@ -610,14 +621,13 @@ class MujocoPlant:
                 tau[self.tau_clipped],
                 applied[self.tau_clipped],
             )
-        bad = mujoco.mjtWarning.mjWARN_BADQACC
-        warnings_before = int(self.data.warning[bad].number)
-        self.data.ctrl[self.actuator_ids] = tau / (self._gear * self._gain)
+        warnings_before = int(self._bad_qacc[0])
+        self.data.ctrl[self.actuator_ids] = tau / self._ctrl_scale
         self._physics(self.n_substeps)
         return self._after_step(warnings_before)
 
     def _after_step(self, warnings_before: int) -> PlantState:
-        if int(self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number) != warnings_before:
+        if int(self._bad_qacc[0]) != warnings_before:
             raise WbcfError(
                 f"simulation diverged before t={self.time:.4f} s (MuJoCo: bad acceleration, "
                 "state reset); reduce physics_dt or the commanded torques"
@@ -641,8 +651,7 @@ class MujocoPlant:
         robot = self._dynamics
         robot.update(d.qpos[self.qpos_addresses], d.qvel[self.dof_addresses])
         qdd = robot.M_inv @ (tau - robot.h)
-        bad = mujoco.mjtWarning.mjWARN_BADQACC
-        warnings_before = int(d.warning[bad].number)
+        warnings_before = int(self._bad_qacc[0])
         q_des, v_des = self.q_des, self.v_des
         for _ in range(self.n_substeps):
             q_des = q_des + h * v_des + 0.5 * h * h * qdd
@@ -764,12 +773,12 @@ class MujocoPlant:
         """
         self._require_sensor()
         self.kinematics()
-        m, d = self.model, self.data
-        body = int(m.site_bodyid[self._sensor_site])
-        R = d.site_xmat[self._sensor_site].reshape(3, 3)
-        arm = d.subtree_com[body] - d.site_xpos[self._sensor_site]
-        force = m.body_subtreemass[body] * m.opt.gravity
-        return np.concatenate([R.T @ force, R.T @ np.cross(arm, force)])
+        site, body = self._sensor_site, self._sensor_body
+        v = self._views
+        R = v.site_xmat[site].reshape(3, 3)
+        arm = (v.subtree_com[body] - v.site_xpos[site]).tolist()
+        weight = v.body_subtreemass[body] * v.gravity
+        return np.concatenate([R.T @ weight, R.T @ np.array(_cross(arm, weight.tolist()))])
 
     def wrench(
         self, frame: str | None = None, gravity_compensated: bool = False
@@ -809,12 +818,7 @@ class MujocoPlant:
         d = self.data
         # MuJoCo's force/torque sensors give the wrench the parent (link6) applies to the
         # sensor's body (tool0 and its subtree): negate it to get the one applied to the flange.
-        reading = -np.concatenate(
-            [
-                d.sensordata[self._force_adr : self._force_adr + 3],
-                d.sensordata[self._torque_adr : self._torque_adr + 3],
-            ]
-        )
+        reading = -self._views.sensordata[self._wrench_index]
         if gravity_compensated:
             reading = reading - self.tool_weight()
         if frame is None or frame == self.sensor_site:
@@ -823,7 +827,7 @@ class MujocoPlant:
         R_S = d.site_xmat[self._sensor_site].reshape(3, 3)
         p_B, R_B = _site_pose(self.model, d, frame)
         force_world = R_S @ reading[:3]
-        torque_world = R_S @ reading[3:] + np.cross(p_S - p_B, force_world)
+        torque_world = R_S @ reading[3:] + _cross((p_S - p_B).tolist(), force_world.tolist())
         return np.concatenate([R_B.T @ force_world, R_B.T @ torque_world])
 
     # ------------------------------------------------------------------ display
