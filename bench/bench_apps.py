@@ -3,6 +3,7 @@
 Usage::
 
     python bench/bench_apps.py [--json out.json] [--profile APP:SOLVER:SEED] [--top N]
+    python bench/bench_apps.py --baseline DIR [--repeat N] [--json out.json]
 
 Runs every run of the applications' regression tests (tests/reference/apps.json and
 welding.json: each app, solver and seed the suite checks against stored metrics), one after
@@ -15,6 +16,13 @@ simulated time over all wall time. Measured, never asserted.
 
 ``--profile APP:SOLVER:SEED`` runs that one under cProfile instead and prints the ``--top``
 functions by internal time: where a tick's time goes.
+
+``--baseline DIR`` compares with another version of the code: DIR is a source tree of it (a
+``git worktree`` or ``git archive`` of a commit; the same venv, its packages found first on
+``PYTHONPATH``). Each run is timed ``--repeat`` times (default 2) in each version, in fresh
+processes that take turns (baseline, this one, baseline, ...), so both see the same load; the
+table gives each version's medians and the ratio, and the suite's real-time factors (all
+simulated time over all wall or CPU time, of the medians).
 """
 
 from __future__ import annotations
@@ -24,6 +32,8 @@ import cProfile
 import json
 import os
 import pstats
+import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -70,12 +80,77 @@ def one(app: str, solver: str, seed: int) -> dict[str, Any]:
     }
 
 
+def _in_process(code: Path, app: str, solver: str, seed: int) -> dict[str, Any]:
+    """One run in a fresh process whose ``wbcf`` (and apps, tasks, constraints) is ``code``."""
+    env = dict(os.environ, PYTHONPATH=str(code))
+    argv = [sys.executable, str(Path(__file__).resolve()), "--one", f"{app}:{solver}:{seed}"]
+    out = subprocess.run(argv, env=env, cwd=code, capture_output=True, text=True, check=False)
+    if out.returncode:
+        raise RuntimeError(f"{code}: {app} {solver} {seed} failed:\n{out.stderr[-2000:]}")
+    row: dict[str, Any] = json.loads(out.stdout.strip().splitlines()[-1])
+    return row
+
+
+def compare(baseline: Path, repeat: int, json_path: str | None) -> int:
+    """Every regression run in the baseline and in this tree, taking turns: medians."""
+    codes = {"before": baseline.resolve(), "after": ROOT}
+    print(f"{os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f} at the start")
+    print(f"before: {codes['before']}, after: {codes['after']}, {repeat} runs each, taking turns")
+    head = f"{'run':<28} {'sim s':>6}"
+    for name in codes:
+        head += f" {name + ' wall':>11} {'CPU':>6} {'µs/tick':>7}"
+    print(head + f" {'CPU ratio':>9}")
+    rows: list[dict[str, Any]] = []
+    for app, solver, seed in regression_runs():
+        samples: dict[str, list[dict[str, Any]]] = {name: [] for name in codes}
+        for _ in range(repeat):
+            for name, code in codes.items():
+                samples[name].append(_in_process(code, app, solver, seed))
+        row: dict[str, Any] = {"app": app, "solver": solver, "seed": seed, "samples": samples}
+        line = f"{f'{app} {solver} {seed}':<28} {samples['after'][0]['simulated_s']:>6.2f}"
+        for name in codes:
+            ticks = samples[name][0]["ticks"]
+            wall = statistics.median(r["wall_s"] for r in samples[name])
+            cpu = statistics.median(r["cpu_s"] for r in samples[name])
+            row[name] = {
+                "wall_s": wall,
+                "cpu_s": cpu,
+                "simulated_s": samples[name][0]["simulated_s"],
+            }
+            line += f" {wall:>11.2f} {cpu:>6.2f} {1e6 * cpu / ticks:>7.0f}"
+        ratio = row["before"]["cpu_s"] / row["after"]["cpu_s"]
+        print(line + f" {ratio:>9.2f}", flush=True)
+        rows.append(row)
+    for name in codes:
+        simulated = sum(r[name]["simulated_s"] for r in rows)
+        wall = sum(r[name]["wall_s"] for r in rows)
+        cpu = sum(r[name]["cpu_s"] for r in rows)
+        print(
+            f"suite {name}: {simulated:.2f} s simulated, wall {wall:.2f} s "
+            f"({simulated / wall:.2f}× real time), CPU {cpu:.2f} s "
+            f"({simulated / cpu:.2f}× real time)"
+        )
+    print(f"load {os.getloadavg()[0]:.2f} at the end")
+    if json_path:
+        Path(json_path).write_text(json.dumps({"runs": rows}, indent=1))
+    return 0
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", default=None)
     parser.add_argument("--profile", default=None, metavar="APP:SOLVER:SEED")
     parser.add_argument("--top", type=int, default=25)
+    parser.add_argument("--baseline", default=None, metavar="DIR", help="compare with this tree")
+    parser.add_argument("--repeat", type=int, default=2, help="with --baseline: runs of each")
+    parser.add_argument("--one", default=None, metavar="APP:SOLVER:SEED", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.one:  # a child of --baseline: one run, its row as the last line
+        app, solver, seed = args.one.split(":")
+        print(json.dumps(one(app, solver, int(seed))))
+        return 0
+    if args.baseline:
+        return compare(Path(args.baseline), args.repeat, args.json)
     if args.profile:
         app, solver, seed = args.profile.split(":")
         profile = cProfile.Profile()

@@ -148,16 +148,19 @@ SLAB_SCENE = SCENE.replace(
 )
 
 
-def test_split_steps_are_mujocos_steps_with_contacts_and_moves():
+@pytest.mark.parametrize("integrator", ["mjINT_EULER", "mjINT_IMPLICITFAST", "mjINT_RK4"])
+def test_split_steps_are_mujocos_steps_with_contacts_and_moves(integrator):
     """A control period reuses the position and velocity stages its predecessor ended with
     (mj_step1, then mj_step2): the same trajectory to the last bit as mj_step, in contact,
     with a mocap body and a free body moved between periods (which the plant must notice);
     the stages a reader gets at the tick's end are mj_forward's."""
     description = wbcf.Description("tx90", tool=TOOL, scene=SLAB_SCENE)
     plant = MujocoPlant(description, control_dt=0.002, physics_dt=0.001)
+    plant.model.opt.integrator = getattr(mujoco.mjtIntegrator, integrator)
     plant.reset(Q_TILTED)
     model = description.compile_plant()
     model.opt.timestep = 0.001
+    model.opt.integrator = plant.model.opt.integrator
     data = mujoco.MjData(model)
     qadr = [model.joint(name).qposadr[0] for name in description.joint_names]
     data.qpos[qadr] = Q_TILTED

@@ -544,6 +544,13 @@ class MujocoPlant:
             return
         self.forward()
 
+    def invalidate(self) -> None:
+        """Say that the model was changed in what the position stage reads (a body's or a
+        geom's pose or size, ``model.body_pos`` ...): the next :meth:`step` or
+        :meth:`forward` recomputes every stage. A change of ``data.qpos``, ``qvel`` or the
+        mocap bodies is noticed without it."""
+        self._stage = _STAGE_STALE
+
     def _remember(self) -> None:
         """Keep what the position and velocity stages were computed from (see :meth:`step`)."""
         self._computed_at = self._inputs()
@@ -575,11 +582,15 @@ class MujocoPlant:
         ``mj_step1`` the previous one ended with (when the state has not been changed since,
         :meth:`_unchanged`; otherwise it is a whole ``mj_step``), and the period ends with the
         ``mj_step1`` of its last state: what the hooks read at the tick's end and what the next
-        period starts from. Same trajectory to the last bit as ``mj_step`` (Euler and implicit
-        integrators; tests/test_sim.py), one ``mj_forward`` a tick less than before.
+        period starts from (a change of the model's geometry in between: :meth:`invalidate`).
+        Same trajectory to the last bit as ``mj_step`` (Euler and implicit integrators;
+        tests/test_sim.py; with RK4, which ``mj_step2`` cannot do, every step is whole), and
+        the loop's ``mj_forward`` a tick is only the acceleration
+        stage.
         """
         m, d = self.model, self.data
-        if self._stage != _STAGE_STALE and self._unchanged():
+        split = m.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4  # mj_step2 has no RK4
+        if split and self._stage != _STAGE_STALE and self._unchanged():
             mujoco.mj_step2(m, d)
             nstep -= 1
         if nstep:
