@@ -14,6 +14,7 @@ from wbcf.errors import (
     NonFiniteError,
     NotFoundError,
     ShapeError,
+    WbcfError,
 )
 from wbcf.sim import MujocoPlant, PlantState, VideoRecorder, ensure_offscreen_gl
 
@@ -187,6 +188,17 @@ def test_split_steps_are_mujocos_steps_with_contacts_and_moves(integrator):
             assert np.array_equal(plant.data.efc_force, fresh.efc_force)
         contacts += plant.data.ncon > 0
     assert contacts > 100  # the arm lies on the slab most of the run
+
+
+def test_a_bad_state_is_a_divergence_not_a_silent_reset(tx90):
+    """MuJoCo resets a state with a huge or NaN velocity (mjWARN_BADQVEL) when it steps; the
+    plant reports it as a divergence instead of going on from the reset state."""
+    plant = MujocoPlant(tx90)
+    plant.reset(Q_GENERIC)
+    plant.step(np.zeros(6))
+    plant.data.qvel[plant.dof_addresses[2]] = 1e12
+    with pytest.raises(WbcfError, match="diverged"):
+        plant.step(np.zeros(6))
 
 
 def test_gravity_compensated_hold(tx90):

@@ -254,8 +254,11 @@ class MujocoPlant:
             body_subtreemass=self.model.body_subtreemass,
             gravity=self.model.opt.gravity,
         )
-        bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
-        self._bad_qacc = d.warning.number[bad_qacc : bad_qacc + 1]
+        # MuJoCo's counts of bad positions, velocities and accelerations (each resets the
+        # state): any of them in a step is a divergence (mj_step1 checks the first two)
+        first, last = int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQACC)
+        assert last - first == 2
+        self._bad_state = d.warning.number[first : last + 1]
         self._map_joints()
         self.actuation = self._map_actuators(actuation)
         self._map_tool_joints()
@@ -615,7 +618,8 @@ class MujocoPlant:
         Raises:
             ShapeError: ``tau`` not of shape ``(n_joints,)``.
             NonFiniteError: ``tau`` has a NaN or an infinite value.
-            WbcfError: the simulation diverged (MuJoCo reported bad accelerations).
+            WbcfError: the simulation diverged (MuJoCo reported bad positions, velocities or
+                accelerations).
         """
         tau = self._vector(tau, "tau")
         if self.actuation == "position":
@@ -632,16 +636,16 @@ class MujocoPlant:
                 tau[self.tau_clipped],
                 applied[self.tau_clipped],
             )
-        warnings_before = int(self._bad_qacc[0])
+        warnings_before = int(self._bad_state.sum())
         self.data.ctrl[self.actuator_ids] = tau / self._ctrl_scale
         self._physics(self.n_substeps)
         return self._after_step(warnings_before)
 
     def _after_step(self, warnings_before: int) -> PlantState:
-        if int(self._bad_qacc[0]) != warnings_before:
+        if int(self._bad_state.sum()) != warnings_before:
             raise WbcfError(
-                f"simulation diverged before t={self.time:.4f} s (MuJoCo: bad acceleration, "
-                "state reset); reduce physics_dt or the commanded torques"
+                f"simulation diverged before t={self.time:.4f} s (MuJoCo: bad position, "
+                "velocity or acceleration, state reset); reduce physics_dt or the commanded torques"
             )
         for hook in list(self._hooks):
             hook(self)
@@ -662,7 +666,7 @@ class MujocoPlant:
         robot = self._dynamics
         robot.update(d.qpos[self.qpos_addresses], d.qvel[self.dof_addresses])
         qdd = robot.M_inv @ (tau - robot.h)
-        warnings_before = int(self._bad_qacc[0])
+        warnings_before = int(self._bad_state.sum())
         q_des, v_des = self.q_des, self.v_des
         for _ in range(self.n_substeps):
             q_des = q_des + h * v_des + 0.5 * h * h * qdd
