@@ -25,7 +25,7 @@ import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from types import TracebackType
+from types import SimpleNamespace, TracebackType
 from typing import TYPE_CHECKING, Any
 
 import mujoco
@@ -61,6 +61,9 @@ ACTUATION_MODES = ("auto", "torque", "position")
 
 StepHook = Callable[["MujocoPlant"], None]
 
+# How much of MuJoCo's forward dynamics is computed for the current state (MujocoPlant._stage).
+_STAGE_STALE, _STAGE_VEL, _STAGE_ACC = 0, 1, 2
+
 
 # ---------------------------------------------------------------------------------- plant
 @dataclass(frozen=True)
@@ -78,12 +81,6 @@ class PlantState:
     v: npt.NDArray[np.float64]
 
 
-def _frozen(array: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-    out = np.array(array, dtype=np.float64, copy=True)
-    out.setflags(write=False)
-    return out
-
-
 def _check_dt(control_dt: float, physics_dt: float) -> int:
     """Number of physics steps per control period; raises if they do not divide."""
     for name, value in (("control_dt", control_dt), ("physics_dt", physics_dt)):
@@ -98,6 +95,11 @@ def _check_dt(control_dt: float, physics_dt: float) -> int:
             f"{n * physics_dt!r} s ({n} x physics_dt)"
         )
     return n
+
+
+def _cross(a: list[float], b: list[float]) -> list[float]:
+    """a × b of two 3-vectors given as lists (numpy's ``cross`` costs ~10 µs a call)."""
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 
 
 def _site_pose(
@@ -187,9 +189,12 @@ class MujocoPlant:
 
     Attributes:
         model: the compiled MuJoCo model (scene + robot + tool).
-        data: its MuJoCo data. After :meth:`step`, derived quantities (positions of bodies,
-            sensors, bias forces) belong to the last physics sub-step; call :meth:`forward` to
-            bring them to the current state.
+        data: its MuJoCo data. After :meth:`step`, the position and velocity stages (poses
+            of bodies and sites, centres of mass, the contacts and their distances, position
+            and velocity sensors) are at the current state; the acceleration stage (contact
+            and actuator forces ``efc_force``, ``actuator_force``, force/torque sensors,
+            ``qacc``) still belongs to the last physics step until :meth:`forward`, which the
+            closed loop calls before its ``after`` hooks.
         n_substeps: physics steps per control period.
         qpos_addresses: ``qpos`` index of each robot joint.
         dof_addresses: ``qvel`` index of each robot joint.
@@ -236,6 +241,24 @@ class MujocoPlant:
         self.model: mujoco.MjModel = description.compile_plant()
         self.model.opt.timestep = self.physics_dt
         self.data = mujoco.MjData(self.model)
+        # views of the data's own arrays, read every tick (an attribute of MjData makes a new
+        # view each time it is read, ~1 µs)
+        d = self.data
+        self._qpos, self._qvel = d.qpos, d.qvel
+        self._mocap_pos, self._mocap_quat = d.mocap_pos, d.mocap_quat
+        self._views = SimpleNamespace(
+            site_xmat=d.site_xmat,
+            site_xpos=d.site_xpos,
+            subtree_com=d.subtree_com,
+            sensordata=d.sensordata,
+            body_subtreemass=self.model.body_subtreemass,
+            gravity=self.model.opt.gravity,
+        )
+        # MuJoCo's counts of bad positions, velocities and accelerations (each resets the
+        # state): any of them in a step is a divergence (mj_step1 checks the first two)
+        first, last = int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQACC)
+        assert last - first == 2
+        self._bad_state = d.warning.number[first : last + 1]
         self._map_joints()
         self.actuation = self._map_actuators(actuation)
         self._map_tool_joints()
@@ -249,7 +272,8 @@ class MujocoPlant:
         self._dynamics: Robot | None = Robot(description) if self.actuation == "position" else None
         self._hooks: list[StepHook] = []
         self._viewer: Any = None
-        self._stale = True
+        self._stage = _STAGE_STALE
+        self._computed_at: tuple[Any, ...] = ()
         self._last_clip_warning = -math.inf
         self.reset(self.model.qpos0[self.qpos_addresses])
         if render:
@@ -326,6 +350,18 @@ class MujocoPlant:
         self._force_range = m.actuator_forcerange[ids].copy()
         self._joint_limited = m.jnt_actfrclimited[self.joint_ids].astype(bool)
         self._joint_range = m.jnt_actfrcrange[self.joint_ids].copy()
+        self._ctrl_scale = self._gear * self._gain
+
+        def bounds(limited: npt.NDArray[np.bool_], ranges: npt.NDArray[np.float64]) -> Any:
+            # ±inf where a stage does not limit: min(max(x, lo), hi) is then x itself
+            lo = np.where(limited, ranges[:, 0], -np.inf)
+            return lo, np.where(limited, ranges[:, 1], np.inf)
+
+        self._clip_chain = (
+            bounds(self._ctrl_limited, self._ctrl_range),
+            bounds(self._force_limited, self._force_range),
+            bounds(self._joint_limited, self._joint_range),
+        )
         if mode == "position":
             # u = gear (c_q q_d + c_v q̇_d) - b0 / kp: see the class docstring
             bias = m.actuator_biasprm[ids]
@@ -375,7 +411,7 @@ class MujocoPlant:
     def _map_sensors(self, force_sensor: str, torque_sensor: str) -> None:
         m = self.model
         self._sensor_names = (force_sensor, torque_sensor)
-        self._force_adr = self._torque_adr = self._sensor_site = -1
+        self._force_adr = self._torque_adr = self._sensor_site = self._sensor_body = -1
         ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, s) for s in self._sensor_names]
         if min(ids) < 0:
             return  # no wrist sensor: wrench() raises when called
@@ -390,7 +426,11 @@ class MujocoPlant:
                 "sensor on the same site"
             )
         self._force_adr, self._torque_adr = int(m.sensor_adr[f]), int(m.sensor_adr[t])
+        self._wrench_index = np.r_[
+            self._force_adr : self._force_adr + 3, self._torque_adr : self._torque_adr + 3
+        ]
         self._sensor_site = int(m.sensor_objid[f])
+        self._sensor_body = int(m.site_bodyid[self._sensor_site])
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -416,7 +456,7 @@ class MujocoPlant:
                 f"{name} must have shape ({self.n_joints},) (one per joint "
                 f"{self.joint_names}), got {array.shape}"
             )
-        if not np.all(np.isfinite(array)):
+        if not np.isfinite(array).all():
             raise NonFiniteError(f"{name} must be finite, got {array}")
         return array
 
@@ -436,24 +476,10 @@ class MujocoPlant:
 
     def _applied_torque(self, tau: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         """The joint torque MuJoCo applies for the command ``tau`` (its clipping chain)."""
-        ctrl = tau / (self._gear * self._gain)
-        ctrl = np.where(
-            self._ctrl_limited,
-            np.clip(ctrl, self._ctrl_range[:, 0], self._ctrl_range[:, 1]),
-            ctrl,
-        )
-        force = self._gain * ctrl
-        force = np.where(
-            self._force_limited,
-            np.clip(force, self._force_range[:, 0], self._force_range[:, 1]),
-            force,
-        )
-        torque = self._gear * force
-        return np.where(
-            self._joint_limited,
-            np.clip(torque, self._joint_range[:, 0], self._joint_range[:, 1]),
-            torque,
-        )
+        (ctrl_lo, ctrl_hi), (force_lo, force_hi), (joint_lo, joint_hi) = self._clip_chain
+        ctrl = np.minimum(np.maximum(tau / self._ctrl_scale, ctrl_lo), ctrl_hi)
+        force = np.minimum(np.maximum(self._gain * ctrl, force_lo), force_hi)
+        return np.minimum(np.maximum(self._gear * force, joint_lo), joint_hi)
 
     # ------------------------------------------------------------------ simulation
     def reset(self, q: npt.ArrayLike, v: npt.ArrayLike | None = None) -> PlantState:
@@ -484,27 +510,97 @@ class MujocoPlant:
             j = self._tool_joint_ids
             self.set_gripper(float(np.sum(self.model.qpos0[self.model.jnt_qposadr[j]])))
         self._last_clip_warning = -math.inf
-        self._stale = True
+        self._stage = _STAGE_STALE
         self.forward()
         return self.state()
 
     def state(self) -> PlantState:
         """The current joint state (copies)."""
-        d = self.data
-        return PlantState(
-            t=float(d.time),
-            q=_frozen(d.qpos[self.qpos_addresses]),
-            v=_frozen(d.qvel[self.dof_addresses]),
-        )
+        q, v = self._qpos[self.qpos_addresses], self._qvel[self.dof_addresses]  # copies
+        q.flags.writeable = v.flags.writeable = False
+        return PlantState(t=self.data.time, q=q, v=v)
 
     def forward(self) -> None:
-        """Recompute MuJoCo's derived quantities (kinematics, sensors, ...) for the current state.
+        """Recompute MuJoCo's derived quantities (kinematics, contacts, sensors, contact forces,
+        ...) for the current state, as ``mj_forward`` does.
 
-        Called by :meth:`wrench` and the recorder; it does not change the trajectory.
+        Called by :meth:`wrench`, the closed loop and the recorders; it does not change the
+        trajectory. After :meth:`step` the position and velocity stages are already computed
+        for the state it returns (the step ends with ``mj_step1``), so this computes only the
+        acceleration stage (``mj_forwardSkip`` from the velocity stage: actuator forces,
+        constraint forces, acceleration-stage sensors such as force and torque), ~5-10 µs.
         """
-        if self._stale:
+        if self._stage == _STAGE_ACC:
+            return
+        if self._stage == _STAGE_VEL and self._unchanged():
+            mujoco.mj_forwardSkip(self.model, self.data, mujoco.mjtStage.mjSTAGE_VEL, 0)
+        else:
             mujoco.mj_forward(self.model, self.data)
-            self._stale = False
+            self._remember()
+        self._stage = _STAGE_ACC
+
+    def kinematics(self) -> None:
+        """Bring the position and velocity stages (body and site poses, centres of mass,
+        contacts and their distances, position and velocity sensors) to the current state,
+        without the acceleration stage: what :meth:`tool_weight` needs."""
+        if self._stage == _STAGE_ACC or (self._stage == _STAGE_VEL and self._unchanged()):
+            return
+        self.forward()
+
+    def invalidate(self) -> None:
+        """Say that the model was changed in what the position stage reads (a body's or a
+        geom's pose or size, ``model.body_pos`` ...): the next :meth:`step` or
+        :meth:`forward` recomputes every stage. A change of ``data.qpos``, ``qvel`` or the
+        mocap bodies is noticed without it."""
+        self._stage = _STAGE_STALE
+
+    def _remember(self) -> None:
+        """Keep what the position and velocity stages were computed from (see :meth:`step`)."""
+        self._computed_at = self._inputs()
+
+    def _inputs(self) -> tuple[Any, ...]:
+        """What the position and velocity stages are computed from and a user may set
+        between two steps: time, ``qpos``, ``qvel``, ``mocap_pos``/``quat`` (as bytes: a
+        comparison is a ``memcmp``, and a value is unchanged only if its bits are)."""
+        return (
+            self.data.time,
+            self._qpos.tobytes(),
+            self._qvel.tobytes(),
+            self._mocap_pos.tobytes(),
+            self._mocap_quat.tobytes(),
+        )
+
+    def _unchanged(self) -> bool:
+        """Whether the state is still the one :meth:`_remember` kept: no one moved a joint or a
+        mocap body (``data.qpos``, ``qvel``, ``mocap_pos``/``quat``) since."""
+        return self._computed_at == self._inputs()
+
+    def _physics(self, nstep: int) -> None:
+        """``nstep`` physics steps with the controls already in ``data.ctrl``, ending with the
+        position and velocity stages of the new state computed (``mj_step1``).
+
+        ``mj_step`` is ``mj_step1`` (position and velocity stages, at the current state) then
+        ``mj_step2`` (actuation, acceleration, constraint forces, integration); the controls
+        enter only ``mj_step2``. So the first physics step of a control period reuses the
+        ``mj_step1`` the previous one ended with (when the state has not been changed since,
+        :meth:`_unchanged`; otherwise it is a whole ``mj_step``), and the period ends with the
+        ``mj_step1`` of its last state: what the hooks read at the tick's end and what the next
+        period starts from (a change of the model's geometry in between: :meth:`invalidate`).
+        Same trajectory to the last bit as ``mj_step`` (Euler and implicit integrators;
+        tests/test_sim.py; with RK4, which ``mj_step2`` cannot do, every step is whole), and
+        the loop's ``mj_forward`` a tick is only the acceleration
+        stage.
+        """
+        m, d = self.model, self.data
+        split = m.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4  # mj_step2 has no RK4
+        if split and self._stage != _STAGE_STALE and self._unchanged():
+            mujoco.mj_step2(m, d)
+            nstep -= 1
+        if nstep:
+            mujoco.mj_step(m, d, nstep=nstep)
+        mujoco.mj_step1(m, d)
+        self._remember()
+        self._stage = _STAGE_VEL
 
     def step(self, tau: npt.ArrayLike) -> PlantState:
         """Apply joint torques for one control period (zero-order hold) and return the state.
@@ -522,7 +618,8 @@ class MujocoPlant:
         Raises:
             ShapeError: ``tau`` not of shape ``(n_joints,)``.
             NonFiniteError: ``tau`` has a NaN or an infinite value.
-            WbcfError: the simulation diverged (MuJoCo reported bad accelerations).
+            WbcfError: the simulation diverged (MuJoCo reported bad positions, velocities or
+                accelerations).
         """
         tau = self._vector(tau, "tau")
         if self.actuation == "position":
@@ -539,18 +636,16 @@ class MujocoPlant:
                 tau[self.tau_clipped],
                 applied[self.tau_clipped],
             )
-        bad = mujoco.mjtWarning.mjWARN_BADQACC
-        warnings_before = int(self.data.warning[bad].number)
-        self.data.ctrl[self.actuator_ids] = tau / (self._gear * self._gain)
-        mujoco.mj_step(self.model, self.data, nstep=self.n_substeps)
+        warnings_before = int(self._bad_state.sum())
+        self.data.ctrl[self.actuator_ids] = tau / self._ctrl_scale
+        self._physics(self.n_substeps)
         return self._after_step(warnings_before)
 
     def _after_step(self, warnings_before: int) -> PlantState:
-        self._stale = True
-        if int(self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number) != warnings_before:
+        if int(self._bad_state.sum()) != warnings_before:
             raise WbcfError(
-                f"simulation diverged before t={self.time:.4f} s (MuJoCo: bad acceleration, "
-                "state reset); reduce physics_dt or the commanded torques"
+                f"simulation diverged before t={self.time:.4f} s (MuJoCo: bad position, "
+                "velocity or acceleration, state reset); reduce physics_dt or the commanded torques"
             )
         for hook in list(self._hooks):
             hook(self)
@@ -571,8 +666,7 @@ class MujocoPlant:
         robot = self._dynamics
         robot.update(d.qpos[self.qpos_addresses], d.qvel[self.dof_addresses])
         qdd = robot.M_inv @ (tau - robot.h)
-        bad = mujoco.mjtWarning.mjWARN_BADQACC
-        warnings_before = int(d.warning[bad].number)
+        warnings_before = int(self._bad_state.sum())
         q_des, v_des = self.q_des, self.v_des
         for _ in range(self.n_substeps):
             q_des = q_des + h * v_des + 0.5 * h * h * qdd
@@ -582,7 +676,7 @@ class MujocoPlant:
                 q_des = np.clip(q_des, self._q_des_min, self._q_des_max)
                 v_des = np.where(outside, 0.0, v_des)
             d.ctrl[self.actuator_ids] = self._servo_ctrl(q_des, v_des)
-            mujoco.mj_step(self.model, d)
+            self._physics(1)
         self.q_des, self.v_des = q_des, v_des
         self.tau_applied = d.qfrc_actuator[self.dof_addresses].copy()
         force = d.actuator_force[self.actuator_ids]
@@ -693,13 +787,13 @@ class MujocoPlant:
             ``[force; torque]`` in the sensor site frame, torque about the site origin [N, N·m].
         """
         self._require_sensor()
-        self.forward()
-        m, d = self.model, self.data
-        body = int(m.site_bodyid[self._sensor_site])
-        R = d.site_xmat[self._sensor_site].reshape(3, 3)
-        arm = d.subtree_com[body] - d.site_xpos[self._sensor_site]
-        force = m.body_subtreemass[body] * m.opt.gravity
-        return np.concatenate([R.T @ force, R.T @ np.cross(arm, force)])
+        self.kinematics()
+        site, body = self._sensor_site, self._sensor_body
+        v = self._views
+        R = v.site_xmat[site].reshape(3, 3)
+        arm = (v.subtree_com[body] - v.site_xpos[site]).tolist()
+        weight = v.body_subtreemass[body] * v.gravity
+        return np.concatenate([R.T @ weight, R.T @ np.array(_cross(arm, weight.tolist()))])
 
     def wrench(
         self, frame: str | None = None, gravity_compensated: bool = False
@@ -739,12 +833,7 @@ class MujocoPlant:
         d = self.data
         # MuJoCo's force/torque sensors give the wrench the parent (link6) applies to the
         # sensor's body (tool0 and its subtree): negate it to get the one applied to the flange.
-        reading = -np.concatenate(
-            [
-                d.sensordata[self._force_adr : self._force_adr + 3],
-                d.sensordata[self._torque_adr : self._torque_adr + 3],
-            ]
-        )
+        reading = -self._views.sensordata[self._wrench_index]
         if gravity_compensated:
             reading = reading - self.tool_weight()
         if frame is None or frame == self.sensor_site:
@@ -753,7 +842,7 @@ class MujocoPlant:
         R_S = d.site_xmat[self._sensor_site].reshape(3, 3)
         p_B, R_B = _site_pose(self.model, d, frame)
         force_world = R_S @ reading[:3]
-        torque_world = R_S @ reading[3:] + np.cross(p_S - p_B, force_world)
+        torque_world = R_S @ reading[3:] + _cross((p_S - p_B).tolist(), force_world.tolist())
         return np.concatenate([R_B.T @ force_world, R_B.T @ torque_world])
 
     # ------------------------------------------------------------------ display
