@@ -304,6 +304,7 @@ def _run(args: argparse.Namespace) -> int:
 
     from wbcf.faults import RunInterrupted
     from wbcf.graph.runner import GraphRunner
+    from wbcf.loop import ClosedLoop, Hook
     from wbcf.outputs import check_file, prepare_folder
     from wbcf.plots import plot_graph_run
 
@@ -313,10 +314,10 @@ def _run(args: argparse.Namespace) -> int:
     runner = GraphRunner(graph, solver=args.solver, seed=args.seed)
     out = prepare_folder(args.out, RUN_FILES, overwrite=args.overwrite)
 
-    class Started:
+    class Started(Hook):
         """A hook of the loop saying, just before the first tick, that the run has started."""
 
-        def start(self, loop: object) -> None:
+        def start(self, loop: ClosedLoop) -> None:
             print(
                 f"{graph.name}: running (at most {graph.max_duration:g} s simulated; Ctrl-C "
                 "stops the run and saves what was simulated)",
