@@ -1041,30 +1041,14 @@ class CollisionModel:
             for r in stale:
                 k = direct[r]
                 result = pin.computeDistance(geometry, data, k)
-                d = anchor_d[r] = result.min_distance
-                if d < limit:
-                    if d > TOUCH_DISTANCE:  # apart: the witness points, the normal from them
-                        p_a, p_b = result.getNearestPoint1(), result.getNearestPoint2()
-                        found[keys[k]] = _Raw(d, p_a, p_b, None, k)
-                    else:
-                        raw = self._pair(keys[k], k, data)
-                        if raw.distance < limit:
-                            found[keys[k]] = raw
+                anchor_d[r] = result.min_distance
+                self._record(found, keys, k, result, limit, data)
             anchor_q[stale] = q
         elif scene.direct:
             pin.computeDistances(scene.geometry, data)
             results = scene.results
             for k in scene.direct:
-                result = results[k]
-                d = result.min_distance
-                if d < limit:
-                    if d > TOUCH_DISTANCE:  # apart: the witness points, the normal from them
-                        p_a, p_b = result.getNearestPoint1(), result.getNearestPoint2()
-                        found[keys[k]] = _Raw(d, p_a, p_b, None, k)
-                    else:
-                        raw = self._pair(keys[k], k, data)
-                        if raw.distance < limit:
-                            found[keys[k]] = raw
+                self._record(found, keys, k, results[k], limit, data)
         if len(scene.direct) == len(keys):
             return found
         centre, radius = self._centre, self._radius
@@ -1108,6 +1092,28 @@ class CollisionModel:
         oMg = data.oMg
         Ta, Tb = oMg[key[1]], oMg[scene.ids[other] if isinstance(other, str) else other]
         return _transform(Ta), _transform(Tb)
+
+    def _record(
+        self,
+        found: dict[_Key, _Raw],
+        keys: Sequence[_Key],
+        k: int,
+        result: pin.DistanceResult,
+        limit: float,
+        data: pin.GeometryData,
+    ) -> None:
+        """Keep pair k's distance ``result`` if it is within ``limit``: apart, with coal's
+        witness points (the normal from them); touching or penetrating, measured again by
+        :meth:`_pair` (the normal from the contact)."""
+        d = result.min_distance
+        if d >= limit:
+            return
+        if d > TOUCH_DISTANCE:
+            found[keys[k]] = _Raw(d, result.getNearestPoint1(), result.getNearestPoint2(), None, k)
+            return
+        raw = self._pair(keys[k], k, data)
+        if raw.distance < limit:
+            found[keys[k]] = raw
 
     def _pair(self, key: _Key, pair: int, data: pin.GeometryData) -> _Raw:
         """Distance, witness points and normal of a pair (its collision pair index, -1 if the

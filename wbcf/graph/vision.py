@@ -320,21 +320,26 @@ class CameraSpec:
         assert axes is not None
         uv_l, z_l, uv_r, z_r = self.project(corners_world, _Pose(axes, eye))
         for side, uv, z in (("left", uv_l, z_l), ("right", uv_r, z_r)):
-            if np.any(z <= 0.01):
-                return f"behind the {side} camera (depth {float(np.min(z)):.3f} m)"
-            inside = (
-                (uv[:, 0] >= -0.5)
-                & (uv[:, 0] < width - 0.5)
-                & (uv[:, 1] >= -0.5)
-                & (uv[:, 1] < height - 0.5)
-            )
-            if not inside.all():
-                k = int(np.argmin(inside))
-                return (
-                    f"outside the {side} image ({width}x{height} px): a corner at "
-                    f"({uv[k, 0]:.0f}, {uv[k, 1]:.0f}) px"
-                )
+            why = _unseen(uv, z, width, height, f"the {side} camera", f"the {side} image")
+            if why is not None:
+                return why
         return None
+
+
+def _unseen(uv: Array, z: Array, width: int, height: int, camera: str, image: str) -> str | None:
+    """Why points at pixels ``uv`` and depths ``z`` are not all seen in an image (None if
+    they are): behind the camera (within 1 cm of its centre), or outside the image."""
+    if np.any(z <= 0.01):
+        return f"behind {camera} (depth {float(np.min(z)):.3f} m)"
+    inside = (uv[:, 0] >= -0.5) & (uv[:, 0] < width - 0.5) & (uv[:, 1] >= -0.5)
+    inside &= uv[:, 1] < height - 0.5
+    if not inside.all():
+        k = int(np.argmin(inside))
+        return (
+            f"outside {image} ({width}x{height} px): a corner at "
+            f"({uv[k, 0]:.0f}, {uv[k, 1]:.0f}) px"
+        )
+    return None
 
 
 #: The axes of camera one and camera two in O_v that the composite model assumes (as
@@ -396,22 +401,10 @@ class OrthogonalSpec(CameraSpec):
         fx, fy, cx, cy, width, height = self.intrinsics(k)
         R, eye = self.rotation(k), np.asarray(self.views[k]["eye"], dtype=float)
         X = (corners_world - eye) @ R
-        if np.any(X[:, 2] <= 0.01):
-            return f"behind it (depth {float(np.min(X[:, 2])):.3f} m)"
-        uv = np.column_stack((fx * X[:, 0] / X[:, 2] + cx, fy * X[:, 1] / X[:, 2] + cy))
-        inside = (
-            (uv[:, 0] >= -0.5)
-            & (uv[:, 0] < width - 0.5)
-            & (uv[:, 1] >= -0.5)
-            & (uv[:, 1] < height - 0.5)
-        )
-        if not inside.all():
-            k_out = int(np.argmin(inside))
-            return (
-                f"outside its image ({width}x{height} px): a corner at "
-                f"({uv[k_out, 0]:.0f}, {uv[k_out, 1]:.0f}) px"
-            )
-        return None
+        z = X[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            uv = np.column_stack((fx * X[:, 0] / z + cx, fy * X[:, 1] / z + cy))
+        return _unseen(uv, z, width, height, "it", "its image")
 
     def sees(self, corners_world: Array) -> str | None:
         """Why no orthogonal pair sees these corners (None if one does)."""

@@ -34,7 +34,6 @@ Calibrated cameras in a world frame give :math:`O_v` (4.24-4.30): its axes are
 from __future__ import annotations
 
 import math
-from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -43,11 +42,19 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from wbcf.errors import ConfigurationError, ShapeError, WbcfError
+from wbcf.errors import ConfigurationError, ShapeError
 from wbcf.sim import MujocoPlant
 from wbcf.vision.camera import PinholeCamera
 from wbcf.vision.geometry import fit_rigid
-from wbcf.vision.sensor import Marker, MarkerView, Obstacle, PoseSource, StereoFrame, Visibility
+from wbcf.vision.sensor import (
+    FrameClock,
+    Marker,
+    MarkerView,
+    Obstacle,
+    PoseSource,
+    StereoFrame,
+    Visibility,
+)
 from wbcf.vision.stereo import StereoRig
 
 Array = npt.NDArray[np.float64]
@@ -515,7 +522,7 @@ class OrthogonalView(MarkerView):
         return None if self.pose is None else self.pose.copy()
 
 
-class OrthogonalSensor:
+class OrthogonalSensor(FrameClock):
     """Simulated observation of markers by an :class:`OrthogonalRig` (§4.2.3, Appendix B.1).
 
     Every camera projects each marker's four corners (pinhole, Gaussian pixel noise); a
@@ -592,10 +599,7 @@ class OrthogonalSensor:
     def reset(self) -> None:
         """Forget pending frames and the pairs in use; restart the noise from the seed."""
         self._rng = np.random.default_rng(self._seed)
-        self._queue: deque[StereoFrame] = deque()
-        self._latest: StereoFrame | None = None
-        self._next_index: int | None = None
-        self._last_t = -math.inf
+        self._restart_clock()
         self.current: dict[str, tuple[int, int] | None] = dict.fromkeys(self.markers)
 
     def _occluded(self, origin: Array, corner: Array) -> bool:
@@ -680,24 +684,6 @@ class OrthogonalSensor:
             t_available=float(t) + self.latency_frames / self.rate,
             views=views,
         )
-
-    def update(self, t: float, source: PoseSource = None) -> StereoFrame | None:
-        """The newest frame available at time t, capturing one when due (see
-        :meth:`wbcf.vision.MarkerSensor.update`)."""
-        t = float(t)
-        if t < self._last_t:
-            raise WbcfError(
-                f"OrthogonalSensor.update: time went backwards ({t} s after {self._last_t} s); "
-                "call reset() to start over"
-            )
-        self._last_t = t
-        index = math.floor(t * self.rate + 1e-9)
-        if self._next_index is None or index >= self._next_index:
-            self._queue.append(self.capture(t, source))
-            self._next_index = index + 1
-        while self._queue and self._queue[0].t_available <= t + 1e-12:
-            self._latest = self._queue.popleft()
-        return self._latest
 
 
 __all__ = [

@@ -315,7 +315,58 @@ class StereoFrame:
 
 
 # ---------------------------------------------------------------------------------- sensor
-class MarkerSensor:
+class FrameClock:
+    """The frame timing of a simulated camera system: a frame captured at the first
+    :meth:`update` of each period of ``1 / rate`` and delivered ``latency_frames / rate``
+    later. A sensor sets ``rate`` and ``latency_frames``, calls :meth:`_restart_clock` when it
+    resets and implements :meth:`capture`."""
+
+    rate: float
+    latency_frames: int
+
+    def _restart_clock(self) -> None:
+        """Forget pending frames."""
+        self._queue: deque[StereoFrame] = deque()
+        self._latest: StereoFrame | None = None
+        self._next_index: int | None = None
+        self._last_t = -math.inf
+
+    def capture(self, t: float, source: PoseSource = None) -> StereoFrame:
+        """One frame now (no latency, no frame timing)."""
+        raise NotImplementedError
+
+    def update(self, t: float, source: PoseSource = None) -> StereoFrame | None:
+        """The newest frame available at time t, capturing a new one when one is due.
+
+        Call it every control tick with the current time and state. A frame is captured at
+        the first call in each period of ``1 / rate`` and delivered ``latency_frames /
+        rate`` later. Before the first delivery it returns None.
+
+        Args:
+            t: simulated time [s], non-decreasing between calls (call ``reset`` to start
+                over).
+            source: the state to observe (see :meth:`Marker.transform_to_world`).
+
+        Raises:
+            WbcfError: time went backwards.
+        """
+        t = float(t)
+        if t < self._last_t:
+            raise WbcfError(
+                f"{type(self).__name__}.update: time went backwards ({t} s after "
+                f"{self._last_t} s); call reset() to start over"
+            )
+        self._last_t = t
+        index = math.floor(t * self.rate + 1e-9)
+        if self._next_index is None or index >= self._next_index:
+            self._queue.append(self.capture(t, source))
+            self._next_index = index + 1
+        while self._queue and self._queue[0].t_available <= t + 1e-12:
+            self._latest = self._queue.popleft()
+        return self._latest
+
+
+class MarkerSensor(FrameClock):
     """Simulated stereo observation of AR markers.
 
     Args:
@@ -421,10 +472,7 @@ class MarkerSensor:
     def reset(self) -> None:
         """Forget pending frames and restart the noise generator from the seed."""
         self._rng = np.random.default_rng(self._seed)
-        self._queue: deque[StereoFrame] = deque()
-        self._latest: StereoFrame | None = None
-        self._next_index: int | None = None
-        self._last_t = -math.inf
+        self._restart_clock()
 
     # ------------------------------------------------------------------ observation
     def capture(self, t: float, source: PoseSource = None) -> StereoFrame:
@@ -510,39 +558,10 @@ class MarkerSensor:
                 return True
         return False
 
-    def update(self, t: float, source: PoseSource = None) -> StereoFrame | None:
-        """The newest frame available at time t, capturing a new one when one is due.
-
-        Call it every control tick with the current time and state. A frame is captured at
-        the first call in each period of ``1 / rate`` and delivered ``latency_frames /
-        rate`` later. Before the first delivery it returns None.
-
-        Args:
-            t: simulated time [s], non-decreasing between calls (call :meth:`reset` to start
-                over).
-            source: the state to observe (see :meth:`Marker.transform_to_world`).
-
-        Raises:
-            WbcfError: time went backwards.
-        """
-        t = float(t)
-        if t < self._last_t:
-            raise WbcfError(
-                f"MarkerSensor.update: time went backwards ({t} s after {self._last_t} s); "
-                "call reset() to start over"
-            )
-        self._last_t = t
-        index = math.floor(t * self.rate + 1e-9)
-        if self._next_index is None or index >= self._next_index:
-            self._queue.append(self.capture(t, source))
-            self._next_index = index + 1
-        while self._queue and self._queue[0].t_available <= t + 1e-12:
-            self._latest = self._queue.popleft()
-        return self._latest
-
 
 __all__ = [
     "BoxObstacle",
+    "FrameClock",
     "Marker",
     "MarkerSensor",
     "MarkerView",
