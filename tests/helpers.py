@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import signal
 from pathlib import Path
 from typing import Any
 
@@ -119,3 +120,12 @@ def stored_reference(name: str) -> tuple[dict[str, Any], list[tuple[str, str, in
         for seed in by_seed
     ]
     return reference, runs
+
+
+def ctrl_c_as_at_a_terminal() -> None:
+    """``preexec_fn`` of a child a test sends SIGINT to: Ctrl-C's default disposition, as a
+    shell at a terminal gives it. A test runner started in the background by a shell without
+    job control (``cmd &`` in a script, as CI tools do) inherits SIGINT ignored, and a Python
+    started with it ignored installs no KeyboardInterrupt handler: the test's Ctrl-C would
+    be lost (fresh-ci failed both Ctrl-C tests so)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)

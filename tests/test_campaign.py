@@ -31,6 +31,8 @@ from wbcf.graph.campaign import (
 from wbcf.graph.source import TaskGraphError
 from wbcf.outputs import OutputError
 
+from .helpers import ctrl_c_as_at_a_terminal
+
 ERASING = str(apps.path("erasing"))
 SHORT = ["max_duration=3 s"]
 PUSHES = ["values.push=[-8 N],[-12 N]"]
@@ -160,6 +162,7 @@ def _run_campaign_cli(*args: str) -> subprocess.Popen[str]:
         stderr=subprocess.PIPE,
         text=True,
         env=env,
+        preexec_fn=ctrl_c_as_at_a_terminal,
     )
 
 
@@ -169,9 +172,7 @@ def test_ctrl_c_keeps_the_finished_runs_and_resume_completes(tmp_path: Path) -> 
     out = tmp_path / "campaign"
     runs_file = out / "runs.jsonl"
     proc = _run_campaign_cli("--seeds", "6", "--jobs", "2", "--out", str(out))
-    # wait for the first finished run on disk, however loaded the machine (at a load of 10
-    # the imports and the pool's start took over 120 s: a SIGINT sent while the pool forks
-    # its workers is not the campaign's to handle)
+    # wait for the first finished run on disk, however loaded the machine
     deadline = time.monotonic() + 600
     finished_one = False
     while time.monotonic() < deadline and proc.poll() is None:

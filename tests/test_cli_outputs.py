@@ -19,6 +19,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from .helpers import ctrl_c_as_at_a_terminal
+
 PRESS = Path(__file__).parent / "graphs" / "press.yaml"
 WBCF = [sys.executable, "-m", "wbcf.cli"]
 #: A short run of the press graph: 0.3 s simulated, no outcome before (exit status 1).
@@ -59,6 +61,7 @@ def test_ctrl_c_saves_what_was_simulated_with_outcome_interrupted(tmp_path: Path
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=ctrl_c_as_at_a_terminal,
     )
     assert process.stderr is not None
     started = process.stderr.readline()  # printed just before the simulation starts
