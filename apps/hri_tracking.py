@@ -22,19 +22,25 @@ joint positions.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from dataclasses import dataclass
-from typing import Any, cast
+from typing import TYPE_CHECKING, Any, cast
 
 import mujoco
 import numpy as np
 import numpy.typing as npt
-import pinocchio as pin
 
+from wbcf._lazy import LazyModule
 from wbcf.apps.cell import FLOOR_ASSETS, ROOM
 from wbcf.errors import ConfigurationError
 from wbcf.graph.model import Context, Metrics
+
+if TYPE_CHECKING:
+    import pinocchio as pin
+else:  # imported on first use: the scene's check at load (wbcf validate) needs none
+    pin = LazyModule("pinocchio", globals(), "pin")
 
 Array = npt.NDArray[np.float64]
 
@@ -59,53 +65,75 @@ class HandPath:
 
     Attributes:
         positions: the keyframes' hand positions (K, 3), world [m].
-        rotations: the keyframes' hand rotations (K, 3, 3), world.
+        turns: the keyframes' rotation vectors from the start orientation (K, 3), world [rad].
+        start_rpy: the start orientation (roll, pitch, yaw) [rad].
         starts: when each segment starts (K − 1) [s].
         durations: each segment's duration (K − 1) [s].
         end: when the last pause ends [s].
     """
 
     positions: Array
-    rotations: Array
+    turns: Array
+    start_rpy: Array
     starts: Array
     durations: Array
     end: float
 
     @classmethod
     def from_moves(
-        cls, start: Array, start_rotation: Array, moves: list[dict[str, Any]], wait: float
+        cls, start: Array, start_rpy: Array, moves: list[dict[str, Any]], wait: float
     ) -> HandPath:
         """The path of ``moves`` (each {to, rotate, duration, pause}: a position [m], a
         rotation vector [rad] in world axes from the start orientation, seconds) after
         ``wait`` seconds at the start."""
-        positions, rotations, starts, durations = [start], [start_rotation], [], []
+        positions, turns, starts, durations = [start], [np.zeros(3)], [], []
         t = wait
         for move in moves:
             positions.append(np.asarray(move["to"], dtype=float))
-            rotations.append(pin.exp3(np.asarray(move["rotate"], dtype=float)) @ start_rotation)
+            turns.append(np.asarray(move["rotate"], dtype=float))
             starts.append(t)
             durations.append(move["duration"])
             t += move["duration"] + move["pause"]
         return cls(
             np.asarray(positions),
-            np.asarray(rotations),
+            np.asarray(turns),
+            np.asarray(start_rpy, dtype=float),
             np.asarray(starts),
             np.asarray(durations),
             t,
         )
 
+    @functools.cached_property
+    def rotations(self) -> Array:
+        """The keyframes' hand rotations (K, 3, 3), world."""
+        R0 = pin.rpy.rpyToMatrix(*self.start_rpy)
+        return np.asarray([pin.exp3(turn) @ R0 for turn in self.turns])
+
+    def _segment(self, t: float) -> tuple[int, float, float]:
+        """The segment at t (−1 before the first), and its minimum-jerk s and ṡ [1/s]."""
+        k = int(np.searchsorted(self.starts, t, side="right")) - 1
+        if k < 0:
+            return k, 0.0, 0.0
+        tau = (t - self.starts[k]) / self.durations[k]
+        s, ds, _ = minimum_jerk(tau)
+        return k, s, ds / self.durations[k] if tau < 1.0 else 0.0
+
+    def position(self, t: float) -> Array:
+        """The hand's position at t [m] (world)."""
+        k, s, _ = self._segment(t)
+        if k < 0:
+            return self.positions[0].copy()
+        return self.positions[k] + s * (self.positions[k + 1] - self.positions[k])
+
     def sample(self, t: float) -> tuple[Array, Array, Array, Array]:
         """Position [m], rotation, linear velocity [m/s] and angular velocity [rad/s] (world)
         at t [s]."""
-        k = int(np.searchsorted(self.starts, t, side="right")) - 1
+        k, s, rate = self._segment(t)
         if k < 0:
             return self.positions[0].copy(), self.rotations[0].copy(), np.zeros(3), np.zeros(3)
-        tau = (t - self.starts[k]) / self.durations[k]
-        s, ds, _ = minimum_jerk(tau)
         p0, p1 = self.positions[k], self.positions[k + 1]
         R0, R1 = self.rotations[k], self.rotations[k + 1]
         turn = pin.log3(R1 @ R0.T)
-        rate = ds / self.durations[k] if tau < 1.0 else 0.0
         return p0 + s * (p1 - p0), pin.exp3(s * turn) @ R0, rate * (p1 - p0), rate * turn
 
 
@@ -201,7 +229,7 @@ class Person:
         longest, shortest = self.upper_arm + self.forearm, abs(self.upper_arm - self.forearm)
         step = max(step, self.path.end / 10000)
         for t in np.arange(0.0, self.path.end + step, step):
-            hand = self.path.sample(float(t))[0]
+            hand = self.path.position(float(t))
             d = float(np.linalg.norm(hand - self.shoulder))
             if not shortest + 0.02 <= d <= longest - 0.005:
                 raise ConfigurationError(
@@ -349,9 +377,29 @@ def hri_cell_scene(
     arm_radius: float = 0.04,
 ) -> HriCell:
     """The ``hri_cell`` scene type (see the module docstring)."""
+    return HriCell(
+        hri_person(
+            hand, hand_rpy, shoulder, moves, wait, upper_arm, forearm, hand_radius, arm_radius
+        )
+    )
+
+
+def hri_person(
+    hand: Any,
+    hand_rpy: Any,
+    shoulder: Any,
+    moves: Any,
+    wait: float = 1.0,
+    upper_arm: float = 0.32,
+    forearm: float = 0.3,
+    hand_radius: float = 0.035,
+    arm_radius: float = 0.04,
+) -> Person:
+    """The person of an ``hri_cell`` scene, its moves and reach checked (what the file's
+    check at load runs: numpy only, no cell built)."""
     path = HandPath.from_moves(
         np.asarray(hand, dtype=float),
-        pin.rpy.rpyToMatrix(*np.asarray(hand_rpy, dtype=float)),
+        np.asarray(hand_rpy, dtype=float),
         _moves(moves),
         float(wait),
     )
@@ -359,7 +407,7 @@ def hri_cell_scene(
         path, np.asarray(shoulder, dtype=float), upper_arm, forearm, hand_radius, arm_radius
     )
     person.check_reach()
-    return HriCell(person)
+    return person
 
 
 class PersonMotion:
@@ -582,5 +630,6 @@ __all__ = [
     "cell_xml",
     "elbow_position",
     "hri_cell_scene",
+    "hri_person",
     "minimum_jerk",
 ]

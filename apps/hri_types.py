@@ -17,13 +17,13 @@ def _lazy(name: str) -> str:
 
 def _check_cell(params: dict[str, Any], above: Any) -> list[tuple[str, str]]:
     """The moves and the arm's reach, located at the scene's ``moves`` (the builder's checks)."""
-    from wbcf.apps.hri_tracking import hri_cell_scene
+    from wbcf.apps.hri_tracking import hri_person
     from wbcf.errors import ConfigurationError
 
     if any(isinstance(v, Ref) for v in params.values()):
         return []  # read from values: when the builder runs
     try:
-        hri_cell_scene(**params)
+        hri_person(**params)
     except ConfigurationError as error:  # before ValueError, its base
         return [("moves", str(error).removeprefix("scene hri_cell: "))]
     except (TypeError, ValueError):  # a parameter missing or malformed: reported already

@@ -239,3 +239,12 @@ def test_a_run_ended_before_tracking_is_scored_not_passed_without_a_traceback() 
     assert m["seen_fraction"] == 0.0 and m["losses"] == 0
     assert math.isnan(m["tracking_error_median_mm"]) and m["passed"] is False
     assert m["obstacle_violations"] == 0 and m["joint_limit_margin_rad"] > 0.0
+
+
+def test_the_hand_path_position_alone_is_the_sampled_one() -> None:
+    """The scene's check at load samples the hand's position in numpy alone (no rotations,
+    no pinocchio); it is the position the run samples, at every 10 ms of the app's path."""
+    graph = load_graph(path=APP)
+    path = graph.scene_builder.person.path
+    for t in np.arange(0.0, path.end + 0.5, 0.01):
+        np.testing.assert_array_equal(path.position(float(t)), path.sample(float(t))[0])

@@ -291,11 +291,6 @@ def test_a_push_beyond_the_torque_limits_is_refused_alike_by_both() -> None:
     )
 
 
-#: Applications whose own check of the file imports their module, which imports pinocchio:
-#: hri_tracking's scene check (apps/hri_types.py) builds the cell.
-CHECKS_IMPORT_PINOCCHIO = ("hri_tracking",)
-
-
 @pytest.mark.parametrize("name", sorted({Path(p).stem for p in _app_files()}))
 def test_validate_reads_a_shipped_robot_with_mujoco_alone(name: str) -> None:
     """``wbcf validate`` of an application imports MuJoCo, not pinocchio: its robot and tool
@@ -303,8 +298,7 @@ def test_validate_reads_a_shipped_robot_with_mujoco_alone(name: str) -> None:
     its scene builder is made when a run uses it."""
     imported, printed = run_cli([["validate", name]], ("pinocchio", "coal", "mujoco"))
     assert "ok — " in printed
-    if name not in CHECKS_IMPORT_PINOCCHIO:
-        assert imported == ["mujoco"]
+    assert imported == ["mujoco"]  # hri_tracking's scene check too: its path in numpy
 
 
 def test_validate_reads_a_robot_file_with_pinocchio_too(tmp_path: Path) -> None:
