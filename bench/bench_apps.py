@@ -3,6 +3,7 @@
 Usage::
 
     python bench/bench_apps.py [--json out.json] [--profile APP:SOLVER:SEED] [--top N]
+    python bench/bench_apps.py --floor [--json out.json]
     python bench/bench_apps.py --baseline DIR [--repeat N] [--json out.json]
 
 Runs every run of the applications' regression tests (tests/reference/apps.json and
@@ -16,6 +17,16 @@ simulated time over all wall time. Measured, never asserted.
 
 ``--profile APP:SOLVER:SEED`` runs that one under cProfile instead and prints the ``--top``
 functions by internal time: where a tick's time goes.
+
+``--floor`` measures what any controller of this design pays a tick before it computes
+anything: each regression run is run once in closed loop, then its logged torque commands are
+replayed open loop on a fresh plant of the same scene (``MujocoPlant.step``: the two physics
+steps and the plant's Python) with one pinocchio pass a tick (``Robot.update`` at the plant's
+state: what every task reads). The CPU time of that floor, against the closed loop's, says how
+much of a tick the controller and the loop take, and what is left of the 400 µs a 2 ms tick
+may cost at 5× real time. The replay starts from the same state and, while the graph changes
+nothing in the plant between ticks, follows the closed loop's trajectory (its largest
+difference in q is printed).
 
 ``--baseline DIR`` compares with another version of the code: DIR is a source tree of it (a
 ``git worktree`` or ``git archive`` of a commit; the same venv, its packages found first on
@@ -78,6 +89,82 @@ def one(app: str, solver: str, seed: int) -> dict[str, Any]:
         "real_time_factor": result.duration / wall,
         "cpu_real_time_factor": result.duration / cpu,
     }
+
+
+def floor(app: str, solver: str, seed: int) -> dict[str, Any]:
+    """The closed loop's CPU per tick, and the floor's: its logged commands replayed on a fresh
+    plant with one pinocchio pass a tick (see the module docstring)."""
+    from wbcf import apps
+    from wbcf.graph import GraphRunner, load_graph
+
+    graph = load_graph(apps.path(app))
+    closed = GraphRunner(graph, solver=solver, seed=seed)
+    cpu = time.process_time()
+    result = closed.run()
+    cpu = time.process_time() - cpu
+    ticks = len(result.log.t)
+    replay = GraphRunner(graph, solver=solver, seed=seed)
+    plant, robot = replay.plant, replay.robot
+    plant.reset(graph.q0)
+    clock = time.thread_time_ns
+    physics = pinocchio = 0
+    q_error = 0.0
+    for i, tau in enumerate(result.log.tau_applied):
+        state = plant.state()
+        q_error = max(q_error, float(abs(state.q - result.log.q[i]).max()))
+        start = clock()
+        robot.update(state.q, state.v)
+        middle = clock()
+        plant.step(tau)
+        physics += clock() - middle
+        pinocchio += middle - start
+    return {
+        "app": app,
+        "solver": solver,
+        "seed": seed,
+        "ticks": ticks,
+        "simulated_s": result.duration,
+        "closed_us": 1e6 * cpu / ticks,
+        "plant_us": 1e-3 * physics / ticks,
+        "pinocchio_us": 1e-3 * pinocchio / ticks,
+        "replay_q_error": q_error,
+    }
+
+
+def floors(json_path: str | None) -> int:
+    """:func:`floor` of every regression run: a table, and the suite's."""
+    print(f"{os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f} at the start")
+    print(
+        f"{'run':<30} {'closed µs/tick':>14} {'plant':>6} {'pinocchio':>9} {'floor':>6} "
+        f"{'floor ×RT':>9} {'controller+loop':>15} {'replay Δq':>9}"
+    )
+    rows = []
+    for app, solver, seed in regression_runs():
+        row = floor(app, solver, seed)
+        rows.append(row)
+        base = row["plant_us"] + row["pinocchio_us"]
+        print(
+            f"{f'{app} {solver} {seed}':<30} {row['closed_us']:>14.0f} {row['plant_us']:>6.0f} "
+            f"{row['pinocchio_us']:>9.0f} {base:>6.0f} {2000 / base:>9.2f} "
+            f"{row['closed_us'] - base:>15.0f} {row['replay_q_error']:>9.1e}",
+            flush=True,
+        )
+    ticks = sum(r["ticks"] for r in rows)
+    closed = sum(r["closed_us"] * r["ticks"] for r in rows) / ticks
+    plant = sum(r["plant_us"] * r["ticks"] for r in rows) / ticks
+    pinocchio = sum(r["pinocchio_us"] * r["ticks"] for r in rows) / ticks
+    simulated = sum(r["simulated_s"] for r in rows)
+    print(
+        f"suite: {ticks} ticks, {simulated:.1f} s simulated; per tick closed loop {closed:.0f} µs "
+        f"({simulated / (closed * ticks * 1e-6):.2f}× real time in CPU), plant {plant:.0f} µs, "
+        f"pinocchio pass {pinocchio:.0f} µs: the floor is {plant + pinocchio:.0f} µs "
+        f"({simulated / ((plant + pinocchio) * ticks * 1e-6):.2f}× real time); at 5× the "
+        f"controller and the loop would have {400 - plant - pinocchio:.0f} µs a tick"
+    )
+    print(f"load {os.getloadavg()[0]:.2f} at the end")
+    if json_path:
+        Path(json_path).write_text(json.dumps({"runs": rows}, indent=1))
+    return 0
 
 
 def _in_process(code: Path, app: str, solver: str, seed: int) -> dict[str, Any]:
@@ -143,12 +230,15 @@ def main() -> int:
     parser.add_argument("--top", type=int, default=25)
     parser.add_argument("--baseline", default=None, metavar="DIR", help="compare with this tree")
     parser.add_argument("--repeat", type=int, default=2, help="with --baseline: runs of each")
+    parser.add_argument("--floor", action="store_true", help="the plant + pinocchio floor")
     parser.add_argument("--one", default=None, metavar="APP:SOLVER:SEED", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.one:  # a child of --baseline: one run, its row as the last line
         app, solver, seed = args.one.split(":")
         print(json.dumps(one(app, solver, int(seed))))
         return 0
+    if args.floor:
+        return floors(args.json)
     if args.baseline:
         return compare(Path(args.baseline), args.repeat, args.json)
     if args.profile:
