@@ -42,7 +42,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from wbcf.errors import ConfigurationError, ShapeError
+from wbcf.errors import ConfigurationError
 from wbcf.sim import MujocoPlant
 from wbcf.vision.camera import PinholeCamera
 from wbcf.vision.geometry import fit_rigid
@@ -54,8 +54,10 @@ from wbcf.vision.sensor import (
     PoseSource,
     StereoFrame,
     Visibility,
+    check_sensor_settings,
 )
 from wbcf.vision.stereo import StereoRig
+from wbcf.vision.virtual import composite_J_o, vector3
 
 Array = npt.NDArray[np.float64]
 
@@ -63,13 +65,6 @@ Array = npt.NDArray[np.float64]
 def _rot2(theta: float) -> Array:
     c, s = math.cos(theta), math.sin(theta)
     return np.array([[c, -s], [s, c]])
-
-
-def _vector3(x: npt.ArrayLike, what: str) -> Array:
-    a = np.asarray(x, dtype=np.float64)
-    if a.shape != (3,):
-        raise ShapeError(f"{what}: expected shape (3,), got {a.shape}")
-    return a
 
 
 #: The axes of camera 1 and camera 2 in :math:`O_v` that the composite model assumes (θ = 0):
@@ -171,7 +166,7 @@ class OrthogonalPair:
 
     def project(self, X_v: npt.ArrayLike) -> tuple[Array, Array]:
         """Pixels (4.7, 4.9) of a point of :math:`O_v` in camera 1 and camera 2 [px]."""
-        x, y, z = _vector3(X_v, "X_v")
+        x, y, z = vector3(X_v, "X_v")
         a1 = np.diag([self.camera1.fx, self.camera1.fy]) @ _rot2(self.theta1)
         a2 = np.diag([self.camera2.fx, self.camera2.fy]) @ _rot2(self.theta2)
         uv1 = a1 @ np.array([x - self.o11, z - self.o12]) / (self.lam1 - y)
@@ -194,15 +189,7 @@ class OrthogonalPair:
     # ------------------------------------------------------------------ Jacobian
     def J_o(self, X_v: npt.ArrayLike) -> Array:
         """:math:`J_o` (4.18): the derivative of :math:`\\bar X_v` (4.19) by :math:`X_v`."""
-        x, y, z = _vector3(X_v, "X_v")
-        d1, d2 = self.lam1 - y, x + self.lam2
-        return np.array(
-            [
-                [1.0 / d1, (x - self.o11) / d1**2, 0.0],
-                [-(y - self.o21) / d2**2, 1.0 / d2, 0.0],
-                [-(z - self.o22) / d2**2, 0.0, 1.0 / d2],
-            ]
-        )
+        return composite_J_o(X_v, self.lam1, self.lam2, (self.o11, self.o21, self.o22))
 
     def jacobian(self, X_v: npt.ArrayLike) -> Array:
         """:math:`\\partial X_s / \\partial X_v`; :math:`R_\\alpha J_o` (4.17) for θ1 = 0.
@@ -210,7 +197,7 @@ class OrthogonalPair:
         For θ1 ≠ 0, :math:`u_1` also varies through :math:`v_1` (the :math:`-\\gamma_2 v_1` of
         4.11), and that term is included.
         """
-        x, y, z = _vector3(X_v, "X_v")
+        x, y, z = vector3(X_v, "X_v")
         J = self.R_alpha @ self.J_o(X_v)
         if self.theta1 != 0.0:
             d1 = self.lam1 - y
@@ -224,7 +211,7 @@ class OrthogonalPair:
     # ------------------------------------------------------------------ inversion
     def offset_position(self, X_s: npt.ArrayLike, v1: float) -> Array:
         """:math:`\\bar X_v = R_\\alpha^{-1}(X_s - \\rho)` (4.20)."""
-        rhs = _vector3(X_s, "X_s") - self.rho(v1)
+        rhs = vector3(X_s, "X_s") - self.rho(v1)
         return np.asarray(np.linalg.solve(self.R_alpha, rhs), dtype=np.float64)
 
     def position(self, uv1: npt.ArrayLike, uv2: npt.ArrayLike) -> Array:
@@ -270,7 +257,7 @@ class OrthogonalPair:
                 "images' v axes must be parallel; swap the cameras if camera 1 is on the wrong "
                 "side of camera 2"
             )
-        o = _vector3(origin, "origin")
+        o = vector3(origin, "origin")
         c1 = R_vw @ (np.asarray(transform_camera1_to_world.translation) - o)
         c2 = R_vw @ (np.asarray(transform_camera2_to_world.translation) - o)
         pair = cls(
@@ -375,7 +362,7 @@ class OrthogonalRig:
             raise ConfigurationError(f"tolerance must be in (0, π/4) rad, got {tolerance!r}")
         self.cameras = list(cameras)
         self.poses = list(transforms_camera_to_world)
-        self.origin = _vector3(origin, "origin")
+        self.origin = vector3(origin, "origin")
         self.tolerance = float(tolerance)
         rotations = [np.asarray(T.rotation) for T in self.poses]
         errors = orthogonality_errors(rotations)
@@ -412,7 +399,7 @@ class OrthogonalRig:
         """Four cameras at azimuths 0°, 90°, 180°, 270° around ``centre``, at its height,
         ``radius`` from it, looking at it horizontally with upright images (Fig. 4.6);
         :math:`O_v` at the centre."""
-        c = _vector3(centre, "centre")
+        c = vector3(centre, "centre")
         poses = []
         for k in range(4):
             phi = k * math.pi / 2
@@ -459,7 +446,7 @@ class OrthogonalRig:
         self, point_world: npt.ArrayLike, obstacles: Sequence[Obstacle] = ()
     ) -> OrthogonalMeasurement:
         """Observe a target point with the four cameras and locate it with two orthogonal ones."""
-        point = _vector3(point_world, "point_world")
+        point = vector3(point_world, "point_world")
         pixels = [self._observe(k, point, obstacles) for k in range(len(self.cameras))]
         seen = tuple(p is not None for p in pixels)
         self.current = self.select(seen, self.current)
@@ -562,21 +549,11 @@ class OrthogonalSensor(FrameClock):
     ) -> None:
         if not isinstance(rig, OrthogonalRig):
             raise ConfigurationError(f"rig must be an OrthogonalRig, got {type(rig).__name__}")
-        names = [m.name for m in markers]
-        if len(set(names)) != len(names) or not names:
-            raise ConfigurationError(f"markers need unique names (at least one), got {names}")
+        check_sensor_settings(markers, noise_px, rate, latency_frames)
         if reference not in range(len(rig.cameras)):
             raise ConfigurationError(
                 f"reference must be a camera index in [0, {len(rig.cameras) - 1}], got "
                 f"{reference!r}"
-            )
-        if not (math.isfinite(noise_px) and noise_px >= 0.0):
-            raise ConfigurationError(f"noise_px must be finite and >= 0 px, got {noise_px!r}")
-        if not (math.isfinite(rate) and rate > 0.0):
-            raise ConfigurationError(f"rate must be finite and > 0 Hz, got {rate!r}")
-        if int(latency_frames) != latency_frames or latency_frames < 0:
-            raise ConfigurationError(
-                f"latency_frames must be an integer >= 0, got {latency_frames!r}"
             )
         self.rig = rig
         self.markers: dict[str, Marker] = {m.name: m for m in markers}

@@ -366,6 +366,22 @@ class FrameClock:
         return self._latest
 
 
+def check_sensor_settings(
+    markers: Sequence[Marker], noise_px: float, rate: float, latency_frames: int
+) -> None:
+    """The settings every marker sensor checks: unique marker names (at least one), a finite
+    noise >= 0 px, a finite rate > 0 Hz, an integer latency >= 0 frames."""
+    names = [m.name for m in markers]
+    if len(set(names)) != len(names) or not names:
+        raise ConfigurationError(f"markers need unique names (at least one), got {names}")
+    if not (math.isfinite(noise_px) and noise_px >= 0.0):
+        raise ConfigurationError(f"noise_px must be finite and >= 0 px, got {noise_px!r}")
+    if not (math.isfinite(rate) and rate > 0.0):
+        raise ConfigurationError(f"rate must be finite and > 0 Hz, got {rate!r}")
+    if int(latency_frames) != latency_frames or latency_frames < 0:
+        raise ConfigurationError(f"latency_frames must be an integer >= 0, got {latency_frames!r}")
+
+
 class MarkerSensor(FrameClock):
     """Simulated stereo observation of AR markers.
 
@@ -410,17 +426,7 @@ class MarkerSensor(FrameClock):
         occlusion_margin: float = 1e-3,
         seed: int | None = None,
     ) -> None:
-        names = [m.name for m in markers]
-        if len(set(names)) != len(names) or not names:
-            raise ConfigurationError(f"markers need unique names (at least one), got {names}")
-        if not (math.isfinite(noise_px) and noise_px >= 0.0):
-            raise ConfigurationError(f"noise_px must be finite and >= 0 px, got {noise_px!r}")
-        if not (math.isfinite(rate) and rate > 0.0):
-            raise ConfigurationError(f"rate must be finite and > 0 Hz, got {rate!r}")
-        if int(latency_frames) != latency_frames or latency_frames < 0:
-            raise ConfigurationError(
-                f"latency_frames must be an integer >= 0, got {latency_frames!r}"
-            )
+        check_sensor_settings(markers, noise_px, rate, latency_frames)
         if not 0.0 < max_view_angle <= math.pi / 2:
             raise ConfigurationError(
                 f"max_view_angle must be in (0, π/2] rad, got {max_view_angle!r}"

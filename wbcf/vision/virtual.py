@@ -65,11 +65,31 @@ def _rotation(R: npt.ArrayLike, what: str) -> Array:
     return R
 
 
-def _vector3(x: npt.ArrayLike, what: str) -> Array:
+def vector3(x: npt.ArrayLike, what: str) -> Array:
+    """x as a float 3-vector; ShapeError naming ``what`` otherwise."""
     x = np.asarray(x, dtype=np.float64)
     if x.shape != (3,):
         raise ShapeError(f"{what}: expected shape (3,), got {x.shape}")
     return x
+
+
+def composite_J_o(
+    X_v: npt.ArrayLike, lam1: float, lam2: float, o: tuple[float, float, float]
+) -> Array:
+    """:math:`J_o`, the derivative by :math:`X_v` of the bracket
+    :math:`[(x - o_{11}) / (λ_1 - y),\\ (y - o_{21}) / (x + λ_2),\\ (z - o_{22}) / (x + λ_2)]`
+    of the composite orthogonal model, o = (o11, o21, o22): (4.18) with the two cameras'
+    λ1, λ2; (5.22) is the same with λ1 = λ2 = λ."""
+    x, y, z = vector3(X_v, "X_v")
+    o11, o21, o22 = o
+    d1, d2 = lam1 - y, x + lam2
+    return np.array(
+        [
+            [1.0 / d1, (x - o11) / d1**2, 0.0],
+            [-(y - o21) / d2**2, 1.0 / d2, 0.0],
+            [-(z - o22) / d2**2, 0.0, 1.0 / d2],
+        ]
+    )
 
 
 class VirtualCameraMargins(NamedTuple):
@@ -152,15 +172,7 @@ class VirtualCamera:
 
     def J_o(self, X_v: npt.ArrayLike) -> Array:
         """:math:`J_o` (5.22): derivative of the bracket of (5.20) with respect to :math:`X_v`."""
-        x, y, z = _vector3(X_v, "X_v")
-        d1, d2 = self.lam - y, x + self.lam
-        return np.array(
-            [
-                [1.0 / d1, (x - self.o11) / d1**2, 0.0],
-                [-(y - self.o21) / d2**2, 1.0 / d2, 0.0],
-                [-(z - self.o22) / d2**2, 0.0, 1.0 / d2],
-            ]
-        )
+        return composite_J_o(X_v, self.lam, self.lam, (self.o11, self.o21, self.o22))
 
     def J_alpha(self, X_v: npt.ArrayLike) -> Array:
         """:math:`J_\\alpha = R_\\alpha J_o = f\\beta J_o` (5.21).
@@ -216,7 +228,7 @@ class VirtualCamera:
         Returns:
             ``[x_s, y_s, z_s, α_s, β_s, γ_s]`` [px, px, px, rad, rad, rad].
         """
-        X_v = self.to_virtual(_vector3(point_left, "point_left"))
+        X_v = self.to_virtual(vector3(point_left, "point_left"))
         return np.concatenate((self.project(X_v), self.visual_orientation(R_marker_to_left)))
 
     def features_from_base(
@@ -234,7 +246,7 @@ class VirtualCamera:
                 (:math:`R_{C_l}^b, t_{C_l}^b`, (5.23)).
         """
         T = transform_base_to_left
-        X_left = T.rotation @ _vector3(point_base, "point_base") + T.translation
+        X_left = T.rotation @ vector3(point_base, "point_base") + T.translation
         return self.features(X_left, T.rotation @ _rotation(R_marker_to_base, "R_marker_to_base"))
 
     # ------------------------------------------------------------------ Jacobians
@@ -297,7 +309,7 @@ class VirtualCamera:
         :math:`o_{11} = o_{21}`); it is negative if any vertex is on or beyond the plane.
         :math:`N = b\\, d` with b the virtual baseline and d the distance to that plane.
         """
-        lo, hi = _vector3(lower, "lower"), _vector3(upper, "upper")
+        lo, hi = vector3(lower, "lower"), vector3(upper, "upper")
         if np.any(hi < lo):
             raise ConfigurationError(f"workspace box: upper {hi} below lower {lo}")
         corners = np.array([[(lo, hi)[(i >> k) & 1][k] for k in range(3)] for i in range(8)])
