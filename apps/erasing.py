@@ -39,20 +39,6 @@ FORCE_RMS_FRACTION = 0.03
 FORCE_PEAK_FRACTION = 0.15
 
 
-def distance_to_polyline(points: Array, polyline: Array) -> Array:
-    """Distance of each point (N × 2) to a polyline (M × 2) [same units]."""
-    a, b = polyline[:-1], polyline[1:]
-    ab = b - a
-    length2 = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-30)
-    out = np.empty(len(points))
-    for start in range(0, len(points), 512):  # chunks: (512 × M) at a time
-        p = points[start : start + 512, None, :]
-        s = np.clip(np.einsum("nmj,mj->nm", p - a, ab) / length2, 0.0, 1.0)
-        nearest = a + s[..., None] * ab
-        out[start : start + 512] = np.linalg.norm(p - nearest, axis=2).min(axis=1)
-    return out
-
-
 class WipingMetrics(Metrics):
     """Scores an erasing task graph: normal force on the straight segments, path error and
     tool tilt over the wipe phase; ``passed`` when all four are within their bounds.
@@ -115,10 +101,9 @@ class WipingMetrics(Metrics):
         normal = np.asarray(path.normal, dtype=float) / np.linalg.norm(path.normal)
         u, v = plane_axes(normal)
         plane = np.stack((u, v), axis=1)  # world → in-plane coordinates
-        s = np.linspace(0.0, path.length, max(2, int(path.length / 2e-4)))
-        polyline = np.array([path.geometry(si)[0] for si in s]) @ plane
-        tip = (np.asarray(self.tip) - start) @ plane
-        path_error = distance_to_polyline(tip, polyline)
+        offsets = np.asarray(self.tip) - start
+        tip = offsets @ plane
+        path_error = path.distance(offsets)
         a, b = (float(x) for x in path.size)
         corners = np.array([[0.0, 0.0], [a, 0.0], [a, b], [0.0, b]])
         to_corner = np.linalg.norm(tip[:, None, :] - corners[None], axis=2).min(axis=1)
@@ -153,4 +138,4 @@ class WipingMetrics(Metrics):
         return out
 
 
-__all__ = ["FORCE_PEAK_FRACTION", "FORCE_RMS_FRACTION", "WipingMetrics", "distance_to_polyline"]
+__all__ = ["FORCE_PEAK_FRACTION", "FORCE_RMS_FRACTION", "WipingMetrics"]

@@ -269,6 +269,32 @@ def test_paths_velocity_and_acceleration_are_the_derivatives_of_their_offset() -
     assert spiral.theta == pytest.approx(1.0, rel=1e-9)  # bounded near the centre
 
 
+def test_rectangle_distance_equals_the_distance_to_its_sampled_outline() -> None:
+    """RectanglePath.distance (exact: sides and quarter circles) against brute force over
+    points of the loop sampled every 20 µm (their spacing bounds the difference), for tilted
+    planes, sharp and rounded corners, points on, inside, outside and off the plane."""
+    from wbcf.graph.paths import RectanglePath
+
+    rng = np.random.default_rng(7)
+    for radius in (0.0, 0.01, 0.05):
+        for _ in range(2):
+            normal = rng.normal(size=3)
+            path = RectanglePath(np.array([0.2, 0.1]), 0.03, corner_radius=radius, normal=normal)
+            outline = np.array([path.geometry(s)[0] for s in np.linspace(0.0, path.length, 20_000)])
+            unit = normal / np.linalg.norm(normal)
+            on = outline[rng.integers(len(outline), size=50)]
+            points = np.concatenate(
+                (on, rng.uniform(-0.05, 0.25, size=(200, 3)), [np.zeros(3), 0.3 * unit])
+            )
+            flat = points - np.outer(points @ unit, unit)
+            brute = np.linalg.norm(flat[:, None] - outline[None], axis=2).min(axis=1)
+            exact = path.distance(points)
+            spacing = path.length / 20_000
+            assert np.all(exact <= brute + 1e-12) and np.all(brute - exact <= spacing)
+            assert np.all(exact[:50] < 1e-12 + spacing)  # on the outline
+            assert exact[-1] == pytest.approx(exact[-2], abs=1e-12)  # off the plane: no matter
+
+
 def norm(v: np.ndarray) -> float:
     return float(np.linalg.norm(v))
 

@@ -202,6 +202,28 @@ class RectanglePath:
             s -= length
         raise AssertionError("unreachable: the last piece takes the rest")
 
+    def distance(self, points: npt.ArrayLike) -> Array:
+        """Distance [m] of each point (N × 3, displacements from the start corner) to one
+        loop's outline, in the rectangle's plane (the points' offsets along the normal left
+        out): the least over its sides (segments) and rounded corners (quarter circles, where
+        the point lies in the arc's quarter; elsewhere a side's end is nearer)."""
+        p = np.asarray(points, dtype=float).reshape(-1, 3)
+        normal = np.asarray(self.normal, dtype=float) / np.linalg.norm(self.normal)
+        p = p - np.outer(p @ normal, normal)
+        best = np.full(p.shape[0], np.inf)
+        for start, d, length, centre, following in self._pieces:
+            if centre is None:
+                s = np.clip((p - start) @ d, 0.0, length)
+                gap = np.linalg.norm(p - start - s[:, None] * d, axis=1)
+            else:  # the arc runs from the radial -following (φ = 0) to d (φ = π/2)
+                w = p - centre
+                inside = (w @ -following >= 0.0) & (w @ d >= 0.0)
+                gap = np.where(
+                    inside, np.abs(np.linalg.norm(w, axis=1) - self.corner_radius), np.inf
+                )
+            best = np.minimum(best, gap)
+        return best
+
     def sample(self, t: float) -> tuple[Array, Array, Array]:
         """Displacement [m], velocity [m/s] and acceleration [m/s²] at time t."""
         zero = np.zeros(3)
