@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -27,79 +28,111 @@ from wbcf.solvers.qp import ProxQPBackend, QPProblem, QpsolversBackend, make_bac
 from wbcf.stack import LevelTerms, Stack
 
 
+@functools.cache
+def _filled(shape: int | tuple[int, int], value: float) -> Array:
+    """A read-only array of one value, shared (it is never written)."""
+    a = np.full(shape, value)
+    a.flags.writeable = False
+    return a
+
+
+@functools.cache
+def _identity(n: int) -> Array:
+    """The read-only n × n identity, shared."""
+    a = np.eye(n)
+    a.flags.writeable = False
+    return a
+
+
 class _Inequalities:
-    """Accumulated inequalities on q̈: l ≤ C q̈ ≤ u and lb ≤ q̈ ≤ ub."""
+    """Accumulated inequalities on q̈: l ≤ C q̈ ≤ u and lb ≤ q̈ ≤ ub.
+
+    The bounds are kept stacked, the rows of C first and then the box: lo = [l; lb] ≤
+    [C; I] q̈ ≤ [u; ub] = hi, so that widening both around a solution is one pass
+    (:meth:`parts` gives l, u, lb, ub as views). Every update makes new arrays (none is
+    written in place: a QP built on them keeps its data).
+    """
 
     def __init__(self, n: int) -> None:
         self.n = n
-        self.lb: Array = np.full(n, -np.inf)
-        self.ub: Array = np.full(n, np.inf)
-        self.C: Array = np.zeros((0, n))
-        self.l: Array = np.zeros(0)
-        self.u: Array = np.zeros(0)
+        self.C: Array = _filled((0, n), 0.0)
+        self.lo: Array = _filled(n, -np.inf)
+        self.hi: Array = _filled(n, np.inf)
         self._nan = False
+        # [C; the identity's rows of the finite box bounds], and which entries of lo and hi
+        # they bound (None: all): set by reduced, cleared when constraints are added
+        self._rows: tuple[Array, Array | None] | None = None
 
-    def add_rows(self, C: Array, l: Array, u: Array) -> None:
-        if self.C.shape[0]:
-            C, l, u = (
-                np.vstack((self.C, C)),
-                np.concatenate((self.l, l)),
-                np.concatenate((self.u, u)),
-            )
-        self.C, self.l, self.u = C, l, u
+    def parts(self) -> tuple[Array, Array, Array, Array]:
+        """Views (l, u, lb, ub) of the bounds: of the rows of C, then of the box."""
+        m = self.C.shape[0]
+        return self.lo[:m], self.hi[:m], self.lo[m:], self.hi[m:]
 
     def add(self, robot: Robot, h: Array, constraints: tuple[Inequalities, ...]) -> None:
         """Intersect with the inequalities of constraints, all written on q̈ (τ = M q̈ + h)."""
+        if not constraints:
+            return
+        l0, u0, lb, ub = self.parts()
+        C, l, u = [self.C], [l0], [u0]  # the rows so far, then each constraint's
         for c in constraints:
             if c.acc_lower is not None:
-                self.lb = np.maximum(self.lb, c.acc_lower)
+                lb = np.maximum(lb, c.acc_lower)
             if c.acc_upper is not None:
-                self.ub = np.minimum(self.ub, c.acc_upper)
+                ub = np.minimum(ub, c.acc_upper)
             if c.C is not None:
                 assert c.lower is not None and c.upper is not None
-                self.add_rows(c.C, c.lower, c.upper)
+                C.append(c.C)
+                l.append(c.lower)
+                u.append(c.upper)
             if c.tau_lower is not None or c.tau_upper is not None:
                 lo = -np.inf if c.tau_lower is None else c.tau_lower
                 hi = np.inf if c.tau_upper is None else c.tau_upper
-                self.add_rows(robot.M, lo - h, hi - h)
-        if constraints:
-            self._check()
+                C.append(robot.M)
+                l.append(lo - h)
+                u.append(hi - h)
+        if not self.C.shape[0]:  # no rows before: the first constraint's own (unless more)
+            del C[0], l[0], u[0]
+        if C:
+            self.C = C[0] if len(C) == 1 else np.vstack(C)
+        self.lo = np.concatenate((*l, lb))
+        self.hi = np.concatenate((*u, ub))
+        self._rows = None
+        self._check()
 
     def widen_to(self, x: Array, margin: float) -> None:
         """Widen the bounds just enough that x satisfies them with a margin of
         ``margin`` · (1 + |row value|) (x is the solution above): a level below then has x,
         strictly inside, as a feasible point, whatever the backend's tolerances."""
-        dx = margin * (1.0 + np.abs(x))
-        self.lb = np.minimum(self.lb, x - dx)
-        self.ub = np.maximum(self.ub, x + dx)
-        if self.C.shape[0]:
-            Cx = self.C @ x
-            dC = margin * (1.0 + np.abs(Cx))
-            self.l = np.minimum(self.l, Cx - dC)
-            self.u = np.maximum(self.u, Cx + dC)
+        v = np.concatenate((self.C @ x, x)) if self.C.shape[0] else x  # [C x; x]
+        dv = margin * (1.0 + np.abs(v))
+        self.lo = np.minimum(self.lo, v - dv)
+        self.hi = np.maximum(self.hi, v + dv)
 
     def bad(self) -> bool:
         """Whether a bound or row added holds NaN (±inf are absent bounds)."""
         return self._nan
 
     def _check(self) -> None:
-        sums = (float(a.sum()) for a in (self.lb, self.ub, self.l, self.u))
+        sums = (float(a.sum()) for a in self.parts())
         self._nan = any(math.isnan(x) for x in sums) or not math.isfinite(float(self.C.sum()))
 
     def reduced(self, x: Array, Z: Array) -> tuple[Array, Array, Array]:
         """The inequalities on u for q̈ = x + Z u: (C Z, l − C x, u − C x), the finite box
-        bounds included as rows."""
-        box = np.isfinite(self.lb) | np.isfinite(self.ub)
-        C, l, u = self.C, self.l, self.u
-        if box.any():
-            C = np.vstack((C, np.eye(self.n)[box]))
-            l = np.concatenate((l, self.lb[box]))
-            u = np.concatenate((u, self.ub[box]))
+        bounds included as rows (below C's)."""
+        if self._rows is None:
+            lb, ub = self.parts()[2:]
+            box = np.isfinite(lb) | np.isfinite(ub)
+            rows = np.concatenate((self.C, _identity(self.n)[box])) if box.any() else self.C
+            keep = None if box.all() else np.concatenate((np.ones(self.C.shape[0], bool), box))
+            self._rows = rows, keep
+        C, keep = self._rows
+        lo, hi = (self.lo, self.hi) if keep is None else (self.lo[keep], self.hi[keep])
         Cx = C @ x
-        return C @ Z, l - Cx, u - Cx
+        return C @ Z, lo - Cx, hi - Cx
 
     def as_dict(self) -> dict[str, Array]:
-        return {"C": self.C, "l": self.l, "u": self.u, "lb": self.lb, "ub": self.ub}
+        l, u, lb, ub = self.parts()
+        return {"C": self.C, "l": l, "u": u, "lb": lb, "ub": ub}
 
 
 #: Ranges of the HQP's options: ε of the levels' cost, and the accepted constraint violation.
@@ -112,7 +145,7 @@ class _FreeSpace:
     solved so far leave free; m = n at the start."""
 
     def __init__(self, n: int) -> None:
-        self.Z: Array = np.eye(n)
+        self.Z: Array = _identity(n)
 
     @property
     def full(self) -> bool:
@@ -352,8 +385,8 @@ class HQPSolver:
             return None, "non-finite problem data"
         if qdd is None or Z is None:
             Hu, gu = (H, g) if flat is None else (H + flat, g)
-            empty = np.zeros((0, H.shape[0]))
-            problem = QPProblem(H=Hu, g=gu, A=empty, b=np.zeros(0), **ineq.as_dict())
+            empty = _filled((0, H.shape[0]), 0.0)
+            problem = QPProblem(H=Hu, g=gu, A=empty, b=_filled(0, 0.0), **ineq.as_dict())
         else:
             Hu = Z.T @ H @ Z
             if flat is not None:
@@ -364,13 +397,13 @@ class HQPSolver:
             problem = QPProblem(
                 H=Hu,
                 g=gu,
-                A=np.zeros((0, m)),
-                b=np.zeros(0),
+                A=_filled((0, m), 0.0),
+                b=_filled(0, 0.0),
                 C=C,
                 l=l,
                 u=u,
-                lb=np.full(m, -np.inf),
-                ub=np.full(m, np.inf),
+                lb=None,  # u is free but for the rows (the box bounds are among them)
+                ub=None,
             )
         self.last_problem = problem
         x, note = self._checked(self._backend(key), problem)

@@ -35,7 +35,10 @@ _SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
 
 @dataclass
 class QPProblem:
-    """One QP, kept with its result so that a failure can be investigated."""
+    """One QP, kept with its result so that a failure can be investigated.
+
+    ``lb`` and ``ub`` are None when x has no box bounds (as if ±inf).
+    """
 
     H: Array
     g: Array
@@ -44,12 +47,14 @@ class QPProblem:
     C: Array
     l: Array
     u: Array
-    lb: Array
-    ub: Array
+    lb: Array | None
+    ub: Array | None
 
     def violation(self, x: Array) -> float:
         """Largest violation of the constraints by x."""
-        worst = max(float(np.maximum(self.lb - x, x - self.ub).max()), 0.0)
+        worst = 0.0
+        if self.lb is not None and self.ub is not None:
+            worst = max(float(np.maximum(self.lb - x, x - self.ub).max()), 0.0)
         if self.A.shape[0]:
             worst = max(worst, float(np.abs(self.A @ x - self.b).max()))
         if self.C.shape[0]:
@@ -59,7 +64,10 @@ class QPProblem:
 
     def relative_violation(self, x: Array) -> float:
         """Largest violation of a constraint by x, each relative to 1 + |its row's value|."""
-        worst = float((np.maximum(self.lb - x, x - self.ub) / (1.0 + np.abs(x))).max(initial=0.0))
+        worst = 0.0
+        if self.lb is not None and self.ub is not None:
+            over = np.maximum(self.lb - x, x - self.ub) / (1.0 + np.abs(x))
+            worst = float(over.max(initial=0.0))
         if self.A.shape[0]:
             Ax = self.A @ x
             worst = max(worst, float((np.abs(Ax - self.b) / (1.0 + np.abs(self.b))).max()))
@@ -68,6 +76,14 @@ class QPProblem:
             over = np.maximum(self.l - Cx, Cx - self.u) / (1.0 + np.abs(Cx))
             worst = max(worst, float(over.max()))
         return max(worst, 0.0)
+
+    def box(self) -> tuple[Array, Array]:
+        """(lb, ub) clipped to ±1e20 (proxsuite's and qpsolvers' infinite bound), also when
+        there are none."""
+        if self.lb is None or self.ub is None:
+            n = self.H.shape[0]
+            return np.full(n, -_BIG), np.full(n, _BIG)
+        return np.maximum(self.lb, -_BIG), np.minimum(self.ub, _BIG)
 
 
 def available_backends() -> list[str]:
@@ -97,29 +113,30 @@ class ProxQPBackend:
         self.approximate_dual = approximate_dual
         self.max_iter = max_iter
         self._qp: proxsuite.proxqp.dense.QP | None = None
-        self._dims: tuple[int, int, int] = (-1, -1, -1)
+        self._dims: tuple[int, int, int, bool] = (-1, -1, -1, False)
 
     def solve(self, p: QPProblem) -> tuple[Array | None, str]:
         n, n_eq, n_in = p.H.shape[0], p.A.shape[0], p.C.shape[0]
-        lb, ub = np.maximum(p.lb, -_BIG), np.minimum(p.ub, _BIG)
         # proxsuite wants None, not a 0-row array, for an empty block
         A, b = (p.A, p.b) if n_eq else (None, None)
         C, l, u = (
             (p.C, np.maximum(p.l, -_BIG), np.minimum(p.u, _BIG)) if n_in else (None, None, None)
         )
-        args = (p.H, p.g, A, b, C, l, u, lb, ub)
+        dims = (n, n_eq, n_in, p.lb is None)
         solved = _SOLVED
-        if self._qp is not None and self._dims == (n, n_eq, n_in):
-            self._qp.update(*args, update_preconditioner=False)
+        if self._qp is not None and self._dims == dims:
+            # without box bounds, the QP keeps the ±1e20 it was set up with
+            lb, ub = (None, None) if p.lb is None else p.box()
+            self._qp.update(p.H, p.g, A, b, C, l, u, lb, ub, update_preconditioner=False)
             self._qp.solve()
             if self._qp.results.info.status == solved:
-                return np.array(self._qp.results.x), "ok"
+                return self._qp.results.x.copy(), "ok"
         # first call, new dimensions, or a warm start that failed: solve from scratch
-        self._qp = self._setup(n, n_eq, n_in, args)
-        self._dims = (n, n_eq, n_in)
+        self._qp = self._setup(n, n_eq, n_in, (p.H, p.g, A, b, C, l, u, *p.box()))
+        self._dims = dims
         info = self._qp.results.info
         if info.status == solved:
-            return np.array(self._qp.results.x), "ok"
+            return self._qp.results.x.copy(), "ok"
         # Ill-conditioned levels can stall just above a tight dual tolerance: accept a result
         # that is primal-feasible and near-optimal, and say so.
         if (
@@ -127,9 +144,7 @@ class ProxQPBackend:
             and info.pri_res <= 10 * self.eps_abs
             and info.dua_res <= self.approximate_dual * (1.0 + float(np.linalg.norm(p.g)))
         ):
-            return np.array(
-                self._qp.results.x
-            ), f"ok (approximate: dual residual {info.dua_res:.1e})"
+            return self._qp.results.x.copy(), f"ok (approximate: dual residual {info.dua_res:.1e})"
         return None, f"proxqp: {info.status.name}"
 
     def _setup(self, n: int, n_eq: int, n_in: int, args: tuple) -> proxsuite.proxqp.dense.QP:
@@ -189,6 +204,7 @@ class QpsolversBackend:
     def _solve_qp(
         self, p: QPProblem, matrix: Any, G: Array, h: Array, A: Array, b: Array
     ) -> Array | None:
+        lb, ub = p.box()
         return qpsolvers.solve_qp(
             matrix(p.H),
             p.g,
@@ -196,8 +212,8 @@ class QpsolversBackend:
             h if h.shape[0] else None,
             matrix(A) if A.shape[0] else None,
             b if b.shape[0] else None,
-            lb=np.maximum(p.lb, -_BIG),
-            ub=np.minimum(p.ub, _BIG),
+            lb=lb,
+            ub=ub,
             solver=self.name,
             **self.options,
         )
