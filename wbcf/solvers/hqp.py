@@ -24,7 +24,15 @@ from wbcf.solvers.command import (
     torque_bounds,
     unmet_constraints,
 )
-from wbcf.solvers.qp import ProxQPBackend, QPProblem, QpsolversBackend, make_backend
+from wbcf.solvers.qp import (
+    ProxQPBackend,
+    QPProblem,
+    QpsolversBackend,
+    all_finite,
+    largest,
+    make_backend,
+    total,
+)
 from wbcf.stack import LevelTerms, Stack
 
 
@@ -113,8 +121,8 @@ class _Inequalities:
         return self._nan
 
     def _check(self) -> None:
-        sums = (float(a.sum()) for a in self.parts())
-        self._nan = any(math.isnan(x) for x in sums) or not math.isfinite(float(self.C.sum()))
+        sums = (total(a) for a in self.parts())
+        self._nan = any(math.isnan(x) for x in sums) or not math.isfinite(total(self.C))
 
     def reduced(self, x: Array, Z: Array) -> tuple[Array, Array, Array]:
         """The inequalities on u for q̈ = x + Z u: (C Z, l − C x, u − C x), the finite box
@@ -286,7 +294,7 @@ class HQPSolver:
                 if not lt.tasks:  # (and no QP below reads the inequalities any more)
                     continue
                 J, r, _ = stack_rows(lt.tasks)
-                if math.isfinite(float(J.sum()) + float(r.sum())):
+                if math.isfinite(total(J) + total(r)):
                     statuses.append(LevelStatus(k + 1, True, "ok (no freedom left)"))
                     continue
                 # a level with non-finite terms is reported dropped, freedom or not (below)
@@ -303,8 +311,8 @@ class HQPSolver:
             x: Array | None = None
             note = "non-finite problem data"
             Z = free.Z  # what the levels above leave free (restored if this level fails)
-            if math.isfinite(float(J.sum()) + float(r.sum())):
-                S, flat_rows = free.split(J, 1e-9 * float(np.abs(J).max(initial=0.0)))
+            if math.isfinite(total(J) + total(r)):
+                S, flat_rows = free.split(J, 1e-9 * largest(np.abs(J), initial=0.0))
                 if not S.shape[0]:  # the level acts only where the levels above decided
                     statuses.append(LevelStatus(k + 1, True, "ok (no direction of its own)"))
                     continue
@@ -381,7 +389,7 @@ class HQPSolver:
         feasible: a level fails only on its own new constraints; a backend's failure gets a
         second opinion (:meth:`_rescue`).
         """
-        if not math.isfinite(float(H.sum()) + float(g.sum())) or ineq.bad():
+        if not math.isfinite(total(H) + total(g)) or ineq.bad():
             return None, "non-finite problem data"
         if qdd is None or Z is None:
             Hu, gu = (H, g) if flat is None else (H + flat, g)
@@ -423,7 +431,7 @@ class HQPSolver:
         x, note = backend.solve(problem)
         if x is None:
             return None, note
-        if not np.isfinite(x).all():
+        if not all_finite(x):
             return None, f"{backend.name}: non-finite solution"
         if problem.violation(x) <= self.tolerance:  # the common case, at once
             return x, note

@@ -30,6 +30,29 @@ from wbcf.errors import SolverNotFound
 Array = npt.NDArray[np.float64]
 
 _BIG = 1e20  # proxsuite's stand-in for an infinite bound
+
+# Reductions through the ufuncs themselves: the same sums and maxima as ndarray.sum and
+# ndarray.max, without the methods' Python wrappers (a µs or more each on the small arrays
+# of a tick, some thirty of them a tick).
+
+
+def total(a: Array) -> float:
+    """a.sum(), as a float."""
+    return float(np.add.reduce(a, axis=None))
+
+
+def largest(a: Array, initial: float | None = None) -> float:
+    """a.max() (``initial`` as ndarray.max's), as a float."""
+    if initial is None:
+        return float(np.maximum.reduce(a, axis=None))
+    return float(np.maximum.reduce(a, axis=None, initial=initial))
+
+
+def all_finite(a: Array) -> bool:
+    """np.isfinite(a).all()."""
+    return bool(np.logical_and.reduce(np.isfinite(a), axis=None))
+
+
 _SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
 
 
@@ -54,12 +77,12 @@ class QPProblem:
         """Largest violation of the constraints by x."""
         worst = 0.0
         if self.lb is not None and self.ub is not None:
-            worst = max(float(np.maximum(self.lb - x, x - self.ub).max()), 0.0)
+            worst = max(largest(np.maximum(self.lb - x, x - self.ub)), 0.0)
         if self.A.shape[0]:
-            worst = max(worst, float(np.abs(self.A @ x - self.b).max()))
+            worst = max(worst, largest(np.abs(self.A @ x - self.b)))
         if self.C.shape[0]:
             Cx = self.C @ x
-            worst = max(worst, float(np.maximum(self.l - Cx, Cx - self.u).max()))
+            worst = max(worst, largest(np.maximum(self.l - Cx, Cx - self.u)))
         return worst
 
     def relative_violation(self, x: Array) -> float:
@@ -67,14 +90,14 @@ class QPProblem:
         worst = 0.0
         if self.lb is not None and self.ub is not None:
             over = np.maximum(self.lb - x, x - self.ub) / (1.0 + np.abs(x))
-            worst = float(over.max(initial=0.0))
+            worst = largest(over, initial=0.0)
         if self.A.shape[0]:
             Ax = self.A @ x
-            worst = max(worst, float((np.abs(Ax - self.b) / (1.0 + np.abs(self.b))).max()))
+            worst = max(worst, largest(np.abs(Ax - self.b) / (1.0 + np.abs(self.b))))
         if self.C.shape[0]:
             Cx = self.C @ x
             over = np.maximum(self.l - Cx, Cx - self.u) / (1.0 + np.abs(Cx))
-            worst = max(worst, float(over.max()))
+            worst = max(worst, largest(over))
         return max(worst, 0.0)
 
     def box(self) -> tuple[Array, Array]:
