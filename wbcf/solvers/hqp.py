@@ -175,6 +175,19 @@ class _FreeSpace:
         return S[:r], flat
 
 
+def _unconstrained(problem: QPProblem) -> Array | None:
+    """The minimizer of the cost alone, -H⁻¹ g (Cholesky), when it meets every inequality: it
+    is then the QP's solution (its multipliers are all zero); None otherwise."""
+    c, info = lapack.dpotrf(problem.H)
+    if info:
+        return None
+    x, info = lapack.dpotrs(c, problem.g)
+    if info or not all_finite(x):
+        return None
+    x = -x
+    return x if problem.violation(x) == 0.0 else None
+
+
 class HQPSolver:
     """Hierarchical QP: each level is optimal without disturbing the levels above (§8.2, DESIGN).
 
@@ -220,7 +233,9 @@ class HQPSolver:
     constraints cannot be met with those above. When the backend fails anyway (proxqp, daqp
     and osqp misjudge slivers where many torque rows bind at once), quadprog's dual active set
     gives a second opinion, then the same with the bounds above relaxed by ``tolerance``; the
-    level's status names the backend that solved it.
+    level's status names the backend that solved it. A level whose cost's minimizer,
+    −H⁻¹g (a Cholesky solve), meets every inequality needs no backend: that minimizer is the
+    QP's solution, exact where a backend's iterate stops at its tolerance.
 
     It never raises inside the loop, and non-finite terms never reach a backend: a level that
     cannot be solved is dropped with every level below it (``status.fallback``, the levels'
@@ -414,7 +429,9 @@ class HQPSolver:
                 ub=None,
             )
         self.last_problem = problem
-        x, note = self._checked(self._backend(key), problem)
+        x, note = _unconstrained(problem), "ok"
+        if x is None:
+            x, note = self._checked(self._backend(key), problem)
         if x is None:
             # u = 0, the solution above, meets the constraints: the level can be met
             kept_feasible = qdd is not None and problem.relative_violation(0.0 * problem.g) == 0

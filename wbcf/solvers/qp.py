@@ -1,8 +1,9 @@
 """QP backends for the stacked QP, chosen by name.
 
 ``"proxqp"`` (default) keeps one persistent, warm-started ``proxsuite.proxqp.dense.QP`` per
-level and updates it every tick; any other name goes through ``qpsolvers.solve_qp`` (daqp,
-quadprog, osqp, ... when installed). Every backend solves
+level and updates it at every call (the stacked QP calls a backend only for a level whose
+cost's minimizer does not meet its inequalities); any other name goes through
+``qpsolvers.solve_qp`` (daqp, quadprog, osqp, ... when installed). Every backend solves
 
 .. math::
 
