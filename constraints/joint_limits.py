@@ -64,12 +64,22 @@ class JointLimits(Constraint):
             \\le \\frac{v_{max} - \\dot q}{\\Delta t},
         \\qquad
         q + \\dot q \\Delta t + \\tfrac12 \\ddot q \\Delta t^2 \\in [q_{min}, q_{max}],
+
+    .. math::
+
+        q + 2 \\dot q \\Delta t + 2 \\ddot q \\Delta t^2 \\in [q_{min} + b, q_{max} - b],
         \\qquad
         |\\dot q + \\ddot q \\Delta t| \\le \\sqrt{2 a_{max} d}
 
-    (d: distance to the limit left after the step), with the position limits moved
-    ``buffer`` inside. The position and braking bounds are clamped into the velocity bounds,
-    so the box is never empty, even when a start is on or past a limit.
+    (b = ``buffer``; d: distance to the buffered limit left after the step). The position
+    bound holds the limit itself after one step, and the buffered limit after two steps of
+    the same q̈. The one-step bound alone is deadbeat in position: where a task presses a
+    joint onto its limit, it reverses the joint's speed every tick (the closed loop's
+    eigenvalue is −1), and the joint rang there with its torques swinging between their
+    bounds (tests/fault_scenarios.py's ``past_limit``, 6 seeds: 6,931 reversals of more than
+    50 N·m); over two steps the active bound's eigenvalues are a complex pair of modulus 1/2,
+    and the joint settles (6 reversals). The position and braking bounds are clamped into
+    the velocity bounds, so the box is never empty, even when a start is on or past a limit.
 
     Braking (viability, as joint limits written as acceleration bounds must be: a joint at
     speed q̇ needs q̇²/(2a) to stop). The braking acceleration a of both forms is what the
@@ -91,8 +101,9 @@ class JointLimits(Constraint):
         kp, kd: gains of the lock attractor [1/s², 1/s]; lock_speed: its speed saturation [rad/s].
         velocity_activation: fraction of v_max the null-space solver's speed rows hold a
             joint to (v_a, see above).
-        buffer: the QP bounds keep this far inside the position limits [rad], for the
-            difference between the controller's one-step model and the plant's integrator.
+        buffer: the two-step position bound keeps this far inside the position limits [rad]:
+            the room a joint pressed onto a limit settles in, for the difference between the
+            controller's model and the plant's integrator.
     """
 
     default_name = "joint_limits"
@@ -252,8 +263,12 @@ class JointLimits(Constraint):
         q_next = q + v * dt
         room_hi = self._q_max_in - q_next  # distance left to each limit after the step
         room_lo = q_next - self._q_min_in
-        hi_p = (2.0 * inv_dt * inv_dt) * room_hi
-        lo_p = (-2.0 * inv_dt * inv_dt) * room_lo
+        # the limit itself after one step (hard), the buffered one after two (settling: see
+        # the class docstring)
+        k1, k2 = 2.0 * inv_dt * inv_dt, 0.5 * inv_dt * inv_dt
+        ahead = q + 2.0 * dt * v
+        hi_p = np.minimum(k1 * (self.q_max - q_next), k2 * (self._q_max_in - ahead))
+        lo_p = np.maximum(k1 * (self.q_min - q_next), k2 * (self._q_min_in - ahead))
         hi_b = (np.sqrt(2.0 * a_hi * np.maximum(room_hi, 0.0)) - v) * inv_dt
         lo_b = (-np.sqrt(2.0 * a_lo * np.maximum(room_lo, 0.0)) - v) * inv_dt
         upper = np.minimum(np.maximum(np.minimum(hi_p, hi_b), lo_v), hi_v)

@@ -132,6 +132,12 @@ def test_joints_driven_past_their_limits_stop_at_them(solver: str, seed: int) ->
     m = _run("past_limit", solver, seed)
     assert m.outcome == "completed"
     _limits_held(m)
+    if solver == "hqp":  # the joints settle at their limits: the torques do not ring there
+        assert m.log is not None
+        step = np.diff(np.asarray(m.log.tau), axis=0)
+        ringing = (step[1:] * step[:-1] < 0) & (np.abs(step[1:]) > 50.0)  # N·m
+        # before the two-step position bound: 1,046, 1,872 and 2,166 for seeds 0, 1, 2
+        assert ringing.sum() <= 10, ringing.sum(axis=0)
 
 
 @pytest.mark.parametrize("solver", SOLVERS)

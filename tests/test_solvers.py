@@ -222,6 +222,35 @@ def test_joint_limit_bounds_are_never_empty_and_never_violated_next_step(
             assert np.all(ok[inside])
 
 
+def test_a_joint_pressed_onto_its_limit_by_the_qp_bounds_settles_without_ringing(
+    rng: np.random.Generator,
+) -> None:
+    """A task pressing a joint onto a limit: q̈ = the upper bound every tick, integrated as
+    the plant does (two semi-implicit Euler steps of Δt/2). The joint comes to rest inside
+    the limit, its speed reversing at most twice on the way (a bound deadbeat in position
+    reverses it every tick: the speed rings at ±|q̇| for ever)."""
+    robot = wbcf.Robot("tx90")
+    limits = JointLimits()
+    limits.bind(robot)
+    for _ in range(50):
+        q = limits.q_max - rng.uniform(0.0, 0.02, 6)
+        v = rng.uniform(-0.3, 0.3, 6)
+        speeds = []
+        for _ in range(200):
+            qdd = limits.acceleration_bounds(q, v, DT)[1]
+            for _ in range(2):
+                v = v + 0.5 * DT * qdd
+                q = q + 0.5 * DT * v
+            speeds.append(v)
+            assert np.all(q <= limits.q_max + 1e-12)
+        speeds = np.asarray(speeds)
+        moving = np.abs(speeds) > 1e-4
+        reversals = (np.sign(speeds[1:]) != np.sign(speeds[:-1])) & moving[1:] & moving[:-1]
+        assert reversals.sum(axis=0).max() <= 2, reversals.sum(axis=0)
+        assert np.abs(speeds[-1]).max() < 1e-6
+        assert np.all(q >= limits.q_max - 2 * limits.buffer)
+
+
 def test_infeasible_level_falls_back_to_the_levels_above() -> None:
     robot = wbcf.Robot("tx90")
     q = np.array([0.0, 0.4, 1.2, 0.0, 0.8, 0.0])
