@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
@@ -199,25 +198,36 @@ class ContactForceTask(FrameTask):
         return -(self._axes_fixed.T @ on_tool_world)[self._force_linear]
 
     def compute(self, robot: Robot) -> TaskTerms:
-        terms = super().compute(robot)
+        k, velocity, weight = self._motion(robot)
+        acc_ref = self.reference(k, velocity)  # a new array: its force rows are replaced
         measured = self.applied_force(robot)
         error = self.desired_force - measured
         # integrate only in contact (anti-windup: no build-up while approaching a surface)
         touching = np.abs(measured) > self.contact_threshold
-        self.integral = np.clip(
-            self.integral + np.where(touching, self.ki_force * error * self.dt, 0.0),
-            -self.integral_limit,
-            self.integral_limit,
+        limit = self.integral_limit
+        # = np.clip(·, -limit, limit) (whose dispatch costs ~4 µs a call)
+        self.integral = np.minimum(
+            np.maximum(
+                self.integral + np.where(touching, self.ki_force * error * self.dt, 0.0), -limit
+            ),
+            limit,
         )
         f_star = self.desired_force + self.kp_force * error + self.integral
         self.measured_force, self.force_reference = measured, f_star
         rows = self._force_rows
-        acc_ref = terms.acc_ref.copy()
-        acc_ref[rows] = -self.force_damping * terms.velocity[rows]
+        acc_ref[rows] = -self.force_damping * velocity[rows]
         force_ref = np.zeros(len(self.axes))
         force_ref[rows] = f_star
-        return dataclasses.replace(
-            terms, acc_ref=acc_ref, force_selection=self.force_selection, force_ref=force_ref
+        return TaskTerms(
+            name=self.name,
+            J=k.J,
+            drift=k.drift,
+            acc_ref=acc_ref,
+            error=k.error,
+            velocity=velocity,
+            weight=weight,
+            force_selection=self.force_selection,
+            force_ref=force_ref,
         )
 
 

@@ -38,6 +38,16 @@ def as_transform(target: pin.SE3 | npt.ArrayLike, what: str = "target") -> pin.S
     return pin.SE3(checks.rotation(f"{what}: the 3×3 block", matrix[:3, :3]), matrix[:3, 3])
 
 
+def _in_axes(RT: Array, x: Array) -> Array:
+    """The rows of a 6-row (or 6-vector) world-aligned ``x``, linear then angular, in the
+    axes of a frame: each block by ``RT`` (Rᵀ, R: the axes to world), as a new array.
+
+    ``ndarray.dot`` gives ``RT @ block`` to the bit (the same BLAS call) without the matmul
+    ufunc's dispatch (~1 µs a product).
+    """
+    return np.concatenate((RT.dot(x[:3]), RT.dot(x[3:])))
+
+
 class FrameTask(Task):
     """Drive a frame to a target placement in the world frame, on any subset of its 6 axes.
 
@@ -101,7 +111,8 @@ class FrameTask(Task):
         else:
             self._axes_fixed = checks.rotation(f"{owner} axes_frame", axes_frame).copy()
             axes_frame = "fixed"
-        self._all_world = self.axes == AXES and axes_frame == "world"
+        self._selects_all = self.axes == AXES
+        self._all_world = self._selects_all and axes_frame == "world"
         self.axes_frame = axes_frame
         self.set_rows(len(self.axes))
         self.set_laws()
@@ -188,20 +199,22 @@ class FrameTask(Task):
         drift = robot.drift(fid)
         error = np.empty(6)
         error[:3] = target.translation - current.translation
-        error[3:] = pin.log3(target.rotation @ current.rotation.T)
+        error[3:] = pin.log3(target.rotation.dot(current.rotation.T))
         feed_v, feed_a = self.target_velocity, self.target_acceleration
         if self._all_world:  # the common case: no rotation of the axes, no selection
             return Kinematics(J, drift, error, None, feed_v, feed_a)
         R = self._axes_rotation(robot, current, target)
         if R is not None:
             RT = R.T
-            J = np.vstack((RT @ J[:3], RT @ J[3:]))
-            drift = np.concatenate((RT @ drift[:3], RT @ drift[3:]))
-            error = np.concatenate((RT @ error[:3], RT @ error[3:]))
+            J = _in_axes(RT, J)
+            drift = _in_axes(RT, drift)
+            error = _in_axes(RT, error)
             if feed_v is not None:
-                feed_v = np.concatenate((RT @ feed_v[:3], RT @ feed_v[3:]))
+                feed_v = _in_axes(RT, feed_v)
             if feed_a is not None:
-                feed_a = np.concatenate((RT @ feed_a[:3], RT @ feed_a[3:]))
+                feed_a = _in_axes(RT, feed_a)
+            if self._selects_all:  # new arrays already: no copy of the rows
+                return Kinematics(J, drift, error, None, feed_v, feed_a)
         rows = self._rows
         return Kinematics(
             J[rows],

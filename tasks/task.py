@@ -152,7 +152,7 @@ def pd_reference(
     kd = float(gains.kd)  # type: ignore[arg-type]
     v_des = (gains.kp / kd) * error
     if gains.v_max is not None:
-        norm = float(np.sqrt(v_des @ v_des))
+        norm = math.sqrt(v_des.dot(v_des))  # = float(np.sqrt(v_des @ v_des)), to the bit
         if norm > gains.v_max:
             v_des = v_des * (gains.v_max / norm)
     relative = velocity if target_velocity is None else velocity - target_velocity
@@ -368,11 +368,7 @@ class Task(abc.ABC):
     def compute(self, robot: Robot) -> TaskTerms:
         """The task's terms at the robot's current state (after ``robot.update``): its
         :meth:`kinematics`, the velocity J q̇ and the :meth:`reference`."""
-        k = self.kinematics(robot)
-        velocity = k.J @ robot.v if k.velocity is None else k.velocity
-        w = self._weights
-        if w.shape[0] != k.error.shape[0]:  # a task whose rows change (a plane reached)
-            w = w[: k.error.shape[0]]
+        k, velocity, w = self._motion(robot)
         return TaskTerms(
             name=self.name,
             J=k.J,
@@ -382,6 +378,16 @@ class Task(abc.ABC):
             velocity=velocity,
             weight=w,
         )
+
+    def _motion(self, robot: Robot) -> tuple[Kinematics, Array, Array]:
+        """The tick's :meth:`kinematics`, the velocity J q̇ and the rows' weights: what
+        :meth:`compute` hands over besides the reference."""
+        k = self.kinematics(robot)
+        velocity = k.J @ robot.v if k.velocity is None else k.velocity
+        w = self._weights
+        if w.shape[0] != k.error.shape[0]:  # a task whose rows change (a plane reached)
+            w = w[: k.error.shape[0]]
+        return k, velocity, w
 
     def reference(self, k: Kinematics, velocity: Array) -> Array:
         """ẍ* of the PD law with velocity saturation (8.16-8.17) for the task's kinematics

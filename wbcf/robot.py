@@ -74,11 +74,19 @@ class Robot:
         self.description = description
         self.model: pin.Model = description.pin_model
         self.data: pin.Data = self.model.createData()
+        #: the frames' placements, a view of ``data.oMf`` (refreshed in place by each update;
+        #: reading ``data.oMf`` makes a new binding object each time)
+        self._oMf = self.data.oMf
         self.nq = int(self.model.nq)
         self.nv = int(self.model.nv)
         self.limits: JointLimits = description.limits
         self.joint_names: list[str] = list(description.joint_names)
         self._frame_names = [f.name for f in self.model.frames if f.name != "universe"]
+        #: name → pinocchio id, the first frame of each name (what getFrameId returns), built
+        #: once: pinocchio's existFrame + getFrameId search the frames' names linearly
+        self._frame_ids: dict[str, int] = {}
+        for i, f in enumerate(self.model.frames):
+            self._frame_ids.setdefault(f.name, i)
         self._upper = np.triu(np.ones((self.nv, self.nv), dtype=bool))
         self.q = pin.neutral(self.model)
         self.v = np.zeros(self.nv)
@@ -107,13 +115,14 @@ class Robot:
 
     def frame_id(self, name: str) -> int:
         """pinocchio id of a frame; raises FrameNotFound listing the valid names."""
-        if not isinstance(name, str) or not self.model.existFrame(name):
+        fid = self._frame_ids.get(name) if isinstance(name, str) else None
+        if fid is None:
             close = difflib.get_close_matches(str(name), self._frame_names, n=3, cutoff=0.5)
             hint = f" (did you mean {', '.join(map(repr, close))}?)" if close else ""
             raise FrameNotFound(
                 str(name), self._frame_names, where=f"robot {self.description.name!r}{hint}"
             )
-        return int(self.model.getFrameId(name))
+        return fid
 
     def joint_index(self, name: str) -> int:
         """Index of a joint in q and v; raises JointNotFound listing the valid names."""
@@ -177,7 +186,7 @@ class Robot:
     def transform(self, frame: str | int) -> pin.SE3:
         """Placement of a frame in the world frame (maps frame coordinates to world)."""
         fid = frame if isinstance(frame, int) else self.frame_id(frame)
-        return self.data.oMf[fid]
+        return self._oMf[fid]
 
     def position(self, frame: str | int) -> Array:
         """Position of a frame's origin in the world frame [m]."""
