@@ -211,6 +211,18 @@ class JointLimits(Constraint):
             np.maximum(lo, A_FLOOR), a_max
         )
 
+    def _braking_toward(self, upper: npt.NDArray[np.bool_]) -> Array:
+        """:meth:`braking` toward each joint's nearer limit (``upper``: the upper one), the
+        same numbers to the bit (τ_lim − h_i is τ_lim + (−h_i) in floating point) for half
+        the operations: ``np.where(upper, *self.braking())``."""
+        robot = self._robot
+        if robot is None or not robot.tick:
+            return self.a_max
+        m = np.maximum(robot.M.diagonal(), 1e-9)
+        h = robot.h
+        toward = BRAKE_SHARE * (self._tau_limit + np.where(upper, h, -h)) / m
+        return np.minimum(np.maximum(toward, A_FLOOR), self.a_max)
+
     def _reachable(self, lower: Array, upper: Array) -> Array | None:
         """A q̈ the torque limits allow that keeps the bounds as far as they can be kept, or
         None when the bounds' point nearest to q̈ = 0 is allowed already (then the bounds are
@@ -259,7 +271,7 @@ class JointLimits(Constraint):
         upper = np.minimum(np.maximum(np.minimum(hi_p, hi_b), lo_v), hi_v)
         lower = np.minimum(np.maximum(np.maximum(lo_p, lo_b), lo_v), hi_v)
         lower = np.minimum(lower, upper)
-        if self._torque_linked and ((lower > 0) | (upper < 0)).any():
+        if self._torque_linked and np.count_nonzero((lower > 0) | (upper < 0)):
             # bounds the torques cannot meet would make the whole QP infeasible (and its
             # fallback a mere damped hold): widen them to the hardest stop the torques allow
             stop = self._reachable(lower, upper)
@@ -283,12 +295,12 @@ class JointLimits(Constraint):
         side = np.where(upper, -1.0, 1.0)
         y = np.where(upper, self.q_max - q, q - self.q_min)
         yd = side * v
-        a_hi, a_lo = self.braking()
-        a_brake = np.where(upper, a_hi, a_lo)
+        a_brake = self._braking_toward(upper)
         near = lock_zone(y, np.minimum(yd, 0.0), self.margin, a_brake)
         speed = np.abs(v)
         fast = speed > self._watch
-        if not (near.any() or fast.any()):
+        # np.count_nonzero: ndarray.any's Python wrapper costs ~1.5 µs a call more
+        if not np.count_nonzero(near | fast):
             return ()  # the common case: every joint far from its limits, and slow enough
         locks: list[Lock] = []
         if near.any():  # in (or braking toward) the zone of a limit (8.11-8.15)

@@ -124,7 +124,9 @@ class PointOnLineTask(_LineTask):
     def kinematics(self, robot: Robot) -> Kinematics:
         x, Jv, a = self._origin(robot)
         B = self.basis
-        return Kinematics(B @ Jv, B @ a, B @ (self.point - x))
+        # ndarray.dot: B @ · to the bit (the same BLAS call) without the matmul ufunc's
+        # dispatch (~1 µs a product)
+        return Kinematics(B.dot(Jv), B.dot(a), B.dot(self.point - x))
 
 
 class LineVelocityTask(_LineTask):
@@ -184,13 +186,13 @@ class LineVelocityTask(_LineTask):
     def kinematics(self, robot: Robot) -> Kinematics:
         x, Jv, a = self._origin(robot)
         u = self.direction
-        J = (u @ Jv)[None, :]
+        J = u.dot(Jv)[None, :]  # u.dot: as u @ (PointOnLineTask.kinematics)
         velocity = J @ robot.v
         if self.length is None:
             error = self.speed - velocity
         else:
-            error = np.array([self.length - float(u @ (x - self.point))])
-        return Kinematics(J, np.array([u @ a]), error, velocity)
+            error = np.array([self.length - float(u.dot(x - self.point))])
+        return Kinematics(J, np.array([u.dot(a)]), error, velocity)
 
     def reference(self, k: Kinematics, velocity: Array) -> Array:
         """Without an end the speed loop, s̈* = k_d (v − ṡ); with one the PD law."""

@@ -162,6 +162,33 @@ def pd_reference(
     return acc
 
 
+def _pd_reference_per_row(
+    error: Array,
+    velocity: Array,
+    laws: tuple[tuple[slice, Gains], ...],
+    ratio: Array,
+    damping: Array,
+    target_velocity: Array | None,
+    target_acceleration: Array | None,
+) -> Array:
+    """:func:`pd_reference` of each group of rows of ``laws`` (consecutive slices covering
+    the rows), on the whole vectors at once: ``ratio`` = k_p/k_d and ``damping`` = −k_d of
+    each row. Every operation is elementwise, or on a group's own rows (the saturation), so
+    each row gets the numbers of its group's call, to the bit."""
+    v_des = ratio * error
+    for rows, gains in laws:
+        if gains.v_max is not None:
+            part = v_des[rows].copy()  # a new array, as the norm of pd_reference's own
+            norm = math.sqrt(part.dot(part))
+            if norm > gains.v_max:
+                v_des[rows] = part * (gains.v_max / norm)
+    relative = velocity if target_velocity is None else velocity - target_velocity
+    acc = damping * (relative - v_des)
+    if target_acceleration is not None:
+        acc = acc + target_acceleration
+    return acc
+
+
 def weights(weight: float | Sequence[float] | Array, dim: int, what: str) -> Array:
     """A positive weight per row from a scalar or a vector of ``dim`` entries."""
     w = checks.vector(f"{what} weights", weight, bounds=checks.WEIGHT, scalar=True)
@@ -400,6 +427,9 @@ class Task(abc.ABC):
             g.v_max is None and g.kp == first.kp and g.kd == first.kd for _, g in laws
         ):
             return pd_reference(error, velocity, first, feed_v, feed_a)
+        per_row = self._row_gains(error.shape[0])
+        if per_row is not None:
+            return _pd_reference_per_row(error, velocity, laws, *per_row, feed_v, feed_a)
         acc = np.empty(error.shape[0])
         for rows, gains in laws:
             acc[rows] = pd_reference(
@@ -410,6 +440,31 @@ class Task(abc.ABC):
                 None if feed_a is None else feed_a[rows],
             )
         return acc
+
+    def _row_gains(self, n: int) -> tuple[Array, Array] | None:
+        """k_p/k_d and −k_d of each of the ``n`` rows, from :attr:`laws` whose groups are
+        consecutive slices covering the rows once (else None). Kept while the laws' rows and
+        gains are the same (compared each call: gains may be changed in place)."""
+        key = (n, [(rows, gains.kp, gains.kd) for rows, gains in self.laws])
+        cached: tuple[Any, tuple[Array, Array] | None] | None = getattr(self, "_row_gains_of", None)
+        if cached is not None and cached[0] == key:
+            return cached[1]
+        ratio: list[float] = []
+        damping: list[float] = []
+        for rows, gains in self.laws:
+            if not isinstance(rows, slice):
+                ratio = []
+                break
+            start, stop, step = rows.indices(n)
+            if step != 1 or start != len(ratio) or stop < start:
+                ratio = []
+                break
+            kd = float(gains.kd)  # type: ignore[arg-type]
+            ratio += [gains.kp / kd] * (stop - start)
+            damping += [-kd] * (stop - start)
+        found = (np.array(ratio), np.array(damping)) if ratio and len(ratio) == n else None
+        self._row_gains_of = (key, found)
+        return found
 
     def carry_over(self, previous: Task) -> None:  # noqa: B027 - optional hook
         """Take over the internal state (an integrator, a filter) of the task this one
