@@ -193,9 +193,11 @@ class ContactForceTask(FrameTask):
         if robot.wrench is None:
             return np.zeros(len(self.force_axes))
         assert self._axes_fixed is not None
-        R_sensor = robot.rotation(robot.sensor_frame)
-        on_tool_world = R_sensor @ robot.wrench[:3]
-        return -(self._axes_fixed.T @ on_tool_world)[self._force_linear]
+        # the sensor's placement of this tick, read in place (robot.rotation copies it);
+        # ndarray.dot: @ to the bit (the same BLAS call) without the matmul ufunc's dispatch
+        R_sensor = robot.transform(robot.sensor_frame).rotation
+        on_tool_world = R_sensor.dot(robot.wrench[:3])
+        return -(self._axes_fixed.T.dot(on_tool_world))[self._force_linear]
 
     def compute(self, robot: Robot) -> TaskTerms:
         k, velocity, weight = self._motion(robot)

@@ -112,6 +112,10 @@ class FrameTask(Task):
             self._axes_fixed = checks.rotation(f"{owner} axes_frame", axes_frame).copy()
             axes_frame = "fixed"
         self._selects_all = self.axes == AXES
+        # consecutive rows (position, orientation): a slice, whose views cost less than copies
+        first = int(self._rows[0])
+        consecutive = self._rows.tolist() == list(range(first, first + len(self.axes)))
+        self._row_span = slice(first, first + len(self.axes)) if consecutive else None
         self._all_world = self._selects_all and axes_frame == "world"
         self.axes_frame = axes_frame
         self.set_rows(len(self.axes))
@@ -198,7 +202,8 @@ class FrameTask(Task):
         J = robot.jacobian(fid)
         drift = robot.drift(fid)
         error = np.empty(6)
-        error[:3] = target.translation - current.translation
+        # no position row kept (an orientation task): their error is not computed
+        error[:3] = 0.0 if self._linear is None else target.translation - current.translation
         error[3:] = pin.log3(target.rotation.dot(current.rotation.T))
         feed_v, feed_a = self.target_velocity, self.target_acceleration
         if self._all_world:  # the common case: no rotation of the axes, no selection
@@ -215,7 +220,7 @@ class FrameTask(Task):
                 feed_a = _in_axes(RT, feed_a)
             if self._selects_all:  # new arrays already: no copy of the rows
                 return Kinematics(J, drift, error, None, feed_v, feed_a)
-        rows = self._rows
+        rows = self._rows if self._row_span is None else self._row_span
         return Kinematics(
             J[rows],
             drift[rows],

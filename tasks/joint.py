@@ -69,6 +69,7 @@ class JointTask(Task):
             self.joints = list(robot.joint_names)
         self.set_rows(len(self.joints))
         self._indices = np.array([robot.joint_index(j) for j in self.joints], dtype=np.intp)
+        self._all_joints = self._indices.tolist() == list(range(robot.nv))
         self._J = np.eye(robot.nv)[self._indices]
         if self.target is not None:
             self.set_target(self.target)  # checks a target given before the joints were known
@@ -90,12 +91,13 @@ class JointTask(Task):
             self.bind(robot)
         idx, J = self._indices, self._J
         assert idx is not None and J is not None
-        q = robot.q[idx]
+        if self._all_joints:  # every joint in the robot's order (a posture): no fancy index
+            q, v = robot.q, robot.v.copy()
+        else:
+            q, v = robot.q[idx], robot.v[idx]
         if self.target is None:
             self.target = q.copy()
-        return Kinematics(
-            J, np.zeros(idx.size), self.target - q, robot.v[idx], self.target_velocity
-        )
+        return Kinematics(J, np.zeros(idx.size), self.target - q, v, self.target_velocity)
 
 
 __all__ = ["JointTask"]
