@@ -211,6 +211,49 @@ class JointLimits(Constraint):
             np.maximum(lo, A_FLOOR), a_max
         )
 
+    def _any_near_or_fast(self, q: Array, v: Array) -> bool:
+        """Whether :meth:`_locks` has a row: a joint in (or braking toward) the zone of its
+        nearer limit (:func:`lock_zone` at :meth:`braking`), or faster than its speed watch.
+
+        The same test joint by joint in Python floats (the same IEEE operations in the same
+        order as the arrays', so the same answer): a few numbers per joint cost less than
+        the ~20 NumPy calls of the arrays' form, in the common case where nothing is near.
+        """
+        robot = self._robot
+        h: list[float] | None = None  # None: braking() counts on a_max (no state yet)
+        m: list[float] = []
+        if robot is not None and robot.tick:
+            h, m = robot.h.tolist(), robot.M.diagonal().tolist()
+        a_max = self.a_max.tolist()
+        tau = self._tau_limit.tolist()
+        for i, (qi, vi, mid, q_hi, q_lo, margin, watch) in enumerate(
+            zip(
+                q.tolist(),
+                v.tolist(),
+                self._mid.tolist(),
+                self.q_max.tolist(),
+                self.q_min.tolist(),
+                self.margin.tolist(),
+                self._watch.tolist(),
+                strict=True,
+            )
+        ):
+            if abs(vi) > watch:
+                return True
+            upper = qi - mid > 0
+            y, yd = (q_hi - qi, -1.0 * vi) if upper else (qi - q_lo, 1.0 * vi)
+            if y < margin:
+                return True
+            if yd < 0.0:  # approaching: braking at a_brake must stop it before the zone
+                if h is None:
+                    a_brake = a_max[i]
+                else:  # _braking_toward's numbers
+                    torque = tau[i] + (h[i] if upper else -h[i])
+                    a_brake = min(max(BRAKE_SHARE * torque / max(m[i], 1e-9), A_FLOOR), a_max[i])
+                if y - yd * yd / (2.0 * a_brake) < margin:
+                    return True
+        return False
+
     def _braking_toward(self, upper: npt.NDArray[np.bool_]) -> Array:
         """:meth:`braking` toward each joint's nearer limit (``upper``: the upper one), the
         same numbers to the bit (τ_lim − h_i is τ_lim + (−h_i) in floating point) for half
@@ -290,6 +333,8 @@ class JointLimits(Constraint):
     # ------------------------------------------------------------------ null-space locks
     def _locks(self, q: Array, v: Array, dt: float) -> tuple[Lock, ...]:
         """The position lock ("motion" release) and the speed rows ("reference")."""
+        if not self._any_near_or_fast(q, v):
+            return ()  # the common case: every joint far from its limits, and slow enough
         # y ≥ 0: distance to the nearer limit; side: +1 at the lower limit, −1 at the upper
         upper = q - self._mid > 0
         side = np.where(upper, -1.0, 1.0)
@@ -299,9 +344,6 @@ class JointLimits(Constraint):
         near = lock_zone(y, np.minimum(yd, 0.0), self.margin, a_brake)
         speed = np.abs(v)
         fast = speed > self._watch
-        # np.count_nonzero: ndarray.any's Python wrapper costs ~1.5 µs a call more
-        if not np.count_nonzero(near | fast):
-            return ()  # the common case: every joint far from its limits, and slow enough
         locks: list[Lock] = []
         if near.any():  # in (or braking toward) the zone of a limit (8.11-8.15)
             near, ref, error = lock_law(y, yd, self.margin, a_brake, self.gains, dt)

@@ -145,3 +145,33 @@ def test_contact_force_terms_and_integral(rng: np.random.Generator) -> None:
         assert terms.force_selection is task.force_selection
         largest = max(largest, float(np.abs(integral).max()))
     assert largest == 2.0  # the anti-windup bound was reached
+
+
+def test_joint_limits_common_case_test_is_the_arrays(rng: np.random.Generator) -> None:
+    """JointLimits' scalar test "nothing near, nothing fast" gives the answer of the arrays'
+    form it skips (lock_zone at the braking toward the nearer limit, or a speed row)."""
+    from wbcf.constraints.constraint import lock_zone
+
+    robot = wbcf.Robot("tx90")
+    limits = JointLimits()
+    Stack([limits, TorqueLimits()]).bind(robot)
+    answers = {True: 0, False: 0}
+    for i in range(3000):
+        q, v = random_state(robot, rng, shrink=1.02)
+        v *= rng.choice([0.01, 0.3, 2.0])
+        if i % 2:  # a state: the braking of its torques (else a_max, before any update)
+            robot.update(q, v)
+        else:
+            limits._robot = None
+        upper = q - limits._mid > 0
+        y = np.where(upper, limits.q_max - q, q - limits.q_min)
+        yd = np.where(upper, -1.0, 1.0) * v
+        a_brake = limits._braking_toward(upper)
+        near = lock_zone(y, np.minimum(yd, 0.0), limits.margin, a_brake)
+        want = bool(near.any() or (np.abs(v) > limits._watch).any())
+        got = limits._any_near_or_fast(q, v)
+        assert got == want, (i, q, v)
+        answers[got] += 1
+        assert (limits._locks(q, v, 0.002) != ()) == want
+        limits._robot = robot
+    assert min(answers.values()) > 300  # both answers exercised
