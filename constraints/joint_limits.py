@@ -222,6 +222,61 @@ class JointLimits(Constraint):
             np.maximum(lo, A_FLOOR), a_max
         )
 
+    def _any_near_or_fast(self, q: Array, v: Array) -> bool:
+        """Whether :meth:`_locks` has a row: a joint in (or braking toward) the zone of its
+        nearer limit (:func:`lock_zone` at :meth:`braking`), or faster than its speed watch.
+
+        The same test joint by joint in Python floats (the same IEEE operations in the same
+        order as the arrays', so the same answer): a few numbers per joint cost less than
+        the ~20 NumPy calls of the arrays' form, in the common case where nothing is near.
+        """
+        robot = self._robot
+        h: list[float] | None = None  # None: braking() counts on a_max (no state yet)
+        m: list[float] = []
+        if robot is not None and robot.tick:
+            h, m = robot.h.tolist(), robot.M.diagonal().tolist()
+        a_max = self.a_max.tolist()
+        tau = self._tau_limit.tolist()
+        for i, (qi, vi, mid, q_hi, q_lo, margin, watch) in enumerate(
+            zip(
+                q.tolist(),
+                v.tolist(),
+                self._mid.tolist(),
+                self.q_max.tolist(),
+                self.q_min.tolist(),
+                self.margin.tolist(),
+                self._watch.tolist(),
+                strict=True,
+            )
+        ):
+            if abs(vi) > watch:
+                return True
+            upper = qi - mid > 0
+            y, yd = (q_hi - qi, -1.0 * vi) if upper else (qi - q_lo, 1.0 * vi)
+            if y < margin:
+                return True
+            if yd < 0.0:  # approaching: braking at a_brake must stop it before the zone
+                if h is None:
+                    a_brake = a_max[i]
+                else:  # _braking_toward's numbers
+                    torque = tau[i] + (h[i] if upper else -h[i])
+                    a_brake = min(max(BRAKE_SHARE * torque / max(m[i], 1e-9), A_FLOOR), a_max[i])
+                if y - yd * yd / (2.0 * a_brake) < margin:
+                    return True
+        return False
+
+    def _braking_toward(self, upper: npt.NDArray[np.bool_]) -> Array:
+        """:meth:`braking` toward each joint's nearer limit (``upper``: the upper one), the
+        same numbers to the bit (τ_lim − h_i is τ_lim + (−h_i) in floating point) for half
+        the operations: ``np.where(upper, *self.braking())``."""
+        robot = self._robot
+        if robot is None or not robot.tick:
+            return self.a_max
+        m = np.maximum(robot.M.diagonal(), 1e-9)
+        h = robot.h
+        toward = BRAKE_SHARE * (self._tau_limit + np.where(upper, h, -h)) / m
+        return np.minimum(np.maximum(toward, A_FLOOR), self.a_max)
+
     def _reachable(self, lower: Array, upper: Array) -> Array | None:
         """A q̈ the torque limits allow that keeps the bounds as far as they can be kept, or
         None when the bounds' point nearest to q̈ = 0 is allowed already (then the bounds are
@@ -274,7 +329,7 @@ class JointLimits(Constraint):
         upper = np.minimum(np.maximum(np.minimum(hi_p, hi_b), lo_v), hi_v)
         lower = np.minimum(np.maximum(np.maximum(lo_p, lo_b), lo_v), hi_v)
         lower = np.minimum(lower, upper)
-        if self._torque_linked and ((lower > 0) | (upper < 0)).any():
+        if self._torque_linked and np.count_nonzero((lower > 0) | (upper < 0)):
             # bounds the torques cannot meet would make the whole QP infeasible (and its
             # fallback a mere damped hold): widen them to the hardest stop the torques allow
             stop = self._reachable(lower, upper)
@@ -293,18 +348,17 @@ class JointLimits(Constraint):
     # ------------------------------------------------------------------ null-space locks
     def _locks(self, q: Array, v: Array, dt: float) -> tuple[Lock, ...]:
         """The position lock ("motion" release) and the speed rows ("reference")."""
+        if not self._any_near_or_fast(q, v):
+            return ()  # the common case: every joint far from its limits, and slow enough
         # y ≥ 0: distance to the nearer limit; side: +1 at the lower limit, −1 at the upper
         upper = q - self._mid > 0
         side = np.where(upper, -1.0, 1.0)
         y = np.where(upper, self.q_max - q, q - self.q_min)
         yd = side * v
-        a_hi, a_lo = self.braking()
-        a_brake = np.where(upper, a_hi, a_lo)
+        a_brake = self._braking_toward(upper)
         near = lock_zone(y, np.minimum(yd, 0.0), self.margin, a_brake)
         speed = np.abs(v)
         fast = speed > self._watch
-        if not (near.any() or fast.any()):
-            return ()  # the common case: every joint far from its limits, and slow enough
         locks: list[Lock] = []
         if near.any():  # in (or braking toward) the zone of a limit (8.11-8.15)
             near, ref, error = lock_law(y, yd, self.margin, a_brake, self.gains, dt)
