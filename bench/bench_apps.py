@@ -234,6 +234,10 @@ def main() -> int:
     parser.add_argument("--one", default=None, metavar="APP:SOLVER:SEED", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.one:  # a child of --baseline: one run, its row as the last line
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from source_tree import import_from
+
+        import_from(os.getcwd())  # the tree's tasks, constraints and apps too
         app, solver, seed = args.one.split(":")
         print(json.dumps(one(app, solver, int(seed))))
         return 0
