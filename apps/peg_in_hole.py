@@ -207,8 +207,9 @@ def contact_force_z(data: mujoco.MjData) -> float:
     n = data.ncon
     if not n:
         return 0.0
-    address = data.contact.efc_address[:n]
-    normal_z = np.abs(data.contact.frame[:n, 2])
+    contact = data.contact  # a new view of every field each time it is read
+    address = contact.efc_address[:n]
+    normal_z = np.abs(contact.frame[:n, 2])
     valid = address >= 0
     return float(data.efc_force[address[valid]] @ normal_z[valid])
 
@@ -573,7 +574,7 @@ class InsertionMetrics(Metrics):
         d = plant.data
         self.phases.append(ctx.phase)
         self.push.append(-float(ctx.applied_force()[2]))
-        self.tip_z.append(float(ctx.robot.position(self.frame)[2]))
+        self.tip_z.append(float(ctx.robot.position(ctx.frame_id(self.frame))[2]))
         self.penetration.append(float(-d.contact.dist[: d.ncon].min()) if d.ncon else 0.0)
         self.contact_force.append(contact_force_z(d))
 

@@ -463,6 +463,7 @@ class _TorchRecord(Metrics):
         self.violations = {"position": 0, "velocity": 0, "torque": 0}
         self.sites: dict[str, pin.SE3] = {}
         self.store: dict[str, Any] = {}
+        self._site: tuple[Any, int] | None = None  # (the plant's model, the frame's site id)
 
     def record(self, ctx: Context, plant: Any) -> None:
         # the state at the tick's end: the loop brought MuJoCo's positions there already
@@ -479,21 +480,23 @@ class _TorchRecord(Metrics):
                 for i in range(model.nsite)
             }
             self.store = ctx.store
-        site = data.site(self.frame)
+        if self._site is None or self._site[0] is not plant.model:  # by name once (its error)
+            self._site = (plant.model, data.site(self.frame).id)
+        site = self._site[1]
         self.t.append(float(data.time))
         self.phase.append(ctx.phase)
         self.phase_t.append(ctx.phase_t)
-        self.tip.append(site.xpos.copy())
-        self.axis.append(site.xmat.reshape(3, 3)[:, 2].copy())
+        self.tip.append(data.site_xpos[site].copy())
+        self.axis.append(data.site_xmat[site].reshape(3, 3)[:, 2].copy())
         limits = ctx.robot.description.limits
         state = plant.state()
         q, v = state.q, state.v
         tol = 1e-9
         self.violations["position"] += int(
-            np.any(q < limits.q_min - tol) or np.any(q > limits.q_max + tol)
+            bool((q < limits.q_min - tol).any()) or bool((q > limits.q_max + tol).any())
         )
-        self.violations["velocity"] += int(np.any(np.abs(v) > limits.v_max + tol))
-        self.violations["torque"] += int(np.any(np.abs(plant.tau_applied) > limits.tau_max + tol))
+        self.violations["velocity"] += int((np.abs(v) > limits.v_max + tol).any())
+        self.violations["torque"] += int((np.abs(plant.tau_applied) > limits.tau_max + tol).any())
 
     def in_phases(self, phases: list[str]) -> npt.NDArray[np.bool_]:
         return np.isin(np.asarray(self.phase), phases)

@@ -257,6 +257,16 @@ def shape_of(value: Any) -> tuple[int, ...] | None:
         return None
 
 
+def all_finite(value: Any) -> bool:
+    """Whether every entry of an array is finite (``np.isfinite(value).all()``), for a float
+    vector with one dot product: the sum of squares is finite iff every entry is, but for an
+    overflow, which the full check then decides."""
+    if type(value) is np.ndarray and value.ndim == 1 and value.dtype == np.float64:
+        if math.isfinite(value @ value):
+            return True
+    return bool(np.isfinite(value).all())
+
+
 def finite_vector(name: str, value: Any, size: int | None = None) -> Array:
     """A vector of finite floats, of ``size`` entries if given."""
     if (
@@ -372,6 +382,7 @@ __all__ = [
     "UNIT_TOLERANCE",
     "WEIGHT",
     "Range",
+    "all_finite",
     "broadcast",
     "finite_vector",
     "flag",

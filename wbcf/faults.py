@@ -43,6 +43,7 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
+from wbcf.checks import all_finite
 from wbcf.constraints.torque_limits import TorqueLimits
 from wbcf.errors import ConfigurationError, WbcfError
 from wbcf.filters import LowPass
@@ -145,7 +146,7 @@ class _Guard:
         self.event: FaultEvent | None = None
 
     def __call__(self, t: float, sample: Any, predict: Callable[[float, Any], Any]) -> Any:
-        bad = sample is None or not all(np.isfinite(s).all() for s in sample)
+        bad = sample is None or not all(map(all_finite, sample))
         if not bad:
             self.good = (t, sample)
             if self.event is not None:
@@ -206,7 +207,7 @@ class FaultMonitor:
         self._state = _Guard("state", hold_time, self)
         self._wrench = _Guard("wrench", hold_time, self)
         self._limit_events: dict[str, FaultEvent] = {}
-        self._saturated = np.zeros(robot.nv, dtype=bool)
+        self._saturated: tuple[Array, npt.NDArray[np.bool_]] | None = None  # (τ applied, clipped)
         self._robot_bound: tuple[Array, Array] | None = None  # (limits, |τ| bound) cached
         self._bound = self._torque_bound(None)
         self._rest_since: float | None = None
@@ -215,6 +216,7 @@ class FaultMonitor:
         self._estimate: tuple[Array, Array] | None = None
         limits = robot.limits
         self._q_min, self._q_max, self._v_max = limits.q_min, limits.q_max, limits.v_max
+        self._v_tolerance = VELOCITY_TOLERANCE * self._v_max
 
     # ------------------------------------------------------------------ events
     def open(self, kind: str, t: float, detail: str, **extra: Any) -> FaultEvent:
@@ -306,7 +308,7 @@ class FaultMonitor:
                 self.open("command", t, f"controller raised {type(error).__name__}: {error}")
                 self.stop(t, f"the controller raised {type(error).__name__}")
             else:
-                if np.isfinite(command.tau).all():
+                if all_finite(command.tau):
                     return self._annotated(self._within_bounds(command))
                 bad = np.flatnonzero(~np.isfinite(command.tau)).tolist()
                 self.open("command", t, f"non-finite torque on joints {bad}")
@@ -319,11 +321,11 @@ class FaultMonitor:
         """Check the plant's state at t [s] (after a step) against the joint limits, and
         whether a safe stop has come to its end. ``tau_applied`` and ``clipped`` are the
         plant's: a limit passed while torques were at their bounds says which."""
-        self._saturated = clipped | (np.abs(tau_applied) >= self._bound * (1 - 1e-6))
+        self._saturated = (tau_applied, clipped)  # which joints: only if a limit is passed
         over_q = np.maximum(q - self._q_max, self._q_min - q)
         over_v = np.abs(v) - self._v_max
         self._limit(t, "position limit", over_q, POSITION_TOLERANCE, "rad")
-        self._limit(t, "velocity limit", over_v, VELOCITY_TOLERANCE * self._v_max, "rad/s")
+        self._limit(t, "velocity limit", over_v, self._v_tolerance, "rad/s")
         if self.stopping is not None and not self._done:
             if self._estimate is not None:
                 # no joint readings: only the model's estimate says the arm is at rest, and
@@ -350,7 +352,7 @@ class FaultMonitor:
             event = self._limit_events.get(key)
             if bad[i]:
                 if event is None:
-                    saturated = [names[j] for j in np.flatnonzero(self._saturated)]
+                    saturated = [names[j] for j in np.flatnonzero(self._saturated_now())]
                     why = (
                         f"torques at their bounds on {saturated}"
                         if saturated
@@ -370,6 +372,13 @@ class FaultMonitor:
                 event.detail = event.detail.split(" by ")[0] + f" by up to {event.worst:.4f} {unit}"
                 self.close(event, t)
                 del self._limit_events[key]
+
+    def _saturated_now(self) -> npt.NDArray[np.bool_]:
+        """Joints whose torque the plant clipped, or applied at its bound, in the last step."""
+        if self._saturated is None:
+            return np.zeros(self.robot.nv, dtype=bool)
+        tau_applied, clipped = self._saturated
+        return clipped | (np.abs(tau_applied) >= self._bound * (1 - 1e-6))
 
     def _within_bounds(self, command: Command) -> Command:
         """The command with τ clipped to the torque limits (a QP meets its bounds to its

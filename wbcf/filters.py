@@ -7,6 +7,7 @@ import math
 import numpy as np
 import numpy.typing as npt
 
+from wbcf.checks import all_finite
 from wbcf.errors import ConfigurationError
 
 Array = npt.NDArray[np.float64]
@@ -39,7 +40,7 @@ class LowPass:
         x = np.asarray(sample, dtype=np.float64)
         if self.value is None:
             self.value = x.copy()
-        elif np.isfinite(x).all() and np.isfinite(self.value).all():
+        elif all_finite(x) and all_finite(self.value):
             self.value = self.value + self.alpha * (x - self.value)
         else:  # keep each channel that reads NaN/inf; start those that had no finite sample
             good = np.isfinite(x)

@@ -32,6 +32,7 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
+from wbcf.checks import all_finite
 from wbcf.description import Description
 from wbcf.errors import (
     ConfigurationError,
@@ -244,7 +245,7 @@ class MujocoPlant:
         # views of the data's own arrays, read every tick (an attribute of MjData makes a new
         # view each time it is read, ~1 µs)
         d = self.data
-        self._qpos, self._qvel = d.qpos, d.qvel
+        self._qpos, self._qvel, self._ctrl = d.qpos, d.qvel, d.ctrl
         self._mocap_pos, self._mocap_quat = d.mocap_pos, d.mocap_quat
         self._views = SimpleNamespace(
             site_xmat=d.site_xmat,
@@ -426,11 +427,17 @@ class MujocoPlant:
                 "sensor on the same site"
             )
         self._force_adr, self._torque_adr = int(m.sensor_adr[f]), int(m.sensor_adr[t])
-        self._wrench_index = np.r_[
+        self._wrench_index: Any = np.r_[
             self._force_adr : self._force_adr + 3, self._torque_adr : self._torque_adr + 3
         ]
-        self._sensor_site = int(m.sensor_objid[f])
-        self._sensor_body = int(m.site_bodyid[self._sensor_site])
+        if self._torque_adr == self._force_adr + 3:  # one slice: no fancy indexing a tick
+            self._wrench_index = slice(self._force_adr, self._force_adr + 6)
+        site = self._sensor_site = int(m.sensor_objid[f])
+        body = self._sensor_body = int(m.site_bodyid[site])
+        # views of the sensor site's rotation and position and of its subtree's centre of mass
+        # in the data's arrays, read by tool_weight each tick
+        v = self._views
+        self._sensor_rows = (v.site_xmat[site], v.site_xpos[site], v.subtree_com[body])
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -456,7 +463,7 @@ class MujocoPlant:
                 f"{name} must have shape ({self.n_joints},) (one per joint "
                 f"{self.joint_names}), got {array.shape}"
             )
-        if not np.isfinite(array).all():
+        if not all_finite(array):
             raise NonFiniteError(f"{name} must be finite, got {array}")
         return array
 
@@ -474,10 +481,15 @@ class MujocoPlant:
                 f"sensors are: {names}"
             )
 
-    def _applied_torque(self, tau: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-        """The joint torque MuJoCo applies for the command ``tau`` (its clipping chain)."""
+    def _applied_torque(
+        self, tau: npt.NDArray[np.float64], ctrl: npt.NDArray[np.float64] | None = None
+    ) -> npt.NDArray[np.float64]:
+        """The joint torque MuJoCo applies for the command ``tau`` (its clipping chain), from
+        its actuators' inputs ``ctrl`` (``tau / ctrl_scale``) if given."""
         (ctrl_lo, ctrl_hi), (force_lo, force_hi), (joint_lo, joint_hi) = self._clip_chain
-        ctrl = np.minimum(np.maximum(tau / self._ctrl_scale, ctrl_lo), ctrl_hi)
+        if ctrl is None:
+            ctrl = tau / self._ctrl_scale
+        ctrl = np.minimum(np.maximum(ctrl, ctrl_lo), ctrl_hi)
         force = np.minimum(np.maximum(self._gain * ctrl, force_lo), force_hi)
         return np.minimum(np.maximum(self._gear * force, joint_lo), joint_hi)
 
@@ -624,9 +636,14 @@ class MujocoPlant:
         tau = self._vector(tau, "tau")
         if self.actuation == "position":
             return self._step_servos(tau)
-        applied = self._applied_torque(tau)
+        ctrl = tau / self._ctrl_scale
+        applied = self._applied_torque(tau, ctrl)
         self.tau_applied = applied
-        self.tau_clipped = np.abs(applied - tau) > 1e-12 * np.maximum(1.0, np.abs(tau))
+        differs = applied != tau
+        if differs.any():
+            self.tau_clipped = np.abs(applied - tau) > 1e-12 * np.maximum(1.0, np.abs(tau))
+        else:  # the common case: applied as asked, nothing clipped
+            self.tau_clipped = differs
         if self.tau_clipped.any() and self.time - self._last_clip_warning >= CLIP_WARNING_PERIOD:
             self._last_clip_warning = self.time
             logger.warning(
@@ -636,13 +653,13 @@ class MujocoPlant:
                 tau[self.tau_clipped],
                 applied[self.tau_clipped],
             )
-        warnings_before = int(self._bad_state.sum())
-        self.data.ctrl[self.actuator_ids] = tau / self._ctrl_scale
+        warnings_before = self._bad_state.tolist()
+        self._ctrl[self.actuator_ids] = ctrl
         self._physics(self.n_substeps)
         return self._after_step(warnings_before)
 
-    def _after_step(self, warnings_before: int) -> PlantState:
-        if int(self._bad_state.sum()) != warnings_before:
+    def _after_step(self, warnings_before: list[int]) -> PlantState:
+        if self._bad_state.tolist() != warnings_before:  # a count went up: MuJoCo reset the state
             raise WbcfError(
                 f"simulation diverged before t={self.time:.4f} s (MuJoCo: bad position, "
                 "velocity or acceleration, state reset); reduce physics_dt or the commanded torques"
@@ -666,7 +683,7 @@ class MujocoPlant:
         robot = self._dynamics
         robot.update(d.qpos[self.qpos_addresses], d.qvel[self.dof_addresses])
         qdd = robot.M_inv @ (tau - robot.h)
-        warnings_before = int(self._bad_state.sum())
+        warnings_before = self._bad_state.tolist()
         q_des, v_des = self.q_des, self.v_des
         for _ in range(self.n_substeps):
             q_des = q_des + h * v_des + 0.5 * h * h * qdd
@@ -788,12 +805,24 @@ class MujocoPlant:
         """
         self._require_sensor()
         self.kinematics()
-        site, body = self._sensor_site, self._sensor_body
+        return np.array(self._tool_weight())
+
+    def _tool_weight(self) -> list[float]:
+        """:meth:`tool_weight` at the position stage already computed, as a list: 3-vectors in
+        Python floats (numpy's per-call cost is most of the time on 3 entries); the same
+        operations in the same order as numpy's ``Rᵀ @ x`` (summed over the rows in turn)."""
+        xmat, site_position, com = self._sensor_rows
+        R = xmat.tolist()  # row-major: R[3 j + i] is R_ji
+        p, c = site_position.tolist(), com.tolist()
         v = self._views
-        R = v.site_xmat[site].reshape(3, 3)
-        arm = (v.subtree_com[body] - v.site_xpos[site]).tolist()
-        weight = v.body_subtreemass[body] * v.gravity
-        return np.concatenate([R.T @ weight, R.T @ np.array(_cross(arm, weight.tolist()))])
+        mass = float(v.body_subtreemass[self._sensor_body])
+        weight = [mass * g for g in v.gravity.tolist()]
+        torque = _cross([c[0] - p[0], c[1] - p[1], c[2] - p[2]], weight)
+        return [
+            R[i] * x[0] + R[3 + i] * x[1] + R[6 + i] * x[2]
+            for x in (weight, torque)
+            for i in range(3)
+        ]
 
     def wrench(
         self, frame: str | None = None, gravity_compensated: bool = False
@@ -833,9 +862,13 @@ class MujocoPlant:
         d = self.data
         # MuJoCo's force/torque sensors give the wrench the parent (link6) applies to the
         # sensor's body (tool0 and its subtree): negate it to get the one applied to the flange.
-        reading = -self._views.sensordata[self._wrench_index]
-        if gravity_compensated:
-            reading = reading - self.tool_weight()
+        sensed = self._views.sensordata[self._wrench_index]
+        if gravity_compensated:  # forward() computed the position stage tool_weight reads
+            reading = np.array(
+                [-s - w for s, w in zip(sensed.tolist(), self._tool_weight(), strict=True)]
+            )
+        else:
+            reading = -sensed
         if frame is None or frame == self.sensor_site:
             return reading
         p_S = d.site_xpos[self._sensor_site]

@@ -122,6 +122,19 @@ class Context:
     vision: Any = None
     gripper: Any = None
     _worlds: dict[tuple[bool, bool], Any] = field(default_factory=dict, repr=False)
+    _frame_ids: tuple[Any, dict[str, int]] = field(default_factory=lambda: (None, {}), repr=False)
+
+    def frame_id(self, frame: str) -> int:
+        """The robot's id of a frame (``robot.frame_id``, its error for an unknown name), looked
+        up once per robot: the recorders and conditions read a few frames every tick, and
+        pinocchio's lookup by name is a linear search of the model's frames."""
+        robot, ids = self._frame_ids
+        if robot is not self.robot:
+            robot, ids = self._frame_ids = (self.robot, {})
+        fid = ids.get(frame) if isinstance(frame, str) else None
+        if fid is None:
+            fid = ids[frame] = robot.frame_id(frame)
+        return fid
 
     def world(self, *, obstacles: bool = True, self_collision: bool = False) -> Any:
         """The collision world of the robot, coal distances (with its scene's geoms as obstacles,
@@ -166,7 +179,7 @@ class Context:
         w = self.robot.wrench
         if w is None:
             return np.zeros(3)
-        return -(self.robot.rotation(self.robot.sensor_frame) @ w[:3])
+        return -(self.robot.rotation(self.frame_id(self.robot.sensor_frame)) @ w[:3])
 
     def value(self, expression: str) -> Any:
         """A frame's position or one of its coordinates now: ``"tool/tip.z"``, ``".xy"``,
@@ -285,7 +298,7 @@ class DropBelow(Condition):
         self._check_numbers()
 
     def holds(self, ctx: Context) -> bool:
-        return float(ctx.robot.position(self.frame)[2]) < self.reference - self.depth
+        return float(ctx.robot.position(ctx.frame_id(self.frame))[2]) < self.reference - self.depth
 
     def describe(self) -> str:
         below = f"{self.depth * 1e3:g} mm below {self.reference:.4f} m"

@@ -53,7 +53,8 @@ class SpiralPath:
 
     def __post_init__(self) -> None:
         SPIRAL.check_numbers(self)
-        self._u, self._v = plane_axes(self.normal)
+        u, v = plane_axes(self.normal)
+        self._uv = list(zip(u.tolist(), v.tolist(), strict=True))  # per axis (see point)
         self._b = self.pitch / (2 * math.pi)
         self.theta, self._t = 0.0, 0.0
 
@@ -84,12 +85,26 @@ class SpiralPath:
         theta, b = self.theta, self._b
         c, s = math.cos(theta), math.sin(theta)
         w = 0.0 if self.done(0.0) else self.rate()
-        d1 = b * ((c - theta * s) * self._u + (s + theta * c) * self._v)
-        d2 = b * ((-2 * s - theta * c) * self._u + (2 * c - theta * s) * self._v)
         # ẇ = dw/dθ · θ̇ where the rate is not bounded: w = v / (b √(θ² + 1))
         uncapped = w > 0 and w < self.max_rate
         w_dot = -(w**4) * (b / self.speed) ** 2 * theta if uncapped else 0.0
-        return b * theta * (c * self._u + s * self._v), d1 * w, d2 * w * w + d1 * w_dot
+        # the point at b θ (c u + s v), d1 = its derivative in θ, d2 the second one: computed
+        # per axis in Python floats (numpy's per-call cost is most of the time on 3 entries)
+        a1, b1, a2, b2, radius = (
+            c - theta * s,
+            s + theta * c,
+            -2 * s - theta * c,
+            2 * c - theta * s,
+            b * theta,
+        )
+        offset, velocity, acceleration = [], [], []
+        for u, v in self._uv:
+            d1 = b * (a1 * u + b1 * v)
+            d2 = b * (a2 * u + b2 * v)
+            offset.append(radius * (c * u + s * v))
+            velocity.append(d1 * w)
+            acceleration.append(d2 * w * w + d1 * w_dot)
+        return np.array(offset), np.array(velocity), np.array(acceleration)
 
     def done(self, t: float) -> bool:
         return self.radius >= self.max_radius
@@ -174,6 +189,10 @@ class RectanglePath:
                 self._pieces.append(
                     (end - r * d, d, 0.5 * math.pi * r, end - r * d + r * following, following)
                 )
+        self._float_pieces = [  # the same as lists (see _geometry)
+            (start.tolist(), d.tolist(), length, None if c is None else c.tolist(), f.tolist())
+            for start, d, length, c, f in self._pieces
+        ]
         self.length = sum(piece[2] for piece in self._pieces)  # one loop [m]
         if self.ramp < 0 or self.speed * self.ramp > self.length:
             raise ConfigurationError(
@@ -189,16 +208,25 @@ class RectanglePath:
 
     def geometry(self, s: float) -> tuple[Array, Array, Array]:
         """Point [m], unit tangent and curvature vector [1/m] at arc length s of one loop."""
-        for start, d, length, centre, following in self._pieces:
-            if s <= length or start is self._pieces[-1][0]:
+        point, tangent, curvature = self._geometry(s)
+        return np.array(point), np.array(tangent), np.array(curvature)
+
+    def _geometry(self, s: float) -> tuple[list[float], list[float], list[float]]:
+        """:meth:`geometry` per axis in Python floats (numpy's per-call cost is most of the
+        time on 3 entries)."""
+        last = self._float_pieces[-1][0]
+        for start, d, length, centre, following in self._float_pieces:
+            if s <= length or start is last:
                 s = min(s, length)
                 if centre is None:
-                    return start + s * d, d, np.zeros(3)
+                    return [p + s * x for p, x in zip(start, d, strict=True)], d, [0.0] * 3
                 r = float(self.corner_radius)
                 phi = s / r
-                radial = -following * math.cos(phi) + d * math.sin(phi)  # from the centre
-                tangent = d * math.cos(phi) + following * math.sin(phi)
-                return centre + r * radial, tangent, -radial / r
+                cos, sin = math.cos(phi), math.sin(phi)
+                radial = [-f * cos + x * sin for f, x in zip(following, d, strict=True)]
+                tangent = [x * cos + f * sin for f, x in zip(following, d, strict=True)]
+                point = [c + r * x for c, x in zip(centre, radial, strict=True)]
+                return point, tangent, [-x / r for x in radial]
             s -= length
         raise AssertionError("unreachable: the last piece takes the rest")
 
@@ -209,8 +237,10 @@ class RectanglePath:
             return zero, zero, zero
         loop_t = t - self._loop_time * math.floor(t / self._loop_time)
         s, ds, dds = cosine_ramp_profile(loop_t, self.length, self.speed, self.ramp)
-        point, tangent, curvature = self.geometry(s)
-        return point, tangent * ds, tangent * dds + curvature * ds * ds
+        point, tangent, curvature = self._geometry(s)
+        velocity = [x * ds for x in tangent]
+        acceleration = [x * dds + k * ds * ds for x, k in zip(tangent, curvature, strict=True)]
+        return np.array(point), np.array(velocity), np.array(acceleration)
 
     def done(self, t: float) -> bool:
         return t >= self.duration
