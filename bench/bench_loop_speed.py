@@ -18,6 +18,19 @@ fresh processes taking turns (baseline, this one, ...), so both see the same loa
 table gives each version's medians and their ratio. The baseline's ``wbcf.apps``,
 ``wbcf.tasks`` and ``wbcf.constraints`` are its own: an editable install maps those packages
 to the installed tree whatever ``sys.path`` says, so the child points that mapping at DIR.
+
+Measured (2026-12-25, 2 cores shared with other jobs, load 1.3-2.9; main 8a5f5de against
+branch loopfast 5366eb2, medians of 3, µs per tick; the solver's, unchanged, moved by ±3 %)::
+
+                         peg_in_hole ns 11   erasing ns 0   seam_welding hqp 1
+    sense                     62 -> 50         71 -> 56          60 -> 46
+    hooks' after              61 -> 50         78 -> 62          79 -> 51
+    hooks' before             36 -> 28         50 -> 50           3 -> 2
+    hooks' stop               23 -> 19         31 -> 27          11 -> 11
+    monitor.observe           24 -> 21         26 -> 23          26 -> 22
+    plant.step (2 mj_step)   191 -> 182       157 -> 140        141 -> 126
+    all of the above         437 -> 393       461 -> 405        372 -> 307
+    tick                     972 -> 941      1069 -> 1028      1387 -> 1290
 """
 
 from __future__ import annotations
