@@ -82,7 +82,7 @@ class RowSpace:
         """A P: the rows of A restricted to the free directions (P = I − BᵀB)."""
         if not self.basis.shape[0]:
             return A
-        return A - (A @ self.basis.T) @ self.basis
+        return A - A.dot(self.basis.T).dot(self.basis)  # A @ Bᵀ @ B, the same BLAS calls
 
     def take(self, A: Array, tol: float) -> tuple[Array, Array, Array]:
         """SVD of A P keeping singular values above ``tol``; their directions become taken.
@@ -122,13 +122,13 @@ def whitened_rows(
 
     Returns (c J̃, c, D).
     """
-    Jt = J @ whitening
+    Jt = J.dot(whitening)  # J @ L⁻ᵀ, the same BLAS call
     D = (Jt * Jt).sum(axis=1)
     floor = NEGLIGIBLE_ROW * NEGLIGIBLE_ROW * max(float(D.max(initial=0.0)), reference)
-    dead = D <= floor
-    if dead.any():
+    # some D <= floor (a NaN D makes max D, so the floor, NaN: no row dead either way)
+    if float(D.min(initial=np.inf)) <= floor:
         c = np.zeros(D.shape[0])
-        live = ~dead
+        live = ~(D <= floor)
         c[live] = np.sqrt(w[live] / D[live])
     else:
         c = np.sqrt(w / D)
@@ -148,10 +148,23 @@ def singular_damping(S: Array, threshold: float, mu_max: float) -> Array:
     return mu_max * mu_max * np.maximum(0.0, 1.0 - ratio * ratio)
 
 
+def damped_inverse(S: Array, threshold: float, mu_max: float) -> Array:
+    """σ / (σ² + μ²(σ)) per singular value, μ² from :func:`singular_damping`; S descending
+    (as :func:`thin_svd` gives it), not empty.
+
+    When the smallest σ is at or above ``threshold`` every μ² is 0 (σ / threshold ≥ 1), and
+    σ / σ² is the same number, bit for bit, without computing them.
+    """
+    if S[-1] >= threshold:
+        return S / (S * S)
+    return S / (S * S + singular_damping(S, threshold, mu_max))
+
+
 __all__ = [
     "NEGLIGIBLE_ROW",
     "RowSpace",
     "cholesky_lower",
+    "damped_inverse",
     "inverse_lower",
     "singular_damping",
     "thin_svd",

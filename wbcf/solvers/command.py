@@ -181,7 +181,8 @@ def level_residual(tasks: Sequence[TaskTerms], qdd: Array) -> float:
 
 def task_errors(levels: Sequence[LevelTerms[Any]]) -> dict[str, float]:
     """‖x_d ⊖ x‖ of every task, by name."""
-    return {t.name: math.sqrt(float(t.error @ t.error)) for lt in levels for t in lt.tasks}
+    # e.dot(e): the BLAS call of e @ e, bit for bit, ~1 µs less
+    return {t.name: math.sqrt(float(t.error.dot(t.error))) for lt in levels for t in lt.tasks}
 
 
 def torque_bounds(levels: Sequence[LevelTerms[Any]], n: int) -> tuple[Array, Array] | None:

@@ -11,7 +11,7 @@ import numpy.typing as npt
 
 from wbcf import checks
 from wbcf.constraints.constraint import Lock, Locks, Release
-from wbcf.linalg import RowSpace, singular_damping, whitened_rows
+from wbcf.linalg import RowSpace, damped_inverse, whitened_rows
 from wbcf.robot import Robot
 from wbcf.solvers.command import (
     PRIORITY_TOLERANCE,
@@ -159,8 +159,10 @@ class NullspaceSolver:
         the cost of one product per group above. The directions the kept groups leave free
         then take the safe fallback, q̈ = −k q̇ (gravity compensated, joints damped).
         """
+        # (x.dot(y) below: the BLAS call of x @ y, bit for bit, without the ufunc machinery
+        # around it, ~1 µs less per product on these small arrays)
         Lit = robot.whitening  # L⁻ᵀ: q̈ = L⁻ᵀ y
-        qdd = -(Lit @ (Lit.T @ robot.h))  # free acceleration: τ = 0, M⁻¹ = L⁻ᵀ L⁻¹
+        qdd = -Lit.dot(Lit.T.dot(robot.h))  # free acceleration: τ = 0, M⁻¹ = L⁻ᵀ L⁻¹
         taken = RowSpace(robot.nv)  # directions (in y) taken by the levels above
         reference = float((Lit * Lit).sum(axis=1).max())  # D of a unit joint row: diag M⁻¹
         achieved: list[tuple[str, Array, Array]] = []  # (name, J, J q̈) of the groups applied
@@ -169,8 +171,10 @@ class NullspaceSolver:
         for i, group in enumerate(groups):
             J, r, w = stack_rows(group)
             force = None
-            if any(t.force_selection is not None for t in group):
-                r, force = self._hybrid(group)
+            for t in group:
+                if t.force_selection is not None:
+                    force = self._force(group)
+                    break
             if not math.isfinite(float(J.sum()) + float(r.sum())) or (
                 force is not None and not math.isfinite(float(force.sum()))
             ):
@@ -182,21 +186,24 @@ class NullspaceSolver:
             basis = taken.basis  # restored if the group is dropped
             step = self._step(Lit, taken, reference, J, r, w, qdd, force)
             if step is not None:
-                broken = self._broken(achieved, qdd + step)
+                stepped = qdd + step
+                broken = self._broken(achieved, stepped)
                 if broken is not None:
                     taken.basis = basis
                     dropped, reason = i, broken
                     break
-                qdd = qdd + step
-            achieved.append((group[0].name, J, J @ qdd))
+                qdd = stepped
+            achieved.append((group[0].name, J, J.dot(qdd)))
         if dropped is not None and not taken.full:
             # what the kept groups leave free: hold against gravity, damped
             n = robot.nv
             hold = damped_hold(robot)[1]
             step = self._step(Lit, taken, reference, np.eye(n), hold, np.ones(n), qdd, None)
-            if step is not None and self._broken(achieved, qdd + step) is None:
-                qdd = qdd + step
-        return Projection(robot.M @ qdd + robot.h, qdd, dropped, reason)
+            if step is not None:
+                stepped = qdd + step
+                if self._broken(achieved, stepped) is None:
+                    qdd = stepped
+        return Projection(robot.M.dot(qdd) + robot.h, qdd, dropped, reason)
 
     def _step(
         self,
@@ -214,17 +221,17 @@ class NullspaceSolver:
         # c J L⁻ᵀ, c = √(w / D), D = diag(J M⁻¹ Jᵀ): the metric of the level's residual
         Jt, c, _ = whitened_rows(J, w, Lit, reference)
         scale = math.sqrt(float(w.max()))
-        e = c * (r - J @ qdd)  # F_p = Λ_p (ẍ* − J̇q̇ + J M⁻¹(h − Σ τ_j)), scaled rows
+        e = c * (r - J.dot(qdd))  # F_p = Λ_p (ẍ* − J̇q̇ + J M⁻¹(h − Σ τ_j)), scaled rows
         Jp = taken.project(Jt) if force is not None else None  # J̃ P, for the force term
         U, S, Vt = taken.take(Jt, self.rcond * scale)  # SVD of J̃ P
         if not S.shape[0]:
             return None
-        mu2 = singular_damping(S, self.singular_threshold * scale, self.damping * scale)
-        dy = Vt.T @ ((S / (S * S + mu2)) * (U.T @ e))
+        gains = damped_inverse(S, self.singular_threshold * scale, self.damping * scale)
+        dy = Vt.T.dot(gains * U.T.dot(e))
         if force is not None and Jp is not None:  # Ω_f f*: Δq̈ = M⁻¹ J_pᵀ Ω_f f*
             # Jp.T @ (force / c) on the rows that carry a direction (c > 0)
-            dy = dy + Jp.T @ np.divide(force, c, out=np.zeros_like(force), where=c > 0)
-        return Lit @ dy  # type: ignore[no-any-return]
+            dy = dy + Jp.T.dot(np.divide(force, c, out=np.zeros(force.shape[0]), where=c > 0))
+        return Lit.dot(dy)  # type: ignore[no-any-return]
 
     @staticmethod
     def _broken(achieved: Sequence[tuple[str, Array, Array]], qdd: Array) -> str | None:
@@ -232,27 +239,27 @@ class NullspaceSolver:
         if not math.isfinite(float(qdd.sum())):
             return "its result is not finite"
         for name, J, a in achieved:
-            d = J @ qdd - a
-            change = math.sqrt(float(d @ d))
-            if not change <= PRIORITY_TOLERANCE * max(1.0, math.sqrt(float(a @ a))):
+            d = J.dot(qdd) - a
+            change = math.sqrt(float(d.dot(d)))
+            if not change <= PRIORITY_TOLERANCE * max(1.0, math.sqrt(float(a.dot(a)))):
                 return f"it would change what {name!r}, above it, achieves by {change:.2e}"
         return None
 
     @staticmethod
-    def _hybrid(group: Sequence[TaskTerms]) -> tuple[Array, Array]:
-        """Motion right-hand side ẍ* − J̇q̇ and force term Ω_f f* of a level (8.9).
+    def _force(group: Sequence[TaskTerms]) -> Array:
+        """Force term Ω_f f* of a level's rows (8.9), 0 on the rows without one.
 
-        The reference of a force-controlled row is the task's own: 0 gives the Ω_m ẍ* of
-        (8.9); ContactForceTask puts a damping there (see its docstring).
+        The motion right-hand side of a force-controlled row is the task's own ẍ* − J̇q̇
+        (``stack_rows``): a reference of 0 gives the Ω_m ẍ* of (8.9); ContactForceTask puts a
+        damping there (see its docstring).
         """
-        motion, force = [], []
-        for t in group:
-            motion.append(t.acc_ref - t.drift)
-            if t.force_selection is None or t.force_ref is None:
-                force.append(np.zeros(t.dim))
-            else:
-                force.append(t.force_selection @ t.force_ref)
-        return np.concatenate(motion), np.concatenate(force)
+        force = [
+            np.zeros(t.dim)
+            if t.force_selection is None or t.force_ref is None
+            else t.force_selection.dot(t.force_ref)
+            for t in group
+        ]
+        return force[0] if len(force) == 1 else np.concatenate(force)
 
     @staticmethod
     def _needed(lock: TaskTerms, qdd: Array, release: Release) -> npt.NDArray[np.bool_] | None:
@@ -262,7 +269,7 @@ class NullspaceSolver:
         :class:`~wbcf.constraints.Lock`)."""
         if lock.unilateral is None:
             return None
-        free = lock.J @ qdd + lock.drift
+        free = lock.J.dot(qdd) + lock.drift
         if release == "reference":
             return lock.unilateral * (free - lock.acc_ref) > 0  # type: ignore[no-any-return]
         return (lock.unilateral * free > 0) | (lock.unilateral * lock.velocity > 0)  # type: ignore[no-any-return]
@@ -389,10 +396,10 @@ class NullspaceSolver:
         for attempt in range(RELEASE_PASSES + 1):
             tau, qdd, dropped, reason = self.project(robot, groups)
             saturated, held = False, True
-            if bounds is not None and ((tau < bounds[0]).any() or (tau > bounds[1]).any()):
+            if bounds is not None and ((tau < bounds[0]) | (tau > bounds[1])).any():
                 saturated = True
                 tau, held = self._saturate(robot, groups[:top], tau, bounds)
-                qdd = robot.M_inv @ (tau - robot.h)
+                qdd = robot.M_inv.dot(tau - robot.h)
             if not locks or attempt == RELEASE_PASSES:
                 break
             # rows released for the lock-free command that the command found needs
