@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -154,6 +155,12 @@ def unmet_constraints(levels: Sequence[LevelTerms[Any]]) -> str:
     return "; ".join(f"{c.name}: {c.unmet}" for lt in levels for c in lt.constraints if c.unmet)
 
 
+@functools.cache
+def _solved(index: int) -> LevelStatus:
+    """The status of a solved level (immutable, so one object per index serves every tick)."""
+    return LevelStatus(index, True)
+
+
 def level_statuses(
     levels: Sequence[LevelTerms[Any]], fallback: int | None, reason: str
 ) -> tuple[LevelStatus, ...]:
@@ -163,7 +170,7 @@ def level_statuses(
         if not lt.tasks:
             continue
         if fallback is None or i < fallback:
-            statuses.append(LevelStatus(i, True))
+            statuses.append(_solved(i))
         else:
             why = reason if i == fallback else f"below dropped level {fallback}"
             statuses.append(LevelStatus(i, False, why))
