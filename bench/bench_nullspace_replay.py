@@ -6,7 +6,7 @@ Usage (from a worktree's root, which it imports)::
     python bench/bench_nullspace_replay.py APP SEED [--repeats N]
 
 Prints thread-CPU µs per tick of the solve on the recorded terms (the median over the repeats
-of the run's mean; the tasks' and constraints' evaluation and the robot's Cholesky factor are
+of the run's mean, and the fastest repeat, the least disturbed by a loaded machine; the tasks' and constraints' evaluation and the robot's Cholesky factor are
 outside it) and a sha256 of every command (τ, q̈, status, errors): equal digests from two
 versions of the code = the same commands, bit for bit, on the same terms.
 """
@@ -96,7 +96,8 @@ def main() -> None:
         means.append((clock() - t0) / len(ticks) / 1e3)
     print(
         f"{args.app} nullspace {args.seed}: {len(ticks)} ticks, solve on recorded terms "
-        f"{statistics.median(means):.1f} µs/tick (repeats: {', '.join(f'{m:.1f}' for m in means)})"
+        f"{statistics.median(means):.1f} µs/tick, fastest repeat {min(means):.1f} (repeats: "
+        f"{', '.join(f'{m:.1f}' for m in means)})"
         f", commands sha {digest(commands)}"
     )
 

@@ -91,7 +91,7 @@ class RowSpace:
         """
         U, S, Vt = thin_svd(self.project(A))
         keep = S > tol
-        if not keep.all():
+        if np.count_nonzero(keep) < keep.shape[0]:  # not keep.all(), without a ufunc reduction
             U, S, Vt = U[:, keep], S[keep], Vt[keep]
         if S.shape[0]:
             self.basis = Vt if not self.basis.shape[0] else np.concatenate((self.basis, Vt))
@@ -124,9 +124,12 @@ def whitened_rows(
     """
     Jt = J.dot(whitening)  # J @ L⁻ᵀ, the same BLAS call
     D = (Jt * Jt).sum(axis=1)
-    floor = NEGLIGIBLE_ROW * NEGLIGIBLE_ROW * max(float(D.max(initial=0.0)), reference)
-    # some D <= floor (a NaN D makes max D, so the floor, NaN: no row dead either way)
-    if float(D.min(initial=np.inf)) <= floor:
+    # the smallest and largest D in one sort (cheaper than min and max; a NaN sorts last,
+    # where max gives it too, and makes the floor NaN: no row is then dead, as D <= NaN)
+    ordered = np.sort(D)
+    largest = float(ordered[-1]) if D.shape[0] else 0.0
+    floor = NEGLIGIBLE_ROW * NEGLIGIBLE_ROW * max(largest, reference)
+    if D.shape[0] and float(ordered[0]) <= floor:  # some row negligible
         c = np.zeros(D.shape[0])
         live = ~(D <= floor)
         c[live] = np.sqrt(w[live] / D[live])
