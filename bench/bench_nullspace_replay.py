@@ -5,10 +5,11 @@ Usage (from a worktree's root, which it imports)::
 
     python bench/bench_nullspace_replay.py APP SEED [--repeats N]
 
-Prints thread-CPU µs per tick of the solve on the recorded terms (the median over the repeats
-of the run's mean, and the fastest repeat, the least disturbed by a loaded machine; the tasks' and constraints' evaluation and the robot's Cholesky factor are
-outside it) and a sha256 of every command (τ, q̈, status, errors): equal digests from two
-versions of the code = the same commands, bit for bit, on the same terms.
+Prints thread-CPU µs per tick of the solve on the recorded terms (the median over the repeats of
+the run's mean, and the fastest repeat, the least disturbed by a loaded machine; the tasks' and
+constraints' evaluation and the robot's Cholesky factor are outside it) and a sha256 of every
+command (τ, q̈, status, errors): equal digests from two versions of the code = the same
+commands, bit for bit, on the same terms.
 """
 
 from __future__ import annotations
