@@ -17,7 +17,8 @@ archive`` of a commit, the same venv): each version runs ``--repeat`` times (def
 fresh processes taking turns (baseline, this one, ...), so both see the same load, and the
 table gives each version's medians and their ratio. The baseline's ``wbcf.apps``,
 ``wbcf.tasks`` and ``wbcf.constraints`` are its own: an editable install maps those packages
-to the installed tree whatever ``sys.path`` says, so the child points that mapping at DIR.
+to the installed tree whatever ``sys.path`` says, so the child imports them from DIR
+(``bench/source_tree.py``).
 
 Measured (2026-12-25, 2 cores shared with other jobs, load 1.3-2.9; main 8a5f5de against
 branch loopfast 5366eb2, medians of 3, µs per tick; the solver's, unchanged, moved by ±3 %)::
@@ -50,15 +51,11 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def _use_tree(root: Path) -> None:
-    """Import wbcf, and the packages an editable install maps into it, from ``root``."""
-    sys.path.insert(0, str(root))
-    installed = None
-    for name, module in list(sys.modules.items()):
-        mapping = getattr(module, "MAPPING", None)
-        if name.startswith("__editable___wbcf") and isinstance(mapping, dict):
-            installed = installed or Path(mapping["wbcf"]).parent
-            for key, path in mapping.items():
-                mapping[key] = str(root / Path(path).relative_to(installed))
+    """Import wbcf, with its tasks, constraints, apps and models, from ``root``."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from source_tree import import_from
+
+    import_from(str(root))
 
 
 def measure(app: str, solver: str, seed: int) -> dict[str, Any]:
