@@ -161,6 +161,11 @@ def floors(json_path: str | None) -> int:
         f"({simulated / ((plant + pinocchio) * ticks * 1e-6):.2f}× real time); at 5× the "
         f"controller and the loop would have {400 - plant - pinocchio:.0f} µs a tick"
     )
+    return _finish(rows, json_path)
+
+
+def _finish(rows: list[dict[str, Any]], json_path: str | None) -> int:
+    """The load at the end, the rows to ``json_path`` if given; the exit code."""
     print(f"load {os.getloadavg()[0]:.2f} at the end")
     if json_path:
         Path(json_path).write_text(json.dumps({"runs": rows}, indent=1))
@@ -217,10 +222,7 @@ def compare(baseline: Path, repeat: int, json_path: str | None) -> int:
             f"({simulated / wall:.2f}× real time), CPU {cpu:.2f} s "
             f"({simulated / cpu:.2f}× real time)"
         )
-    print(f"load {os.getloadavg()[0]:.2f} at the end")
-    if json_path:
-        Path(json_path).write_text(json.dumps({"runs": rows}, indent=1))
-    return 0
+    return _finish(rows, json_path)
 
 
 def main() -> int:
@@ -275,10 +277,7 @@ def main() -> int:
         f"{'suite':<30} {simulated:>6.2f} {wall:>7.2f} {cpu:>6.2f} {build:>7.2f} "
         f"{simulated / wall:>6.2f} {simulated / cpu:>8.2f}"
     )
-    print(f"load {os.getloadavg()[0]:.2f} at the end")
-    if args.json:
-        Path(args.json).write_text(json.dumps({"runs": rows}, indent=1))
-    return 0
+    return _finish(rows, args.json)
 
 
 if __name__ == "__main__":
