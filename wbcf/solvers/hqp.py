@@ -28,7 +28,6 @@ from wbcf.solvers.qp import (
     ProxQPBackend,
     QPProblem,
     QpsolversBackend,
-    all_finite,
     largest,
     make_backend,
     total,
@@ -182,7 +181,7 @@ def _unconstrained(problem: QPProblem) -> Array | None:
     if info:
         return None
     x, info = lapack.dpotrs(c, problem.g)
-    if info or not all_finite(x):
+    if info or not checks.all_finite(x):
         return None
     x = -x
     return x if problem.violation(x) == 0.0 else None
@@ -448,7 +447,7 @@ class HQPSolver:
         x, note = backend.solve(problem)
         if x is None:
             return None, note
-        if not all_finite(x):
+        if not checks.all_finite(x):
             return None, f"{backend.name}: non-finite solution"
         if problem.violation(x) <= self.tolerance:  # the common case, at once
             return x, note

@@ -49,11 +49,6 @@ def largest(a: Array, initial: float | None = None) -> float:
     return float(np.maximum.reduce(a, axis=None, initial=initial))
 
 
-def all_finite(a: Array) -> bool:
-    """np.isfinite(a).all()."""
-    return bool(np.logical_and.reduce(np.isfinite(a), axis=None))
-
-
 _SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
 
 
