@@ -124,6 +124,7 @@ def floor(app: str, solver: str, seed: int) -> dict[str, Any]:
         "seed": seed,
         "ticks": ticks,
         "simulated_s": result.duration,
+        "tick_us": 1e6 * graph.control_dt,  # a tick's simulated time
         "closed_us": 1e6 * cpu / ticks,
         "plant_us": 1e-3 * physics / ticks,
         "pinocchio_us": 1e-3 * pinocchio / ticks,
@@ -145,7 +146,7 @@ def floors(json_path: str | None) -> int:
         base = row["plant_us"] + row["pinocchio_us"]
         print(
             f"{f'{app} {solver} {seed}':<30} {row['closed_us']:>14.0f} {row['plant_us']:>6.0f} "
-            f"{row['pinocchio_us']:>9.0f} {base:>6.0f} {2000 / base:>9.2f} "
+            f"{row['pinocchio_us']:>9.0f} {base:>6.0f} {row['tick_us'] / base:>9.2f} "
             f"{row['closed_us'] - base:>15.0f} {row['replay_q_error']:>9.1e}",
             flush=True,
         )
@@ -153,13 +154,14 @@ def floors(json_path: str | None) -> int:
     closed = sum(r["closed_us"] * r["ticks"] for r in rows) / ticks
     plant = sum(r["plant_us"] * r["ticks"] for r in rows) / ticks
     pinocchio = sum(r["pinocchio_us"] * r["ticks"] for r in rows) / ticks
+    budget = sum(r["tick_us"] * r["ticks"] for r in rows) / ticks / 5.0  # µs a tick at 5×
     simulated = sum(r["simulated_s"] for r in rows)
     print(
         f"suite: {ticks} ticks, {simulated:.1f} s simulated; per tick closed loop {closed:.0f} µs "
         f"({simulated / (closed * ticks * 1e-6):.2f}× real time in CPU), plant {plant:.0f} µs, "
         f"pinocchio pass {pinocchio:.0f} µs: the floor is {plant + pinocchio:.0f} µs "
         f"({simulated / ((plant + pinocchio) * ticks * 1e-6):.2f}× real time); at 5× the "
-        f"controller and the loop would have {400 - plant - pinocchio:.0f} µs a tick"
+        f"controller and the loop would have {budget - plant - pinocchio:.0f} µs a tick"
     )
     return _finish(rows, json_path)
 
