@@ -5,6 +5,7 @@ Usage::
     python bench/bench_apps.py [--json out.json] [--profile APP:SOLVER:SEED] [--top N]
     python bench/bench_apps.py --floor [--json out.json]
     python bench/bench_apps.py --baseline DIR [--repeat N] [--json out.json]
+    python bench/bench_apps.py --jobs N [--json out.json]
 
 Runs every run of the applications' regression tests (tests/reference/apps.json and
 welding.json: each app, solver and seed the suite checks against stored metrics), one after
@@ -27,6 +28,12 @@ much of a tick the controller and the loop take, and what is left of the 400 µs
 may cost at 5× real time. The replay starts from the same state and, while the graph changes
 nothing in the plant between ticks, follows the closed loop's trajectory (its largest
 difference in q is printed).
+
+``--jobs N`` runs the suite as the test suite does on a machine of N cores (``pytest -n N``):
+the runs in N worker processes at once (each takes the next run when it is free), each in a
+fresh process (imports and build included), and prints the suite's real-time factor over the
+elapsed wall time, from the first process started to the last one ended, beside each run's
+own.
 
 ``--baseline DIR`` compares with another version of the code: DIR is a source tree of it (a
 ``git worktree`` or ``git archive`` of a commit; the same venv, its packages found first on
@@ -185,6 +192,38 @@ def _in_process(code: Path, app: str, solver: str, seed: int) -> dict[str, Any]:
     return row
 
 
+def in_parallel(jobs: int, json_path: str | None) -> int:
+    """Every regression run, ``jobs`` fresh processes at a time, in the order of the tests'
+    references (as a free worker takes the next): the suite's elapsed wall time, everything
+    included."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    runs = regression_runs()
+    print(f"{os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f} at the start, {jobs} jobs")
+    start = time.perf_counter()
+    with ThreadPoolExecutor(jobs) as pool:  # each thread waits on its own process
+        futures = [pool.submit(_in_process, ROOT, *run) for run in runs]
+        rows = [f.result() for f in futures]
+    elapsed = time.perf_counter() - start
+    print(f"{'run':<30} {'sim s':>6} {'wall s':>7} {'CPU s':>6} {'×RT':>6} {'×RT CPU':>8}")
+    for row in rows:
+        name = f"{row['app']} {row['solver']} {row['seed']}"
+        print(
+            f"{name:<30} {row['simulated_s']:>6.2f} "
+            f"{row['wall_s']:>7.2f} {row['cpu_s']:>6.2f} {row['real_time_factor']:>6.2f} "
+            f"{row['cpu_real_time_factor']:>8.2f}"
+        )
+    simulated = sum(r["simulated_s"] for r in rows)
+    cpu = sum(r["cpu_s"] for r in rows)
+    print(
+        f"suite on {jobs} processes: {simulated:.2f} s simulated in {elapsed:.2f} s elapsed "
+        f"(imports and builds included): {simulated / elapsed:.2f}× real time; "
+        f"one process at a time would take its {cpu:.2f} s of loop CPU "
+        f"({simulated / cpu:.2f}× real time)"
+    )
+    return _finish(rows, json_path)
+
+
 def compare(baseline: Path, repeat: int, json_path: str | None) -> int:
     """Every regression run in the baseline and in this tree, taking turns: medians."""
     codes = {"before": baseline.resolve(), "after": ROOT}
@@ -235,6 +274,7 @@ def main() -> int:
     parser.add_argument("--baseline", default=None, metavar="DIR", help="compare with this tree")
     parser.add_argument("--repeat", type=int, default=2, help="with --baseline: runs of each")
     parser.add_argument("--floor", action="store_true", help="the plant + pinocchio floor")
+    parser.add_argument("--jobs", type=int, default=None, help="the suite on N processes")
     parser.add_argument("--one", default=None, metavar="APP:SOLVER:SEED", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.one:  # a child of --baseline: one run, its row as the last line
@@ -247,6 +287,8 @@ def main() -> int:
         return 0
     if args.floor:
         return floors(args.json)
+    if args.jobs:
+        return in_parallel(args.jobs, args.json)
     if args.baseline:
         return compare(Path(args.baseline), args.repeat, args.json)
     if args.profile:
