@@ -45,6 +45,28 @@ def _qdd(robot: wbcf.Robot, tau: np.ndarray) -> np.ndarray:
     return robot.M_inv @ (tau - robot.h)
 
 
+def _nearest(
+    robot: wbcf.Robot,
+    locks: list[TaskTerms],
+    inequality: list[bool],
+    tau_ref: np.ndarray,
+    bounds: tuple[np.ndarray, np.ndarray],
+) -> tuple[np.ndarray, np.ndarray]:
+    """The rows of ``locks`` as the null-space solver gives them: J q̈ = ẍ* − J̇q̇, or
+    u (J q̈ − ẍ* + J̇q̇) ≤ 0 for those of an inequality."""
+    J = np.concatenate([t.J for t in locks])
+    r = np.concatenate([t.acc_ref - t.drift for t in locks])
+    sign = np.concatenate(
+        [
+            t.unilateral if one and t.unilateral is not None else np.zeros(t.dim)
+            for t, one in zip(locks, inequality, strict=True)
+        ]
+    )
+    lower, upper = np.where(sign > 0, -np.inf, r), np.where(sign < 0, np.inf, r)
+    w = np.concatenate([t.weight for t in locks])
+    return nearest_within_torques(robot, J, lower, upper, w, tau_ref, bounds)
+
+
 @pytest.mark.parametrize("name", ROBOTS)
 @pytest.mark.parametrize("seed", range(10))
 def test_with_room_in_the_bounds_the_rows_are_kept_and_the_rest_is_nearest(
@@ -57,7 +79,7 @@ def test_with_room_in_the_bounds_the_rows_are_kept_and_the_rest_is_nearest(
     lock = _rows(robot, rng, int(rng.integers(1, robot.nv - 1)))
     tau_ref = rng.normal(size=robot.nv) * 20.0
     wide = (np.full(robot.nv, -1e5), np.full(robot.nv, 1e5))
-    tau, excess = nearest_within_torques(robot, [lock], [False], tau_ref, wide)
+    tau, excess = _nearest(robot, [lock], [False], tau_ref, wide)
     J, Minv = lock.J, robot.M_inv
     r = lock.acc_ref - lock.drift
     lam = np.linalg.solve(J @ Minv @ J.T, r + J @ Minv @ robot.h - J @ Minv @ tau_ref)
@@ -78,7 +100,7 @@ def test_with_tight_bounds_the_excess_is_the_least_the_torques_allow(name: str, 
     lock.acc_ref[:] *= 50.0  # far beyond what the torques give
     tau_max = rng.uniform(1.0, 5.0, robot.nv)
     bounds = (-tau_max, tau_max)
-    tau, excess = nearest_within_torques(robot, [lock], [False], np.zeros(robot.nv), bounds)
+    tau, excess = _nearest(robot, [lock], [False], np.zeros(robot.nv), bounds)
     assert np.all(tau >= -tau_max) and np.all(tau <= tau_max)
     Lit = robot.whitening
     _, c, _ = whitened_rows(lock.J, lock.weight, Lit, float((Lit * Lit).sum(axis=1).max()))
@@ -114,17 +136,17 @@ def test_unilateral_rows_are_inequalities(name: str, seed: int) -> None:
     # τ_ref strictly inside every row's half-space: move q̈ 5 units past each bound
     qdd = np.linalg.lstsq(lock.J, r - 5.0 * lock.unilateral, rcond=None)[0]
     tau_ref = robot.M @ qdd + robot.h
-    tau, excess = nearest_within_torques(robot, [lock], [True], tau_ref, wide)
+    tau, excess = _nearest(robot, [lock], [True], tau_ref, wide)
     np.testing.assert_allclose(tau, tau_ref, rtol=0, atol=1e-6 * (1 + np.abs(tau_ref).max()))
     assert not excess.any()
     # and a τ_ref 5 units past each bound
     qdd = np.linalg.lstsq(lock.J, r + 5.0 * lock.unilateral, rcond=None)[0]
-    tau, excess = nearest_within_torques(robot, [lock], [True], robot.M @ qdd + robot.h, wide)
+    tau, excess = _nearest(robot, [lock], [True], robot.M @ qdd + robot.h, wide)
     rows = lock.unilateral * (lock.J @ _qdd(robot, tau) - r)
     assert rows.max() <= 1e-6 * (1 + np.abs(r).max())
     assert np.abs(excess).max() <= 1e-6 * (1 + np.abs(r).max())
     # the same rows as equalities are met exactly instead
-    tau_eq, _ = nearest_within_torques(robot, [lock], [False], robot.M @ qdd + robot.h, wide)
+    tau_eq, _ = _nearest(robot, [lock], [False], robot.M @ qdd + robot.h, wide)
     np.testing.assert_allclose(
         lock.J @ _qdd(robot, tau_eq), r, rtol=0, atol=1e-6 * (1 + np.abs(r).max())
     )
@@ -147,8 +169,52 @@ def test_a_structurally_zero_row_is_reported_unmet_and_changes_nothing() -> None
     )
     wide = (np.full(robot.nv, -1e5), np.full(robot.nv, 1e5))
     tau_ref = rng.normal(size=robot.nv)
-    alone, _ = nearest_within_torques(robot, [lock], [False], tau_ref, wide)
-    both, excess = nearest_within_torques(robot, [lock, zero], [False, False], tau_ref, wide)
+    alone, _ = _nearest(robot, [lock], [False], tau_ref, wide)
+    both, excess = _nearest(robot, [lock, zero], [False, False], tau_ref, wide)
     np.testing.assert_allclose(both, alone, rtol=0, atol=1e-6 * (1 + np.abs(alone).max()))
     assert excess[-1] == pytest.approx(-3.0)
     assert np.abs(excess[:2]).max() <= 1e-6 * 10
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+@pytest.mark.parametrize("seed", range(10))
+def test_interval_rows_on_the_joints_against_an_lp(name: str, seed: int) -> None:
+    """Two-sided rows, lower ≤ q̈ ≤ upper on every joint (the stacked QP's joint-limit
+    bounds), with torques too weak for some: each q̈ within its interval where the result
+    says so, and the weighted L1 excess the LP's minimum over the torque box (HiGHS); with
+    wide torques every interval is met."""
+    rng = np.random.default_rng(300 + seed)
+    robot = _robot(name, rng)
+    n = robot.nv
+    centre = rng.normal(size=n) * 200.0
+    half = rng.uniform(1.0, 50.0, n)
+    lower, upper = centre - half, centre + half
+    tau_max = np.abs(robot.h) + rng.uniform(5.0, 200.0, n)
+    bounds = (-tau_max, tau_max)
+    w = np.ones(n)
+    tau, excess = nearest_within_torques(robot, np.eye(n), lower, upper, w, robot.h, bounds)
+    assert np.all(tau >= -tau_max) and np.all(tau <= tau_max)
+    qdd = _qdd(robot, tau)
+    inside = excess == 0.0
+    assert np.all(qdd[inside] >= lower[inside] - 1e-6 * (1 + np.abs(lower[inside])))
+    assert np.all(qdd[inside] <= upper[inside] + 1e-6 * (1 + np.abs(upper[inside])))
+    Lit = robot.whitening
+    _, c, _ = whitened_rows(np.eye(n), w, Lit, float((Lit * Lit).sum(axis=1).max()))
+    # the LP over (τ, e⁺, e⁻): lower ≤ M⁻¹(τ − h) − e⁺ + e⁻ ≤ upper, min Σ c (e⁺ + e⁻)
+    A = np.hstack((robot.M_inv, -np.eye(n), np.eye(n)))
+    free = robot.M_inv @ robot.h
+    lp = linprog(
+        np.concatenate((np.zeros(n), c, c)),
+        A_ub=np.vstack((A, -A)),
+        b_ub=np.concatenate((upper + free, -(lower + free))),
+        bounds=[(-t, t) for t in tau_max] + [(0, None)] * (2 * n),
+        method="highs",
+    )
+    assert lp.status == 0
+    assert float(np.abs(c * excess).sum()) == pytest.approx(lp.fun, rel=1e-6, abs=1e-8)
+    wide = (np.full(n, -1e6), np.full(n, 1e6))
+    tau, excess = nearest_within_torques(robot, np.eye(n), lower, upper, w, robot.h, wide)
+    assert np.abs(excess).max() <= 1e-9 * (1 + np.abs(centre).max())  # met, to rounding
+    qdd = _qdd(robot, tau)
+    assert np.all(qdd >= lower - 1e-6 * (1 + np.abs(lower)))
+    assert np.all(qdd <= upper + 1e-6 * (1 + np.abs(upper)))

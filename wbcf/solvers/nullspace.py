@@ -417,11 +417,18 @@ class NullspaceSolver:
         # as the torques allow
         scaled = _scaled_toward(damped_hold(robot, bounds=bounds)[0], tau, bounds)
         rows = [t for group in lock_groups for t in group]
-        tau, excess = nearest_within_torques(robot, rows, inequality, scaled, bounds)
-        r = np.concatenate([t.acc_ref - t.drift for t in rows])
-        kept = math.sqrt(float(excess.dot(excess))) <= LOCKS_KEPT * max(
-            1.0, math.sqrt(float(r.dot(r)))
-        )
+        J, r, w = stack_rows(rows)
+        sign = np.concatenate(
+            [
+                t.unilateral if one and t.unilateral is not None else np.zeros(t.dim)
+                for t, one in zip(rows, inequality, strict=True)
+            ]
+        )  # u (J q̈ − r) ≤ 0 for the rows of an inequality, J q̈ = r for the others
+        row_lower = np.where(sign > 0, -np.inf, r)
+        row_upper = np.where(sign < 0, np.inf, r)
+        tau, excess = nearest_within_torques(robot, J, row_lower, row_upper, w, scaled, bounds)
+        size = max(1.0, math.sqrt(float(r.dot(r))))
+        kept = math.sqrt(float(excess.dot(excess))) <= LOCKS_KEPT * size
         return tau, kept
 
     def solve(self, stack: Stack, robot: Robot, dt: float) -> Command:
