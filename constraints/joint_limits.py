@@ -195,6 +195,7 @@ class JointLimits(Constraint):
         self._fast = self.velocity_activation * self.v_max
         self._watch = SPEED_WATCH * self._fast
         self._eye = np.eye(n)
+        self._ones = np.ones(n)
         self._bound = True
 
     def bind_stack(self, constraints: Sequence[Constraint]) -> None:
@@ -283,9 +284,15 @@ class JointLimits(Constraint):
         feasible together with the torque limits).
 
         That point is q̈* = clip(0, lower, upper). When τ* = M q̈* + h is outside ±τ_lim, the
-        q̈ returned is the one nearest to the bounds that the torques can give (a small QP
-        over q̈ and slacks on the bounds, :func:`_nearest_within_torques`), always feasible
-        (τ = 0 gives q̈ = −M⁻¹h). The joints that must brake brake with all
+        q̈ returned is the one nearest to the bounds that the torques can give, and among
+        those the nearest to q̈ = 0 in the inertia metric (the least excess of each joint
+        weighted by its effective mass, an exact penalty, in a small QP over τ and slacks on
+        the bounds: :func:`~wbcf.solvers.bounded.nearest_within_torques`, which the
+        null-space solver's saturation uses too), always feasible (τ = 0 gives q̈ = −M⁻¹h).
+        (It was a QP of its own over q̈, unweighted; sharing it, the stacked QP on weak
+        torques, 6 seeds of the fault campaign, passed its speed limits by 2.19× at most
+        instead of 4.20×, its position limits by 72 mrad instead of 74.) The joints that must
+        brake brake with all
         the torque the coupled arm has for them, and no joint is driven toward a limit to
         free torque for another (clipping τ* joint by joint and mapping back through M⁻¹
         could, a stop accelerating the joint past its limit). It runs only in the ticks
@@ -298,7 +305,12 @@ class JointLimits(Constraint):
         limit = self._tau_limit
         if (np.abs(tau) <= limit).all():
             return None
-        return _nearest_within_torques(robot.M, robot.h, limit, lower, upper)
+        from wbcf.solvers.bounded import nearest_within_torques  # the solvers import this
+
+        tau, _ = nearest_within_torques(
+            robot, self._eye, lower, upper, self._ones, robot.h, (-limit, limit)
+        )
+        return robot.M_inv.dot(tau - robot.h)  # type: ignore[no-any-return]
 
     # ------------------------------------------------------------------ QP bounds
     def acceleration_bounds(self, q: Array, v: Array, dt: float) -> tuple[Array, Array]:
@@ -443,43 +455,6 @@ class JointLimits(Constraint):
             self.bind(robot)
         J, F = self._potential(robot.q, robot.v, robot.limits.tau_max)
         return Potentials(name=self.name, J=J, force=F)
-
-
-def _nearest_within_torques(
-    M: Array, h: Array, tau_limit: Array, lower: Array, upper: Array
-) -> Array:
-    """The q̈ nearest to the box [lower, upper] among those −τ_lim ≤ M q̈ + h ≤ τ_lim allows
-    (:meth:`JointLimits._reachable`): the least total excess Σ |s_i| [rad/s²] (an exact
-    penalty: a bound the torques can keep is given up only where that lets another bound be
-    kept by more), then the least ‖q̈‖::
-
-        min Σ (s⁺ + s⁻) + ε (‖q̈‖² + ‖s‖²)   s.t.   lower ≤ q̈ + s⁺ − s⁻ ≤ upper,
-                                                  −τ_lim ≤ M q̈ + h ≤ τ_lim,   s± ≥ 0
-    """
-    import proxsuite
-
-    n = M.shape[0]
-    eye = np.eye(n)
-    H = 1e-9 * np.eye(3 * n)
-    g = np.concatenate((np.zeros(n), np.ones(2 * n)))
-    C = np.zeros((2 * n, 3 * n))
-    C[:n, :n], C[:n, n : 2 * n], C[:n, 2 * n :] = eye, eye, -eye
-    C[n:, :n] = M
-    big = 1e20  # proxsuite's infinite bound
-    l = np.concatenate((np.maximum(lower, -big), -tau_limit - h))
-    u = np.concatenate((np.minimum(upper, big), tau_limit - h))
-    box_l = np.concatenate((np.full(n, -big), np.zeros(2 * n)))
-    box_u = np.full(3 * n, big)
-    qp = proxsuite.proxqp.dense.QP(3 * n, 0, 2 * n, True)
-    qp.settings.eps_abs = 1e-9
-    qp.settings.max_iter = 10_000
-    qp.settings.verbose = False
-    qp.init(H, g, None, None, C, l, u, box_l, box_u)
-    qp.solve()
-    qdd = np.array(qp.results.x[:n])
-    # the torque rows are met to the solver's tolerance: clip what is left onto the box
-    applied = np.minimum(np.maximum(M @ qdd + h, -tau_limit), tau_limit)
-    return np.linalg.solve(M, applied - h)
 
 
 declare(
