@@ -257,12 +257,21 @@ def shape_of(value: Any) -> tuple[int, ...] | None:
         return None
 
 
+#: Up to this many entries, :func:`all_finite` sums a float vector in Python floats
+#: (``tolist`` + ``sum``, ~0.4 µs for 6 entries); longer ones take one dot product (~0.8 µs).
+SMALL_VECTOR = 32
+
+
 def all_finite(value: Any) -> bool:
     """Whether every entry of an array is finite (``np.isfinite(value).all()``), for a float
-    vector with one dot product: the sum of squares is finite iff every entry is, but for an
-    overflow, which the full check then decides."""
+    vector with one sum (of its entries in Python floats if it is short, of their squares, a
+    dot product, if not): the sum is finite iff every entry is, but for an overflow, which
+    the full check then decides."""
     if type(value) is np.ndarray and value.ndim == 1 and value.dtype == np.float64:
-        if math.isfinite(value @ value):
+        if value.size <= SMALL_VECTOR:
+            if math.isfinite(sum(value.tolist())):
+                return True
+        elif math.isfinite(value.dot(value)):
             return True
     return bool(np.isfinite(value).all())
 

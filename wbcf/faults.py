@@ -322,10 +322,11 @@ class FaultMonitor:
         whether a safe stop has come to its end. ``tau_applied`` and ``clipped`` are the
         plant's: a limit passed while torques were at their bounds says which."""
         self._saturated = (tau_applied, clipped)  # which joints: only if a limit is passed
-        over_q = np.maximum(q - self._q_max, self._q_min - q)
-        over_v = np.abs(v) - self._v_max
-        self._limit(t, "position limit", over_q, POSITION_TOLERANCE, "rad")
-        self._limit(t, "velocity limit", over_v, self._v_tolerance, "rad/s")
+        if self._limit_events or not self._within_limits(q, v):
+            over_q = np.maximum(q - self._q_max, self._q_min - q)
+            over_v = np.abs(v) - self._v_max
+            self._limit(t, "position limit", over_q, POSITION_TOLERANCE, "rad")
+            self._limit(t, "velocity limit", over_v, self._v_tolerance, "rad/s")
         if self.stopping is not None and not self._done:
             if self._estimate is not None:
                 # no joint readings: only the model's estimate says the arm is at rest, and
@@ -340,6 +341,27 @@ class FaultMonitor:
                 self._done = True
 
     # ------------------------------------------------------------------ internals
+    def _within_limits(self, q: Array, v: Array) -> bool:
+        """True if :meth:`observe`'s arrays would find no joint past a limit (the common
+        case, when no limit fault is open either: nothing to do), decided joint by joint in
+        Python floats: the same subtractions and comparisons, with ``a > tol or b > tol`` for
+        ``maximum(a, b) > tol`` (which it implies: a NaN in a or b makes maximum NaN, never
+        past). False if some joint may be past: the arrays decide then."""
+        for q_i, v_i, low, high, v_max, v_tol in zip(
+            q.tolist(),
+            v.tolist(),
+            self._q_min.tolist(),
+            self._q_max.tolist(),
+            self._v_max.tolist(),
+            self._v_tolerance.tolist(),
+            strict=True,
+        ):
+            if q_i - high > POSITION_TOLERANCE or low - q_i > POSITION_TOLERANCE:
+                return False
+            if abs(v_i) - v_max > v_tol:
+                return False
+        return True
+
     def _limit(self, t: float, kind: str, over: Array, tol: Array | float, unit: str) -> None:
         bad = over > tol
         if not bad.any() and (
@@ -383,7 +405,11 @@ class FaultMonitor:
     def _within_bounds(self, command: Command) -> Command:
         """The command with τ clipped to the torque limits (a QP meets its bounds to its
         tolerance only; the plant must never get more than the limits)."""
-        if (np.abs(command.tau) <= self._bound).all():  # finite (checked): clipping is a no-op
+        within = all(  # |τ| ≤ bound on every joint, in floats (numpy's three calls cost ~3 µs)
+            abs(tau) <= bound
+            for tau, bound in zip(command.tau.tolist(), self._bound.tolist(), strict=True)
+        )
+        if within:  # finite (checked): clipping is a no-op
             return command
         tau = np.clip(command.tau, -self._bound, self._bound)
         return dataclasses.replace(command, tau=tau)
@@ -391,6 +417,8 @@ class FaultMonitor:
     def _annotated(self, command: Command) -> Command:
         """The command with the status saying which position limits the plant is past now
         (a speed past its limit is in the log's faults only)."""
+        if not self._limit_events:  # the common case: no joint past a limit
+            return command
         violated = ", ".join(
             e.detail for e in self._limit_events.values() if e.kind == "position limit"
         )

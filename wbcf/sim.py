@@ -64,6 +64,10 @@ StepHook = Callable[["MujocoPlant"], None]
 
 # How much of MuJoCo's forward dynamics is computed for the current state (MujocoPlant._stage).
 _STAGE_STALE, _STAGE_VEL, _STAGE_ACC = 0, 1, 2
+# MuJoCo's enumerations as ints, for the per-tick calls (an int compared with a binding's enum
+# value, or an enum passed as an argument, costs ~0.4-1.7 µs)
+_RK4 = int(mujoco.mjtIntegrator.mjINT_RK4)
+_SKIP_TO_ACC = int(mujoco.mjtStage.mjSTAGE_VEL)  # mj_forwardSkip: the stages after velocity
 
 
 # ---------------------------------------------------------------------------------- plant
@@ -241,6 +245,7 @@ class MujocoPlant:
         self.joint_names: list[str] = list(description.joint_names)
         self.model: mujoco.MjModel = description.compile_plant()
         self.model.opt.timestep = self.physics_dt
+        self._opt = self.model.opt  # the model's options themselves (reads see their changes)
         self.data = mujoco.MjData(self.model)
         # views of the data's own arrays, read every tick (an attribute of MjData makes a new
         # view each time it is read, ~1 µs)
@@ -362,6 +367,16 @@ class MujocoPlant:
             bounds(self._ctrl_limited, self._ctrl_range),
             bounds(self._force_limited, self._force_range),
             bounds(self._joint_limited, self._joint_range),
+        )
+        # the same chain joint by joint in Python floats, for _unclipped_in_floats
+        self._clip_rows = list(
+            zip(
+                self._ctrl_scale.tolist(),
+                self._gain.tolist(),
+                self._gear.tolist(),
+                *(bound.tolist() for stage in self._clip_chain for bound in stage),
+                strict=True,
+            )
         )
         if mode == "position":
             # u = gear (c_q q_d + c_v q̇_d) - b0 / kp: see the class docstring
@@ -493,6 +508,26 @@ class MujocoPlant:
         force = np.minimum(np.maximum(self._gain * ctrl, force_lo), force_hi)
         return np.minimum(np.maximum(self._gear * force, joint_lo), joint_hi)
 
+    def _unclipped_in_floats(self, tau: list[float]) -> tuple[list[float], list[float]] | None:
+        """The actuators' inputs ``tau / ctrl_scale`` and the applied torques of
+        :meth:`_applied_torque`, joint by joint in Python floats, in the common case where no
+        stage of the clipping chain bites: every value strictly within its bounds, where
+        numpy's ``minimum(maximum(x, lo), hi)`` is ``x`` itself (the same operations in the
+        same order, so the same bits). None if a value reaches a bound (or is not a number):
+        :meth:`_applied_torque` decides then."""
+        ctrl, applied = [], []
+        for x, (scale, gain, gear, c_lo, c_hi, f_lo, f_hi, j_lo, j_hi) in zip(
+            tau, self._clip_rows, strict=True
+        ):
+            u = x / scale
+            force = gain * u
+            torque = gear * force
+            if not (c_lo < u < c_hi and f_lo < force < f_hi and j_lo < torque < j_hi):
+                return None
+            ctrl.append(u)
+            applied.append(torque)
+        return ctrl, applied
+
     # ------------------------------------------------------------------ simulation
     def reset(self, q: npt.ArrayLike, v: npt.ArrayLike | None = None) -> PlantState:
         """Reset the whole plant (time 0, scene at its default pose) and set the robot joints.
@@ -529,8 +564,9 @@ class MujocoPlant:
     def state(self) -> PlantState:
         """The current joint state (copies)."""
         q, v = self._qpos[self.qpos_addresses], self._qvel[self.dof_addresses]  # copies
-        q.flags.writeable = v.flags.writeable = False
-        return PlantState(t=self.data.time, q=q, v=v)
+        q.setflags(write=False)
+        v.setflags(write=False)
+        return PlantState(self.data.time, q, v)
 
     def forward(self) -> None:
         """Recompute MuJoCo's derived quantities (kinematics, contacts, sensors, contact forces,
@@ -545,7 +581,7 @@ class MujocoPlant:
         if self._stage == _STAGE_ACC:
             return
         if self._stage == _STAGE_VEL and self._unchanged():
-            mujoco.mj_forwardSkip(self.model, self.data, mujoco.mjtStage.mjSTAGE_VEL, 0)
+            mujoco.mj_forwardSkip(self.model, self.data, _SKIP_TO_ACC, 0)
         else:
             mujoco.mj_forward(self.model, self.data)
             self._remember()
@@ -604,12 +640,12 @@ class MujocoPlant:
         stage.
         """
         m, d = self.model, self.data
-        split = m.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4  # mj_step2 has no RK4
+        split = self._opt.integrator != _RK4  # mj_step2 has no RK4
         if split and self._stage != _STAGE_STALE and self._unchanged():
             mujoco.mj_step2(m, d)
             nstep -= 1
         if nstep:
-            mujoco.mj_step(m, d, nstep=nstep)
+            mujoco.mj_step(m, d, nstep)
         mujoco.mj_step1(m, d)
         self._remember()
         self._stage = _STAGE_VEL
@@ -636,15 +672,23 @@ class MujocoPlant:
         tau = self._vector(tau, "tau")
         if self.actuation == "position":
             return self._step_servos(tau)
-        ctrl = tau / self._ctrl_scale
-        applied = self._applied_torque(tau, ctrl)
+        asked = tau.tolist()
+        unclipped = self._unclipped_in_floats(asked)
+        if unclipped is None:
+            ctrl = tau / self._ctrl_scale
+            applied = self._applied_torque(tau, ctrl)
+            differs = applied.tolist() != asked
+        else:  # the common case: no limit reached
+            ctrl, applied = np.array(unclipped[0]), np.array(unclipped[1])
+            differs = unclipped[1] != asked
         self.tau_applied = applied
-        differs = applied != tau
-        if differs.any():
+        if differs:
             self.tau_clipped = np.abs(applied - tau) > 1e-12 * np.maximum(1.0, np.abs(tau))
-        else:  # the common case: applied as asked, nothing clipped
-            self.tau_clipped = differs
-        if self.tau_clipped.any() and self.time - self._last_clip_warning >= CLIP_WARNING_PERIOD:
+            clipped = bool(np.count_nonzero(self.tau_clipped))
+        else:  # applied as asked, nothing clipped
+            self.tau_clipped = np.zeros(len(asked), dtype=bool)
+            clipped = False
+        if clipped and self.time - self._last_clip_warning >= CLIP_WARNING_PERIOD:
             self._last_clip_warning = self.time
             logger.warning(
                 "t=%.3f s: torque clipped on joints %s (asked %s, applied %s)",
@@ -817,11 +861,15 @@ class MujocoPlant:
         v = self._views
         mass = float(v.body_subtreemass[self._sensor_body])
         weight = [mass * g for g in v.gravity.tolist()]
-        torque = _cross([c[0] - p[0], c[1] - p[1], c[2] - p[2]], weight)
-        return [
-            R[i] * x[0] + R[3 + i] * x[1] + R[6 + i] * x[2]
-            for x in (weight, torque)
-            for i in range(3)
+        f0, f1, f2 = weight
+        t0, t1, t2 = _cross([c[0] - p[0], c[1] - p[1], c[2] - p[2]], weight)
+        return [  # Rᵀ f, Rᵀ τ written out (a comprehension over both costs ~1 µs more)
+            R[0] * f0 + R[3] * f1 + R[6] * f2,
+            R[1] * f0 + R[4] * f1 + R[7] * f2,
+            R[2] * f0 + R[5] * f1 + R[8] * f2,
+            R[0] * t0 + R[3] * t1 + R[6] * t2,
+            R[1] * t0 + R[4] * t1 + R[7] * t2,
+            R[2] * t0 + R[5] * t1 + R[8] * t2,
         ]
 
     def wrench(
