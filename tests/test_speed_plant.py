@@ -5,6 +5,7 @@ random and degenerate inputs (NaN, ±inf, zeros of both signs, values at the bou
 from __future__ import annotations
 
 import math
+import re
 from typing import Any
 
 import mujoco
@@ -12,10 +13,11 @@ import numpy as np
 import pytest
 
 import wbcf
-from wbcf.checks import SMALL_VECTOR, all_finite
-from wbcf.errors import NonFiniteError
-from wbcf.faults import POSITION_TOLERANCE, FaultMonitor
+from wbcf.checks import SMALL_VECTOR, all_finite, finite_vector
+from wbcf.errors import NonFiniteError, ShapeError
+from wbcf.faults import POSITION_TOLERANCE, FaultMonitor, _magnitudes_within
 from wbcf.filters import LowPass
+from wbcf.loop import Log
 from wbcf.sim import MujocoPlant
 
 SPECIALS = [0.0, -0.0, math.nan, math.inf, -math.inf, 1e308, -1e308, 5e-324, 1e155, -1e-300]
@@ -257,3 +259,59 @@ def test_within_bounds_is_numpys(rng: np.random.Generator) -> None:
         command = Command(tau, np.zeros(6), SolveStatus(ok=True, fallback=0, message="ok"))
         kept = monitor._within_bounds(command) is command
         assert kept == bool((np.abs(tau) <= bound).all())
+    for values, bounds in [  # other shapes: numpy's broadcasting decides, as before
+        (np.array([1.0, -2.0]), np.array(2.0)),
+        (np.array([[1.0, -3.0], [0.0, 1.0]]), np.array([1.0, 3.0])),
+        (np.array(-1.0), np.array([1.0, 0.5])),
+        (np.zeros(0), np.zeros(0)),
+    ]:
+        assert _magnitudes_within(values, bounds) == bool((np.abs(values) <= bounds).all())
+
+
+def test_finite_vector_is_the_full_check(rng: np.random.Generator) -> None:
+    for x in _vectors(rng, 3000, range(1, 3 * SMALL_VECTOR)):
+        if np.isfinite(x).all():
+            assert finite_vector("x", x, x.size) is x  # the vector itself, unchanged
+        else:
+            bad = np.flatnonzero(~np.isfinite(x)).tolist()
+            with pytest.raises(
+                NonFiniteError, match=re.escape(f"x: non-finite values at indices {bad}")
+            ):
+                finite_vector("x", x, x.size)
+    with pytest.raises(ShapeError, match=r"expected shape \(7,\), got shape \(6,\)"):
+        finite_vector("x", np.zeros(6), 7)
+
+
+# ------------------------------------------------------------------------------- the log
+class _LogAsBefore(Log):
+    """The log's append of the errors, which the cheaper one replaces."""
+
+    def append(self, t: float, q: Any, v: Any, command: Any, applied: Any, wrench: Any) -> None:
+        self.t.append(t)
+        tick = len(self.t) - 1
+        for name, value in command.errors.items():
+            values = self.errors.setdefault(name, [])
+            values.extend([math.nan] * (tick - len(values)))
+            values.append(value)
+        for values in self.errors.values():
+            if len(values) == tick:
+                values.append(math.nan)
+
+
+def test_log_errors_are_as_before(rng: np.random.Generator) -> None:
+    """Tasks that come and go (phases), a first tick with no task, NaN errors: the same lists."""
+    from wbcf.solvers.command import Command, SolveStatus
+
+    log, before = Log(joint_names=["j"]), _LogAsBefore(joint_names=["j"])
+    names = ["pose", "posture", "force", "plane", "gaze"]
+    zero, status = np.zeros(1), SolveStatus(ok=True, fallback=0, message="ok")
+    for tick in range(2000):
+        present = [n for n in names if rng.random() < 0.5] if tick else []
+        errors = {n: float(rng.choice([rng.random(), math.nan, 0.0])) for n in present}
+        command = Command(zero, zero, status, errors=errors)
+        log.append(0.002 * tick, zero, zero, command, zero, None)
+        before.append(0.002 * tick, zero, zero, command, zero, None)
+        assert list(log.errors) == list(before.errors)
+        for name in log.errors:
+            assert len(log.errors[name]) == tick + 1
+            assert _same(np.array(log.errors[name]), np.array(before.errors[name]))

@@ -262,16 +262,20 @@ def shape_of(value: Any) -> tuple[int, ...] | None:
 SMALL_VECTOR = 32
 
 
+def _sum_is_finite(vector: Array) -> bool:
+    """For a float vector: whether one sum, of its entries in Python floats if it is short,
+    of their squares (a dot product) if not, is finite. True: every entry is finite (a NaN or
+    an infinity makes any sum non-finite); False: some entry is not, or the sum overflowed."""
+    if vector.size <= SMALL_VECTOR:
+        return math.isfinite(sum(vector.tolist()))
+    return math.isfinite(vector.dot(vector))
+
+
 def all_finite(value: Any) -> bool:
     """Whether every entry of an array is finite (``np.isfinite(value).all()``), for a float
-    vector with one sum (of its entries in Python floats if it is short, of their squares, a
-    dot product, if not): the sum is finite iff every entry is, but for an overflow, which
-    the full check then decides."""
+    vector with one sum (:func:`_sum_is_finite`; the full check decides an overflow)."""
     if type(value) is np.ndarray and value.ndim == 1 and value.dtype == np.float64:
-        if value.size <= SMALL_VECTOR:
-            if math.isfinite(sum(value.tolist())):
-                return True
-        elif math.isfinite(value.dot(value)):
+        if _sum_is_finite(value):
             return True
     return bool(np.isfinite(value).all())
 
@@ -283,7 +287,7 @@ def finite_vector(name: str, value: Any, size: int | None = None) -> Array:
         and value.dtype == np.float64
         and value.ndim == 1
         and (size is None or value.shape[0] == size)
-        and math.isfinite(value @ value)  # finite iff every entry is (or an overflow: below)
+        and _sum_is_finite(value)  # every entry is finite (or an overflow: decided below)
     ):
         return value  # the common case in the control loop, checked cheaply
     expected = "a vector" if size is None else f"{size} numbers"

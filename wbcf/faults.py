@@ -35,6 +35,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+import operator
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
@@ -72,6 +73,14 @@ REST_TIME = 0.1
 #: violation (the plant's integrator and the controller's one-step model differ slightly).
 POSITION_TOLERANCE = 1e-3
 VELOCITY_TOLERANCE = 0.02
+
+
+def _magnitudes_within(values: Array, bounds: Array) -> bool:
+    """``(np.abs(values) <= bounds).all()``, for two vectors of one length in Python floats
+    (numpy's three calls cost ~3 µs on a 6-vector, these ~1 µs)."""
+    if values.ndim == 1 and values.shape == bounds.shape:
+        return all(map(operator.le, map(abs, values.tolist()), bounds.tolist()))
+    return bool((np.abs(values) <= bounds).all())
 
 
 class RunInterrupted(KeyboardInterrupt):
@@ -405,11 +414,7 @@ class FaultMonitor:
     def _within_bounds(self, command: Command) -> Command:
         """The command with τ clipped to the torque limits (a QP meets its bounds to its
         tolerance only; the plant must never get more than the limits)."""
-        within = all(  # |τ| ≤ bound on every joint, in floats (numpy's three calls cost ~3 µs)
-            abs(tau) <= bound
-            for tau, bound in zip(command.tau.tolist(), self._bound.tolist(), strict=True)
-        )
-        if within:  # finite (checked): clipping is a no-op
+        if _magnitudes_within(command.tau, self._bound):  # finite (checked): clipping is a no-op
             return command
         tau = np.clip(command.tau, -self._bound, self._bound)
         return dataclasses.replace(command, tau=tau)

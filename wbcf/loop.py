@@ -82,13 +82,18 @@ class Log:
         if wrench is not None:
             self.wrench.append(wrench)
         tick = len(self.t) - 1
+        errors = self.errors
         for name, value in command.errors.items():
-            values = self.errors.setdefault(name, [])
-            values.extend([math.nan] * (tick - len(values)))
+            values = errors.get(name)
+            if values is None:
+                values = errors[name] = [math.nan] * tick
+            elif len(values) < tick:
+                values.extend([math.nan] * (tick - len(values)))
             values.append(value)
-        for values in self.errors.values():
-            if len(values) == tick:
-                values.append(math.nan)
+        if len(errors) > len(command.errors):  # a task not in this command: NaN this tick
+            for values in errors.values():
+                if len(values) == tick:
+                    values.append(math.nan)
         self.ok.append(command.status.ok)
         if not self.messages or self.messages[-1][1] != command.status.message:
             self.messages.append((len(self.t) - 1, command.status.message))
