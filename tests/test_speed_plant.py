@@ -16,7 +16,6 @@ import wbcf
 from wbcf.checks import SMALL_VECTOR, all_finite, finite_vector
 from wbcf.errors import NonFiniteError, ShapeError
 from wbcf.faults import POSITION_TOLERANCE, FaultMonitor, _magnitudes_within
-from wbcf.filters import LowPass
 from wbcf.loop import Log
 from wbcf.sim import MujocoPlant
 
@@ -185,31 +184,7 @@ def test_tool_weight_is_the_comprehensions(rng: np.random.Generator) -> None:
         assert _same(plant._tool_weight(), _tool_weight_as_before(plant))
 
 
-# ------------------------------------------------------------------------------- sensing
-class _LowPassAsBefore(LowPass):
-    """The filter's numpy step, which its float path replaces."""
-
-    def _step_in_floats(self, x: np.ndarray, value: np.ndarray) -> np.ndarray | None:
-        return None
-
-
-def test_low_pass_in_floats_is_numpys(rng: np.random.Generator) -> None:
-    floats = 0
-    for _ in range(200):
-        n = int(rng.choice([1, 3, 6, SMALL_VECTOR, SMALL_VECTOR + 3]))
-        cutoff, dt = float(rng.uniform(0.1, 500.0)), float(rng.choice([0.001, 0.002, 0.01]))
-        fast, plain = LowPass(cutoff, dt), _LowPassAsBefore(cutoff, dt)
-        for x in _vectors(rng, 40, range(n, n + 1)):
-            if fast.value is not None and fast._step_in_floats(x, fast.value) is not None:
-                floats += 1
-            assert _same(fast(x), plain(x))
-            assert _same(fast.value, plain.value)
-    assert floats > 2000
-    fast, plain = LowPass(10.0, 0.002), _LowPassAsBefore(10.0, 0.002)
-    for sample in (np.zeros(6), np.ones((2, 6)), np.arange(6.0), [1, 2, 3, 4, 5, 6]):  # numpy
-        assert _same(fast(sample), plain(sample))
-
-
+# ------------------------------------------------------------------------------- the monitor
 def _monitor() -> FaultMonitor:
     robot = wbcf.Robot("tx90")
     return FaultMonitor(robot, 0.002)

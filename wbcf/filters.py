@@ -7,7 +7,7 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-from wbcf.checks import SMALL_VECTOR, all_finite
+from wbcf.checks import all_finite
 from wbcf.errors import ConfigurationError
 
 Array = npt.NDArray[np.float64]
@@ -40,10 +40,6 @@ class LowPass:
         x = np.asarray(sample, dtype=np.float64)
         if self.value is None:
             self.value = x.copy()
-            return self.value
-        step = self._step_in_floats(x, self.value)
-        if step is not None:
-            self.value = step
         elif all_finite(x) and all_finite(self.value):
             self.value = self.value + self.alpha * (x - self.value)
         else:  # keep each channel that reads NaN/inf; start those that had no finite sample
@@ -52,25 +48,6 @@ class LowPass:
             step = np.where(started, self.value + self.alpha * (x - self.value), x)
             self.value = np.where(good, step, self.value)
         return self.value
-
-    def _step_in_floats(self, x: Array, value: Array) -> Array | None:
-        """``value + α (x − value)`` entry by entry in Python floats (the same operations in
-        the same order as numpy's, so the same bits; numpy's per-call cost is most of the
-        time on a 6-axis wrench), when x and value are short float vectors of the same
-        shape and all finite (their sum is); None otherwise: the arrays decide then."""
-        if not (
-            x.ndim == 1
-            and len(x) <= SMALL_VECTOR
-            and type(value) is np.ndarray
-            and value.shape == x.shape
-            and value.dtype == np.float64
-        ):
-            return None
-        new, old = x.tolist(), value.tolist()
-        if not math.isfinite(sum(new) + sum(old)):  # finite: every entry is
-            return None
-        alpha = self.alpha
-        return np.array([y + alpha * (s - y) for s, y in zip(new, old, strict=True)])
 
 
 __all__ = ["LowPass"]
