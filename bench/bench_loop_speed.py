@@ -32,6 +32,19 @@ branch loopfast 5366eb2, medians of 3, µs per tick; the solver's, unchanged, mo
     plant.step (2 mj_step)   191 -> 182       157 -> 140        141 -> 126
     all of the above         437 -> 393       461 -> 405        372 -> 307
     tick                     972 -> 941      1069 -> 1028      1387 -> 1290
+
+Measured (2026-12-25, third session, load 5.5; main 6165ed9 against branch plantfast, medians
+of 3, µs per tick; ``--repeat 3``)::
+
+                         peg_in_hole ns 3   seam_welding hqp 1
+    plant.step              216 -> 180         139 -> 96
+    sense                    59 -> 48           50 -> 35
+    plant.state (2x, 3x)     25 -> 17           30 -> 21
+    plant.forward (2x, 3x)   17 -> 12           15 -> 9
+    monitor.observe          25 -> 8            24 -> 8
+    log.append              7.6 -> 6.1         9.7 -> 7.8
+    robot.update             44 -> 41           54 -> 46
+    tick                    971 -> 898        1187 -> 1051
 """
 
 from __future__ import annotations
