@@ -51,6 +51,35 @@ def _identity(n: int) -> Array:
     return a
 
 
+def _finite_total(*arrays: Array) -> bool:
+    """``math.isfinite(Σ total(a))``, the finiteness check of the problem data (NaN, ±inf,
+    or sums that overflow), decided by one dot product per array in the common case: a
+    finite sum of squares bounds every entry by 1.3e154, so no sum can overflow; only
+    when it is not finite do the sums themselves decide."""
+    squares = 0.0
+    for a in arrays:
+        flat = a.ravel()  # a view (the arrays here are contiguous)
+        squares += flat.dot(flat)
+    if math.isfinite(squares):
+        return True
+    return math.isfinite(sum(total(a) for a in arrays))
+
+
+@functools.cache
+def _solved(index: int, message: str) -> LevelStatus:
+    """The status of a level solved with one of the fixed notes (immutable: one object per
+    index and note serves every tick)."""
+    return LevelStatus(index, True, message)
+
+
+#: the notes of a solved level that :func:`_solved` keeps (the others carry figures)
+_FIXED_NOTES = frozenset({"ok", "ok (no freedom left)", "ok (no direction of its own)"})
+
+
+def _level_solved(index: int, message: str) -> LevelStatus:
+    return _solved(index, message) if message in _FIXED_NOTES else LevelStatus(index, True, message)
+
+
 class _Inequalities:
     """Accumulated inequalities on q̈: l ≤ C q̈ ≤ u and lb ≤ q̈ ≤ ub.
 
@@ -110,7 +139,7 @@ class _Inequalities:
         """Widen the bounds just enough that x satisfies them with a margin of
         ``margin`` · (1 + |row value|) (x is the solution above): a level below then has x,
         strictly inside, as a feasible point, whatever the backend's tolerances."""
-        v = np.concatenate((self.C @ x, x)) if self.C.shape[0] else x  # [C x; x]
+        v = np.concatenate((self.C.dot(x), x)) if self.C.shape[0] else x  # [C x; x]
         dv = margin * (1.0 + np.abs(v))
         self.lo = np.minimum(self.lo, v - dv)
         self.hi = np.maximum(self.hi, v + dv)
@@ -120,6 +149,9 @@ class _Inequalities:
         return self._nan
 
     def _check(self) -> None:
+        if _finite_total(self.lo, self.hi, self.C):  # the common case: all finite
+            self._nan = False
+            return
         sums = (total(a) for a in self.parts())
         self._nan = any(math.isnan(x) for x in sums) or not math.isfinite(total(self.C))
 
@@ -134,8 +166,8 @@ class _Inequalities:
             self._rows = rows, keep
         C, keep = self._rows
         lo, hi = (self.lo, self.hi) if keep is None else (self.lo[keep], self.hi[keep])
-        Cx = C @ x
-        return C @ Z, lo - Cx, hi - Cx
+        Cx = C.dot(x)
+        return C.dot(Z), lo - Cx, hi - Cx
 
     def as_dict(self) -> dict[str, Array]:
         l, u, lb, ub = self.parts()
@@ -163,14 +195,14 @@ class _FreeSpace:
         """SVD of A Z: the singular values above ``tol`` (A's own directions, which become
         taken) and, as rows in the coordinates of the current Z, the directions A leaves
         flat (which stay free: Z narrows to them)."""
-        AZ = A @ self.Z
+        AZ = A.dot(self.Z)
         _, S, Vt, info = lapack.dgesdd(AZ, full_matrices=1)
         if info != 0:
             S, Vt = np.linalg.svd(AZ, full_matrices=True)[1:]
-        r = int(np.count_nonzero(S > tol))
+        r = sum(1 for s in S.tolist() if s > tol)  # S is a few floats, in decreasing order
         flat = Vt[r:]
         if r:
-            self.Z = self.Z @ flat.T
+            self.Z = self.Z.dot(flat.T)
         return S[:r], flat
 
 
@@ -297,6 +329,7 @@ class HQPSolver:
         if force is not None:  # hybrid force/motion: τ = M q̈ + h + Σ Jᵀ Ω_f f*
             h = h + force
         eps = self.regularization
+        epsM, epsh = eps * M, eps * h  # the levels' ε terms
         free = _FreeSpace(n)  # what the levels above leave free
         qdd: Array | None = None
         statuses: list[LevelStatus] = []
@@ -308,8 +341,8 @@ class HQPSolver:
                 if not lt.tasks:  # (and no QP below reads the inequalities any more)
                     continue
                 J, r, _ = stack_rows(lt.tasks)
-                if math.isfinite(total(J) + total(r)):
-                    statuses.append(LevelStatus(k + 1, True, "ok (no freedom left)"))
+                if _finite_total(J, r):
+                    statuses.append(_solved(k + 1, "ok (no freedom left)"))
                     continue
                 # a level with non-finite terms is reported dropped, freedom or not (below)
             if qdd is not None:
@@ -325,14 +358,14 @@ class HQPSolver:
             x: Array | None = None
             note = "non-finite problem data"
             Z = free.Z  # what the levels above leave free (restored if this level fails)
-            if math.isfinite(total(J) + total(r)):
+            if _finite_total(J, r):
                 S, flat_rows = free.split(J, 1e-9 * largest(np.abs(J), initial=0.0))
                 if not S.shape[0]:  # the level acts only where the levels above decided
-                    statuses.append(LevelStatus(k + 1, True, "ok (no direction of its own)"))
+                    statuses.append(_solved(k + 1, "ok (no direction of its own)"))
                     continue
                 # the level's flat directions (free, but not its own): a small curvature there
-                flat = (self.flat_regularization * float(S[0] * S[0])) * (flat_rows.T @ flat_rows)
-                H, g = J.T @ J + eps * M, eps * h - J.T @ r
+                flat = (self.flat_regularization * float(S[0] * S[0])) * flat_rows.T.dot(flat_rows)
+                H, g = J.T.dot(J) + epsM, epsh - J.T.dot(r)
                 x, note = self._solve(k, H, g, None if qdd is None else Z, qdd, ineq, flat)
             if x is None:
                 free.Z = Z
@@ -352,7 +385,7 @@ class HQPSolver:
                 )
                 break
             qdd = x
-            statuses.append(LevelStatus(index=k + 1, solved=True, message=note))
+            statuses.append(_level_solved(k + 1, note))
         # Final level: among the commands keeping every level, the least torque in the M⁻¹
         # metric; after a dropped level, the nearest (same metric) to holding against gravity
         # with damping, τ = h − k M q̇, within the inequalities of the levels kept.
@@ -373,7 +406,7 @@ class HQPSolver:
             qdd = self._hold(robot, levels)
             fallback = fallback or 1
             message = f"no level solved ({note}); holding against gravity"
-        tau = M @ qdd + h
+        tau = M.dot(qdd) + h
         unmet = unmet_constraints(levels)
         if unmet:
             message = unmet if message == "ok" else f"{message}; {unmet}"
@@ -403,17 +436,17 @@ class HQPSolver:
         feasible: a level fails only on its own new constraints; a backend's failure gets a
         second opinion (:meth:`_rescue`).
         """
-        if not math.isfinite(total(H) + total(g)) or ineq.bad():
+        if not _finite_total(H, g) or ineq.bad():
             return None, "non-finite problem data"
         if qdd is None or Z is None:
             Hu, gu = (H, g) if flat is None else (H + flat, g)
             empty = _filled((0, H.shape[0]), 0.0)
             problem = QPProblem(H=Hu, g=gu, A=empty, b=_filled(0, 0.0), **ineq.as_dict())
         else:
-            Hu = Z.T @ H @ Z
+            Hu = Z.T.dot(H).dot(Z)
             if flat is not None:
                 Hu = Hu + flat
-            gu = Z.T @ (H @ qdd + g)
+            gu = Z.T.dot(H.dot(qdd) + g)
             C, l, u = ineq.reduced(qdd, Z)
             m = Z.shape[1]
             problem = QPProblem(
@@ -437,7 +470,7 @@ class HQPSolver:
             x, note = self._rescue(problem, note, kept_feasible)
         if x is None:
             return None, note
-        return (x if qdd is None or Z is None else qdd + Z @ x), note
+        return (x if qdd is None or Z is None else qdd + Z.dot(x)), note
 
     def _checked(
         self, backend: ProxQPBackend | QpsolversBackend, problem: QPProblem
