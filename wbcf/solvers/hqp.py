@@ -161,9 +161,12 @@ class _Inequalities:
         if self._rows is None:
             lb, ub = self.parts()[2:]
             box = np.isfinite(lb) | np.isfinite(ub)
-            rows = np.concatenate((self.C, _identity(self.n)[box])) if box.any() else self.C
-            keep = None if box.all() else np.concatenate((np.ones(self.C.shape[0], bool), box))
-            self._rows = rows, keep
+            count = int(np.count_nonzero(box))
+            if count == self.n:  # the common case: every joint bounded, every row kept
+                self._rows = np.concatenate((self.C, _identity(self.n))), None
+            else:
+                rows = np.concatenate((self.C, _identity(self.n)[box])) if count else self.C
+                self._rows = rows, np.concatenate((np.ones(self.C.shape[0], bool), box))
         C, keep = self._rows
         lo, hi = (self.lo, self.hi) if keep is None else (self.lo[keep], self.hi[keep])
         Cx = C.dot(x)
@@ -195,14 +198,16 @@ class _FreeSpace:
         """SVD of A Z: the singular values above ``tol`` (A's own directions, which become
         taken) and, as rows in the coordinates of the current Z, the directions A leaves
         flat (which stay free: Z narrows to them)."""
-        AZ = A.dot(self.Z)
+        start = self.Z is _identity(self.Z.shape[0])  # nothing taken yet: A I = A
+        AZ = A if start else A.dot(self.Z)
         _, S, Vt, info = lapack.dgesdd(AZ, full_matrices=1)
         if info != 0:
             S, Vt = np.linalg.svd(AZ, full_matrices=True)[1:]
         r = sum(1 for s in S.tolist() if s > tol)  # S is a few floats, in decreasing order
         flat = Vt[r:]
         if r:
-            self.Z = self.Z.dot(flat.T)
+            # I Fᵀ = Fᵀ, as a C-ordered copy like the product's
+            self.Z = np.ascontiguousarray(flat.T) if start else self.Z.dot(flat.T)
         return S[:r], flat
 
 
@@ -213,7 +218,8 @@ def _unconstrained(problem: QPProblem) -> Array | None:
     if info:
         return None
     x, info = lapack.dpotrs(c, problem.g)
-    if info or not checks.all_finite(x):
+    # x·x is finite iff every entry is, but for an overflow, which the full check decides
+    if info or not (math.isfinite(x.dot(x)) or checks.all_finite(x)):
         return None
     x = -x
     return x if problem.violation(x) == 0.0 else None
