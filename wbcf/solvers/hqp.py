@@ -359,8 +359,9 @@ class HQPSolver:
             if not lt.tasks:
                 continue
             J, r, w = stack_rows(lt.tasks)
-            s = np.sqrt(w)
-            J, r = J * s[:, None], r * s
+            if any(x != 1.0 for x in w.tolist()):  # rows weighted by √w (×1 would be a copy)
+                s = np.sqrt(w)
+                J, r = J * s[:, None], r * s
             x: Array | None = None
             note = "non-finite problem data"
             Z = free.Z  # what the levels above leave free (restored if this level fails)
@@ -370,7 +371,11 @@ class HQPSolver:
                     statuses.append(_solved(k + 1, "ok (no direction of its own)"))
                     continue
                 # the level's flat directions (free, but not its own): a small curvature there
-                flat = (self.flat_regularization * float(S[0] * S[0])) * flat_rows.T.dot(flat_rows)
+                # (none when it takes every direction left: adding zeros would change nothing)
+                flat = None
+                if flat_rows.shape[0]:
+                    c = self.flat_regularization * float(S[0] * S[0])
+                    flat = c * flat_rows.T.dot(flat_rows)
                 H, g = J.T.dot(J) + epsM, epsh - J.T.dot(r)
                 x, note = self._solve(k, H, g, None if qdd is None else Z, qdd, ineq, flat)
             if x is None:
