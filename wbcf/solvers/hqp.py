@@ -405,7 +405,7 @@ class HQPSolver:
             ineq = _Inequalities(n)
             for lt in levels[: fallback - 1]:
                 ineq.add(robot, h, lt.constraints)
-            g = -(M @ damped_hold(robot)[1])
+            g = -M.dot(damped_hold(robot)[1])
         x, note = None, "no freedom left"
         if not free.full or qdd is None:
             if qdd is not None:

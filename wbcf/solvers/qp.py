@@ -75,9 +75,9 @@ class QPProblem:
         if self.lb is not None and self.ub is not None:
             worst = max(largest(np.maximum(self.lb - x, x - self.ub)), 0.0)
         if self.A.shape[0]:
-            worst = max(worst, largest(np.abs(self.A @ x - self.b)))
+            worst = max(worst, largest(np.abs(self.A.dot(x) - self.b)))
         if self.C.shape[0]:
-            Cx = self.C @ x
+            Cx = self.C.dot(x)
             worst = max(worst, largest(np.maximum(self.l - Cx, Cx - self.u)))
         return worst
 
@@ -88,10 +88,10 @@ class QPProblem:
             over = np.maximum(self.lb - x, x - self.ub) / (1.0 + np.abs(x))
             worst = largest(over, initial=0.0)
         if self.A.shape[0]:
-            Ax = self.A @ x
+            Ax = self.A.dot(x)
             worst = max(worst, largest(np.abs(Ax - self.b) / (1.0 + np.abs(self.b))))
         if self.C.shape[0]:
-            Cx = self.C @ x
+            Cx = self.C.dot(x)
             over = np.maximum(self.l - Cx, Cx - self.u) / (1.0 + np.abs(Cx))
             worst = max(worst, largest(over))
         return max(worst, 0.0)
