@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 
 import numpy as np
 from scipy.linalg import lapack
@@ -98,6 +99,8 @@ class _Inequalities:
         # [C; the identity's rows of the finite box bounds], and which entries of lo and hi
         # they bound (None: all): set by reduced, cleared when constraints are added
         self._rows: tuple[Array, Array | None] | None = None
+        # (x, [C x; x]) for the last x asked (values), cleared when constraints are added
+        self._at: tuple[Array, Array] | None = None
 
     def parts(self) -> tuple[Array, Array, Array, Array]:
         """Views (l, u, lb, ub) of the bounds: of the rows of C, then of the box."""
@@ -132,14 +135,26 @@ class _Inequalities:
             self.C = C[0] if len(C) == 1 else np.vstack(C)
         self.lo = np.concatenate((*l, lb))
         self.hi = np.concatenate((*u, ub))
-        self._rows = None
+        self._rows = self._at = None
         self._check()
+
+    def values(self, x: Array) -> Array:
+        """[C x; x], the values at x of the rows that lo and hi bound (for the same x object
+        twice, e.g. a level's solution checked and then widened around, computed once)."""
+        if self._at is None or self._at[0] is not x:
+            self._at = x, np.concatenate((self.C.dot(x), x)) if self.C.shape[0] else x
+        return self._at[1]
+
+    def holds(self, x: Array) -> bool:
+        """Whether x meets every inequality, lo ≤ [C x; x] ≤ hi (a NaN value does not)."""
+        v = self.values(x)
+        return largest(np.maximum(self.lo - v, v - self.hi)) <= 0.0
 
     def widen_to(self, x: Array, margin: float) -> None:
         """Widen the bounds just enough that x satisfies them with a margin of
         ``margin`` · (1 + |row value|) (x is the solution above): a level below then has x,
         strictly inside, as a feasible point, whatever the backend's tolerances."""
-        v = np.concatenate((self.C.dot(x), x)) if self.C.shape[0] else x  # [C x; x]
+        v = self.values(x)
         dv = margin * (1.0 + np.abs(v))
         self.lo = np.minimum(self.lo, v - dv)
         self.hi = np.maximum(self.hi, v + dv)
@@ -211,8 +226,11 @@ class _FreeSpace:
         return S[:r], flat
 
 
-def _unconstrained(problem: QPProblem) -> Array | None:
-    """The minimizer of the cost alone, -H⁻¹ g (Cholesky), when it meets every inequality: it
+def _unconstrained(
+    problem: QPProblem, holds: Callable[[Array], bool] | None = None
+) -> Array | None:
+    """The minimizer of the cost alone, -H⁻¹ g (Cholesky), when it meets every inequality
+    (``holds``, when given, decides it for the problem's bounds: else its violation is 0): it
     is then the QP's solution (its multipliers are all zero); None otherwise."""
     c, info = lapack.dpotrf(problem.H)
     if info:
@@ -222,7 +240,8 @@ def _unconstrained(problem: QPProblem) -> Array | None:
     if info or not (math.isfinite(x.dot(x)) or checks.all_finite(x)):
         return None
     x = -x
-    return x if problem.violation(x) == 0.0 else None
+    feasible = problem.violation(x) == 0.0 if holds is None else holds(x)
+    return x if feasible else None
 
 
 class HQPSolver:
@@ -365,8 +384,11 @@ class HQPSolver:
             x: Array | None = None
             note = "non-finite problem data"
             Z = free.Z  # what the levels above leave free (restored if this level fails)
-            if _finite_total(J, r):
-                S, flat_rows = free.split(J, 1e-9 * largest(np.abs(J), initial=0.0))
+            big = largest(np.abs(J), initial=0.0)  # NaN if J holds one
+            # J's entries below 1e150 (no sum of them can overflow) and r·r finite: the data's
+            # check passes at once
+            if (big < 1e150 and math.isfinite(r.dot(r))) or _finite_total(J, r):
+                S, flat_rows = free.split(J, 1e-9 * big)
                 if not S.shape[0]:  # the level acts only where the levels above decided
                     statuses.append(_solved(k + 1, "ok (no direction of its own)"))
                     continue
@@ -449,10 +471,12 @@ class HQPSolver:
         """
         if not _finite_total(H, g) or ineq.bad():
             return None, "non-finite problem data"
+        holds = None  # the problem's own violation decides whether the minimizer is feasible
         if qdd is None or Z is None:
             Hu, gu = (H, g) if flat is None else (H + flat, g)
             empty = _filled((0, H.shape[0]), 0.0)
             problem = QPProblem(H=Hu, g=gu, A=empty, b=_filled(0, 0.0), **ineq.as_dict())
+            holds = ineq.holds  # its bounds are ineq's: checked stacked, in one pass
         else:
             Hu = Z.T.dot(H).dot(Z)
             if flat is not None:
@@ -472,7 +496,7 @@ class HQPSolver:
                 ub=None,
             )
         self.last_problem = problem
-        x, note = _unconstrained(problem), "ok"
+        x, note = _unconstrained(problem, holds), "ok"
         if x is None:
             x, note = self._checked(self._backend(key), problem)
         if x is None:
