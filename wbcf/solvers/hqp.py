@@ -66,6 +66,12 @@ def _finite_total(*arrays: Array) -> bool:
     return math.isfinite(sum(total(a) for a in arrays))
 
 
+def _finite_rows(J: Array, r: Array, big: float) -> bool:
+    """:func:`_finite_total` of (J, r), given big = max |J| (NaN if J holds a NaN): entries
+    of J below 1e150 (no sum of them can overflow) and a finite r·r decide it at once."""
+    return (big < 1e150 and math.isfinite(r.dot(r))) or _finite_total(J, r)
+
+
 @functools.cache
 def _solved(index: int, message: str) -> LevelStatus:
     """The status of a level solved with one of the fixed notes (immutable: one object per
@@ -213,16 +219,16 @@ class _FreeSpace:
         """SVD of A Z: the singular values above ``tol`` (A's own directions, which become
         taken) and, as rows in the coordinates of the current Z, the directions A leaves
         flat (which stay free: Z narrows to them)."""
-        start = self.Z is _identity(self.Z.shape[0])  # nothing taken yet: A I = A
-        AZ = A if start else A.dot(self.Z)
+        # (A I is not skipped at the start: it turns a -0.0 of A into 0.0, and the SVD's
+        # signs follow the signs of zeros)
+        AZ = A.dot(self.Z)
         _, S, Vt, info = lapack.dgesdd(AZ, full_matrices=1)
         if info != 0:
             S, Vt = np.linalg.svd(AZ, full_matrices=True)[1:]
         r = sum(1 for s in S.tolist() if s > tol)  # S is a few floats, in decreasing order
         flat = Vt[r:]
         if r:
-            # I Fᵀ = Fᵀ, as a C-ordered copy like the product's
-            self.Z = np.ascontiguousarray(flat.T) if start else self.Z.dot(flat.T)
+            self.Z = self.Z.dot(flat.T)
         return S[:r], flat
 
 
@@ -385,9 +391,7 @@ class HQPSolver:
             note = "non-finite problem data"
             Z = free.Z  # what the levels above leave free (restored if this level fails)
             big = largest(np.abs(J), initial=0.0)  # NaN if J holds one
-            # J's entries below 1e150 (no sum of them can overflow) and r·r finite: the data's
-            # check passes at once
-            if (big < 1e150 and math.isfinite(r.dot(r))) or _finite_total(J, r):
+            if _finite_rows(J, r, big):
                 S, flat_rows = free.split(J, 1e-9 * big)
                 if not S.shape[0]:  # the level acts only where the levels above decided
                     statuses.append(_solved(k + 1, "ok (no direction of its own)"))
