@@ -12,8 +12,9 @@ two solvers, this tree's ``wbcf/solvers/hqp.py`` and the other tree's (its ``hqp
 first at every tick, so both see the same load. Each keeps its own state (proxsuite's warm
 starts) over the sequence. It prints the thread CPU time of ``solve`` (the stack's evaluation
 excluded: it returns the recorded terms) in µs per tick, mean and median, the ratio of the
-means, and the largest difference of q̈ and τ between the two at any tick (0 when the two
-give bit-identical commands). Measured, never asserted.
+means, the largest difference of q̈ and τ between the two at any tick (0 when the two give
+bit-identical commands), how many ticks differ in a bit of q̈ or τ (the sign of a zero
+included), and how many in their status. Measured, never asserted.
 """
 
 from __future__ import annotations
@@ -105,6 +106,7 @@ def compare(ticks: Ticks, options: dict[str, Any], base: types.ModuleType, reps:
         this, other = hqp.HQPSolver(**options), base.HQPSolver(**options)
         times: dict[int, list[int]] = {id(this): [], id(other): []}
         dqdd = dtau = 0.0
+        other_bits = other_status = 0
         for i, (stack, robot, dt) in enumerate(ticks):
             commands = {}
             for solver in (this, other) if i % 2 else (other, this):
@@ -114,6 +116,8 @@ def compare(ticks: Ticks, options: dict[str, Any], base: types.ModuleType, reps:
             a, b = commands[id(this)], commands[id(other)]
             dqdd = max(dqdd, float(np.abs(a.qdd - b.qdd).max()))
             dtau = max(dtau, float(np.abs(a.tau - b.tau).max()))
+            other_bits += a.qdd.tobytes() != b.qdd.tobytes() or a.tau.tobytes() != b.tau.tobytes()
+            other_status += a.status != b.status
         t_this, t_other = times[id(this)], times[id(other)]
         print(
             f"  rep {rep}: base {sum(t_other) / len(t_other) / 1e3:7.1f} µs/tick "
@@ -121,7 +125,8 @@ def compare(ticks: Ticks, options: dict[str, Any], base: types.ModuleType, reps:
             f"{sum(t_this) / len(t_this) / 1e3:7.1f} "
             f"(median {statistics.median(t_this) / 1e3:6.1f}), "
             f"ratio {sum(t_this) / sum(t_other):.3f}; max |Δq̈| {dqdd:.3g} rad/s², "
-            f"max |Δτ| {dtau:.3g} N·m; load {os.getloadavg()[0]:.2f}",
+            f"max |Δτ| {dtau:.3g} N·m; ticks with other bits {other_bits}, other status "
+            f"{other_status}; load {os.getloadavg()[0]:.2f}",
             flush=True,
         )
 
