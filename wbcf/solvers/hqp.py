@@ -397,7 +397,7 @@ class HQPSolver:
                     statuses.append(_solved(k + 1, "ok (no direction of its own)"))
                     continue
                 # the level's flat directions (free, but not its own): a small curvature there
-                # (none when it takes every direction left: adding zeros would change nothing)
+                # (none when it takes every direction left: the term would be zeros)
                 flat = None
                 if flat_rows.shape[0]:
                     c = self.flat_regularization * float(S[0] * S[0])
