@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 
 import numpy as np
 from scipy.linalg import lapack
@@ -51,6 +52,41 @@ def _identity(n: int) -> Array:
     return a
 
 
+def _finite_total(*arrays: Array) -> bool:
+    """``math.isfinite(Σ total(a))``, the finiteness check of the problem data (NaN, ±inf,
+    or sums that overflow), decided by one dot product per array in the common case: a
+    finite sum of squares bounds every entry by 1.3e154, so no sum can overflow; only
+    when it is not finite do the sums themselves decide."""
+    squares = 0.0
+    for a in arrays:
+        flat = a.ravel()  # a view (the arrays here are contiguous)
+        squares += flat.dot(flat)
+    if math.isfinite(squares):
+        return True
+    return math.isfinite(sum(total(a) for a in arrays))
+
+
+def _finite_rows(J: Array, r: Array, big: float) -> bool:
+    """:func:`_finite_total` of (J, r), given big = max |J| (NaN if J holds a NaN): entries
+    of J below 1e150 (no sum of them can overflow) and a finite r·r decide it at once."""
+    return (big < 1e150 and math.isfinite(r.dot(r))) or _finite_total(J, r)
+
+
+@functools.cache
+def _solved(index: int, message: str) -> LevelStatus:
+    """The status of a level solved with one of the fixed notes (immutable: one object per
+    index and note serves every tick)."""
+    return LevelStatus(index, True, message)
+
+
+#: the notes of a solved level that :func:`_solved` keeps (the others carry figures)
+_FIXED_NOTES = frozenset({"ok", "ok (no freedom left)", "ok (no direction of its own)"})
+
+
+def _level_solved(index: int, message: str) -> LevelStatus:
+    return _solved(index, message) if message in _FIXED_NOTES else LevelStatus(index, True, message)
+
+
 class _Inequalities:
     """Accumulated inequalities on q̈: l ≤ C q̈ ≤ u and lb ≤ q̈ ≤ ub.
 
@@ -69,6 +105,8 @@ class _Inequalities:
         # [C; the identity's rows of the finite box bounds], and which entries of lo and hi
         # they bound (None: all): set by reduced, cleared when constraints are added
         self._rows: tuple[Array, Array | None] | None = None
+        # (x, [C x; x]) for the last x asked (values), cleared when constraints are added
+        self._at: tuple[Array, Array] | None = None
 
     def parts(self) -> tuple[Array, Array, Array, Array]:
         """Views (l, u, lb, ub) of the bounds: of the rows of C, then of the box."""
@@ -103,14 +141,26 @@ class _Inequalities:
             self.C = C[0] if len(C) == 1 else np.vstack(C)
         self.lo = np.concatenate((*l, lb))
         self.hi = np.concatenate((*u, ub))
-        self._rows = None
+        self._rows = self._at = None
         self._check()
+
+    def values(self, x: Array) -> Array:
+        """[C x; x], the values at x of the rows that lo and hi bound (for the same x object
+        twice, e.g. a level's solution checked and then widened around, computed once)."""
+        if self._at is None or self._at[0] is not x:
+            self._at = x, np.concatenate((self.C.dot(x), x)) if self.C.shape[0] else x
+        return self._at[1]
+
+    def holds(self, x: Array) -> bool:
+        """Whether x meets every inequality, lo ≤ [C x; x] ≤ hi (a NaN value does not)."""
+        v = self.values(x)
+        return largest(np.maximum(self.lo - v, v - self.hi)) <= 0.0
 
     def widen_to(self, x: Array, margin: float) -> None:
         """Widen the bounds just enough that x satisfies them with a margin of
         ``margin`` · (1 + |row value|) (x is the solution above): a level below then has x,
         strictly inside, as a feasible point, whatever the backend's tolerances."""
-        v = np.concatenate((self.C @ x, x)) if self.C.shape[0] else x  # [C x; x]
+        v = self.values(x)
         dv = margin * (1.0 + np.abs(v))
         self.lo = np.minimum(self.lo, v - dv)
         self.hi = np.maximum(self.hi, v + dv)
@@ -120,6 +170,9 @@ class _Inequalities:
         return self._nan
 
     def _check(self) -> None:
+        if _finite_total(self.lo, self.hi, self.C):  # the common case: all finite
+            self._nan = False
+            return
         sums = (total(a) for a in self.parts())
         self._nan = any(math.isnan(x) for x in sums) or not math.isfinite(total(self.C))
 
@@ -129,13 +182,16 @@ class _Inequalities:
         if self._rows is None:
             lb, ub = self.parts()[2:]
             box = np.isfinite(lb) | np.isfinite(ub)
-            rows = np.concatenate((self.C, _identity(self.n)[box])) if box.any() else self.C
-            keep = None if box.all() else np.concatenate((np.ones(self.C.shape[0], bool), box))
-            self._rows = rows, keep
+            count = int(np.count_nonzero(box))
+            if count == self.n:  # the common case: every joint bounded, every row kept
+                self._rows = np.concatenate((self.C, _identity(self.n))), None
+            else:
+                rows = np.concatenate((self.C, _identity(self.n)[box])) if count else self.C
+                self._rows = rows, np.concatenate((np.ones(self.C.shape[0], bool), box))
         C, keep = self._rows
         lo, hi = (self.lo, self.hi) if keep is None else (self.lo[keep], self.hi[keep])
-        Cx = C @ x
-        return C @ Z, lo - Cx, hi - Cx
+        Cx = C.dot(x)
+        return C.dot(Z), lo - Cx, hi - Cx
 
     def as_dict(self) -> dict[str, Array]:
         l, u, lb, ub = self.parts()
@@ -163,28 +219,35 @@ class _FreeSpace:
         """SVD of A Z: the singular values above ``tol`` (A's own directions, which become
         taken) and, as rows in the coordinates of the current Z, the directions A leaves
         flat (which stay free: Z narrows to them)."""
-        AZ = A @ self.Z
+        # (A I is not skipped at the start: it turns a -0.0 of A into 0.0, and the SVD's
+        # signs follow the signs of zeros)
+        AZ = A.dot(self.Z)
         _, S, Vt, info = lapack.dgesdd(AZ, full_matrices=1)
         if info != 0:
             S, Vt = np.linalg.svd(AZ, full_matrices=True)[1:]
-        r = int(np.count_nonzero(S > tol))
+        r = sum(1 for s in S.tolist() if s > tol)  # S is a few floats, in decreasing order
         flat = Vt[r:]
         if r:
-            self.Z = self.Z @ flat.T
+            self.Z = self.Z.dot(flat.T)
         return S[:r], flat
 
 
-def _unconstrained(problem: QPProblem) -> Array | None:
-    """The minimizer of the cost alone, -H⁻¹ g (Cholesky), when it meets every inequality: it
+def _unconstrained(
+    problem: QPProblem, holds: Callable[[Array], bool] | None = None
+) -> Array | None:
+    """The minimizer of the cost alone, -H⁻¹ g (Cholesky), when it meets every inequality
+    (``holds``, when given, decides it for the problem's bounds: else its violation is 0): it
     is then the QP's solution (its multipliers are all zero); None otherwise."""
     c, info = lapack.dpotrf(problem.H)
     if info:
         return None
     x, info = lapack.dpotrs(c, problem.g)
-    if info or not checks.all_finite(x):
+    # x·x is finite iff every entry is, but for an overflow, which the full check decides
+    if info or not (math.isfinite(x.dot(x)) or checks.all_finite(x)):
         return None
     x = -x
-    return x if problem.violation(x) == 0.0 else None
+    feasible = problem.violation(x) == 0.0 if holds is None else holds(x)
+    return x if feasible else None
 
 
 class HQPSolver:
@@ -297,6 +360,7 @@ class HQPSolver:
         if force is not None:  # hybrid force/motion: τ = M q̈ + h + Σ Jᵀ Ω_f f*
             h = h + force
         eps = self.regularization
+        epsM, epsh = eps * M, eps * h  # the levels' ε terms
         free = _FreeSpace(n)  # what the levels above leave free
         qdd: Array | None = None
         statuses: list[LevelStatus] = []
@@ -308,8 +372,8 @@ class HQPSolver:
                 if not lt.tasks:  # (and no QP below reads the inequalities any more)
                     continue
                 J, r, _ = stack_rows(lt.tasks)
-                if math.isfinite(total(J) + total(r)):
-                    statuses.append(LevelStatus(k + 1, True, "ok (no freedom left)"))
+                if _finite_total(J, r):
+                    statuses.append(_solved(k + 1, "ok (no freedom left)"))
                     continue
                 # a level with non-finite terms is reported dropped, freedom or not (below)
             if qdd is not None:
@@ -320,19 +384,25 @@ class HQPSolver:
             if not lt.tasks:
                 continue
             J, r, w = stack_rows(lt.tasks)
-            s = np.sqrt(w)
-            J, r = J * s[:, None], r * s
+            if any(x != 1.0 for x in w.tolist()):  # rows weighted by √w (×1 would be a copy)
+                s = np.sqrt(w)
+                J, r = J * s[:, None], r * s
             x: Array | None = None
             note = "non-finite problem data"
             Z = free.Z  # what the levels above leave free (restored if this level fails)
-            if math.isfinite(total(J) + total(r)):
-                S, flat_rows = free.split(J, 1e-9 * largest(np.abs(J), initial=0.0))
+            big = largest(np.abs(J), initial=0.0)  # NaN if J holds one
+            if _finite_rows(J, r, big):
+                S, flat_rows = free.split(J, 1e-9 * big)
                 if not S.shape[0]:  # the level acts only where the levels above decided
-                    statuses.append(LevelStatus(k + 1, True, "ok (no direction of its own)"))
+                    statuses.append(_solved(k + 1, "ok (no direction of its own)"))
                     continue
                 # the level's flat directions (free, but not its own): a small curvature there
-                flat = (self.flat_regularization * float(S[0] * S[0])) * (flat_rows.T @ flat_rows)
-                H, g = J.T @ J + eps * M, eps * h - J.T @ r
+                # (none when it takes every direction left: the term would be zeros)
+                flat = None
+                if flat_rows.shape[0]:
+                    c = self.flat_regularization * float(S[0] * S[0])
+                    flat = c * flat_rows.T.dot(flat_rows)
+                H, g = J.T.dot(J) + epsM, epsh - J.T.dot(r)
                 x, note = self._solve(k, H, g, None if qdd is None else Z, qdd, ineq, flat)
             if x is None:
                 free.Z = Z
@@ -352,7 +422,7 @@ class HQPSolver:
                 )
                 break
             qdd = x
-            statuses.append(LevelStatus(index=k + 1, solved=True, message=note))
+            statuses.append(_level_solved(k + 1, note))
         # Final level: among the commands keeping every level, the least torque in the M⁻¹
         # metric; after a dropped level, the nearest (same metric) to holding against gravity
         # with damping, τ = h − k M q̇, within the inequalities of the levels kept.
@@ -361,7 +431,7 @@ class HQPSolver:
             ineq = _Inequalities(n)
             for lt in levels[: fallback - 1]:
                 ineq.add(robot, h, lt.constraints)
-            g = -(M @ damped_hold(robot)[1])
+            g = -M.dot(damped_hold(robot)[1])
         x, note = None, "no freedom left"
         if not free.full or qdd is None:
             if qdd is not None:
@@ -373,7 +443,7 @@ class HQPSolver:
             qdd = self._hold(robot, levels)
             fallback = fallback or 1
             message = f"no level solved ({note}); holding against gravity"
-        tau = M @ qdd + h
+        tau = M.dot(qdd) + h
         unmet = unmet_constraints(levels)
         if unmet:
             message = unmet if message == "ok" else f"{message}; {unmet}"
@@ -403,17 +473,19 @@ class HQPSolver:
         feasible: a level fails only on its own new constraints; a backend's failure gets a
         second opinion (:meth:`_rescue`).
         """
-        if not math.isfinite(total(H) + total(g)) or ineq.bad():
+        if not _finite_total(H, g) or ineq.bad():
             return None, "non-finite problem data"
+        holds = None  # the problem's own violation decides whether the minimizer is feasible
         if qdd is None or Z is None:
             Hu, gu = (H, g) if flat is None else (H + flat, g)
             empty = _filled((0, H.shape[0]), 0.0)
             problem = QPProblem(H=Hu, g=gu, A=empty, b=_filled(0, 0.0), **ineq.as_dict())
+            holds = ineq.holds  # its bounds are ineq's: checked stacked, in one pass
         else:
-            Hu = Z.T @ H @ Z
+            Hu = Z.T.dot(H).dot(Z)
             if flat is not None:
                 Hu = Hu + flat
-            gu = Z.T @ (H @ qdd + g)
+            gu = Z.T.dot(H.dot(qdd) + g)
             C, l, u = ineq.reduced(qdd, Z)
             m = Z.shape[1]
             problem = QPProblem(
@@ -428,7 +500,7 @@ class HQPSolver:
                 ub=None,
             )
         self.last_problem = problem
-        x, note = _unconstrained(problem), "ok"
+        x, note = _unconstrained(problem, holds), "ok"
         if x is None:
             x, note = self._checked(self._backend(key), problem)
         if x is None:
@@ -437,7 +509,7 @@ class HQPSolver:
             x, note = self._rescue(problem, note, kept_feasible)
         if x is None:
             return None, note
-        return (x if qdd is None or Z is None else qdd + Z @ x), note
+        return (x if qdd is None or Z is None else qdd + Z.dot(x)), note
 
     def _checked(
         self, backend: ProxQPBackend | QpsolversBackend, problem: QPProblem
