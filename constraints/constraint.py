@@ -180,7 +180,13 @@ def lock_zone(
 
 
 def lock_law(
-    y: Array, yd: Array, margin: float | Array, a_brake: Array, gains: Gains, dt: float
+    y: Array,
+    yd: Array,
+    margin: float | Array,
+    a_brake: Array,
+    gains: Gains,
+    dt: float,
+    hold: npt.NDArray[np.bool_] | None = None,
 ) -> tuple[npt.NDArray[np.bool_], Array, Array]:
     """The null-space lock of a 1-D limit y ≥ 0: which rows are active, their ÿ*, their error.
 
@@ -190,7 +196,18 @@ def lock_law(
     (inside the zone: ÿ* = k_p (margin − y) − k_d ẏ with the speed saturation, 8.11-8.15) and
     the constant deceleration that stops the motion halfway into the zone,
     ÿ* = ẏ² / (2 max(y − margin/2, y/2)), at most |ẏ| / Δt (a stop within one control
-    period; past the limit, y ≤ 0, the attractor alone pushes back).
+    period; past the limit, y ≤ 0, the attractor alone pushes back). That deceleration is
+    0 where the row does not approach its limit, so ÿ* ≥ 0: the row never slows a motion
+    away from the limit.
+
+    ``hold``: rows held by a hysteresis (``JointLimits``: latched in the band just past the
+    zone's boundary, after being inside). They are active, and their reference is the
+    attractor to the boundary from outside, the brake kept while they approach their limit:
+    ÿ* = max(k_p (margin − y) − k_d ẏ (saturated both ways), brake if ẏ < 0). It may be
+    negative (it slows a motion out of the zone, or pulls the row back to the boundary): such
+    a row is meant as the inequality ÿ ≥ ÿ* (released where the rest of the stack meets it),
+    never as an equality driving the row toward its limit. (Held rows inside the zone get
+    the same attractor, whose ÿ* > 0 there is the one without ``hold``, to the bit.)
     """
     approach = np.minimum(yd, 0.0)
     inside = y < margin
@@ -203,7 +220,17 @@ def lock_law(
     if gains.v_max is not None:
         v_des = np.minimum(v_des, gains.v_max)
     attract = np.where(inside, -kd * (yd - v_des), -np.inf)
-    return active, np.maximum(attract, brake), error
+    ref = np.maximum(attract, brake)
+    if hold is None or not hold.any():
+        return active, ref, error
+    # the attractor on both sides of the boundary (v_des < 0 in the band), the brake only
+    # while approaching; inside the zone v_held is v_des (the same operations on the same
+    # positive numbers), so a held row's ÿ* > 0 is ref's
+    v_held = (gains.kp / kd) * (margin - y)
+    if gains.v_max is not None:
+        v_held = np.minimum(np.maximum(v_held, -gains.v_max), gains.v_max)
+    held = np.maximum(-kd * (yd - v_held), np.where(approach < 0.0, brake, -np.inf))
+    return active | hold, np.where(hold, held, ref), error
 
 
 class Constraint:

@@ -15,6 +15,7 @@ from wbcf.constraints.constraint import (
     Lock,
     Locks,
     Potentials,
+    Release,
     lock_law,
     lock_zone,
 )
@@ -23,6 +24,8 @@ from wbcf.errors import ConfigurationError
 from wbcf.graph.schema import Param, declare
 from wbcf.robot import Robot
 from wbcf.tasks.task import Gains, TaskTerms
+
+Mask = npt.NDArray[np.bool_]
 
 #: Width of the activation zone (the range task-graph files declare).
 MARGIN = checks.Range(0.0, 1.0, "rad")
@@ -37,6 +40,11 @@ STOP_BACKOFF = 1e-3
 #: is handed to the null-space solver (which keeps it only when the rest of the stack would
 #: accelerate the joint faster than the row allows).
 SPEED_WATCH = 0.5
+#: Default width of the hysteresis band past a zone's boundary, as a share of the margin [1].
+HYSTERESIS = 0.2
+#: A joint that moved over one tick by more than twice what its speeds allow, plus this
+#: [rad], jumped (a reset, a replayed state): the hysteresis forgets what it held.
+JUMP = 1e-4
 
 
 class JointLimits(Constraint):
@@ -48,13 +56,31 @@ class JointLimits(Constraint):
     saturation; a joint coming too fast to stop at ``a_max`` before the zone is locked before
     it, braking (:func:`~wbcf.constraints.constraint.lock_law`). These rows are unilateral
     (release "motion"): the solver releases a row when the rest of the stack would move the
-    joint away from its limit anyway. Speed: a joint (outside those zones) faster than
-    ``SPEED_WATCH`` of v_a = ``velocity_activation`` · v_max gets a speed row (a lock named
-    ``<name>:speed``), the inequality s q̈ ≤ (v_a − |q̇|)/Δt below v_a (the next tick cannot
-    pass v_a, as the stacked QP's speed bound) and s q̈ ≤ −k_d (|q̇| − v_a) above it (braking
-    back), s = sign q̇; release "reference": the solver keeps the row only while the command
-    would accelerate the joint past it. (The row used to come on at v_a, as an equality: a
-    joint accelerated hard by the tasks passed v_max within 1-2 ticks before it did.)
+    joint away from its limit anyway.
+
+    Hysteresis: a joint that was inside its zone stays locked until it is ``hysteresis``
+    past the zone's boundary (y ≥ margin + hysteresis, y the distance to the limit), unless
+    it leaves faster than the attractor moves a joint (min(k_p/k_d · margin, lock_speed):
+    then something else moves it away, and the band lets it go). In that
+    band its lock is the attractor to the boundary from outside (``lock_law``'s ``hold``): it
+    slows the joint leaving the zone and pulls it back to the boundary, the brake kept while
+    it approaches. The band's rows whose ÿ* < 0 are inequalities, ÿ ≥ ÿ* (a lock named
+    ``<name>:hold``, release "reference"): they never drive a joint toward its limit faster
+    than the rest of the stack would. Inside the zone, and before it (braking), the lock is
+    the same as without hysteresis. (Without it, a joint held in its zone while a task
+    pressed it toward its limit left the zone at the speed the lock gave it, ÿ* being ≥ 0;
+    the task slammed it back in with its torque at the bound, and the lock caught it again:
+    a ~200 N·m kick every 0.2 s on tests/fault_scenarios.py's ``past_limit``.) What is held
+    carries from one tick to the next only: a tick missed (a new phase, a new run) or a jump
+    in the state (:data:`JUMP`) starts it afresh (:meth:`_held`).
+
+    Speed: a joint (outside those zones) faster than ``SPEED_WATCH`` of v_a =
+    ``velocity_activation`` · v_max gets a speed row (a lock named ``<name>:speed``), the
+    inequality s q̈ ≤ (v_a − |q̇|)/Δt below v_a (the next tick cannot pass v_a, as the stacked
+    QP's speed bound) and s q̈ ≤ −k_d (|q̇| − v_a) above it (braking back), s = sign q̇;
+    release "reference": the solver keeps the row only while the command would accelerate
+    the joint past it. (The row used to come on at v_a, as an equality: a joint accelerated
+    hard by the tasks passed v_max within 1-2 ticks before it did.)
 
     Stacked QP: bounds on q̈ that the next control step cannot violate:
 
@@ -104,6 +130,9 @@ class JointLimits(Constraint):
         buffer: the two-step position bound keeps this far inside the position limits [rad]:
             the room a joint pressed onto a limit settles in, for the difference between the
             controller's model and the plant's integrator.
+        hysteresis: width of the band past the zone's boundary in which a locked joint stays
+            locked [rad] (default: ``HYSTERESIS`` of the margin, at most half the room left
+            between the zone and mid-range); 0: none.
     """
 
     default_name = "joint_limits"
@@ -121,6 +150,7 @@ class JointLimits(Constraint):
         lock_speed: float | None = 1.0,
         velocity_activation: float = 0.9,
         buffer: float = 1e-3,
+        hysteresis: float | npt.ArrayLike | None = None,
         name: str | None = None,
     ) -> None:
         super().__init__(name=name)
@@ -130,12 +160,17 @@ class JointLimits(Constraint):
             "v_max": (v_max, checks.POSITIVE.with_unit("rad/s")),
             "margin": (margin, MARGIN),
             "a_max": (a_max, checks.POSITIVE.with_unit("rad/s²")),
+            "hysteresis": (hysteresis, checks.NON_NEGATIVE.with_unit("rad")),
         }
         self._given = {
             key: None
             if value is None
             else checks.vector(
-                f"{self.name}: {key}", value, bounds=bounds, allow_inf=key != "margin", scalar=True
+                f"{self.name}: {key}",
+                value,
+                bounds=bounds,
+                allow_inf=key not in ("margin", "hysteresis"),
+                scalar=True,
             )
             for key, (value, bounds) in given.items()
         }
@@ -177,6 +212,16 @@ class JointLimits(Constraint):
             raise ConfigurationError(
                 f"{self.name}: margin must be below half the range of every joint; not for {bad}"
             )
+        room = span / 2 - self.margin  # from the zone's boundary to mid-range
+        self.hysteresis = self._vector(
+            "hysteresis", np.minimum(HYSTERESIS * self.margin, room / 2), n
+        )
+        bad = [robot.joint_names[i] for i in np.flatnonzero(self.hysteresis >= room)]
+        if bad:
+            raise ConfigurationError(
+                f"{self.name}: margin + hysteresis must be below half the range of every "
+                f"joint; not for {bad}"
+            )
         tau_max = np.where(np.isfinite(limits.tau_max), limits.tau_max, 1e3)
         M0 = np.diag(robot.M) if robot.tick else np.ones(n)
         self.a_max = self._vector("a_max", 0.3 * tau_max / np.maximum(M0, 1e-6), n)
@@ -195,7 +240,60 @@ class JointLimits(Constraint):
         self._fast = self.velocity_activation * self.v_max
         self._watch = SPEED_WATCH * self._fast
         self._eye = np.eye(n)
+        self._release = self.margin + self.hysteresis
+        # the fastest the attractor moves a joint out of its zone [rad/s]
+        kd = float(self.gains.kd)  # type: ignore[arg-type]
+        self._leave = (self.gains.kp / kd) * self.margin
+        if self.gains.v_max is not None:
+            self._leave = np.minimum(self._leave, self.gains.v_max)
+        self._forget()
         self._bound = True
+
+    def _forget(self) -> None:
+        """No joint held (see :meth:`_held`)."""
+        #: the last tick evaluated: (robot.tick, q, v, joints held, at their upper limit)
+        self._last: tuple[int, Array, Array, Mask, Mask] | None = None
+        #: the tick whose carried-over holds ``_carried`` are (a second evaluation in a tick)
+        self._carried_tick: int | None = None
+        self._carried: Mask | None = None
+
+    @property
+    def held(self) -> Mask:
+        """Which joints the position lock held at the last tick evaluated (the hysteresis'
+        state, read only)."""
+        n = self._eye.shape[0]
+        return np.zeros(n, dtype=bool) if self._last is None else self._last[3].copy()
+
+    def _held(self, q: Array, v: Array, dt: float) -> Mask | None:
+        """The joints whose lock carries over from the tick before (None: none): held then,
+        at the same limit, still short of the band's end y < margin + hysteresis, and moving
+        away from the limit no faster than the attractor moves a joint out of its zone,
+        min(k_p/k_d · margin, lock_speed) (a joint leaving faster is moved away by the rest
+        of the stack, or by the world: the band is not for it). Only from
+        the robot's previous tick (``robot.tick`` one less), and only without a jump: no
+        joint moved by more than 2 Δt max(|q̇|, |q̇_prev|) + :data:`JUMP`. A second
+        evaluation in the same tick gets the same answer."""
+        robot = self._robot
+        tick = robot.tick if robot is not None else None
+        if tick is None:
+            self._last = None
+            return None
+        if tick == self._carried_tick:
+            return self._carried
+        carried = None
+        last = self._last
+        if last is not None and last[0] == tick - 1:
+            _, q0, v0, held, upper0 = last
+            step = 2.0 * dt * np.maximum(np.abs(v), np.abs(v0)) + JUMP
+            if np.count_nonzero(np.abs(q - q0) > step) == 0:
+                y = np.where(upper0, self.q_max - q, q - self.q_min)
+                away = np.where(upper0, -v, v)  # ẏ
+                upper = q - self._mid > 0
+                carried = held & (upper == upper0) & (y < self._release) & (away <= self._leave)
+                if not carried.any():
+                    carried = None
+        self._carried_tick, self._carried = tick, carried
+        return carried
 
     def bind_stack(self, constraints: Sequence[Constraint]) -> None:
         """Brake within the torques of the stack's TorqueLimits, and keep the QP bounds
@@ -265,7 +363,7 @@ class JointLimits(Constraint):
                     return True
         return False
 
-    def _braking_toward(self, upper: npt.NDArray[np.bool_]) -> Array:
+    def _braking_toward(self, upper: Mask) -> Array:
         """:meth:`braking` toward each joint's nearer limit (``upper``: the upper one), the
         same numbers to the bit (τ_lim − h_i is τ_lim + (−h_i) in floating point) for half
         the operations: ``np.where(upper, *self.braking())``."""
@@ -309,7 +407,7 @@ class JointLimits(Constraint):
 
     def _acceleration_bounds(
         self, q: Array, v: Array, dt: float
-    ) -> tuple[Array, Array, npt.NDArray[np.bool_] | None]:
+    ) -> tuple[Array, Array, Mask | None]:
         """:meth:`acceleration_bounds`, and which joints' bounds were widened (None: none)."""
         inv_dt = 1.0 / dt
         a_hi, a_lo = self.braking()
@@ -347,8 +445,11 @@ class JointLimits(Constraint):
 
     # ------------------------------------------------------------------ null-space locks
     def _locks(self, q: Array, v: Array, dt: float) -> tuple[Lock, ...]:
-        """The position lock ("motion" release) and the speed rows ("reference")."""
-        if not self._any_near_or_fast(q, v):
+        """The position lock ("motion" release, and "reference" for its rows that only slow
+        a joint: see the class docstring) and the speed rows ("reference")."""
+        carried = self._held(q, v, dt)
+        if carried is None and not self._any_near_or_fast(q, v):
+            self._last = None
             return ()  # the common case: every joint far from its limits, and slow enough
         # y ≥ 0: distance to the nearer limit; side: +1 at the lower limit, −1 at the upper
         upper = q - self._mid > 0
@@ -360,24 +461,43 @@ class JointLimits(Constraint):
         speed = np.abs(v)
         fast = speed > self._watch
         locks: list[Lock] = []
+        # held: inside the zone, or held before and still in the band past its boundary
+        # (there, the attractor of lock_law's ``hold``; inside, the plain lock)
+        inside = y < self.margin
+        hold = None if carried is None else carried & ~inside
+        held = inside if hold is None else inside | hold
+        if hold is not None:
+            near |= hold
+        tick = self._robot.tick if self._robot is not None else None
+        self._last = (
+            None if tick is None or not held.any() else (tick, q.copy(), v.copy(), held, upper)
+        )
         if near.any():  # in (or braking toward) the zone of a limit (8.11-8.15)
-            near, ref, error = lock_law(y, yd, self.margin, a_brake, self.gains, dt)
-            rows = np.flatnonzero(near)
-            locks.append(
-                Lock(
-                    TaskTerms(
-                        name=self.name,
-                        J=self._eye[rows],
-                        drift=np.zeros(rows.size),
-                        acc_ref=side[rows] * ref[rows],
-                        error=side[rows] * error[rows],
-                        velocity=v[rows].copy(),
-                        weight=np.ones(rows.size),
-                        unilateral=-side[rows],
-                    ),
-                    "motion",
-                )
+            near, ref, error = lock_law(y, yd, self.margin, a_brake, self.gains, dt, hold)
+            slows = ref < 0.0  # held rows that only slow the joint: inequalities
+            groups: tuple[tuple[Mask, str, Release], ...] = (
+                (near & ~slows, self.name, "motion"),
+                (near & slows, self.name + ":hold", "reference"),
             )
+            for keep, name, release in groups:
+                rows = np.flatnonzero(keep)
+                if not rows.size:
+                    continue
+                locks.append(
+                    Lock(
+                        TaskTerms(
+                            name=name,
+                            J=self._eye[rows],
+                            drift=np.zeros(rows.size),
+                            acc_ref=side[rows] * ref[rows],
+                            error=side[rows] * error[rows],
+                            velocity=v[rows].copy(),
+                            weight=np.ones(rows.size),
+                            unilateral=-side[rows],
+                        ),
+                        release,
+                    )
+                )
         fast &= ~near
         if fast.any():  # the speed limit, as an inequality on s q̈ (class docstring)
             rows = np.flatnonzero(fast)
