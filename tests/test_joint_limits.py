@@ -240,3 +240,20 @@ def test_a_new_phase_starts_the_band_afresh() -> None:
     assert command.status.locks == expected.status.locks
     assert np.array_equal(command.tau, expected.tau)
     assert not np.array_equal(command.tau, going_on.tau)  # the band's lock is what differs
+
+
+def test_a_bad_hysteresis_is_refused_with_its_name() -> None:
+    from wbcf.errors import ConfigurationError, NonFiniteError
+
+    with pytest.raises(ConfigurationError, match=r"joint_limits: hysteresis must be ≥ 0"):
+        JointLimits(hysteresis=-0.01)
+    with pytest.raises(NonFiniteError, match=r"joint_limits: hysteresis: non-finite"):
+        JointLimits(hysteresis=float("nan"))
+    robot = wbcf.Robot("tx90")
+    # margin 0.1 + hysteresis 2.5 reaches past mid-range on joints 2, 3 and 5 (ranges < 5.2)
+    match = r"margin \+ hysteresis .* not for \['joint2', 'joint3', 'joint5'\]"
+    with pytest.raises(ConfigurationError, match=match):
+        wbcf.Stack([JointLimits(hysteresis=2.5)]).bind(robot)
+    limits = JointLimits(hysteresis=[0.0, 0.01, 0.02, 0.0, 0.0, 0.0])
+    wbcf.Stack([limits]).bind(robot)
+    assert limits.hysteresis.tolist() == [0.0, 0.01, 0.02, 0.0, 0.0, 0.0]
