@@ -385,12 +385,11 @@ class JointLimits(Constraint):
         q̈ returned is the one nearest to the bounds that the torques can give, and among
         those the nearest to q̈ = 0 in the inertia metric (the least excess of each joint
         weighted by its effective mass, an exact penalty, in a small QP over τ and slacks on
-        the bounds: :func:`~wbcf.solvers.bounded.nearest_within_torques`, which the
-        null-space solver's saturation uses too), always feasible (τ = 0 gives q̈ = −M⁻¹h).
-        (It was a QP of its own over q̈, unweighted; sharing it, the stacked QP on weak
-        torques, 6 seeds of the fault campaign, passed its speed limits by 2.19× at most
-        instead of 4.20×, its position limits by 72 mrad instead of 74.) The joints that must
-        brake brake with all
+        the bounds: :func:`~wbcf.solvers.bounded.nearest_within_torques`), always feasible
+        (τ = 0 gives q̈ = −M⁻¹h). (It was a QP of its own over q̈ with an unweighted excess;
+        measured on the fault campaign's weak torques, 6 seeds, the stacked QP passed its
+        speed limits by 2.19× at most instead of 4.20×, its position limits by 72 mrad
+        instead of 74.) The joints that must brake brake with all
         the torque the coupled arm has for them, and no joint is driven toward a limit to
         free torque for another (clipping τ* joint by joint and mapping back through M⁻¹
         could, a stop accelerating the joint past its limit). It runs only in the ticks

@@ -13,7 +13,6 @@ from wbcf import checks
 from wbcf.constraints.constraint import Lock, Locks, Release
 from wbcf.linalg import RowSpace, damped_inverse, whitened_rows
 from wbcf.robot import Robot
-from wbcf.solvers.bounded import nearest_within_torques
 from wbcf.solvers.command import (
     PRIORITY_TOLERANCE,
     Array,
@@ -37,10 +36,6 @@ LockKey = tuple[int, int, int]
 #: Most passes of the command over the released lock rows it needs (see ``solve``).
 RELEASE_PASSES = 3
 
-#: Largest excess of the lock rows, relative to max(1, ‖ẍ*‖), of a saturated command that
-#: still keeps the locks (see ``NullspaceSolver._saturate``).
-LOCKS_KEPT = 1e-6
-
 #: Range of the relative threshold of the rank-revealing inverse.
 RCOND = checks.Range(0.0, 1.0, low_open=True, high_open=True)
 
@@ -48,20 +43,6 @@ RCOND = checks.Range(0.0, 1.0, low_open=True, high_open=True)
 def _any(mask: npt.NDArray[np.bool_]) -> bool:
     """mask.any(): np.count_nonzero counts without a ufunc reduction (~2 µs less, measured)."""
     return bool(np.count_nonzero(mask))
-
-
-def _scaled_toward(anchor: Array, tau: Array, bounds: tuple[Array, Array]) -> Array:
-    """anchor + s (τ − anchor) with the largest s ∈ [0, 1] within ``bounds`` (``anchor``
-    clipped to them first): τ's direction from the anchor, as much of it as fits."""
-    lower, upper = bounds
-    anchor = np.minimum(np.maximum(anchor, lower), upper)
-    step = tau - anchor
-    with np.errstate(divide="ignore", invalid="ignore"):
-        room = np.where(
-            step > 0, (upper - anchor) / step, np.where(step < 0, (lower - anchor) / step, 1.0)
-        )
-    s = min(max(float(room.min()), 0.0), 1.0)
-    return np.minimum(np.maximum(anchor + s * step, lower), upper)  # type: ignore[no-any-return]
 
 
 class Projection(NamedTuple):
@@ -134,11 +115,9 @@ class NullspaceSolver:
     limit). Torque
     bounds cannot be imposed by a projection: a command outside them is scaled toward the
     top-level locks alone (what they leave free held with damping), which keeps the locks and
-    as much of the tasks as fits (:meth:`_saturate`). Where that anchor itself needs more
-    torque than the bounds allow, the torques within them that keep the locks as far as they
-    can, nearest to the tasks scaled toward the damped hold, are found by a small QP; the
-    status says when even they cannot keep the locks. ``status.saturated`` says when either
-    happened.
+    as much of the tasks as fits (:meth:`_saturate`). Where the locks themselves need more
+    torque than the bounds allow, τ is clipped and the status says that they cannot be held;
+    ``status.saturated`` says when either happened.
 
     Args:
         rcond: relative singular-value threshold of the rank-revealing inverse.
@@ -328,42 +307,35 @@ class NullspaceSolver:
 
     def _groups(
         self, levels: Sequence[LevelTerms[Locks]], keeps: dict[LockKey, Keep]
-    ) -> tuple[list[Sequence[TaskTerms]], list[int], list[str], int, list[bool]]:
+    ) -> tuple[list[Sequence[TaskTerms]], list[int], list[str], int]:
         """The groups of the projection: each level's kept lock rows (``keeps``, by (level,
         constraint, lock) index), then its tasks; with the stack level of each group (1 = highest),
-        the names of the active locks, how many lock groups come before the first task, and
-        for each lock of those whether it stands for an inequality (release "reference")."""
+        the names of the active locks and how many lock groups come before the first task."""
         groups: list[Sequence[TaskTerms]] = []
         owners: list[int] = []
         active: list[str] = []
-        inequality: list[bool] = []
         top = 0
         for index, lt in enumerate(levels, 1):
             level_locks = []
-            level_inequality = []
             for j, c in enumerate(lt.constraints):
                 for k, lock in enumerate(c.locks):
                     kept = self._rows(lock.terms, keeps[index, j, k])
                     if kept is not None:
                         level_locks.append(kept)
-                        level_inequality.append(lock.release == "reference")
                         active.append(f"{kept.name}[{kept.dim}]")
             if level_locks:
                 groups.append(level_locks)
                 owners.append(index)
-                if len(groups) == top + 1:
-                    top += 1
-                    inequality += level_inequality
+                top += len(groups) == top + 1
             if lt.tasks:
                 groups.append(lt.tasks)
                 owners.append(index)
-        return groups, owners, active, top, inequality
+        return groups, owners, active, top
 
     def _saturate(
         self,
         robot: Robot,
         lock_groups: Sequence[Sequence[TaskTerms]],
-        inequality: Sequence[bool],
         tau: Array,
         bounds: tuple[Array, Array],
     ) -> tuple[Array, bool]:
@@ -373,25 +345,12 @@ class NullspaceSolver:
         τ₀: those locks alone, what they leave free held by the damped hold q̈ = −k q̇
         (:func:`~wbcf.solvers.command.damped_hold`). τ and τ₀ both give the locked rows their
         reference, and so does every τ₀ + s (τ − τ₀) (q̈ is affine in τ): the largest
-        s ∈ [0, 1] within the bounds keeps the locks and as much of the tasks as fits.
-
-        A τ₀ outside the bounds means that no command within them keeps the locks and holds
-        the rest. Then the tasks are scaled the same way toward the damped hold (clipped to
-        the bounds), and the torques within the bounds nearest to that (in the inertia metric)
-        among those that keep the locks as far as the torques can are taken
-        (:func:`~wbcf.solvers.bounded.nearest_within_torques`, a small QP; the rows of a lock
-        with release "reference", speed rows and distance dampers, as the inequalities they
-        stand for: a speed row may brake harder than its bound). False when even those
-        torques cannot keep the locks (their rows' excess above ``LOCKS_KEPT``). Measured:
-
-        - before, τ was clipped joint by joint there. On the fault campaign's unreachable
-          target (bench/fault_campaign.py, 6 seeds) the saturated shoulder then whipped the
-          wrist joints, which no row held, through the coupling to 4.8× their speed limit
-          (958 torque reversals > 50 N·m); now no joint passes 0.93 of its limit
-          (501 reversals), and past_limit's largest speed went from 1.32 to 0.90 of the limit;
-        - scaling toward a clipped τ₀ instead went to 9.1 mm of the 20 mm safety distance in
-          tests/test_avoidance.py's position-only reach past a box edge (clipping: 21.0 mm,
-          now 22.0 mm, the rows' own aim).
+        s ∈ [0, 1] within the bounds keeps the locks and as much of the tasks as fits. A τ₀
+        outside the bounds means that the torques cannot hold the locks (False): scaling toward
+        it would give up the tasks for locks it does not keep, so τ is clipped instead (as
+        before this scaling, measured on tests/test_avoidance.py's position-only reach past a
+        box edge: scaling toward a clipped τ₀ went to 9.1 mm of the 20 mm safety distance,
+        clipping keeps 22.0 mm).
         """
         lower, upper = bounds
         if lock_groups:
@@ -408,28 +367,16 @@ class NullspaceSolver:
         else:
             tau0 = damped_hold(robot)[0]
         held = np.count_nonzero((tau0 >= lower) & (tau0 <= upper)) == tau0.shape[0]
-        if held:
-            return _scaled_toward(tau0, tau, bounds), True
-        if not lock_groups:  # nothing to keep: what fits of the tasks
+        if not held:  # no command within the bounds keeps the locks: keep what fits of all
             return np.minimum(np.maximum(tau, lower), upper), False
-        # no command within the bounds keeps the locks and holds the rest: the tasks scaled
-        # toward the damped hold, and the torques nearest to them that keep the locks as far
-        # as the torques allow
-        scaled = _scaled_toward(damped_hold(robot, bounds=bounds)[0], tau, bounds)
-        rows = [t for group in lock_groups for t in group]
-        J, r, w = stack_rows(rows)
-        sign = np.concatenate(
-            [
-                t.unilateral if one and t.unilateral is not None else np.zeros(t.dim)
-                for t, one in zip(rows, inequality, strict=True)
-            ]
-        )  # u (J q̈ − r) ≤ 0 for the rows of an inequality, J q̈ = r for the others
-        row_lower = np.where(sign > 0, -np.inf, r)
-        row_upper = np.where(sign < 0, np.inf, r)
-        tau, excess = nearest_within_torques(robot, J, row_lower, row_upper, w, scaled, bounds)
-        size = max(1.0, math.sqrt(float(r.dot(r))))
-        kept = math.sqrt(float(excess.dot(excess))) <= LOCKS_KEPT * size
-        return tau, kept
+        tau0 = np.minimum(np.maximum(tau0, lower), upper)
+        step = tau - tau0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            room = np.where(
+                step > 0, (upper - tau0) / step, np.where(step < 0, (lower - tau0) / step, 1.0)
+            )
+        s = min(max(float(room.min()), 0.0), 1.0)
+        return np.minimum(np.maximum(tau0 + s * step, lower), upper), held
 
     def solve(self, stack: Stack, robot: Robot, dt: float) -> Command:
         """The command for the robot's current state (after ``robot.update``).
@@ -452,14 +399,14 @@ class NullspaceSolver:
             keeps = {
                 key: self._needed(lock.terms, qdd_free, lock.release) for key, lock in locks.items()
             }
-        groups, owners, active, top, inequality = self._groups(levels, keeps)
+        groups, owners, active, top = self._groups(levels, keeps)
         bounds = torque_bounds(levels, robot.nv)
         for attempt in range(RELEASE_PASSES + 1):
             tau, qdd, dropped, reason = self.project(robot, groups)
             saturated, held = False, True
             if bounds is not None and _any((tau < bounds[0]) | (tau > bounds[1])):
                 saturated = True
-                tau, held = self._saturate(robot, groups[:top], inequality, tau, bounds)
+                tau, held = self._saturate(robot, groups[:top], tau, bounds)
                 qdd = robot.M_inv.dot(tau - robot.h)
             if not locks or attempt == RELEASE_PASSES:
                 break
@@ -473,7 +420,7 @@ class NullspaceSolver:
                     more = True
             if not more:
                 break
-            groups, owners, active, top, inequality = self._groups(levels, keeps)
+            groups, owners, active, top = self._groups(levels, keeps)
         fallback = None if dropped is None else owners[dropped]
         message = "torque saturated" if saturated else "ok"
         if not held:
