@@ -202,16 +202,34 @@ def hole_offset(seed: int, radius: float = 0.010) -> Array:
     return np.array([r * math.cos(phi), r * math.sin(phi)])
 
 
-def contact_force_z(data: mujoco.MjData) -> float:
-    """Vertical part of MuJoCo's normal contact forces, summed (elliptic cones) [N]."""
+def contact_force_z(data: mujoco.MjData, contact: Any = None) -> float:
+    """Vertical part of MuJoCo's normal contact forces, summed (elliptic cones) [N]
+    (``contact``: ``data.contact`` if the caller has it already)."""
     n = data.ncon
     if not n:
         return 0.0
-    contact = data.contact  # a new view of every field each time it is read
+    if contact is None:
+        contact = data.contact  # a new view of every field each time it is read
     address = contact.efc_address[:n]
     normal_z = np.abs(contact.frame[:n, 2])
+    if min(address.tolist()) >= 0:  # every contact has its rows: no selection (the same dot)
+        return float(data.efc_force[address].dot(normal_z))
     valid = address >= 0
     return float(data.efc_force[address[valid]] @ normal_z[valid])
+
+
+def penetration(data: mujoco.MjData, contact: Any = None) -> float:
+    """The deepest penetration of MuJoCo's contacts (−min dist, 0 without contact) [m]
+    (``contact``: ``data.contact`` if the caller has it already)."""
+    n = data.ncon
+    if not n:
+        return 0.0
+    dist = (data.contact if contact is None else contact).dist[:n]
+    distances = dist.tolist()
+    least = min(distances)
+    if least == 0.0 or math.isnan(sum(distances)):  # ±0 or a NaN: numpy's min decides
+        least = float(dist.min())
+    return -least
 
 
 def _applied_force_z(robot: wbcf.Robot) -> float:
@@ -435,8 +453,9 @@ class PegInHole:
         self.phase_log.append(self.phase)
         self.push.append(-_applied_force_z(robot))
         self.tip.append(robot.position("tool/tip"))
-        self.penetration.append(float(-d.contact.dist[: d.ncon].min()) if d.ncon else 0.0)
-        self.contact_force.append(contact_force_z(d))
+        contact = d.contact if d.ncon else None  # one view for both
+        self.penetration.append(penetration(d, contact))
+        self.contact_force.append(contact_force_z(d, contact))
 
     def stop(self, tick: Any) -> str | None:
         """The loop's stop condition: the phase transitions, at the tick's end, from the state
@@ -574,9 +593,10 @@ class InsertionMetrics(Metrics):
         d = plant.data
         self.phases.append(ctx.phase)
         self.push.append(-float(ctx.applied_force()[2]))
-        self.tip_z.append(float(ctx.robot.position(ctx.frame_id(self.frame))[2]))
-        self.penetration.append(float(-d.contact.dist[: d.ncon].min()) if d.ncon else 0.0)
-        self.contact_force.append(contact_force_z(d))
+        self.tip_z.append(float(ctx.robot.transform(ctx.frame_id(self.frame)).translation[2]))
+        contact = d.contact if d.ncon else None  # one view for both
+        self.penetration.append(penetration(d, contact))
+        self.contact_force.append(contact_force_z(d, contact))
 
     def score(self, result: Any) -> dict[str, Any]:
         depth, lateral, tilt = insertion_error(result.plant, self.frame, self.hole_site)
@@ -660,6 +680,7 @@ __all__ = [
     "format_run",
     "hole_offset",
     "insertion_error",
+    "penetration",
     "run_peg_in_hole",
     "search_force_statistics",
 ]

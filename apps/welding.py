@@ -449,6 +449,18 @@ def _si(value: Any, store: dict[str, Any]) -> float:
     return float(value)
 
 
+def _outside(values: list[float], low: list[float], high: list[float], tol: float) -> bool:
+    """Whether a value is below its low bound − tol or above its high one + tol (``(values <
+    low - tol).any() or (values > high + tol).any()`` in floats)."""
+    return any(x < lo - tol or x > hi + tol for x, lo, hi in zip(values, low, high, strict=True))
+
+
+def _beyond(values: list[float], bounds: list[float], tol: float) -> bool:
+    """Whether a value's magnitude is beyond its bound + tol (``(np.abs(values) > bounds +
+    tol).any()`` in floats)."""
+    return any(abs(x) > bound + tol for x, bound in zip(values, bounds, strict=True))
+
+
 class _TorchRecord(Metrics):
     """The plant's ground truth every tick: the tip's MuJoCo position and axis, the phase, and
     the ticks that broke the safety level (joint position, velocity or torque limits)."""
@@ -489,14 +501,14 @@ class _TorchRecord(Metrics):
         self.tip.append(data.site_xpos[site].copy())
         self.axis.append(data.site_xmat[site].reshape(3, 3)[:, 2].copy())
         limits = ctx.robot.description.limits
-        state = plant.state()
-        q, v = state.q, state.v
-        tol = 1e-9
-        self.violations["position"] += int(
-            bool((q < limits.q_min - tol).any()) or bool((q > limits.q_max + tol).any())
-        )
-        self.violations["velocity"] += int((np.abs(v) > limits.v_max + tol).any())
-        self.violations["torque"] += int((np.abs(plant.tau_applied) > limits.tau_max + tol).any())
+        # the plant's joint state now (what plant.state() copies), joint by joint in floats:
+        # numpy's per-call cost is most of the time on 6 entries
+        q = data.qpos[plant.qpos_addresses].tolist()
+        v = data.qvel[plant.dof_addresses].tolist()
+        violations, tol = self.violations, 1e-9
+        violations["position"] += _outside(q, limits.q_min.tolist(), limits.q_max.tolist(), tol)
+        violations["velocity"] += _beyond(v, limits.v_max.tolist(), tol)
+        violations["torque"] += _beyond(plant.tau_applied.tolist(), limits.tau_max.tolist(), tol)
 
     def in_phases(self, phases: list[str]) -> npt.NDArray[np.bool_]:
         return np.isin(np.asarray(self.phase), phases)

@@ -25,7 +25,7 @@ import numpy.typing as npt
 from wbcf import checks
 from wbcf._lazy import LazyModule
 from wbcf.errors import ConfigurationError
-from wbcf.graph.paths import Path
+from wbcf.graph.paths import Path, sample_floats
 from wbcf.graph.schema import EntryType, Param, declare
 from wbcf.robot import Robot
 
@@ -70,13 +70,13 @@ class ActivePath:
 
     def drive(self, phase_t: float) -> None:
         """Set the task's target, velocity and acceleration for the time into the phase."""
-        offset, velocity, acceleration = self.path.sample(self.t0 + phase_t)
+        offset, velocity, acceleration = sample_floats(self.path, self.t0 + phase_t)
         target = self.start.copy()
-        target.translation = self.start.translation + offset
+        target.translation = self.start.translation + np.array(offset)
         self.task.set_target(target)
-        zero = np.zeros(3)
+        # the 6-vectors (angular part zero) made from the floats at once
         self.task.set_target_motion(
-            np.concatenate((velocity, zero)), np.concatenate((acceleration, zero))
+            np.array([*velocity, 0.0, 0.0, 0.0]), np.array([*acceleration, 0.0, 0.0, 0.0])
         )
 
     def done(self, phase_t: float) -> bool:
@@ -123,6 +123,7 @@ class Context:
     gripper: Any = None
     _worlds: dict[tuple[bool, bool], Any] = field(default_factory=dict, repr=False)
     _frame_ids: tuple[Any, dict[str, int]] = field(default_factory=lambda: (None, {}), repr=False)
+    _force: tuple[Any, int, Any, Array] | None = field(default=None, repr=False)
 
     def frame_id(self, frame: str) -> int:
         """The robot's id of a frame (``robot.frame_id``, its error for an unknown name), looked
@@ -175,11 +176,22 @@ class Context:
 
     def applied_force(self) -> Array:
         """Force the robot applies to the environment through its tool, world frame [N]
-        (zero without a sensor reading)."""
-        w = self.robot.wrench
+        (zero without a sensor reading); read-only.
+
+        Worked out once per update of the robot (:attr:`Robot.tick`, and the same wrench):
+        the metrics and the force conditions of a tick read the same value."""
+        robot, w = self.robot, self.robot.wrench
+        cached = self._force
+        if cached is not None and cached[0] is robot and cached[1] == robot.tick and cached[2] is w:
+            return cached[3]
         if w is None:
-            return np.zeros(3)
-        return -(self.robot.rotation(self.frame_id(self.robot.sensor_frame)) @ w[:3])
+            force = np.zeros(3)
+        else:  # -R w: the product on pinocchio's rotation itself (a copy of it: the same bits)
+            rotation = robot.transform(self.frame_id(robot.sensor_frame)).rotation
+            force = -rotation.dot(w[:3])
+        force.flags.writeable = False
+        self._force = (robot, robot.tick, w, force)
+        return force
 
     def value(self, expression: str) -> Any:
         """A frame's position or one of its coordinates now: ``"tool/tip.z"``, ``".xy"``,
@@ -298,7 +310,8 @@ class DropBelow(Condition):
         self._check_numbers()
 
     def holds(self, ctx: Context) -> bool:
-        return float(ctx.robot.position(ctx.frame_id(self.frame))[2]) < self.reference - self.depth
+        z = ctx.robot.transform(ctx.frame_id(self.frame)).translation[2]  # no copy of the point
+        return float(z) < self.reference - self.depth
 
     def describe(self) -> str:
         below = f"{self.depth * 1e3:g} mm below {self.reference:.4f} m"

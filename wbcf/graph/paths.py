@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -16,6 +17,14 @@ from wbcf.errors import ConfigurationError
 from wbcf.graph.schema import Param, declare
 
 Array = npt.NDArray[np.float64]
+#: A path's displacement, velocity and acceleration, each as 3 Python floats (see
+#: :func:`sample_floats`).
+Floats = tuple[list[float], list[float], list[float]]
+
+
+def _arrays(floats: Floats) -> tuple[Array, Array, Array]:
+    offset, velocity, acceleration = floats
+    return np.array(offset), np.array(velocity), np.array(acceleration)
 
 
 def plane_axes(normal: Array) -> tuple[Array, Array]:
@@ -74,14 +83,22 @@ class SpiralPath:
     def sample(self, t: float) -> tuple[Array, Array, Array]:
         """Displacement [m], velocity [m/s] and acceleration [m/s²] at time t (t increases
         monotonically; the angle is integrated in steps of at most 1 ms)."""
+        return _arrays(self.sample_floats(t))
+
+    def sample_floats(self, t: float) -> Floats:
+        """:meth:`sample` as lists of Python floats."""
         while self._t < t - 1e-12 and not self.done(t):
             step = min(1e-3, t - self._t)
             self.advance(step)
             self._t += step
-        return self.point()
+        return self.point_floats()
 
     def point(self) -> tuple[Array, Array, Array]:
         """Displacement [m], velocity [m/s] and acceleration [m/s²] at the current angle."""
+        return _arrays(self.point_floats())
+
+    def point_floats(self) -> Floats:
+        """:meth:`point` as lists of Python floats."""
         theta, b = self.theta, self._b
         c, s = math.cos(theta), math.sin(theta)
         w = 0.0 if self.done(0.0) else self.rate()
@@ -104,7 +121,7 @@ class SpiralPath:
             offset.append(radius * (c * u + s * v))
             velocity.append(d1 * w)
             acceleration.append(d2 * w * w + d1 * w_dot)
-        return np.array(offset), np.array(velocity), np.array(acceleration)
+        return offset, velocity, acceleration
 
     def done(self, t: float) -> bool:
         return self.radius >= self.max_radius
@@ -254,15 +271,18 @@ class RectanglePath:
 
     def sample(self, t: float) -> tuple[Array, Array, Array]:
         """Displacement [m], velocity [m/s] and acceleration [m/s²] at time t."""
-        zero = np.zeros(3)
+        return _arrays(self.sample_floats(t))
+
+    def sample_floats(self, t: float) -> Floats:
+        """:meth:`sample` as lists of Python floats."""
         if t >= self.duration:
-            return zero, zero, zero
+            return [0.0] * 3, [0.0] * 3, [0.0] * 3
         loop_t = t - self._loop_time * math.floor(t / self._loop_time)
         s, ds, dds = cosine_ramp_profile(loop_t, self.length, self.speed, self.ramp)
         point, tangent, curvature = self._geometry(s)
         velocity = [x * ds for x in tangent]
         acceleration = [x * dds + k * ds * ds for x, k in zip(tangent, curvature, strict=True)]
-        return np.array(point), np.array(velocity), np.array(acceleration)
+        return point, velocity, acceleration
 
     def done(self, t: float) -> bool:
         return t >= self.duration
@@ -282,16 +302,39 @@ class LinePath:
         if not np.linalg.norm(d) > 0:
             raise ConfigurationError("line direction must be nonzero")
         self._d = d / np.linalg.norm(d)
+        self._d_floats = self._d.tolist()
 
     def sample(self, t: float) -> tuple[Array, Array, Array]:
+        """Displacement [m], velocity [m/s] and acceleration [m/s²] at time t."""
+        return _arrays(self.sample_floats(t))
+
+    def sample_floats(self, t: float) -> Floats:
+        """:meth:`sample` as lists of Python floats."""
         s = min(self.speed * t, self.length)
-        return self._d * s, self._d * (self.speed if s < self.length else 0.0), np.zeros(3)
+        speed = self.speed if s < self.length else 0.0
+        return [x * s for x in self._d_floats], [x * speed for x in self._d_floats], [0.0] * 3
 
     def done(self, t: float) -> bool:
         return self.speed * t >= self.length
 
 
 Path = SpiralPath | RectanglePath | LinePath
+
+
+def sample_floats(path: Any, t: float) -> Floats:
+    """A path's ``sample(t)`` as lists of Python floats: the paths here work them out so
+    (numpy's per-call cost is most of the time on 3 entries), any other object with a
+    ``sample`` method gives its arrays as lists."""
+    own = getattr(path, "sample_floats", None)
+    if own is not None:
+        return own(t)  # type: ignore[no-any-return]
+    offset, velocity, acceleration = path.sample(t)
+    return (
+        np.asarray(offset, dtype=float).tolist(),
+        np.asarray(velocity, dtype=float).tolist(),
+        np.asarray(acceleration, dtype=float).tolist(),
+    )
+
 
 # ------------------------------------------------------------------------- task-graph entries
 _NORMAL = Param("normal", "direction", default=(0.0, 0.0, 1.0), size=3, doc="plane normal (world)")
@@ -367,4 +410,5 @@ __all__ = [
     "SpiralPath",
     "cosine_ramp_profile",
     "plane_axes",
+    "sample_floats",
 ]

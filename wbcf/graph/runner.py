@@ -197,8 +197,8 @@ class GraphPhases(Hook):
         return None
 
     def before(self, tick: Tick) -> None:
-        ctx = self.ctx
-        ctx.t, ctx.phase_t = tick.t, tick.t - self.visits[-1].start
+        ctx, t = self.ctx, tick.t
+        ctx.t, ctx.phase_t = t, t - self.visits[-1].start
         for active in ctx.paths:
             active.drive(ctx.phase_t)
 
@@ -221,9 +221,10 @@ class GraphPhases(Hook):
         if self._stopping or self.phase is None:
             return None
         assert self.loop is not None
-        ctx, t = self.ctx, self.loop.plant.time
+        ctx = self.ctx
         for tr in self.phase.transitions:
             if tr.condition.check(ctx):
+                t = self.loop.plant.time
                 for key, expression in tr.store.items():
                     ctx.store[key] = ctx.value(expression)
                 why = tr.condition.describe()

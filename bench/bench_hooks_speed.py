@@ -1,0 +1,158 @@
+"""CPU time of the task graph's per-tick hooks (GraphPhases.before / after / stop and what
+they call), against a baseline tree.
+
+Usage::
+
+    python bench/bench_hooks_speed.py [APP:SOLVER:SEED ...] [--baseline DIR] [--repeat N]
+
+Runs each application's task graph with the graph hook's ``before``, ``after`` and ``stop``
+timed by the thread's CPU clock (``time.thread_time_ns``), and inside them the paths'
+``drive``, the metrics' ``record``, the gripper's reading, the transitions' conditions
+(``Condition.check`` of the phase's transitions) and the phase starts (``_enter``, whose
+stack and controller are built on a transition); µs per tick of the whole run (a nested
+part's wrapper counts in its caller). Measured, never asserted.
+
+``--baseline DIR`` compares with another version of the code (a ``git worktree`` of a commit,
+the same venv): each version runs ``--repeat`` times (default 2) in fresh processes taking
+turns (baseline, this one, ...), and the table gives the medians and their ratio. The child
+imports DIR's wbcf, tasks, constraints and apps (``bench/source_tree.py``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parent.parent
+RUNS = ("peg_in_hole:nullspace:3", "erasing:nullspace:0", "seam_welding:hqp:1")
+
+
+def measure(app: str, solver: str, seed: int) -> dict[str, Any]:
+    """One run: µs of thread CPU time per tick of each hook and part, and calls per tick."""
+    from wbcf import apps
+    from wbcf import loop as loop_module
+    from wbcf.graph import GraphRunner, load_graph, model
+    from wbcf.graph import runner as runner_module
+
+    total: dict[str, int] = collections.defaultdict(int)
+    calls: dict[str, int] = collections.defaultdict(int)
+    clock = time.thread_time_ns
+
+    def timed(owner: Any, name: str, label: str) -> None:
+        function = getattr(owner, name)
+
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            start = clock()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                total[label] += clock() - start
+                calls[label] += 1
+
+        setattr(owner, name, wrapper)
+
+    graph_runner = GraphRunner(load_graph(apps.path(app)), solver=solver, seed=seed)
+    for name in ("before", "after", "stop", "_enter"):
+        timed(runner_module.GraphPhases, name, f"GraphPhases.{name}")
+    timed(model.ActivePath, "drive", "  ActivePath.drive")
+    timed(runner_module, "read_gripper", "  read_gripper")
+    if graph_runner.graph.metrics is not None:
+        kind = type(graph_runner.graph.metrics())
+        timed(kind, "record", f"  {kind.__name__}.record")
+    conditions = {
+        type(tr.condition)
+        for phase in graph_runner.graph.phases.values()
+        for tr in phase.transitions
+    }
+    for kind in conditions:  # the transitions' own (a wrapped one's inner check in it)
+        timed(kind, "check", f"  {kind.__name__}.check")
+    tick = loop_module.ClosedLoop.tick
+
+    def timed_tick(self: Any, index: int) -> Any:
+        start = clock()
+        try:
+            return tick(self, index)
+        finally:
+            total["tick"] += clock() - start
+            calls["tick"] += 1
+
+    loop_module.ClosedLoop.tick = timed_tick  # type: ignore[method-assign]
+    result = graph_runner.run()
+    ticks = calls["tick"]
+    return {
+        "outcome": result.outcome,
+        "ticks": ticks,
+        "us": {k: total[k] / ticks / 1e3 for k in total},
+        "per_tick": {k: calls[k] / ticks for k in calls},
+    }
+
+
+def _child(root: Path, spec: str) -> dict[str, Any]:
+    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    command = [sys.executable, str(Path(__file__).resolve()), spec, "--one", "--root", str(root)]
+    out = subprocess.run(command, env=env, cwd=root, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])  # type: ignore[no-any-return]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", nargs="*", default=list(RUNS), help="APP:SOLVER:SEED")
+    parser.add_argument("--baseline", default=None, metavar="DIR", help="compare with this tree")
+    parser.add_argument("--repeat", type=int, default=2, help="runs of each version")
+    parser.add_argument("--json", default=None, help="write every run here")
+    parser.add_argument("--one", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--root", default=None, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.one:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from source_tree import import_from
+
+        import_from(str(Path(args.root)))
+        app, solver, seed = args.runs[0].split(":")
+        print(json.dumps(measure(app, solver, int(seed))))
+        return 0
+    versions = {"after": ROOT}
+    if args.baseline:
+        versions = {"before": Path(args.baseline).resolve(), "after": ROOT}
+    everything: dict[str, Any] = {}
+    for spec in args.runs:
+        runs: dict[str, list[dict[str, Any]]] = {v: [] for v in versions}
+        for _ in range(args.repeat):
+            for version, root in versions.items():
+                runs[version].append(_child(root, spec))
+        everything[spec] = runs
+        keys = sorted({k for rs in runs.values() for r in rs for k in r["us"]})
+        medians = {
+            v: {k: statistics.median(r["us"].get(k, 0.0) for r in rs) for k in keys}
+            for v, rs in runs.items()
+        }
+        per_tick = runs["after"][0]["per_tick"]
+        print(
+            f"{spec}: µs of thread CPU time per tick, medians of {args.repeat} "
+            f"(load {os.getloadavg()[0]:.1f}; outcomes "
+            f"{sorted({r['outcome'] for rs in runs.values() for r in rs})})"
+        )
+        header = "".join(f"{v:>10s}" for v in versions) + ("     ratio" if args.baseline else "")
+        print(f"{'part':34s}{header}  calls/tick")
+        for key in sorted(keys, key=lambda k: -medians["after"][k]):
+            row = "".join(f"{medians[v][key]:10.1f}" for v in versions)
+            if args.baseline:
+                before = medians["before"][key]
+                row += f"{medians['after'][key] / before:10.2f}" if before else f"{'':10s}"
+            print(f"{key:34s}{row}  {per_tick.get(key, 0.0):.2f}")
+        print(flush=True)
+    if args.json:
+        Path(args.json).write_text(json.dumps(everything, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
