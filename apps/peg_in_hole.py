@@ -202,32 +202,36 @@ def hole_offset(seed: int, radius: float = 0.010) -> Array:
     return np.array([r * math.cos(phi), r * math.sin(phi)])
 
 
-def contact_force_z(data: mujoco.MjData, contact: Any = None) -> float:
-    """Vertical part of MuJoCo's normal contact forces, summed (elliptic cones) [N]
-    (``contact``: ``data.contact`` if the caller has it already)."""
-    n = data.ncon
-    if not n:
-        return 0.0
-    if contact is None:
-        contact = data.contact  # a new view of every field each time it is read
-    address = contact.efc_address[:n]
-    normal_z = np.abs(contact.frame[:n, 2])
+def contact_force_z(data: mujoco.MjData) -> float:
+    """Vertical part of MuJoCo's normal contact forces, summed (elliptic cones) [N]."""
+    return _force_z(data, data.contact) if data.ncon else 0.0
+
+
+def contact_readings(data: mujoco.MjData) -> tuple[float, float]:
+    """The deepest penetration of MuJoCo's contacts (−min dist, 0 without contact) [m] and
+    :func:`contact_force_z` [N], from one view of the contacts."""
+    if not data.ncon:
+        return 0.0, 0.0
+    contact = data.contact  # a new view of every field each time it is read: once
+    return _penetration(contact.dist), _force_z(data, contact)
+
+
+# Both read the contacts' fields whole: data.contact has ncon entries.
+def _force_z(data: mujoco.MjData, contact: Any) -> float:
+    address = contact.efc_address
+    normal_z = np.abs(contact.frame[:, 2])
     if min(address.tolist()) >= 0:  # every contact has its rows: no selection (the same dot)
         return float(data.efc_force[address].dot(normal_z))
     valid = address >= 0
     return float(data.efc_force[address[valid]] @ normal_z[valid])
 
 
-def penetration(data: mujoco.MjData, contact: Any = None) -> float:
-    """The deepest penetration of MuJoCo's contacts (−min dist, 0 without contact) [m]
-    (``contact``: ``data.contact`` if the caller has it already)."""
-    n = data.ncon
-    if not n:
-        return 0.0
-    dist = (data.contact if contact is None else contact).dist[:n]
+def _penetration(dist: Array) -> float:
+    """−min(dist), the least of the floats (numpy's where a zero's sign or a NaN could make
+    them differ)."""
     distances = dist.tolist()
     least = min(distances)
-    if least == 0.0 or math.isnan(sum(distances)):  # ±0 or a NaN: numpy's min decides
+    if least == 0.0 or math.isnan(sum(distances)):
         least = float(dist.min())
     return -least
 
@@ -453,9 +457,9 @@ class PegInHole:
         self.phase_log.append(self.phase)
         self.push.append(-_applied_force_z(robot))
         self.tip.append(robot.position("tool/tip"))
-        contact = d.contact if d.ncon else None  # one view for both
-        self.penetration.append(penetration(d, contact))
-        self.contact_force.append(contact_force_z(d, contact))
+        depth, force = contact_readings(d)
+        self.penetration.append(depth)
+        self.contact_force.append(force)
 
     def stop(self, tick: Any) -> str | None:
         """The loop's stop condition: the phase transitions, at the tick's end, from the state
@@ -594,9 +598,9 @@ class InsertionMetrics(Metrics):
         self.phases.append(ctx.phase)
         self.push.append(-float(ctx.applied_force()[2]))
         self.tip_z.append(float(ctx.robot.transform(ctx.frame_id(self.frame)).translation[2]))
-        contact = d.contact if d.ncon else None  # one view for both
-        self.penetration.append(penetration(d, contact))
-        self.contact_force.append(contact_force_z(d, contact))
+        depth, force = contact_readings(d)
+        self.penetration.append(depth)
+        self.contact_force.append(force)
 
     def score(self, result: Any) -> dict[str, Any]:
         depth, lateral, tilt = insertion_error(result.plant, self.frame, self.hole_site)
@@ -677,10 +681,10 @@ __all__ = [
     "PegInHoleResult",
     "PegSize",
     "contact_force_z",
+    "contact_readings",
     "format_run",
     "hole_offset",
     "insertion_error",
-    "penetration",
     "run_peg_in_hole",
     "search_force_statistics",
 ]

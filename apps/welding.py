@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import math
 import weakref
+from dataclasses import dataclass
 from typing import Any
 
 import mujoco
@@ -449,16 +450,38 @@ def _si(value: Any, store: dict[str, Any]) -> float:
     return float(value)
 
 
-def _outside(values: list[float], low: list[float], high: list[float], tol: float) -> bool:
-    """Whether a value is below its low bound − tol or above its high one + tol (``(values <
-    low - tol).any() or (values > high + tol).any()`` in floats)."""
-    return any(x < lo - tol or x > hi + tol for x, lo, hi in zip(values, low, high, strict=True))
+@dataclass(frozen=True)
+class _SafetyBounds:
+    """A robot's joint limits widened by ``tol``, as Python floats: the safety level's counts
+    joint by joint (numpy's per-call cost is most of the time on 6 entries)."""
 
+    limits: Any  # the JointLimits they are from
+    low: list[float]  # q_min - tol
+    high: list[float]  # q_max + tol
+    speed: list[float]  # v_max + tol
+    torque: list[float]  # tau_max + tol
 
-def _beyond(values: list[float], bounds: list[float], tol: float) -> bool:
-    """Whether a value's magnitude is beyond its bound + tol (``(np.abs(values) > bounds +
-    tol).any()`` in floats)."""
-    return any(abs(x) > bound + tol for x, bound in zip(values, bounds, strict=True))
+    @classmethod
+    def of(cls, limits: Any, tol: float) -> _SafetyBounds:
+        return cls(
+            limits,
+            (limits.q_min - tol).tolist(),
+            (limits.q_max + tol).tolist(),
+            (limits.v_max + tol).tolist(),
+            (limits.tau_max + tol).tolist(),
+        )
+
+    def outside(self, q: list[float]) -> bool:
+        """``(q < q_min - tol).any() or (q > q_max + tol).any()``."""
+        return any(x < lo or x > hi for x, lo, hi in zip(q, self.low, self.high, strict=True))
+
+    def too_fast(self, v: list[float]) -> bool:
+        """``(np.abs(v) > v_max + tol).any()``."""
+        return any(abs(x) > bound for x, bound in zip(v, self.speed, strict=True))
+
+    def too_strong(self, tau: list[float]) -> bool:
+        """``(np.abs(tau) > tau_max + tol).any()``."""
+        return any(abs(x) > bound for x, bound in zip(tau, self.torque, strict=True))
 
 
 class _TorchRecord(Metrics):
@@ -476,6 +499,7 @@ class _TorchRecord(Metrics):
         self.sites: dict[str, pin.SE3] = {}
         self.store: dict[str, Any] = {}
         self._site: tuple[Any, int] | None = None  # (the plant's model, the frame's site id)
+        self._bounds: _SafetyBounds | None = None  # of the robot's limits (a frozen JointLimits)
 
     def record(self, ctx: Context, plant: Any) -> None:
         # the state at the tick's end: the loop brought MuJoCo's positions there already
@@ -499,16 +523,16 @@ class _TorchRecord(Metrics):
         self.phase.append(ctx.phase)
         self.phase_t.append(ctx.phase_t)
         self.tip.append(data.site_xpos[site].copy())
-        self.axis.append(data.site_xmat[site].reshape(3, 3)[:, 2].copy())
+        self.axis.append(data.site_xmat[site, 2::3].copy())  # the z axis: column 2 of 3×3
         limits = ctx.robot.description.limits
-        # the plant's joint state now (what plant.state() copies), joint by joint in floats:
-        # numpy's per-call cost is most of the time on 6 entries
-        q = data.qpos[plant.qpos_addresses].tolist()
-        v = data.qvel[plant.dof_addresses].tolist()
-        violations, tol = self.violations, 1e-9
-        violations["position"] += _outside(q, limits.q_min.tolist(), limits.q_max.tolist(), tol)
-        violations["velocity"] += _beyond(v, limits.v_max.tolist(), tol)
-        violations["torque"] += _beyond(plant.tau_applied.tolist(), limits.tau_max.tolist(), tol)
+        bounds = self._bounds
+        if bounds is None or bounds.limits is not limits:
+            bounds = self._bounds = _SafetyBounds.of(limits, 1e-9)
+        # the plant's joint state now (what plant.state() copies), in floats
+        violations = self.violations
+        violations["position"] += bounds.outside(data.qpos[plant.qpos_addresses].tolist())
+        violations["velocity"] += bounds.too_fast(data.qvel[plant.dof_addresses].tolist())
+        violations["torque"] += bounds.too_strong(plant.tau_applied.tolist())
 
     def in_phases(self, phases: list[str]) -> npt.NDArray[np.bool_]:
         return np.isin(np.asarray(self.phase), phases)

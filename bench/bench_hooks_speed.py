@@ -9,8 +9,9 @@ Runs each application's task graph with the graph hook's ``before``, ``after`` a
 timed by the thread's CPU clock (``time.thread_time_ns``), and inside them the paths'
 ``drive``, the metrics' ``record``, the gripper's reading, the transitions' conditions
 (``Condition.check`` of the phase's transitions) and the phase starts (``_enter``, whose
-stack and controller are built on a transition); µs per tick of the whole run (a nested
-part's wrapper counts in its caller). Measured, never asserted.
+stack and controller are built on a transition); µs per tick of the whole run. A timed
+part's clock readings (``thread_time_ns``, ~1 µs each on a VM) count in its caller's time:
+``--hooks-only`` times the three hooks alone, for their own figures. Measured, never asserted.
 
 ``--baseline DIR`` compares with another version of the code (a ``git worktree`` of a commit,
 the same venv): each version runs ``--repeat`` times (default 2) in fresh processes taking
@@ -35,11 +36,11 @@ ROOT = Path(__file__).resolve().parent.parent
 RUNS = ("peg_in_hole:nullspace:3", "erasing:nullspace:0", "seam_welding:hqp:1")
 
 
-def measure(app: str, solver: str, seed: int) -> dict[str, Any]:
+def measure(app: str, solver: str, seed: int, parts: bool = True) -> dict[str, Any]:
     """One run: µs of thread CPU time per tick of each hook and part, and calls per tick."""
     from wbcf import apps
     from wbcf import loop as loop_module
-    from wbcf.graph import GraphRunner, load_graph, model
+    from wbcf.graph import GraphRunner, load_graph
     from wbcf.graph import runner as runner_module
 
     total: dict[str, int] = collections.defaultdict(int)
@@ -62,18 +63,8 @@ def measure(app: str, solver: str, seed: int) -> dict[str, Any]:
     graph_runner = GraphRunner(load_graph(apps.path(app)), solver=solver, seed=seed)
     for name in ("before", "after", "stop", "_enter"):
         timed(runner_module.GraphPhases, name, f"GraphPhases.{name}")
-    timed(model.ActivePath, "drive", "  ActivePath.drive")
-    timed(runner_module, "read_gripper", "  read_gripper")
-    if graph_runner.graph.metrics is not None:
-        kind = type(graph_runner.graph.metrics())
-        timed(kind, "record", f"  {kind.__name__}.record")
-    conditions = {
-        type(tr.condition)
-        for phase in graph_runner.graph.phases.values()
-        for tr in phase.transitions
-    }
-    for kind in conditions:  # the transitions' own (a wrapped one's inner check in it)
-        timed(kind, "check", f"  {kind.__name__}.check")
+    if parts:
+        _time_parts(graph_runner, timed)
     tick = loop_module.ClosedLoop.tick
 
     def timed_tick(self: Any, index: int) -> Any:
@@ -95,9 +86,30 @@ def measure(app: str, solver: str, seed: int) -> dict[str, Any]:
     }
 
 
-def _child(root: Path, spec: str) -> dict[str, Any]:
+def _time_parts(graph_runner: Any, timed: Any) -> None:
+    """Time the parts of the hooks: the paths' drive, the gripper's reading, the metrics'
+    record, the transitions' conditions."""
+    from wbcf.graph import model
+    from wbcf.graph import runner as runner_module
+
+    timed(model.ActivePath, "drive", "  ActivePath.drive")
+    timed(runner_module, "read_gripper", "  read_gripper")
+    if graph_runner.graph.metrics is not None:
+        kind = type(graph_runner.graph.metrics())
+        timed(kind, "record", f"  {kind.__name__}.record")
+    conditions = {
+        type(tr.condition)
+        for phase in graph_runner.graph.phases.values()
+        for tr in phase.transitions
+    }
+    for kind in conditions:  # the transitions' own (a wrapped one's inner check in it)
+        timed(kind, "check", f"  {kind.__name__}.check")
+
+
+def _child(root: Path, spec: str, parts: bool) -> dict[str, Any]:
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
     command = [sys.executable, str(Path(__file__).resolve()), spec, "--one", "--root", str(root)]
+    command += [] if parts else ["--hooks-only"]
     out = subprocess.run(command, env=env, cwd=root, capture_output=True, text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])  # type: ignore[no-any-return]
 
@@ -108,6 +120,7 @@ def main() -> int:
     parser.add_argument("--baseline", default=None, metavar="DIR", help="compare with this tree")
     parser.add_argument("--repeat", type=int, default=2, help="runs of each version")
     parser.add_argument("--json", default=None, help="write every run here")
+    parser.add_argument("--hooks-only", action="store_true", help="time the hooks alone")
     parser.add_argument("--one", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--root", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -117,7 +130,7 @@ def main() -> int:
 
         import_from(str(Path(args.root)))
         app, solver, seed = args.runs[0].split(":")
-        print(json.dumps(measure(app, solver, int(seed))))
+        print(json.dumps(measure(app, solver, int(seed), parts=not args.hooks_only)))
         return 0
     versions = {"after": ROOT}
     if args.baseline:
@@ -127,7 +140,7 @@ def main() -> int:
         runs: dict[str, list[dict[str, Any]]] = {v: [] for v in versions}
         for _ in range(args.repeat):
             for version, root in versions.items():
-                runs[version].append(_child(root, spec))
+                runs[version].append(_child(root, spec, not args.hooks_only))
         everything[spec] = runs
         keys = sorted({k for rs in runs.values() for r in rs for k in r["us"]})
         medians = {

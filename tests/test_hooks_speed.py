@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 import wbcf
-from wbcf.apps.peg_in_hole import contact_force_z, penetration
-from wbcf.apps.welding import _beyond, _outside
+from wbcf.apps.peg_in_hole import contact_force_z, contact_readings
+from wbcf.apps.welding import _SafetyBounds
 from wbcf.graph.model import ActivePath, Context, DropBelow, ForceAbove, ForceBelow
 from wbcf.graph.paths import LinePath, RectanglePath, SpiralPath, sample_floats
 from wbcf.tasks import PoseTask
@@ -181,14 +181,17 @@ def test_contact_readings_are_the_masked_forms() -> None:
         mujoco.mj_step(model, data)
         mujoco.mj_forward(model, data)
         n = data.ncon
+        contact = data.contact  # its fields have ncon entries: read whole
+        assert contact.dist.shape == contact.efc_address.shape == (n,)
+        assert contact.frame.shape == (n, 9)
         if n:
             seen["all active" if data.contact.efc_address[:n].min() >= 0 else "some inactive"] += 1
         else:
             seen["none"] += 1
         old_depth = float(-data.contact.dist[:n].min()) if n else 0.0
-        for contact in (None, data.contact if n else None):
-            assert _same(contact_force_z(data, contact), _old_force_z(data))
-            assert _same(penetration(data, contact), old_depth)
+        depth, force = contact_readings(data)
+        assert _same(force, _old_force_z(data)) and _same(contact_force_z(data), force)
+        assert _same(depth, old_depth)
     assert min(seen.values()) > 10, seen  # each case many times
     weight = 3.0 * -model.opt.gravity[2]  # both boxes at rest on the floor: their weight
     assert contact_force_z(data) == pytest.approx(weight, rel=0.02)
@@ -214,7 +217,7 @@ def test_penetration_with_zeros_nans_and_infinities() -> None:
     for values in cases:
         dist[:n] = (values * n)[:n]
         expected = float(-data.contact.dist[:n].min())
-        assert _same(penetration(data), expected), values
+        assert _same(contact_readings(data)[0], expected), values
 
 
 # ------------------------------------------------------------------------ safety levels
@@ -223,21 +226,31 @@ def test_violations_in_floats_are_numpys(rng: np.random.Generator) -> None:
     specials = [0.0, -0.0, math.nan, math.inf, -math.inf, 1.0, 1.0 + tol, -1.0 - tol]
     for _ in range(5000):
         n = int(rng.integers(1, 8))
-        low = -rng.uniform(0.5, 2.0, n)
-        high = rng.uniform(0.5, 2.0, n)
-        bound = rng.uniform(0.5, 2.0, n)
+        limits = wbcf.description.JointLimits(
+            -rng.uniform(0.5, 2.0, n),
+            rng.uniform(0.5, 2.0, n),
+            rng.uniform(0.5, 2.0, n),
+            rng.uniform(0.5, 2.0, n),
+        )
         if rng.uniform() < 0.2:
-            high[rng.integers(n)], low[rng.integers(n)] = math.inf, -math.inf
+            limits.q_max[rng.integers(n)], limits.q_min[rng.integers(n)] = math.inf, -math.inf
+        bounds = _SafetyBounds.of(limits, tol)
         x = rng.uniform(-2.5, 2.5, n)
         at = rng.integers(n)
         pick = rng.uniform()
         if pick < 0.3:  # exactly at a bound ± tol
-            x[at] = (high[at] + tol) if pick < 0.1 else (low[at] - tol) if pick < 0.2 else bound[at]
+            x[at] = (
+                (limits.q_max[at] + tol)
+                if pick < 0.1
+                else (limits.q_min[at] - tol)
+                if pick < 0.2
+                else (limits.v_max[at] + tol)
+            )
         elif pick < 0.5:
             x[at] = specials[rng.integers(len(specials))]
-        outside = bool((x < low - tol).any()) or bool((x > high + tol).any())
-        assert _outside(x.tolist(), low.tolist(), high.tolist(), tol) == outside
-        beyond = bool((np.abs(x) > bound + tol).any())
-        assert _beyond(x.tolist(), bound.tolist(), tol) == beyond
+        outside = bool((x < limits.q_min - tol).any()) or bool((x > limits.q_max + tol).any())
+        assert bounds.outside(x.tolist()) == outside
+        assert bounds.too_fast(x.tolist()) == bool((np.abs(x) > limits.v_max + tol).any())
+        assert bounds.too_strong(x.tolist()) == bool((np.abs(x) > limits.tau_max + tol).any())
     with pytest.raises(ValueError):
-        _beyond([1.0, 2.0], [1.0], tol)
+        bounds.too_fast([0.0] * (n + 1))  # a state of another robot
