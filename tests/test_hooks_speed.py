@@ -14,6 +14,7 @@ import pytest
 import wbcf
 from wbcf.apps.peg_in_hole import contact_force_z, contact_readings
 from wbcf.apps.welding import _SafetyBounds
+from wbcf.graph.gripper import Grasped, GripperReading
 from wbcf.graph.model import ActivePath, Context, DropBelow, ForceAbove, ForceBelow
 from wbcf.graph.paths import LinePath, RectanglePath, SpiralPath, sample_floats
 from wbcf.tasks import PoseTask
@@ -254,3 +255,28 @@ def test_violations_in_floats_are_numpys(rng: np.random.Generator) -> None:
         assert bounds.too_strong(x.tolist()) == bool((np.abs(x) > limits.tau_max + tol).any())
     with pytest.raises(ValueError):
         bounds.too_fast([0.0] * (n + 1))  # a state of another robot
+
+
+# ------------------------------------------------------------------------------ gripper
+def test_grasped_in_floats_is_numpys(rng: np.random.Generator) -> None:
+    specials = [0.0, -0.0, math.nan, math.inf, 5e-3, -5e-3, 20.2, 19.8]
+    ctx = Context(robot=None)  # type: ignore[arg-type]
+    held = 0
+    for i in range(5000):
+        condition = Grasped(force=None if i % 3 else 20.0, speed=5e-3, tolerance=0.01)
+        grip = 20.0 if i % 5 else None
+        speeds = rng.normal(0.0, 4e-3, 2)
+        forces = 20.0 + rng.normal(0.0, 0.15, 2)
+        if i % 4 == 0:
+            speeds[rng.integers(2)] = specials[rng.integers(len(specials))]
+        if i % 4 == 1:
+            forces[rng.integers(2)] = specials[rng.integers(len(specials))]
+        ctx.gripper = GripperReading(0.04, speeds, forces, grip)
+        force = grip if condition.force is None else condition.force
+        expected = grip is not None and bool(
+            np.all(np.abs(speeds) < condition.speed)
+            and np.all(np.abs(forces - force) <= condition.tolerance * force)
+        )
+        assert condition.holds(ctx) == expected
+        held += expected
+    assert 500 < held < 4500  # both answers, many times

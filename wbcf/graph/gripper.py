@@ -206,9 +206,12 @@ class Grasped(Condition):
         if reading is None or reading.grip is None:
             return False
         force = reading.grip if self.force is None else self.force
-        still = np.all(np.abs(reading.speeds) < self.speed)
-        pressing = np.all(np.abs(reading.forces - force) <= self.tolerance * force)
-        return bool(still and pressing)
+        # np.all(np.abs(speeds) < speed) and np.all(np.abs(forces - force) <= tolerance *
+        # force), jaw by jaw in floats (numpy's per-call cost is most of the time on 2 entries)
+        if not all(abs(x) < self.speed for x in np.asarray(reading.speeds).tolist()):
+            return False
+        bound = self.tolerance * force
+        return all(abs(x - force) <= bound for x in np.asarray(reading.forces).tolist())
 
     def describe(self) -> str:
         force = "the grip force" if self.force is None else f"{self.force:g} N"
