@@ -205,6 +205,7 @@ class RimGraspMetrics(Metrics):
         self.rec = GraspRecord()
         self.cylinder: Cylinder | None = None
         self._names = {v: k for k, v in self.phases.items()}
+        self._ids: tuple[Any, int, int] | None = None  # (the plant's model, site id, body id)
 
     def record(self, ctx: Context, plant: Any) -> None:
         plant.forward()  # a no-op in the loop (it forwards first); right for a caller outside it
@@ -214,12 +215,14 @@ class RimGraspMetrics(Metrics):
                 self.cylinder = grasping.cylinder_of(plant.model, d)
             except ConfigurationError:
                 return
-        site, body = d.site(self.frame), d.body(self.body)
+        if self._ids is None or self._ids[0] is not plant.model:  # by name once (its error)
+            self._ids = (plant.model, d.site(self.frame).id, d.body(self.body).id)
+        _, site, body = self._ids
         rec = self.rec
         rec.t.append(float(d.time))
         rec.phase.append(self._names.get(ctx.phase, ctx.phase))
-        rec.tcp.append(pin.SE3(site.xmat.reshape(3, 3).copy(), site.xpos.copy()))
-        rec.cup.append(pin.SE3(body.xmat.reshape(3, 3).copy(), body.xpos.copy()))
+        rec.tcp.append(pin.SE3(d.site_xmat[site].reshape(3, 3).copy(), d.site_xpos[site].copy()))
+        rec.cup.append(pin.SE3(d.xmat[body].reshape(3, 3).copy(), d.xpos[body].copy()))
         rec.width.append(plant.gripper_width() if plant.has_gripper else math.nan)
 
     def score(self, result: Any) -> dict[str, Any]:

@@ -356,7 +356,7 @@ class TeachMetrics(Metrics):
         spec = vision.spec.markers[self.marker]
         q = np.asarray(plant.data.qpos[: model.nq], dtype=float)
         pin.framesForwardKinematics(model, self._data, q)
-        pose = self._data.oMf[model.getFrameId(spec.frame)] * spec.placement
+        pose = self._data.oMf[ctx.frame_id(spec.frame)] * spec.placement  # id found once
         self.tau.append(task.replay_time)
         self.position.append(np.asarray(pose.translation).copy())
         self.rotation.append(np.asarray(pose.rotation).copy())

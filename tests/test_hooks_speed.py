@@ -154,6 +154,7 @@ _BOXES = """
     <body name="tilted" pos="0.5 0 0.2" euler="15 20 0">
       <freejoint/>
       <geom type="box" size="0.05 0.05 0.05" mass="1" margin="0.03" gap="0.03"/>
+      <site name="corner" pos="0.05 0.05 0.05" euler="10 0 30"/>
     </body>
   </worldbody>
 </mujoco>
@@ -280,3 +281,25 @@ def test_grasped_in_floats_is_numpys(rng: np.random.Generator) -> None:
         assert condition.holds(ctx) == expected
         held += expected
     assert 500 < held < 4500  # both answers, many times
+
+
+# ------------------------------------------------------------------- lookups by name once
+def test_a_site_and_a_body_read_by_id_are_read_by_name() -> None:
+    """The rim-grasp recorder reads its site and body by their ids, found once (MuJoCo's
+    named views, each a lookup, every tick before); the teach recorder its frame's id from the
+    context (pinocchio's getFrameId searched the frames every tick)."""
+    model = mujoco.MjModel.from_xml_string(_BOXES)
+    data = mujoco.MjData(model)
+    site, body = data.site("corner").id, data.body("tilted").id
+    for _ in range(50):
+        mujoco.mj_step(model, data)
+        named_site, named_body = data.site("corner"), data.body("tilted")
+        assert _same(data.site_xmat[site].reshape(3, 3), named_site.xmat.reshape(3, 3))
+        assert _same(data.site_xpos[site], named_site.xpos)
+        assert _same(data.xmat[body].reshape(3, 3), named_body.xmat.reshape(3, 3))
+        assert _same(data.xpos[body], named_body.xpos)
+    assert float(data.xpos[body][2]) < 0.2  # it fell
+    robot = wbcf.Robot("tx90", tool="peg")
+    ctx = Context(robot=robot)
+    for frame in robot.model.frames:
+        assert ctx.frame_id(frame.name) == robot.model.getFrameId(frame.name)
