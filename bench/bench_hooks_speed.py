@@ -17,6 +17,22 @@ part's clock readings (``thread_time_ns``, ~1 µs each on a VM) count in its cal
 the same venv): each version runs ``--repeat`` times (default 2) in fresh processes taking
 turns (baseline, this one, ...), and the table gives the medians and their ratio. The child
 imports DIR's wbcf, tasks, constraints and apps (``bench/source_tree.py``).
+
+Measured (2026-12-25, 2 cores shared with other jobs, load 2.2-3.4; main 6165ed9 against
+branch hooksfast 28ef5c9; ``bench_loop_speed.py --repeat 3``, which times the hooks alone,
+medians, µs of thread CPU per tick; the welding recorder's third ``plant.state()`` is gone)::
+
+                         peg_in_hole ns 3   erasing ns 0   seam_welding hqp 1
+    GraphPhases.after       56.7 -> 43.8     72.3 -> 64.9      58.7 -> 31.3
+    GraphPhases.before      29.5 -> 26.5     60.5 -> 57.7       2.7 -> 2.4
+    GraphPhases.stop        22.7 -> 15.9     31.1 -> 21.6      11.6 -> 9.3
+    plant.state (2-3 calls) 26.5 -> 23.2     27.7 -> 28.5      32.1 -> 23.4
+
+In the loop a numpy or pybind call costs 2-6 µs of thread CPU (its code and data are out of
+the caches after the solver and MuJoCo), 3-5 times what a warm ``timeit`` loop says: the first
+applied force of a tick ~17 µs (the frame's transform 6, its rotation 2, the slice 1, the
+product 3, the negation 2, the read-only flag 2), warm 3.8 µs. What the hooks save is the
+calls they no longer make.
 """
 
 from __future__ import annotations
