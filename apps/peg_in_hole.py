@@ -204,14 +204,36 @@ def hole_offset(seed: int, radius: float = 0.010) -> Array:
 
 def contact_force_z(data: mujoco.MjData) -> float:
     """Vertical part of MuJoCo's normal contact forces, summed (elliptic cones) [N]."""
-    n = data.ncon
-    if not n:
-        return 0.0
-    contact = data.contact  # a new view of every field each time it is read
-    address = contact.efc_address[:n]
-    normal_z = np.abs(contact.frame[:n, 2])
+    return _force_z(data, data.contact) if data.ncon else 0.0
+
+
+def contact_readings(data: mujoco.MjData) -> tuple[float, float]:
+    """The deepest penetration of MuJoCo's contacts (−min dist, 0 without contact) [m] and
+    :func:`contact_force_z` [N], from one view of the contacts."""
+    if not data.ncon:
+        return 0.0, 0.0
+    contact = data.contact  # a new view of every field each time it is read: once
+    return _penetration(contact.dist), _force_z(data, contact)
+
+
+# Both read the contacts' fields whole: data.contact has ncon entries.
+def _force_z(data: mujoco.MjData, contact: Any) -> float:
+    address = contact.efc_address
+    normal_z = np.abs(contact.frame[:, 2])
+    if min(address.tolist()) >= 0:  # every contact has its rows: no selection (the same dot)
+        return float(data.efc_force[address].dot(normal_z))
     valid = address >= 0
     return float(data.efc_force[address[valid]] @ normal_z[valid])
+
+
+def _penetration(dist: Array) -> float:
+    """−min(dist), the least of the floats (numpy's where a zero's sign or a NaN could make
+    them differ)."""
+    distances = dist.tolist()
+    least = min(distances)
+    if least == 0.0 or math.isnan(sum(distances)):
+        least = float(dist.min())
+    return -least
 
 
 def _applied_force_z(robot: wbcf.Robot) -> float:
@@ -435,8 +457,9 @@ class PegInHole:
         self.phase_log.append(self.phase)
         self.push.append(-_applied_force_z(robot))
         self.tip.append(robot.position("tool/tip"))
-        self.penetration.append(float(-d.contact.dist[: d.ncon].min()) if d.ncon else 0.0)
-        self.contact_force.append(contact_force_z(d))
+        depth, force = contact_readings(d)
+        self.penetration.append(depth)
+        self.contact_force.append(force)
 
     def stop(self, tick: Any) -> str | None:
         """The loop's stop condition: the phase transitions, at the tick's end, from the state
@@ -574,9 +597,10 @@ class InsertionMetrics(Metrics):
         d = plant.data
         self.phases.append(ctx.phase)
         self.push.append(-float(ctx.applied_force()[2]))
-        self.tip_z.append(float(ctx.robot.position(ctx.frame_id(self.frame))[2]))
-        self.penetration.append(float(-d.contact.dist[: d.ncon].min()) if d.ncon else 0.0)
-        self.contact_force.append(contact_force_z(d))
+        self.tip_z.append(float(ctx.robot.transform(ctx.frame_id(self.frame)).translation[2]))
+        depth, force = contact_readings(d)
+        self.penetration.append(depth)
+        self.contact_force.append(force)
 
     def score(self, result: Any) -> dict[str, Any]:
         depth, lateral, tilt = insertion_error(result.plant, self.frame, self.hole_site)
@@ -657,6 +681,7 @@ __all__ = [
     "PegInHoleResult",
     "PegSize",
     "contact_force_z",
+    "contact_readings",
     "format_run",
     "hole_offset",
     "insertion_error",
