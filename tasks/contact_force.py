@@ -50,6 +50,16 @@ INTEGRAL_LIMIT = Param(
 )
 
 
+def _clip(x: float, lower: float, upper: float) -> float:
+    """``np.minimum(np.maximum(x, lower), upper)`` of one float, to the bit: a NaN stays NaN,
+    a bound equal to x is the answer (numpy's choice, which tells -0.0 from 0.0)."""
+    if not x > lower and x == x:
+        x = lower
+    if not x < upper and x == x:
+        x = upper
+    return x
+
+
 class ContactForceTask(FrameTask):
     """Hybrid force/motion control of a contact frame in a task frame (8.9, 8.31-8.34).
 
@@ -161,6 +171,7 @@ class ContactForceTask(FrameTask):
             )
         self._force_linear = np.array([LINEAR_AXES.index(a) for a in self.force_axes])
         self._force_rows = np.array([self.axes.index(a) for a in self.force_axes])
+        self._force_row_list: list[int] = self._force_rows.tolist()
         k = len(self.axes)
         self.force_selection = np.zeros((k, k))
         self.force_selection[self._force_rows, self._force_rows] = 1.0
@@ -199,27 +210,40 @@ class ContactForceTask(FrameTask):
         on_tool_world = R_sensor.dot(robot.wrench[:3])
         return -(self._axes_fixed.T.dot(on_tool_world))[self._force_linear]
 
+    def _force_law(self, measured: Array) -> list[float]:
+        """f* of this tick from the measured force, the force integral moved on (only in
+        contact: no wind-up while approaching a surface; bounded by ``integral_limit``).
+
+        In floats, axis by axis (at most three): each step is the elementwise operation of
+        the arrays' form, in the same order, so the numbers are its own to the bit (kept by
+        tests/test_tasks_speed.py), without a dozen numpy calls on 1-3 entries.
+        """
+        limit, threshold = self.integral_limit, self.contact_threshold
+        ki, kp, dt = self.ki_force, self.kp_force, self.dt
+        integral: list[float] = []
+        f_star: list[float] = []
+        for desired, force, held in zip(
+            self.desired_force.tolist(), measured.tolist(), self.integral.tolist(), strict=True
+        ):
+            error = desired - force
+            step = ki * error * dt if abs(force) > threshold else 0.0
+            held = _clip(held + step, -limit, limit)
+            integral.append(held)
+            f_star.append(desired + kp * error + held)
+        self.integral = np.array(integral)
+        return f_star
+
     def compute(self, robot: Robot) -> TaskTerms:
         k, velocity, weight = self._motion(robot)
         acc_ref = self.reference(k, velocity)  # a new array: its force rows are replaced
         measured = self.applied_force(robot)
-        error = self.desired_force - measured
-        # integrate only in contact (anti-windup: no build-up while approaching a surface)
-        touching = np.abs(measured) > self.contact_threshold
-        limit = self.integral_limit
-        # = np.clip(·, -limit, limit) (whose dispatch costs ~4 µs a call)
-        self.integral = np.minimum(
-            np.maximum(
-                self.integral + np.where(touching, self.ki_force * error * self.dt, 0.0), -limit
-            ),
-            limit,
-        )
-        f_star = self.desired_force + self.kp_force * error + self.integral
-        self.measured_force, self.force_reference = measured, f_star
-        rows = self._force_rows
-        acc_ref[rows] = -self.force_damping * velocity[rows]
+        f_star = self._force_law(measured)
+        self.measured_force, self.force_reference = measured, np.array(f_star)
         force_ref = np.zeros(len(self.axes))
-        force_ref[rows] = f_star
+        damping = -self.force_damping
+        for row, f in zip(self._force_row_list, f_star, strict=True):
+            acc_ref[row] = damping * velocity[row]
+            force_ref[row] = f
         return TaskTerms(
             name=self.name,
             J=k.J,

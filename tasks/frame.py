@@ -23,6 +23,9 @@ else:  # imported on first use: wbcf list reads the declaration here, computes n
     pin = LazyModule("pinocchio", globals(), "pin")
 
 AXES: tuple[str, ...] = ("x", "y", "z", "rx", "ry", "rz")
+#: The position error of a task that keeps no position row (read, never written).
+_ZERO3 = np.zeros(3)
+_ZERO3.flags.writeable = False
 LINEAR_AXES = AXES[:3]
 ANGULAR_AXES = AXES[3:]
 
@@ -43,9 +46,17 @@ def _in_axes(RT: Array, x: Array) -> Array:
     axes of a frame: each block by ``RT`` (Rᵀ, R: the axes to world), as a new array.
 
     ``ndarray.dot`` gives ``RT @ block`` to the bit (the same BLAS call) without the matmul
-    ufunc's dispatch (~1 µs a product).
+    ufunc's dispatch (~1 µs a product), written into the halves of one new array (its
+    ``out``: the same call again) instead of two joined (~0.8 µs less).
     """
-    return np.concatenate((RT.dot(x[:3]), RT.dot(x[3:])))
+    return _blocks_in_axes(RT, x[:3], x[3:], np.empty(x.shape))
+
+
+def _blocks_in_axes(RT: Array, linear: Array, angular: Array, out: Array) -> Array:
+    """``out`` = [Rᵀ linear; Rᵀ angular], the two blocks of :func:`_in_axes` given apart."""
+    RT.dot(linear, out[:3])
+    RT.dot(angular, out[3:])
+    return out
 
 
 class FrameTask(Task):
@@ -201,19 +212,22 @@ class FrameTask(Task):
         target = self.target
         J = robot.jacobian(fid)
         drift = robot.drift(fid)
-        error = np.empty(6)
         # no position row kept (an orientation task): their error is not computed
-        error[:3] = 0.0 if self._linear is None else target.translation - current.translation
-        error[3:] = pin.log3(target.rotation.dot(current.rotation.T))
+        linear = _ZERO3 if self._linear is None else target.translation - current.translation
+        angular = pin.log3(target.rotation.dot(current.rotation.T))
         feed_v, feed_a = self.target_velocity, self.target_acceleration
-        if self._all_world:  # the common case: no rotation of the axes, no selection
-            return Kinematics(J, drift, error, None, feed_v, feed_a)
-        R = self._axes_rotation(robot, current, target)
-        if R is not None:
+        R = None if self._all_world else self._axes_rotation(robot, current, target)
+        if R is None:
+            error = np.empty(6)
+            error[:3] = linear
+            error[3:] = angular
+            if self._all_world:  # the common case: no rotation of the axes, no selection
+                return Kinematics(J, drift, error, None, feed_v, feed_a)
+        else:
             RT = R.T
             J = _in_axes(RT, J)
             drift = _in_axes(RT, drift)
-            error = _in_axes(RT, error)
+            error = _blocks_in_axes(RT, linear, angular, np.empty(6))
             if feed_v is not None:
                 feed_v = _in_axes(RT, feed_v)
             if feed_a is not None:

@@ -1,0 +1,153 @@
+"""The third pass's cheaper per-tick paths of the tasks give the numbers, to the bit, of the
+forms they replace (kept here as the reference), over random and degenerate inputs (a zero
+bound, signed zeros, NaN, infinities); bench/README.md "Third pass" measures them."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import wbcf
+from wbcf.stack import Stack
+from wbcf.tasks import OrientationTask, PoseTask
+from wbcf.tasks.contact_force import ContactForceTask, _clip
+from wbcf.tasks.frame import _blocks_in_axes, _in_axes
+
+from .helpers import random_state
+
+#: Floats where a comparison can go either way: signed zeros, NaN, infinities, ties.
+SPECIAL = [0.0, -0.0, 1.0, -1.0, 2.0, -2.0, 1e-300, -1e-300, np.nan, np.inf, -np.inf]
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    """Equal to the bit (the sign of a zero and a NaN too), with the same shape."""
+    a, b = np.asarray(a), np.asarray(b)
+    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+
+
+@pytest.mark.parametrize("limit", [0.0, 1e-300, 1.0, 2.0, np.inf])
+def test_clip_is_numpys_maximum_then_minimum(limit: float) -> None:
+    """Every pair of special values, one and three entries: numpy's choice on a tie (the
+    bound, which tells -0.0 from 0.0) and its NaN (kept)."""
+    for n in (1, 3):
+        for values in itertools.product(SPECIAL, repeat=n):
+            x = np.array(values)
+            want = np.minimum(np.maximum(x, -limit), limit)
+            got = np.array([_clip(v, -limit, limit) for v in values])
+            assert _same(got, want), (limit, values, got, want)
+
+
+def _force_law_arrays(task: ContactForceTask, measured: np.ndarray, integral: np.ndarray):
+    """The arrays' form the float loop replaces (main 6165ed9's ContactForceTask.compute)."""
+    with np.errstate(invalid="ignore"):  # inf - inf: NaN, as the floats give it
+        error = task.desired_force - measured
+        touching = np.abs(measured) > task.contact_threshold
+        limit = task.integral_limit
+        step = np.where(touching, task.ki_force * error * task.dt, 0.0)
+        integral = np.minimum(np.maximum(integral + step, -limit), limit)
+        return integral, task.desired_force + task.kp_force * error + integral
+
+
+@pytest.mark.parametrize("axes", [("z",), ("x", "z"), ("x", "y", "z")])
+@pytest.mark.parametrize("limit", [0.0, 0.5, 20.0])
+def test_force_law_in_floats_is_the_arrays_form(
+    rng: np.random.Generator, axes: tuple[str, ...], limit: float
+) -> None:
+    task = ContactForceTask(
+        "tool/tip", force_axes=axes, force=[10.0] * len(axes), integral_limit=limit
+    )
+    n = len(axes)
+    cases = 0
+    for i in range(600):
+        if i % 3 == 0:  # special values: ties with the threshold and the bounds, NaN, ±0
+            measured = rng.choice([*SPECIAL, task.contact_threshold, -0.5, 10.0], n)
+            integral = rng.choice([*SPECIAL, limit, -limit], n)
+        else:
+            measured = rng.normal(scale=20.0, size=n)
+            integral = rng.uniform(-1.5 * limit, 1.5 * limit, n)
+        task.desired_force = rng.normal(scale=10.0, size=n) if i % 5 else np.zeros(n)
+        task.integral = integral.copy()
+        want_integral, want_f = _force_law_arrays(task, measured, integral)
+        got_f = task._force_law(measured)
+        assert _same(task.integral, want_integral), (i, measured, integral)
+        assert _same(np.array(got_f), want_f), (i, measured, integral)
+        cases += bool(np.isnan(want_f).any())
+    assert cases > 20  # NaN exercised
+
+
+def test_contact_force_rows_are_the_fancy_indexed_form(rng: np.random.Generator) -> None:
+    """compute's force rows: the motion rows' damping and f* at the force rows, the rest
+    the PD reference and 0."""
+    robot = wbcf.Robot("tx90", tool="eraser")
+    R = pin.rpy.rpyToMatrix(0.2, -0.4, 0.9)
+    task = ContactForceTask("tool/tip", task_rotation=R, force_axes=("x", "z"), force=[5.0, 9.0])
+    Stack(task).bind(robot, 0.002)
+    for _ in range(100):
+        q, v = random_state(robot, rng)
+        robot.update(q, v, rng.normal(scale=30.0, size=6))
+        before = task.integral.copy()
+        terms = task.compute(robot)
+        k, velocity, _ = task._motion(robot)
+        acc = task.reference(k, velocity)
+        rows = task._force_rows
+        acc[rows] = -task.force_damping * velocity[rows]
+        task.integral = before
+        want_integral, f_star = _force_law_arrays(task, task.applied_force(robot), before)
+        force_ref = np.zeros(6)
+        force_ref[rows] = f_star
+        assert _same(terms.acc_ref, acc)
+        assert _same(terms.force_ref, force_ref)
+        assert _same(task.force_reference, f_star)
+        task.integral = want_integral
+
+
+def _in_axes_joined(RT: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """main 6165ed9's _in_axes: the two products joined."""
+    return np.concatenate((RT.dot(x[:3]), RT.dot(x[3:])))
+
+
+def test_in_axes_into_one_array_is_the_joined_products(rng: np.random.Generator) -> None:
+    for i in range(300):
+        RT = pin.rpy.rpyToMatrix(*rng.uniform(-3, 3, 3)).T
+        if i % 7 == 0:
+            RT = np.asfortranarray(RT)
+        x = rng.standard_normal((6, 7)) if i % 2 else rng.standard_normal(6)
+        if i % 3 == 0:  # degenerate rows: zeros of both signs, NaN, infinities
+            x.flat[rng.integers(0, x.size, 3)] = rng.choice(SPECIAL, 3)
+        if i % 5 == 0:  # pinocchio's column-major Jacobian
+            x = np.asfortranarray(x)
+        assert _same(_in_axes(RT, x), _in_axes_joined(RT, x)), i
+        linear, angular = x[:3].copy(), x[3:].copy()  # given apart, as the error's blocks
+        assert _same(_blocks_in_axes(RT, linear, angular, np.empty(x.shape)), _in_axes(RT, x))
+
+
+@pytest.mark.parametrize("make", ["orientation", "pose_selected", "local"])
+def test_frame_kinematics_error_is_the_world_error_rotated(
+    rng: np.random.Generator, make: str
+) -> None:
+    """The error's blocks rotated as computed (the world error never built) = the world
+    error rotated: an orientation task (its position error 0), a selection, local axes."""
+    robot = wbcf.Robot("tx90")
+    R = pin.rpy.rpyToMatrix(-0.6, 0.25, 2.0)
+    if make == "orientation":
+        task = OrientationTask("flange", None, axes_frame=R)
+    elif make == "pose_selected":
+        task = PoseTask("flange", None, axes=("y", "rx", "rz"), axes_frame=R)
+    else:
+        task = PoseTask("flange", None, axes_frame="local")
+    world = PoseTask("flange", None, name="world")
+    for _ in range(60):
+        robot.update(*random_state(robot, rng))
+        target = pin.SE3(pin.rpy.rpyToMatrix(*rng.uniform(-1, 1, 3)), rng.uniform(-1, 1, 3))
+        task.set_target(target)
+        world.set_target(target)
+        got, w = task.kinematics(robot), world.kinematics(robot)
+        error = w.error.copy()
+        if make == "orientation":
+            error[:3] = 0.0
+        axes = R if make != "local" else robot.transform(task._fid).rotation
+        want = _in_axes_joined(axes.T, error)[task._rows]
+        assert _same(got.error, want)
