@@ -36,7 +36,7 @@ DEFAULT_DT = 0.002
 _NO_FRAME = object()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class TaskTerms:
     """What a task hands to the solvers for one tick.
 
@@ -65,6 +65,35 @@ class TaskTerms:
     force_selection: Array | None = None
     force_ref: Array | None = None
     unilateral: Array | None = None
+
+    def __init__(
+        self,
+        name: str,
+        J: Array,
+        drift: Array,
+        acc_ref: Array,
+        error: Array,
+        velocity: Array,
+        weight: Array,
+        force_selection: Array | None = None,
+        force_ref: Array | None = None,
+        unilateral: Array | None = None,
+    ) -> None:
+        # the fields above, in their order (tests/test_tasks2_speed.py checks it): a frozen
+        # dataclass's own __init__ sets them one object.__setattr__ at a time (~1.6 µs more
+        # for ten, several terms a tick); one update of the instance's dict is the same
+        self.__dict__.update(
+            name=name,
+            J=J,
+            drift=drift,
+            acc_ref=acc_ref,
+            error=error,
+            velocity=velocity,
+            weight=weight,
+            force_selection=force_selection,
+            force_ref=force_ref,
+            unilateral=unilateral,
+        )
 
     @property
     def dim(self) -> int:
@@ -139,6 +168,13 @@ class Gains:
             names=("kp", "kd", "max_angular_speed"),
             speed=checks.ANGULAR_SPEED,
         )
+
+
+def _times(J: Array, v: Array) -> Array:
+    """J @ v. For a row-major J, ``ndarray.dot``: the same BLAS call (gemv, row-major, not
+    transposed), ~0.6 µs less; the rows of a column-major J (a strided view) are another
+    call for ``dot`` than for ``@``, whose bits differ (tests/test_tasks2_speed.py)."""
+    return J.dot(v) if J.flags.c_contiguous else J @ v  # type: ignore[no-any-return]
 
 
 def pd_reference(
@@ -410,7 +446,7 @@ class Task(abc.ABC):
         """The tick's :meth:`kinematics`, the velocity J q̇ and the rows' weights: what
         :meth:`compute` hands over besides the reference."""
         k = self.kinematics(robot)
-        velocity = k.J @ robot.v if k.velocity is None else k.velocity
+        velocity = _times(k.J, robot.v) if k.velocity is None else k.velocity
         w = self._weights
         if w.shape[0] != k.error.shape[0]:  # a task whose rows change (a plane reached)
             w = w[: k.error.shape[0]]

@@ -151,3 +151,60 @@ def test_frame_kinematics_error_is_the_world_error_rotated(
         axes = R if make != "local" else robot.transform(task._fid).rotation
         want = _in_axes_joined(axes.T, error)[task._rows]
         assert _same(got.error, want)
+
+
+def test_task_terms_init_sets_the_fields_of_the_dataclass() -> None:
+    """TaskTerms' own __init__ takes the dataclass's fields, in their order, with their
+    defaults, and leaves an instance that behaves as the generated one: frozen, equal by
+    value, replaced by dataclasses.replace."""
+    import dataclasses
+    import inspect
+
+    from wbcf.tasks.task import TaskTerms
+
+    fields = dataclasses.fields(TaskTerms)
+    params = list(inspect.signature(TaskTerms.__init__).parameters.values())[1:]
+    assert [p.name for p in params] == [f.name for f in fields]
+    for p, f in zip(params, fields, strict=True):
+        assert p.default == (
+            inspect.Parameter.empty if f.default is dataclasses.MISSING else f.default
+        )
+    a = np.arange(3.0)
+    values = {f.name: (f"n{i}" if f.name == "name" else a + i) for i, f in enumerate(fields)}
+    terms = TaskTerms(**values)
+    positional = TaskTerms(*values.values())
+    for f in fields:
+        assert getattr(terms, f.name) is values[f.name]
+        assert getattr(positional, f.name) is values[f.name]
+    short = TaskTerms("t", a, a, a, a, a, a)
+    assert short.force_selection is None and short.force_ref is None and short.unilateral is None
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        terms.J = a  # type: ignore[misc]
+    replaced = dataclasses.replace(terms, name="other")
+    assert replaced.name == "other" and replaced.J is terms.J
+    assert TaskTerms("t", a, a, a, a, a, a) == TaskTerms("t", a, a, a, a, a, a) is not None
+    assert vars(terms).keys() == {f.name for f in fields}
+    with pytest.raises(TypeError):
+        TaskTerms("t", a, a, a, a, a)  # type: ignore[call-arg]
+
+
+def test_jacobian_times_velocity_is_matmul_for_every_layout(rng: np.random.Generator) -> None:
+    """Task._motion's J q̇ (``_times``) = J @ q̇, to the bit, for the Jacobians the tasks hand
+    over: row-major, column-major, rows of either (slices, fancy indexed; ``dot`` alone
+    differs on a column-major one's row slices), with degenerate rows (zeros, NaN, inf)."""
+    from wbcf.tasks.task import _times
+
+    for i in range(400):
+        nv = 6 + i % 2
+        J = rng.standard_normal((6, nv)) * 10.0 ** rng.integers(-8, 4)
+        if i % 4 == 0:
+            J[rng.integers(0, 6)] = 0.0
+        if i % 6 == 0:
+            J.flat[rng.integers(0, J.size, 2)] = rng.choice(SPECIAL, 2)
+        v = rng.standard_normal(nv)
+        layouts = [J, np.asfortranarray(J)]
+        for base in list(layouts):
+            layouts += [base[0:3], base[3:], base[1:5], base[::2], base[[0, 2, 5]], base[2:3]]
+        for A in layouts:
+            with np.errstate(invalid="ignore", over="ignore"):
+                assert _same(_times(A, v), A @ v), (i, A.flags)

@@ -123,7 +123,7 @@ def damped_hold(
     Returns:
         (τ [N·m], q̈ [rad/s²]).
     """
-    qdd = -damping * robot.v
+    qdd = hold_acceleration(robot, damping)
     tau = robot.h + robot.M @ qdd
     if bounds is not None:
         clipped = np.minimum(np.maximum(tau, bounds[0]), bounds[1])
@@ -131,6 +131,21 @@ def damped_hold(
             tau = clipped
             qdd = robot.M_inv @ (tau - robot.h)
     return tau, qdd
+
+
+def hold_acceleration(robot: Robot, damping: float = HOLD_DAMPING) -> Array:
+    """The q̈ = −k q̇ of :func:`damped_hold` (k = ``damping`` [1/s]), without its τ."""
+    return -damping * robot.v
+
+
+@functools.cache
+def unit_rows(n: int) -> tuple[Array, Array, Array]:
+    """I (n×n), zeros(n) and ones(n), read-only, made once per size: the rows of a level on
+    every joint (the hold), which the solvers read and never write."""
+    arrays = (np.eye(n), np.zeros(n), np.ones(n))
+    for a in arrays:
+        a.flags.writeable = False
+    return arrays
 
 
 def _bad(x: Array | None) -> bool:
@@ -221,10 +236,12 @@ __all__ = [
     "SolveStatus",
     "damped_hold",
     "force_feedforward",
+    "hold_acceleration",
     "level_residual",
     "level_statuses",
     "nonfinite_entries",
     "stack_rows",
     "task_errors",
     "torque_bounds",
+    "unit_rows",
 ]

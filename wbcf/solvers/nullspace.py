@@ -19,11 +19,13 @@ from wbcf.solvers.command import (
     Command,
     SolveStatus,
     damped_hold,
+    hold_acceleration,
     level_statuses,
     nonfinite_entries,
     stack_rows,
     task_errors,
     torque_bounds,
+    unit_rows,
     unmet_constraints,
 )
 from wbcf.stack import LevelTerms, Stack
@@ -201,9 +203,9 @@ class NullspaceSolver:
             achieved.append((group[0].name, J, J.dot(qdd)))
         if dropped is not None and not taken.full:
             # what the kept groups leave free: hold against gravity, damped
-            n = robot.nv
-            hold = damped_hold(robot)[1]
-            step = self._step(Lit, taken, reference, np.eye(n), hold, np.ones(n), qdd, None)
+            eye, _, ones = unit_rows(robot.nv)
+            hold = hold_acceleration(robot)
+            step = self._step(Lit, taken, reference, eye, hold, ones, qdd, None)
             if step is not None:
                 stepped = qdd + step
                 if self._broken(achieved, stepped) is None:
@@ -354,14 +356,15 @@ class NullspaceSolver:
         """
         lower, upper = bounds
         if lock_groups:
+            eye, zeros, ones = unit_rows(robot.nv)
             hold = TaskTerms(
                 name="hold",
-                J=np.eye(robot.nv),
-                drift=np.zeros(robot.nv),
-                acc_ref=damped_hold(robot)[1],
-                error=np.zeros(robot.nv),
+                J=eye,
+                drift=zeros,
+                acc_ref=hold_acceleration(robot),
+                error=zeros,
                 velocity=robot.v,
-                weight=np.ones(robot.nv),
+                weight=ones,
             )
             tau0 = self.project(robot, [*lock_groups, [hold]]).tau
         else:
@@ -394,15 +397,18 @@ class NullspaceSolver:
             for k, lock in enumerate(c.locks)
         }
         keeps: dict[LockKey, Keep] = {}
+        free: Projection | None = None  # the projection of the tasks alone
         if locks:
-            _, qdd_free = self.hierarchy(robot, [lt.tasks for lt in levels if lt.tasks])
+            free = self.project(robot, [lt.tasks for lt in levels if lt.tasks])
             keeps = {
-                key: self._needed(lock.terms, qdd_free, lock.release) for key, lock in locks.items()
+                key: self._needed(lock.terms, free.qdd, lock.release) for key, lock in locks.items()
             }
         groups, owners, active, top = self._groups(levels, keeps)
         bounds = torque_bounds(levels, robot.nv)
         for attempt in range(RELEASE_PASSES + 1):
-            tau, qdd, dropped, reason = self.project(robot, groups)
+            # no lock row kept: the groups are the tasks' alone, projected already
+            found = free if free is not None and not active else self.project(robot, groups)
+            tau, qdd, dropped, reason = found
             saturated, held = False, True
             if bounds is not None and _any((tau < bounds[0]) | (tau > bounds[1])):
                 saturated = True
