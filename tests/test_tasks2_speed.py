@@ -208,3 +208,64 @@ def test_jacobian_times_velocity_is_matmul_for_every_layout(rng: np.random.Gener
         for A in layouts:
             with np.errstate(invalid="ignore", over="ignore"):
                 assert _same(_times(A, v), A @ v), (i, A.flags)
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # the 1e160 case
+def test_robot_state_checked_at_once_is_as_vectors_answer(rng: np.random.Generator) -> None:
+    """Robot.update's one check of q, v and the wrench says True only where as_vector takes
+    each unchanged, and update gives the same state whichever way it went; bad values
+    (NaN, inf, an overflowing sum of squares, other dtypes, shapes, lists) still get
+    as_vector's conversions and errors."""
+    from wbcf.errors import WbcfError
+    from wbcf.robot import _finite_vectors, as_vector
+
+    robot, other = wbcf.Robot("tx90"), wbcf.Robot("tx90")
+    taken = 0
+    for i in range(400):
+        q, v = random_state(robot, rng)
+        wrench: object = rng.normal(scale=30.0, size=6) if i % 3 else None
+        choice = i % 8
+        if choice == 1:
+            q[rng.integers(0, 6)] = rng.choice([np.nan, np.inf, -np.inf])
+        elif choice == 2:
+            v = v * 1e160  # finite entries whose squares overflow
+        elif choice == 3:
+            v = v.astype(np.float32)
+        elif choice == 4:
+            q = q.tolist()
+        elif choice == 5:
+            wrench = np.zeros(5)
+        elif choice == 6:
+            q = q.reshape(2, 3) if i % 16 < 8 else None
+        values = ((q, robot.nq), (v, robot.nv), (wrench, 6))
+        if wrench is None:
+            values = values[:2]
+        fast = _finite_vectors(values)
+        assert fast == (choice in (0, 7)), i  # every clean state taken, no other
+        if fast:
+            taken += 1
+            for value, size in values:
+                assert as_vector(value, size, "x") is value
+        errors: list[str] = []
+        for r, checked in ((robot, fast), (other, False)):
+            try:
+                if checked:
+                    r.update(q, v, wrench)
+                else:  # every value through as_vector, as before the shortcut
+                    r.update(
+                        as_vector(q, r.nq, "joint positions q"),
+                        as_vector(v, r.nv, "joint velocities v"),
+                        None if wrench is None else as_vector(wrench, 6, "wrench"),
+                    )
+            except WbcfError as error:
+                errors.append(str(error))
+        if errors:
+            assert not fast and len(errors) == 2 and errors[0] == errors[1], errors
+            continue
+        for a, b in ((robot.q, other.q), (robot.v, other.v), (robot.M, other.M)):
+            assert _same(a, b)
+        assert _same(robot.h, other.h)
+        assert (robot.wrench is None) == (other.wrench is None)
+        if robot.wrench is not None:
+            assert _same(robot.wrench, other.wrench)
+    assert taken == 100

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import difflib
+import math
 import os
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -28,6 +29,19 @@ Array = npt.NDArray[np.float64]
 def _symmetric_from_upper(upper: Array, mask: npt.NDArray[np.bool_]) -> Array:
     """Full symmetric matrix from pinocchio's upper-triangular M or M⁻¹ (mask: upper part)."""
     return np.where(mask, upper, upper.T)
+
+
+def _finite_vectors(values: tuple[tuple[object, int], ...]) -> bool:
+    """Whether each value is a float64 vector of its size with finite entries, as
+    :func:`as_vector` accepts one unchanged, decided for all at once: one sum of squares is
+    finite iff every entry is (an overflow says False: as_vector then decides). False sends
+    the values through as_vector, its conversions and clear errors."""
+    total = 0.0
+    for value, size in values:
+        if type(value) is not np.ndarray or value.dtype != np.float64 or value.shape != (size,):
+            return False
+        total += value.dot(value)
+    return math.isfinite(total)
 
 
 def as_vector(value: npt.ArrayLike, size: int, what: str) -> Array:
@@ -147,9 +161,14 @@ class Robot:
                 sensor frame :attr:`sensor_frame` (what ``MujocoPlant.wrench(
                 gravity_compensated=True)`` returns).
         """
-        q = as_vector(q, self.nq, "joint positions q")
-        v = as_vector(v, self.nv, "joint velocities v")
-        self.wrench = None if wrench is None else as_vector(wrench, 6, "wrench")
+        state = ((q, self.nq), (v, self.nv))
+        if _finite_vectors(state if wrench is None else (*state, (wrench, 6))):  # as given
+            q_, v_, self.wrench = cast(Array, q), cast(Array, v), cast("Array | None", wrench)
+        else:
+            q_ = as_vector(q, self.nq, "joint positions q")
+            v_ = as_vector(v, self.nv, "joint velocities v")
+            self.wrench = None if wrench is None else as_vector(wrench, 6, "wrench")
+        q, v = q_, v_
         model, data = self.model, self.data
         # also leaves data.a at q̈ = 0 (what forwardKinematics(q, v, 0) would, to the bit)
         pin.computeAllTerms(model, data, q, v)
