@@ -1,6 +1,7 @@
 """The third pass's cheaper per-tick paths of the tasks give the numbers, to the bit, of the
 forms they replace (kept here as the reference), over random and degenerate inputs (a zero
-bound, signed zeros, NaN, infinities); bench/README.md "Third pass" measures them."""
+bound, signed zeros, NaN, infinities); the commits that made them give their figures
+(tools/breakdown.py, bench/bench_tasks_speed.py)."""
 
 from __future__ import annotations
 
