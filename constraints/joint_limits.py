@@ -8,6 +8,7 @@ import numpy as np
 import numpy.typing as npt
 
 from wbcf import checks
+from wbcf.bounded import nearest_within_torques
 from wbcf.constraints.constraint import (
     Array,
     Constraint,
@@ -385,7 +386,7 @@ class JointLimits(Constraint):
         q̈ returned is the one nearest to the bounds that the torques can give, and among
         those the nearest to q̈ = 0 in the inertia metric (the least excess of each joint
         weighted by its effective mass, an exact penalty, in a small QP over τ and slacks on
-        the bounds: :func:`~wbcf.solvers.bounded.nearest_within_torques`), always feasible
+        the bounds: :func:`~wbcf.bounded.nearest_within_torques`), always feasible
         (τ = 0 gives q̈ = −M⁻¹h). (It was a QP of its own over q̈ with an unweighted excess;
         measured on the fault campaign's weak torques, 6 seeds, the stacked QP passed its
         speed limits by 2.19× at most instead of 4.20×, its position limits by 72 mrad
@@ -402,8 +403,6 @@ class JointLimits(Constraint):
         limit = self._tau_limit
         if (np.abs(tau) <= limit).all():
             return None
-        from wbcf.solvers.bounded import nearest_within_torques  # the solvers import this
-
         tau, _ = nearest_within_torques(
             robot, self._eye, lower, upper, self._ones, robot.h, (-limit, limit)
         )

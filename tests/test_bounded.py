@@ -1,5 +1,5 @@
 """The torques within their bounds nearest to keeping a set of lock rows
-(wbcf.solvers.bounded.nearest_within_torques), against independent solutions: the closed
+(wbcf.bounded.nearest_within_torques), against independent solutions: the closed
 form of the equality-constrained problem, an LP (HiGHS) for the least excess, and the
 definition of the inequality rows."""
 
@@ -10,8 +10,8 @@ import pytest
 from scipy.optimize import linprog
 
 import wbcf
+from wbcf.bounded import nearest_within_torques
 from wbcf.linalg import whitened_rows
-from wbcf.solvers.bounded import nearest_within_torques
 from wbcf.tasks.task import TaskTerms
 
 ROBOTS = ["tx90", "iiwa14"]

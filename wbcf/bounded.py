@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 
 from wbcf.linalg import cholesky_lower, whitened_rows
 from wbcf.robot import Robot
-from wbcf.solvers.command import Array
+
+Array = npt.NDArray[np.float64]
 
 #: Price of a unit of a row's excess (whitened acceleration) against the squared distance to
 #: the reference: an exact penalty while it is above every row's multiplier, which is at most
