@@ -38,17 +38,17 @@ calls they no longer make.
 from __future__ import annotations
 
 import argparse
-import collections
 import json
 import os
 import statistics
-import subprocess
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from source_tree import Timers, child_row, import_from  # noqa: E402  (beside this file)
+
 RUNS = ("peg_in_hole:nullspace:3", "erasing:nullspace:0", "seam_welding:hqp:1")
 
 
@@ -59,47 +59,17 @@ def measure(app: str, solver: str, seed: int, parts: bool = True) -> dict[str, A
     from wbcf.graph import GraphRunner, load_graph
     from wbcf.graph import runner as runner_module
 
-    total: dict[str, int] = collections.defaultdict(int)
-    calls: dict[str, int] = collections.defaultdict(int)
-    clock = time.thread_time_ns
-
-    def timed(owner: Any, name: str, label: str) -> None:
-        function = getattr(owner, name)
-
-        def wrapper(*args: Any, **kwargs: Any) -> Any:
-            start = clock()
-            try:
-                return function(*args, **kwargs)
-            finally:
-                total[label] += clock() - start
-                calls[label] += 1
-
-        setattr(owner, name, wrapper)
+    timers = Timers()
+    timed = timers.timed
 
     graph_runner = GraphRunner(load_graph(apps.path(app)), solver=solver, seed=seed)
     for name in ("before", "after", "stop", "_enter"):
         timed(runner_module.GraphPhases, name, f"GraphPhases.{name}")
     if parts:
         _time_parts(graph_runner, timed)
-    tick = loop_module.ClosedLoop.tick
-
-    def timed_tick(self: Any, index: int) -> Any:
-        start = clock()
-        try:
-            return tick(self, index)
-        finally:
-            total["tick"] += clock() - start
-            calls["tick"] += 1
-
-    loop_module.ClosedLoop.tick = timed_tick  # type: ignore[method-assign]
+    timed(loop_module.ClosedLoop, "tick", "tick")
     result = graph_runner.run()
-    ticks = calls["tick"]
-    return {
-        "outcome": result.outcome,
-        "ticks": ticks,
-        "us": {k: total[k] / ticks / 1e3 for k in total},
-        "per_tick": {k: calls[k] / ticks for k in calls},
-    }
+    return {"outcome": result.outcome, **timers.per_tick()}
 
 
 def _time_parts(graph_runner: Any, timed: Any) -> None:
@@ -123,11 +93,8 @@ def _time_parts(graph_runner: Any, timed: Any) -> None:
 
 
 def _child(root: Path, spec: str, parts: bool) -> dict[str, Any]:
-    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
-    command = [sys.executable, str(Path(__file__).resolve()), spec, "--one", "--root", str(root)]
-    command += [] if parts else ["--hooks-only"]
-    out = subprocess.run(command, env=env, cwd=root, capture_output=True, text=True, check=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])  # type: ignore[no-any-return]
+    extra = [] if parts else ["--hooks-only"]
+    return child_row(str(Path(__file__).resolve()), str(root), spec, *extra)
 
 
 def main() -> int:
@@ -141,9 +108,6 @@ def main() -> int:
     parser.add_argument("--root", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.one:
-        sys.path.insert(0, str(Path(__file__).resolve().parent))
-        from source_tree import import_from
-
         import_from(str(Path(args.root)))
         app, solver, seed = args.runs[0].split(":")
         print(json.dumps(measure(app, solver, int(seed), parts=not args.hooks_only)))

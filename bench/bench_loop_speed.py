@@ -50,24 +50,21 @@ of 3, µs per tick; ``--repeat 3``)::
 from __future__ import annotations
 
 import argparse
-import collections
 import json
 import os
 import statistics
-import subprocess
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from source_tree import Timers, child_row, import_from  # noqa: E402  (beside this file)
 
 
 def _use_tree(root: Path) -> None:
     """Import wbcf, with its tasks, constraints, apps and models, from ``root``."""
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from source_tree import import_from
-
     import_from(str(root))
 
 
@@ -77,22 +74,9 @@ def measure(app: str, solver: str, seed: int) -> dict[str, Any]:
     from wbcf import loop as loop_module
     from wbcf.graph import GraphRunner, load_graph
 
-    total: dict[str, int] = collections.defaultdict(int)
-    calls: dict[str, int] = collections.defaultdict(int)
+    timers = Timers()
+    total, calls, timed = timers.total, timers.calls, timers.timed
     clock = time.thread_time_ns
-
-    def timed(owner: Any, name: str, label: str) -> None:
-        function = getattr(owner, name)
-
-        def wrapper(*args: Any, **kwargs: Any) -> Any:
-            start = clock()
-            try:
-                return function(*args, **kwargs)
-            finally:
-                total[label] += clock() - start
-                calls[label] += 1
-
-        setattr(owner, name, wrapper)
 
     wrapped: dict[int, Any] = {}
     runner = GraphRunner(load_graph(apps.path(app)), solver=solver, seed=seed)
@@ -130,21 +114,11 @@ def measure(app: str, solver: str, seed: int) -> dict[str, Any]:
 
     loop_module.ClosedLoop.tick = timed_tick  # type: ignore[method-assign]
     result = runner.run()
-    ticks = calls["tick"]
-    return {
-        "outcome": result.outcome,
-        "ticks": ticks,
-        "us": {k: total[k] / ticks / 1e3 for k in total},
-        "per_tick": {k: calls[k] / ticks for k in calls},
-    }
+    return {"outcome": result.outcome, **timers.per_tick()}
 
 
 def _child(root: Path, app: str, solver: str, seed: int) -> dict[str, Any]:
-    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
-    command = [sys.executable, str(Path(__file__).resolve()), app, solver, str(seed), "--one"]
-    command += ["--root", str(root)]
-    out = subprocess.run(command, env=env, cwd=root, capture_output=True, text=True, check=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])  # type: ignore[no-any-return]
+    return child_row(str(Path(__file__).resolve()), str(root), app, solver, str(seed))
 
 
 def main() -> int:

@@ -39,7 +39,6 @@ import argparse
 import json
 import os
 import statistics
-import subprocess
 import sys
 import time
 import timeit
@@ -47,13 +46,12 @@ from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from source_tree import child_row, import_from  # noqa: E402  (beside this file)
 
 
 def _use_tree(root: Path) -> None:
     """Import wbcf, with its tasks, constraints, apps and models, from ``root``."""
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from source_tree import import_from
-
     import_from(str(root))
 
 
@@ -120,11 +118,8 @@ def measure(app: str, solver: str, seed: int, at: int) -> dict[str, float]:
 
 
 def _child(root: Path, app: str, solver: str, seed: int, at: int) -> dict[str, float]:
-    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
-    command = [sys.executable, str(Path(__file__).resolve()), app, solver, str(seed)]
-    command += ["--tick", str(at), "--one", "--root", str(root)]
-    out = subprocess.run(command, env=env, cwd=root, capture_output=True, text=True, check=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])  # type: ignore[no-any-return]
+    script = str(Path(__file__).resolve())
+    return child_row(script, str(root), app, solver, str(seed), "--tick", str(at))
 
 
 def main() -> int:
