@@ -314,13 +314,16 @@ class JointLimits(Constraint):
         if robot is None or not robot.tick:
             return self.a_max, self.a_max
         m = np.maximum(robot.M.diagonal(), 1e-9)
-        up = BRAKE_SHARE * (self._tau_limit + robot.h) / m  # braking q̇ > 0 needs τ < 0
-        lo = BRAKE_SHARE * (self._tau_limit - robot.h) / m
-        # np.minimum(np.maximum(...)): np.clip's dispatch costs ~5 µs a call here
-        a_max = self.a_max
-        return np.minimum(np.maximum(up, A_FLOOR), a_max), np.minimum(
-            np.maximum(lo, A_FLOOR), a_max
+        # braking q̇ > 0 needs τ < 0
+        return self._deceleration(self._tau_limit + robot.h, m), self._deceleration(
+            self._tau_limit - robot.h, m
         )
+
+    def _deceleration(self, torque: Array, m: Array) -> Array:
+        """κ torque / m within [``A_FLOOR``, ``a_max``]: the deceleration a joint's torque
+        left after gravity gives (:meth:`braking`, :meth:`_braking_toward`)."""
+        # np.minimum(np.maximum(...)): np.clip's dispatch costs ~5 µs a call here
+        return np.minimum(np.maximum(BRAKE_SHARE * torque / m, A_FLOOR), self.a_max)
 
     def _any_near_or_fast(self, q: Array, v: Array) -> bool:
         """Whether :meth:`_locks` has a row: a joint in (or braking toward) the zone of its
@@ -374,8 +377,7 @@ class JointLimits(Constraint):
             return self.a_max
         m = np.maximum(robot.M.diagonal(), 1e-9)
         h = robot.h
-        toward = BRAKE_SHARE * (self._tau_limit + np.where(upper, h, -h)) / m
-        return np.minimum(np.maximum(toward, A_FLOOR), self.a_max)
+        return self._deceleration(self._tau_limit + np.where(upper, h, -h), m)
 
     def _reachable(self, lower: Array, upper: Array) -> Array | None:
         """A q̈ the torque limits allow that keeps the bounds as far as they can be kept, or
