@@ -98,6 +98,22 @@ def one(app: str, solver: str, seed: int) -> dict[str, Any]:
     }
 
 
+RUN_HEADER = (
+    f"{'run':<30} {'sim s':>6} {'wall s':>7} {'CPU s':>6} {'build s':>7} {'×RT':>6}"
+    f" {'×RT CPU':>8} {'µs/tick':>8}"
+)
+
+
+def _run_line(row: dict[str, Any]) -> str:
+    """A row of :func:`one` under ``RUN_HEADER``."""
+    name = f"{row['app']} {row['solver']} {row['seed']}"
+    return (
+        f"{name:<30} {row['simulated_s']:>6.2f} {row['wall_s']:>7.2f} "
+        f"{row['cpu_s']:>6.2f} {row['build_s']:>7.2f} {row['real_time_factor']:>6.2f} "
+        f"{row['cpu_real_time_factor']:>8.2f} {1e6 * row['cpu_s'] / row['ticks']:>8.0f}"
+    )
+
+
 def floor(app: str, solver: str, seed: int) -> dict[str, Any]:
     """The closed loop's CPU per tick, and the floor's: its logged commands replayed on a fresh
     plant with one pinocchio pass a tick (see the module docstring)."""
@@ -205,14 +221,9 @@ def in_parallel(jobs: int, json_path: str | None) -> int:
         futures = [pool.submit(_in_process, ROOT, *run) for run in runs]
         rows = [f.result() for f in futures]
     elapsed = time.perf_counter() - start
-    print(f"{'run':<30} {'sim s':>6} {'wall s':>7} {'CPU s':>6} {'×RT':>6} {'×RT CPU':>8}")
+    print(RUN_HEADER)
     for row in rows:
-        name = f"{row['app']} {row['solver']} {row['seed']}"
-        print(
-            f"{name:<30} {row['simulated_s']:>6.2f} "
-            f"{row['wall_s']:>7.2f} {row['cpu_s']:>6.2f} {row['real_time_factor']:>6.2f} "
-            f"{row['cpu_real_time_factor']:>8.2f}"
-        )
+        print(_run_line(row))
     simulated = sum(r["simulated_s"] for r in rows)
     cpu = sum(r["cpu_s"] for r in rows)
     print(
@@ -302,17 +313,11 @@ def main() -> int:
         return 0
     rows = []
     print(f"{os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f} at the start")
-    header = f"{'run':<30} {'sim s':>6} {'wall s':>7} {'CPU s':>6} {'build s':>7} {'×RT':>6}"
-    print(header + f" {'×RT CPU':>8} {'µs/tick':>8}")
+    print(RUN_HEADER)
     for app, solver, seed in regression_runs():
         row = one(app, solver, seed)
         rows.append(row)
-        print(
-            f"{f'{app} {solver} {seed}':<30} {row['simulated_s']:>6.2f} {row['wall_s']:>7.2f} "
-            f"{row['cpu_s']:>6.2f} {row['build_s']:>7.2f} {row['real_time_factor']:>6.2f} "
-            f"{row['cpu_real_time_factor']:>8.2f} {1e6 * row['cpu_s'] / row['ticks']:>8.0f}",
-            flush=True,
-        )
+        print(_run_line(row), flush=True)
     simulated = sum(r["simulated_s"] for r in rows)
     wall = sum(r["wall_s"] for r in rows)
     cpu = sum(r["cpu_s"] for r in rows)

@@ -22,7 +22,7 @@ import timeit
 from typing import Any
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from source_tree import import_from
+from source_tree import call_at, import_from
 
 import_from(os.getcwd())
 
@@ -30,10 +30,6 @@ from wbcf import apps  # noqa: E402
 from wbcf.constraints.constraint import Locks  # noqa: E402
 from wbcf.graph import GraphRunner, load_graph  # noqa: E402
 from wbcf.solvers.nullspace import NullspaceSolver  # noqa: E402
-
-
-class _Stop(Exception):
-    pass
 
 
 class _Recorded:
@@ -48,28 +44,11 @@ class _Recorded:
 
 def _state_at(app: str, seed: int, tick: int) -> dict[str, Any]:
     """The solver, stack, robot and dt of the run's tick ``tick`` (1 = first)."""
-    solve = NullspaceSolver.solve
-    state: dict[str, Any] = {}
-    calls = 0
-
-    def stop_at(self: NullspaceSolver, stack: Any, robot: Any, dt: float) -> Any:
-        nonlocal calls
-        calls += 1
-        if calls == tick:
-            state.update(solver=self, stack=stack, robot=robot, dt=dt)
-            raise _Stop
-        return solve(self, stack, robot, dt)
-
-    NullspaceSolver.solve = stop_at  # type: ignore[method-assign]
-    try:
-        GraphRunner(load_graph(apps.path(app)), solver="nullspace", seed=seed).run()
-    except _Stop:
-        pass
-    finally:
-        NullspaceSolver.solve = solve  # type: ignore[method-assign]
-    if not state:
+    runner = GraphRunner(load_graph(apps.path(app)), solver="nullspace", seed=seed)
+    found = call_at(NullspaceSolver, "solve", tick, runner.run)
+    if found is None:
         raise SystemExit(f"{app}: the run has fewer than {tick} ticks")
-    return state
+    return dict(zip(("solver", "stack", "robot", "dt"), found, strict=True))
 
 
 def measure(app: str, seed: int, tick: int) -> dict[str, float]:

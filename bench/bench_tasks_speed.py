@@ -23,7 +23,7 @@ import timeit
 from typing import Any
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from source_tree import import_from
+from source_tree import call_at, import_from
 
 import_from(os.getcwd())
 
@@ -83,34 +83,12 @@ def per_tick(app: str, solver: str, seed: int) -> dict[str, list[float]]:
     return samples
 
 
-class _Stop(Exception):
-    pass
-
-
 def at_tick(app: str, solver: str, seed: int, tick: int) -> float:
     """µs of one Stack.evaluate at the state of the given tick of a run (see the module)."""
-    evaluate = Stack.evaluate
-    calls = 0
-    state: dict[str, Any] = {}
-
-    def stop_at(self: Stack, robot: Any, dt: float, form: Any) -> Any:
-        nonlocal calls
-        calls += 1
-        if calls == tick:
-            state.update(stack=self, robot=robot, dt=dt, form=form)
-            raise _Stop
-        return evaluate(self, robot, dt, form)
-
-    Stack.evaluate = stop_at  # type: ignore[method-assign]
-    try:
-        _runner(app, solver, seed).run()
-    except _Stop:
-        pass
-    finally:
-        Stack.evaluate = evaluate  # type: ignore[method-assign]
-    if not state:
+    found = call_at(Stack, "evaluate", tick, _runner(app, solver, seed).run)
+    if found is None:
         raise SystemExit(f"{app}: the run has fewer than {tick} ticks")
-    stack, robot, dt, form = state["stack"], state["robot"], state["dt"], state["form"]
+    stack, robot, dt, form = found
     rounds = timeit.repeat(
         lambda: stack.evaluate(robot, dt, form), number=500, repeat=7, timer=time.thread_time
     )

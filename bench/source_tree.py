@@ -91,3 +91,32 @@ class Timers:
             "us": {k: self.total[k] / ticks / 1e3 for k in self.total},
             "per_tick": {k: self.calls[k] / ticks for k in self.calls},
         }
+
+
+class _Stop(Exception):
+    pass
+
+
+def call_at(owner: Any, name: str, n: int, run: Any) -> tuple[Any, ...] | None:
+    """The arguments (self included) of the ``n``-th call (1 = first) of ``owner.name``
+    during ``run()``, which is stopped there; None when it makes fewer calls."""
+    function = getattr(owner, name)
+    calls = 0
+    found: tuple[Any, ...] | None = None
+
+    def stop_at(*args: Any) -> Any:
+        nonlocal calls, found
+        calls += 1
+        if calls == n:
+            found = args
+            raise _Stop
+        return function(*args)
+
+    setattr(owner, name, stop_at)
+    try:
+        run()
+    except _Stop:
+        pass
+    finally:
+        setattr(owner, name, function)
+    return found
