@@ -218,3 +218,28 @@ def test_interval_rows_on_the_joints_against_an_lp(name: str, seed: int) -> None
     qdd = _qdd(robot, tau)
     assert np.all(qdd >= lower - 1e-6 * (1 + np.abs(lower)))
     assert np.all(qdd <= upper + 1e-6 * (1 + np.abs(upper)))
+
+
+@pytest.mark.parametrize("where", ["lower", "upper", "J", "tau_ref"])
+def test_a_nan_input_gives_nan_not_an_answer_for_other_numbers(where: str) -> None:
+    """proxsuite returns x = 0 for NaN bounds; the function says NaN instead (before, a NaN
+    bound of the stacked QP's joint-limit fallback came back as τ = 0 with no excess)."""
+    robot = _robot("tx90", np.random.default_rng(3))
+    n = robot.nv
+    args = {
+        "J": np.eye(n),
+        "lower": np.full(n, -1.0),
+        "upper": np.full(n, 1.0),
+        "tau_ref": robot.h.copy(),
+    }
+    args[where].flat[2] = np.nan
+    tau, excess = nearest_within_torques(
+        robot,
+        args["J"],
+        args["lower"],
+        args["upper"],
+        np.ones(n),
+        args["tau_ref"],
+        (np.full(n, -50.0), np.full(n, 50.0)),
+    )
+    assert np.isnan(tau).all() and np.isnan(excess).all()

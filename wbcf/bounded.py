@@ -46,18 +46,28 @@ def nearest_within_torques(
     dense QP (proxsuite), well scaled: the rows have norm √w, the Hessian is the identity.
 
     Returns:
-        (τ [N·m], each row's excess: J q̈ − upper above, J q̈ − lower below, 0 within).
+        (τ [N·m], each row's excess: J q̈ − upper above, J q̈ − lower below, 0 within); both
+        NaN when a row, a bound or the reference is NaN (or a row or the reference infinite):
+        no answer rather than one for other numbers (proxsuite returns 0 on NaN bounds).
     """
     import proxsuite
 
     n, m = robot.nv, J.shape[0]
+    if (
+        np.isnan(lower).any()
+        or np.isnan(upper).any()
+        or not (np.isfinite(J).all() and np.isfinite(tau_ref).all())
+    ):
+        return np.full(n, np.nan), np.full(m, np.nan)
     Lit = robot.whitening  # L⁻ᵀ
     L = cholesky_lower(robot.M)
     Jt, c, _ = whitened_rows(J, w, Lit, float((Lit * Lit).sum(axis=1).max()))
     free = J.dot(robot.M_inv.dot(robot.h))  # J q̈ = J M⁻¹ τ − J M⁻¹ h
-    with np.errstate(invalid="ignore"):  # 0 · ∞ of a negligible row: no bound
-        row_l = np.nan_to_num(c * (lower + free), nan=-_BIG)
-        row_u = np.nan_to_num(c * (upper + free), nan=_BIG)
+    # a negligible row (c = 0: no direction) bounds nothing; a NaN bound stays NaN
+    live = c > 0
+    with np.errstate(invalid="ignore"):  # 0 · ∞ of a negligible row, left out by ``live``
+        row_l = np.where(live, c * (lower + free), -_BIG)
+        row_u = np.where(live, c * (upper + free), _BIG)
     eye = np.eye(m)
     # variables (z, s⁺, s⁻); rows: the soft ones, then the torque bounds
     H = np.zeros((n + 2 * m, n + 2 * m))
