@@ -33,6 +33,11 @@ class _Lapack:
 
 lapack: Any = _Lapack()
 
+try:  # the compiled kernel (pip install builds it from wbcf/_hierarchy.pyx)
+    from wbcf import _hierarchy as kernel
+except ImportError:  # a source tree that was not built: the numpy forms, slower
+    kernel = None  # type: ignore[assignment]
+
 
 def cholesky_lower(A: Array) -> Array:
     """L lower triangular with A = L Lᵀ (A symmetric positive definite)."""
@@ -48,6 +53,19 @@ def inverse_lower(L: Array) -> Array:
     if info != 0:
         raise np.linalg.LinAlgError(f"singular triangular matrix (LAPACK dtrtri info={info})")
     return inverse
+
+
+def whitening(M: Array) -> Array:
+    """L⁻ᵀ with M = L Lᵀ (Cholesky), M symmetric positive definite: q̈ = L⁻ᵀ y makes
+    ‖q̈‖_M = ‖y‖. The compiled kernel's loops where it is built (a 7×7 in ~1 µs, against ~15
+    µs through the two LAPACK calls), LAPACK's dpotrf and dtrtri otherwise.
+
+    Raises:
+        numpy.linalg.LinAlgError: M is not positive definite.
+    """
+    if kernel is not None:
+        return kernel.whitening(M)  # type: ignore[no-any-return]
+    return inverse_lower(cholesky_lower(M)).T
 
 
 def thin_svd(A: Array) -> tuple[Array, Array, Array]:
@@ -172,4 +190,5 @@ __all__ = [
     "singular_damping",
     "thin_svd",
     "whitened_rows",
+    "whitening",
 ]

@@ -14,7 +14,7 @@ from wbcf._lazy import LazyModule
 from wbcf.checks import finite_vector
 from wbcf.description import Description, JointLimits
 from wbcf.errors import FrameNotFound, JointNotFound, WbcfError
-from wbcf.linalg import cholesky_lower, inverse_lower
+from wbcf.linalg import whitening
 
 if TYPE_CHECKING:
     import mujoco
@@ -199,7 +199,7 @@ class Robot:
     def whitening(self) -> Array:
         """L⁻ᵀ with M = L Lᵀ (Cholesky): q̈ = L⁻ᵀ y makes ‖q̈‖_M = ‖y‖. Computed once per tick."""
         if self._whitening is None:
-            self._whitening = inverse_lower(cholesky_lower(self.M)).T
+            self._whitening = whitening(self.M)
         return self._whitening
 
     def transform(self, frame: str | int) -> pin.SE3:

@@ -9,9 +9,9 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from wbcf import checks
+from wbcf import checks, linalg
 from wbcf.constraints.constraint import Lock, Locks, Release
-from wbcf.linalg import RowSpace, damped_inverse, whitened_rows
+from wbcf.linalg import RowSpace, damped_inverse, kernel, whitened_rows
 from wbcf.robot import Robot
 from wbcf.solvers.command import (
     PRIORITY_TOLERANCE,
@@ -159,6 +159,43 @@ class NullspaceSolver:
 
     def project(self, robot: Robot, groups: Sequence[Sequence[TaskTerms]]) -> Projection:
         """:meth:`hierarchy`, with an account of the groups it had to drop.
+
+        A group is dropped, with every group below it, when its terms are not finite, or when
+        applying it would change what a group above achieves (J q̈ + J̇ q̇) by more than
+        ``PRIORITY_TOLERANCE`` · max(1, ‖J q̈ + J̇ q̇‖) — the check that strict priority held, at
+        the cost of one product per group above. The directions the kept groups leave free
+        then take the safe fallback, q̈ = −k q̇ (gravity compensated, joints damped).
+        """
+        if kernel is None:  # a source tree that was not built
+            return self._project_numpy(robot, groups)
+        tau, qdd, dropped, why, above, change = kernel.hierarchy(
+            robot.whitening,
+            robot.h,
+            robot.M,
+            groups if isinstance(groups, list) else list(groups),
+            hold_acceleration(robot),
+            self.rcond,
+            self.singular_threshold,
+            self.damping,
+            linalg.NEGLIGIBLE_ROW * linalg.NEGLIGIBLE_ROW,  # read now: tests change it
+            PRIORITY_TOLERANCE,
+        )
+        if why == kernel.KEPT_ALL:
+            return Projection(tau, qdd)
+        if why == kernel.SVD_FAILURE:  # dgesdd did not converge: numpy's SVD as a fallback
+            return self._project_numpy(robot, groups)
+        if why == kernel.TERMS_NOT_FINITE:
+            bad = [t.name for t in groups[dropped] if nonfinite_entries(LevelTerms((t,), ()))]
+            return Projection(tau, qdd, dropped, f"non-finite terms in {bad}")
+        if why == kernel.RESULT_NOT_FINITE:
+            return Projection(tau, qdd, dropped, "its result is not finite")
+        name = groups[above][0].name
+        reason = f"it would change what {name!r}, above it, achieves by {change:.2e}"
+        return Projection(tau, qdd, dropped, reason)
+
+    def _project_numpy(self, robot: Robot, groups: Sequence[Sequence[TaskTerms]]) -> Projection:
+        """:meth:`project` in numpy: the specification the compiled kernel follows, and its
+        fallback where LAPACK's dgesdd does not converge.
 
         A group is dropped, with every group below it, when its terms are not finite, or when
         applying it would change what a group above achieves (J q̈ + J̇ q̇) by more than
