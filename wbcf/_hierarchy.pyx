@@ -37,6 +37,17 @@ PRIORITY_BROKEN = BREAKS_PRIORITY
 RESULT_NOT_FINITE = NONFINITE_RESULT
 
 
+__all__ = [
+    "KEPT_ALL",
+    "PRIORITY_BROKEN",
+    "RESULT_NOT_FINITE",
+    "SVD_FAILURE",
+    "TERMS_NOT_FINITE",
+    "hierarchy",
+    "whitening",
+]
+
+
 cdef struct Work:
     int n
     double *Jt      # rows × n: J L⁻ᵀ, scaled
@@ -118,7 +129,7 @@ cdef int _step(Work *W, const double[:, ::1] Lit, double reference, const double
         return -1
     tol = rcond * scale
     kk = 0
-    while kk < mn and W.S[kk] > tol:
+    while kk < mn and kk < n - W.rank and W.S[kk] > tol:  # at most what is free (rounding)
         kk = kk + 1
     if kk == 0:
         return 0
@@ -242,7 +253,7 @@ def hierarchy(
     cdef int n = Lit.shape[0]
     cdef int rows = 0
     cdef int ngroups = len(groups)
-    cdef int i, j, g, taken, info, query_m, ldvt, m, size
+    cdef int i, j, g, taken, info, query_m, ldvt, m, size, mn4
     cdef long lo, hi
     cdef double s, reference = 0.0, change = 0.0, p
     cdef double query
@@ -315,7 +326,10 @@ def hierarchy(
         W.lwork = -1
         dgesdd(&jobz, &n, &query_m, W.X, &n, W.S, W.Ucol, &n, W.VT, &ldvt, &query, &W.lwork,
                W.iwork, &info)
-        W.lwork = <int> query + 1
+        # and at least LAPACK's documented minimum for jobz = 'S' at the largest sizes, which
+        # no smaller group's path exceeds
+        mn4 = 4 * n * n + 4 * n
+        W.lwork = <int> query + 3 * n * n + (size if size > mn4 else mn4) + 64
         W.work = <double *> malloc(W.lwork * sizeof(double))
         with nogil:
             for i in range(n):  # free acceleration q̈ = −L⁻ᵀ L⁻¹ h; D of a unit joint row

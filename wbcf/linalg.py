@@ -7,6 +7,7 @@ checks LAPACK's ``info`` and raises :class:`numpy.linalg.LinAlgError` as numpy w
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import numpy as np
@@ -33,10 +34,17 @@ class _Lapack:
 
 lapack: Any = _Lapack()
 
-try:  # the compiled kernel (pip install builds it from wbcf/_hierarchy.pyx)
-    from wbcf import _hierarchy as kernel
-except ImportError:  # a source tree that was not built: the numpy forms, slower
-    kernel = None  # type: ignore[assignment]
+
+@functools.cache
+def kernel() -> Any:
+    """The compiled kernel (wbcf/_hierarchy.pyx, which ``pip install`` builds), imported on its
+    first use like SciPy's LAPACK above (it loads it); None in a source tree that was not
+    built, where the numpy forms run instead, ~3× slower."""
+    try:
+        from wbcf import _hierarchy
+    except ImportError:
+        return None
+    return _hierarchy
 
 
 def cholesky_lower(A: Array) -> Array:
@@ -63,8 +71,9 @@ def whitening(M: Array) -> Array:
     Raises:
         numpy.linalg.LinAlgError: M is not positive definite.
     """
-    if kernel is not None:
-        return kernel.whitening(M)  # type: ignore[no-any-return]
+    compiled = kernel()
+    if compiled is not None:
+        return compiled.whitening(M)  # type: ignore[no-any-return]
     return inverse_lower(cholesky_lower(M)).T
 
 
@@ -187,6 +196,7 @@ __all__ = [
     "cholesky_lower",
     "damped_inverse",
     "inverse_lower",
+    "kernel",
     "singular_damping",
     "thin_svd",
     "whitened_rows",

@@ -11,7 +11,7 @@ import numpy.typing as npt
 
 from wbcf import checks, linalg
 from wbcf.constraints.constraint import Lock, Locks, Release
-from wbcf.linalg import RowSpace, damped_inverse, kernel, whitened_rows
+from wbcf.linalg import RowSpace, damped_inverse, whitened_rows
 from wbcf.robot import Robot
 from wbcf.solvers.command import (
     PRIORITY_TOLERANCE,
@@ -166,6 +166,7 @@ class NullspaceSolver:
         the cost of one product per group above. The directions the kept groups leave free
         then take the safe fallback, q̈ = −k q̇ (gravity compensated, joints damped).
         """
+        kernel = linalg.kernel()
         if kernel is None:  # a source tree that was not built
             return self._project_numpy(robot, groups)
         tau, qdd, dropped, why, above, change = kernel.hierarchy(
