@@ -115,20 +115,20 @@ def test_the_fallback_keeps_every_speed_bound_the_torques_can_keep() -> None:
         _state(robot, rng)
         stack = _stack(robot, rng, float(rng.choice([0.1, 0.2, 0.3])))
         command = solver.solve(stack, robot, DT)
-        bounds = torque_bounds(command.levels, robot.nv)
+        bounds = torque_bounds(command.terms, robot.nv)
         assert bounds is not None
         tau = command.tau
         assert np.all(tau >= bounds[0] - 1e-9) and np.all(tau <= bounds[1] + 1e-9), i
         assert np.allclose(command.qdd, robot.M_inv @ (tau - robot.h))
         if not command.status.saturated:
             continue
-        A, lower, upper = _rows(stack, robot, command.levels)
+        A, lower, upper = _rows(stack, robot, command.terms)
         if not _keepable(robot, A, lower, upper, bounds):
             continue
         keepable += 1
         assert _excess(A @ command.qdd, lower, upper) <= TOL, (i, command.status.message)
         # the old fallback: the projection of the locks (every row) and the tasks, clipped
-        levels = command.levels
+        levels = command.terms
         keeps = {
             (i, j, k): None
             for i, lt in enumerate(levels, 1)
@@ -144,15 +144,18 @@ def test_the_fallback_keeps_every_speed_bound_the_torques_can_keep() -> None:
     assert clip_failed >= 5 and worst_clip > 100.0, (clip_failed, worst_clip)
 
 
-def test_a_speed_bound_the_torques_cannot_keep_is_braked_within_the_torques() -> None:
+def test_a_speed_bound_the_torques_cannot_keep_is_braked_as_hard_as_they_allow() -> None:
     """A joint at 1.5 × v_a with 2 % of the torques: its speed bound (back to v_a in one tick)
-    cannot be met (the LP says so); the command stays within the torque bounds and brakes the
-    joint rather than giving up its row."""
+    cannot be met (the LP says so). The command stays within the torque bounds and brakes the
+    joint as hard as the torques allow (an LP over the torque box; gravity and Coriolis can
+    leave that an acceleration), where no position lock competes with it (where one does, the
+    exact penalty trades the two rows' excess in the inertia metric: not checked here)."""
     rng = np.random.default_rng(5)
     robot = wbcf.Robot("tx90")
     solver = NullspaceSolver()
     lim = robot.limits
-    for _ in range(10):
+    alone = 0
+    for _ in range(30):
         q = (lim.q_min + lim.q_max) / 2 + rng.uniform(-0.5, 0.5, robot.nv)
         v = rng.uniform(-0.2, 0.2, robot.nv) * lim.v_max
         j = int(rng.integers(robot.nv))
@@ -160,15 +163,20 @@ def test_a_speed_bound_the_torques_cannot_keep_is_braked_within_the_torques() ->
         robot.update(q, v)
         stack = _stack(robot, rng, 0.02)
         command = solver.solve(stack, robot, DT)
-        bounds = torque_bounds(command.levels, robot.nv)
+        bounds = torque_bounds(command.terms, robot.nv)
         assert bounds is not None
         assert command.status.saturated
         assert np.all(command.tau >= bounds[0] - 1e-9) and np.all(command.tau <= bounds[1] + 1e-9)
-        row = np.eye(robot.nv)[[j]]
         lo, hi = speed_rows(_joint_limits(stack), robot.v, DT)
-        assert not _keepable(robot, row, lo[[j]], hi[[j]], bounds)
-        # braked: the fast joint decelerates
-        assert np.sign(v[j]) * command.qdd[j] < 0.0, command.qdd[j]
+        assert not _keepable(robot, np.eye(robot.nv)[[j]], lo[[j]], hi[[j]], bounds)
+        s = np.sign(v[j])
+        res = linprog(s * robot.M_inv[j], bounds=list(zip(*bounds, strict=True)), method="highs")
+        hardest = res.fun - s * robot.M_inv[j] @ robot.h  # least s q̈_j within the torques
+        got = s * command.qdd[j]
+        if all(name.startswith("joint_limits:speed") for name in command.status.locks):
+            alone += 1
+            assert got == pytest.approx(hardest, rel=1e-4, abs=1e-3), (got, hardest)
+    assert alone >= 8, alone
 
 
 @pytest.mark.parametrize("where", ["velocity", "bound"])
@@ -183,7 +191,7 @@ def test_nan_in_the_state_or_a_bound_gives_nan_not_a_plausible_torque(where: str
     stack = _stack(robot, rng, 0.1)
     command = solver.solve(stack, robot, DT)
     assert command.status.saturated  # the fallback is reached from this state
-    levels = command.levels
+    levels = command.terms
     bounds = torque_bounds(levels, robot.nv)
     assert bounds is not None
     speed = solver._speed(stack, robot, DT)

@@ -467,7 +467,8 @@ class NullspaceSolver:
         tau, excess = nearest_within_torques(robot, J, row_lower, row_upper, w, reference, bounds)
         locked = excess[: r.shape[0]]
         size = max(1.0, math.sqrt(float(r.dot(r))))
-        return tau, math.sqrt(float(locked.dot(locked))) <= LOCKS_KEPT * size
+        kept = math.sqrt(float(locked.dot(locked))) <= LOCKS_KEPT * size
+        return tau, kept and math.isfinite(float(tau.sum()))
 
     @staticmethod
     def _speed(stack: Stack, robot: Robot, dt: float) -> tuple[Array, Array] | None:
@@ -537,7 +538,9 @@ class NullspaceSolver:
             groups, owners, active, top, inequality = self._groups(levels, keeps)
         fallback = None if dropped is None else owners[dropped]
         message = "torque saturated" if saturated else "ok"
-        if not held:
+        if saturated and not math.isfinite(float(tau.sum())):
+            message += ": no torques within the bounds (non-finite bounds, state or terms)"
+        elif not held:
             names = sorted({g.name for group in groups[:top] for g in group})
             message += f" beyond what the locks of {names} need: they cannot be held"
         if fallback is not None:
