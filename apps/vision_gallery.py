@@ -47,6 +47,7 @@ import numpy as np
 import numpy.typing as npt
 
 from wbcf.loop import Hook
+from wbcf.video import compose, inset
 
 Array = npt.NDArray[np.float64]
 APPS_DIR = Path(__file__).resolve().parent
@@ -54,9 +55,6 @@ APPS_DIR = Path(__file__).resolve().parent
 WIDTH, HEIGHT, INSET_SCALE = 960, 640, 0.45
 #: Geom group of what only the picture draws (the rigs' renderers show groups 0-2).
 DRAWN = 3
-#: Colours (RGB) of the detected corners, per marker, and of the recorded ones.
-CORNER_COLOURS = {"tool": (230, 40, 40), "hand": (255, 210, 0)}
-RECORDED = (0, 230, 255)
 
 
 @dataclass(frozen=True)
@@ -386,67 +384,6 @@ def camera_views(
     return views
 
 
-def _quad(image: Any, corners: Array | None, colour: tuple[int, int, int], width: int) -> None:
-    import cv2
-
-    if corners is None or not np.all(np.isfinite(corners)):
-        return
-    points = np.round(corners).astype(np.int32).reshape(-1, 1, 2)
-    cv2.polylines(image, [points], True, colour, width, cv2.LINE_AA)
-    for p in points[:, 0]:
-        cv2.circle(image, (int(p[0]), int(p[1])), width + 2, colour, -1, cv2.LINE_AA)
-
-
-def _label(image: Any, text: str, x: int, y: int, scale: float = 0.5) -> None:
-    """White text on a dark box, its top-left corner at (x, y)."""
-    import cv2
-
-    font = cv2.FONT_HERSHEY_SIMPLEX
-    (w, h), base = cv2.getTextSize(text, font, scale, 1)
-    cv2.rectangle(image, (x, y), (x + w + 8, y + h + base + 6), (25, 25, 30), -1)
-    cv2.putText(image, text, (x + 4, y + h + 3), font, scale, (255, 255, 255), 1, cv2.LINE_AA)
-
-
-def inset(
-    image: npt.NDArray[np.uint8],
-    found: dict[str, Array | None],
-    label: str,
-    recorded: Array | None = None,
-    loupe: int = 120,
-) -> npt.NDArray[np.uint8]:
-    """A camera image scaled by :data:`INSET_SCALE`, the found corners (and the recorded
-    ones) drawn, labelled, framed by a white border and a dark outline; in its bottom-right
-    corner a loupe: ``loupe`` px square, the image about the markers found (at full scale, or
-    less when they are far apart)."""
-    import cv2
-
-    picture = np.ascontiguousarray(image.copy())
-    if recorded is not None:
-        _quad(picture, recorded, RECORDED, 4)
-    for name, corners in found.items():
-        _quad(picture, corners, CORNER_COLOURS.get(name, (255, 0, 255)), 2)
-    h, w = picture.shape[:2]
-    small = cv2.resize(
-        picture, (round(w * INSET_SCALE), round(h * INSET_SCALE)), interpolation=cv2.INTER_AREA
-    )
-    seen = [c for c in found.values() if c is not None and np.all(np.isfinite(c))]
-    if seen and loupe:  # a square about every marker found, 30 px around them
-        points = np.vstack(seen)
-        side = int(min(max(np.ptp(points, axis=0).max() + 60, loupe), h, w))
-        cu, cv = points.min(axis=0) + 0.5 * np.ptp(points, axis=0)
-        x0 = int(np.clip(round(cu) - side // 2, 0, w - side))
-        y0 = int(np.clip(round(cv) - side // 2, 0, h - side))
-        crop = picture[y0 : y0 + side, x0 : x0 + side]
-        zoom = cv2.resize(crop, (loupe, loupe), interpolation=cv2.INTER_AREA)
-        zoom = cv2.copyMakeBorder(zoom, 2, 0, 2, 0, cv2.BORDER_CONSTANT, value=(255, 255, 255))
-        sh, sw = small.shape[:2]
-        small[sh - zoom.shape[0] :, sw - zoom.shape[1] :] = zoom
-    _label(small, label, 0, 0, 0.42)
-    framed = cv2.copyMakeBorder(small, 3, 3, 3, 3, cv2.BORDER_CONSTANT, value=(255, 255, 255))
-    outlined = cv2.copyMakeBorder(framed, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=(30, 30, 30))
-    return np.asarray(outlined, dtype=np.uint8)
-
-
 @dataclass
 class Picture:
     """What :func:`picture` drew: the file, the state's time [s], the scene's rendering, each
@@ -458,29 +395,6 @@ class Picture:
     scene: npt.NDArray[np.uint8]
     boxes: dict[str, tuple[int, int, int, int]]
     found: dict[str, dict[str, Array | None]]
-
-
-def compose(
-    scene: npt.NDArray[np.uint8], insets: list[npt.NDArray[np.uint8]], caption: list[str]
-) -> tuple[npt.NDArray[np.uint8], list[tuple[int, int, int, int]]]:
-    """The scene with the insets in its top corners (the first left, the next right, then
-    down the sides), 10 px from the edges, and the caption's lines at the bottom left; and
-    each inset's box (x, y, width, height)."""
-    canvas = np.ascontiguousarray(scene.copy())
-    margin = 10
-    boxes = []
-    for i, picture in enumerate(insets):
-        h, w = picture.shape[:2]
-        row, right = divmod(i, 2)
-        y = margin + row * (h + margin)
-        x = canvas.shape[1] - margin - w if right else margin
-        if y + h > canvas.shape[0] or x < 0:
-            raise ValueError("the insets do not fit the picture")
-        canvas[y : y + h, x : x + w] = picture
-        boxes.append((x, y, w, h))
-    for i, line in enumerate(reversed(caption)):
-        _label(canvas, line, margin, canvas.shape[0] - margin - 22 - 24 * i, 0.5)
-    return canvas, boxes
 
 
 def picture(app: GalleryApp, out: Path, work: Path, at: float | None = None) -> Picture:
@@ -508,7 +422,7 @@ def picture(app: GalleryApp, out: Path, work: Path, at: float | None = None) -> 
         for side, image, corners in zip(("left", "right"), images, detected, strict=True):
             label = f"{camera}: {side} camera"
             recorded = _recorded(saved, side, float(times[k]))
-            insets.append(inset(image, corners, label, recorded))
+            insets.append(inset(image, corners, label, recorded, scale=INSET_SCALE))
             found[label] = corners
     path = out / f"{app.name}_frame.png"
     caption = [f"{app.name}, t = {times[k]:.2f} s{note}", app.legend]

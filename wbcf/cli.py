@@ -309,8 +309,16 @@ def _run(args: argparse.Namespace) -> int:
     from wbcf.plots import plot_graph_run
 
     graph = _load(args)
+    insets: bool | list[str] = not args.no_insets
     if args.video:
         check_file(args.video, "--video")
+        if args.insets is not None:  # checked now, before the run
+            from wbcf.video import inset_cameras
+
+            insets = inset_cameras(graph.vision, args.insets)
+    elif args.insets is not None or args.no_insets:
+        flag = "--no-insets" if args.no_insets else "--insets"
+        raise ConfigurationError(f"{flag} is about the video: give --video FILE.mp4 too")
     runner = GraphRunner(graph, solver=args.solver, seed=args.seed)
     out = prepare_folder(args.out, RUN_FILES, overwrite=args.overwrite)
 
@@ -327,7 +335,11 @@ def _run(args: argparse.Namespace) -> int:
 
     try:
         result = runner.run(
-            progress=not args.quiet, video=args.video, render=args.viewer, hooks=[Started()]
+            progress=not args.quiet,
+            video=args.video,
+            render=args.viewer,
+            hooks=[Started()],
+            insets=insets,
         )
     except RunInterrupted as interrupt:
         result = interrupt.partial
@@ -546,6 +558,21 @@ def build_parser() -> argparse.ArgumentParser:
     )
     runner.add_argument("--viewer", action="store_true", help="MuJoCo's viewer (needs a display)")
     runner.add_argument("--video", default=None, help="record an mp4 offscreen")
+    shown = runner.add_mutually_exclusive_group()
+    shown.add_argument(
+        "--insets",
+        nargs="*",
+        metavar="CAMERA",
+        default=None,
+        help="with --video: inset these cameras' views in the top corners, the markers the "
+        "sensor found drawn on them (default: every camera the controller reads, if the graph "
+        "has cameras; --insets alone: all of them, an error if it has none)",
+    )
+    shown.add_argument(
+        "--no-insets",
+        action="store_true",
+        help="with --video: the scene alone, without the cameras' views",
+    )
     runner.add_argument(
         "--out",
         default="out/run",

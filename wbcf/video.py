@@ -27,6 +27,7 @@ import math
 import multiprocessing
 import os
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -42,6 +43,12 @@ if TYPE_CHECKING:
 
 class VideoError(WbcfError):
     """The render worker failed (the message has its error)."""
+
+
+class CameraNotFound(NotFoundError):
+    """A camera asked for insets that the graph (or the run) does not have."""
+
+    kind = "camera"
 
 
 #: Settings of the H.264 encoder (libx264 through imageio's ffmpeg): the ``veryfast`` preset
@@ -143,6 +150,423 @@ def camera_id(model: mujoco.MjModel, camera: str | int | None) -> int:
     return int(camera)
 
 
+# ------------------------------------------------------------------------------ insets
+#: Colours (RGB) of the corners found, per marker (any other marker: :data:`OTHER_CORNERS`),
+#: and of recorded ones (a demonstration's).
+CORNER_COLOURS = {"tool": (230, 40, 40), "hand": (255, 210, 0)}
+OTHER_CORNERS = (255, 0, 255)
+RECORDED = (0, 230, 255)
+#: An inset's frame, each side [px]: a white border of 3 and a dark outline of 1.
+INSET_BORDER = 4
+#: Space between the insets, and between them and the picture's edges [px].
+MARGIN = 10
+#: An inset's width in a video, as a fraction of the video's (192 px of 640: two side by side
+#: in the top corners leave the middle of the scene free). Smaller when more rows are needed.
+INSET_WIDTH = 0.3
+#: Near and far clipping of the inset cameras [m] (as the rendered sensor's).
+INSET_CLIP = (0.02, 20.0)
+#: Prefix of what the inset model adds to the plant's (plates, cameras).
+INSET_PREFIX = "wbcf_video/"
+
+
+def _quad(image: Any, corners: Any, colour: tuple[int, int, int], width: int) -> None:
+    """A marker's four corners, joined, a dot on each (nothing if any is not finite)."""
+    import cv2
+    import numpy as np
+
+    if corners is None or not np.all(np.isfinite(corners)):
+        return
+    points = np.round(corners).astype(np.int32).reshape(-1, 1, 2)
+    cv2.polylines(image, [points], True, colour, width, cv2.LINE_AA)
+    for p in points[:, 0]:
+        cv2.circle(image, (int(p[0]), int(p[1])), width + 2, colour, -1, cv2.LINE_AA)
+
+
+def _label(image: Any, text: str, x: int, y: int, scale: float = 0.5) -> None:
+    """White text on a dark box, its top-left corner at (x, y)."""
+    import cv2
+
+    font = cv2.FONT_HERSHEY_SIMPLEX
+    (w, h), base = cv2.getTextSize(text, font, scale, 1)
+    cv2.rectangle(image, (x, y), (x + w + 8, y + h + base + 6), (25, 25, 30), -1)
+    cv2.putText(image, text, (x + 4, y + h + 3), font, scale, (255, 255, 255), 1, cv2.LINE_AA)
+
+
+def inset(
+    image: Any,
+    found: Mapping[str, Any],
+    label: str,
+    recorded: Any = None,
+    loupe: int = 120,
+    scale: float = 0.45,
+) -> Any:
+    """A camera image scaled by ``scale``, the corners found (by marker, in the image's pixels
+    before scaling; :data:`CORNER_COLOURS`) and the recorded ones drawn, labelled, framed by a
+    white border and a dark outline (:data:`INSET_BORDER`); in its bottom-right corner a loupe
+    (``loupe`` px square, 0: none): the image about the markers found (at full scale, or less
+    when they are far apart)."""
+    import cv2
+    import numpy as np
+
+    picture = np.ascontiguousarray(image.copy())
+    if recorded is not None:
+        _quad(picture, recorded, RECORDED, 4)
+    for name, corners in found.items():
+        _quad(picture, corners, CORNER_COLOURS.get(name, OTHER_CORNERS), 2)
+    h, w = picture.shape[:2]
+    small = picture
+    if scale != 1.0:
+        small = cv2.resize(
+            picture, (round(w * scale), round(h * scale)), interpolation=cv2.INTER_AREA
+        )
+    seen = [c for c in found.values() if c is not None and np.all(np.isfinite(c))]
+    if seen and loupe:  # a square about every marker found, 30 px around them
+        points = np.vstack(seen)
+        side = int(min(max(np.ptp(points, axis=0).max() + 60, loupe), h, w))
+        cu, cv = points.min(axis=0) + 0.5 * np.ptp(points, axis=0)
+        x0 = int(np.clip(round(cu) - side // 2, 0, w - side))
+        y0 = int(np.clip(round(cv) - side // 2, 0, h - side))
+        crop = picture[y0 : y0 + side, x0 : x0 + side]
+        zoom = cv2.resize(crop, (loupe, loupe), interpolation=cv2.INTER_AREA)
+        zoom = cv2.copyMakeBorder(zoom, 2, 0, 2, 0, cv2.BORDER_CONSTANT, value=(255, 255, 255))
+        sh, sw = small.shape[:2]
+        small[sh - zoom.shape[0] :, sw - zoom.shape[1] :] = zoom
+    _label(small, label, 0, 0, 0.42)
+    framed = cv2.copyMakeBorder(small, 3, 3, 3, 3, cv2.BORDER_CONSTANT, value=(255, 255, 255))
+    outlined = cv2.copyMakeBorder(framed, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=(30, 30, 30))
+    return np.asarray(outlined, dtype=np.uint8)
+
+
+def inset_boxes(
+    sizes: Sequence[tuple[int, int]], width: int, height: int
+) -> list[tuple[int, int, int, int]]:
+    """Where :func:`compose` puts insets of these sizes (width, height) in a picture of
+    ``width`` × ``height``: (x, y, width, height) each, the first in the top-left corner, the
+    next in the top-right, then down the sides (a row as high as its higher inset),
+    :data:`MARGIN` apart and from the edges.
+
+    Raises:
+        ValueError: they do not fit.
+    """
+    boxes = []
+    y = MARGIN
+    for row in range(0, len(sizes), 2):
+        pair = sizes[row : row + 2]
+        for right, (w, h) in enumerate(pair):
+            x = width - MARGIN - w if right else MARGIN
+            if y + h > height or x < 0 or (right and x < MARGIN + pair[0][0]):
+                raise ValueError("the insets do not fit the picture")
+            boxes.append((x, y, w, h))
+        y += max(h for _, h in pair) + MARGIN
+    return boxes
+
+
+def compose(scene: Any, insets: Sequence[Any], caption: Sequence[str] = ()) -> tuple[Any, list]:
+    """The scene with the insets in its top corners (see :func:`inset_boxes`) and the
+    caption's lines at the bottom left; and each inset's box (x, y, width, height)."""
+    import numpy as np
+
+    canvas = np.ascontiguousarray(scene.copy())
+    sizes = [(int(p.shape[1]), int(p.shape[0])) for p in insets]
+    boxes = inset_boxes(sizes, canvas.shape[1], canvas.shape[0])
+    for picture, (x, y, w, h) in zip(insets, boxes, strict=True):
+        canvas[y : y + h, x : x + w] = picture
+    for i, line in enumerate(reversed(caption)):
+        _label(canvas, line, MARGIN, canvas.shape[0] - MARGIN - 22 - 24 * i, 0.5)
+    return canvas, boxes
+
+
+def inset_cameras(vision: Any, asked: bool | Sequence[str] = True) -> list[str]:
+    """The cameras whose views a video of a run insets.
+
+    Args:
+        vision: the graph's cameras and markers (``graph.vision``, a
+            :class:`wbcf.graph.vision.VisionSpec`), or None (no cameras).
+        asked: True: every camera of the graph (none if it has none, or without OpenCV,
+            which draws the insets: a warning says so); False: none; names: those cameras
+            (none given: every camera, and the graph must have one).
+
+    Raises:
+        NotFoundError: a name that is not a camera of the graph (the message lists them).
+        ConfigurationError: insets asked of a graph without cameras, or without OpenCV.
+    """
+    cameras = [] if vision is None else list(vision.cameras)
+    if asked is False:
+        return []
+    explicit = asked is not True
+    names = cameras if asked is True or not list(asked) else [str(n) for n in asked]
+    if explicit and not cameras:
+        raise ConfigurationError(
+            "insets asked, but the graph has no cameras the controller reads (no 'cameras:' "
+            "section): the valid cameras are none; record the video without insets"
+        )
+    for name in names:
+        if name not in cameras:
+            raise CameraNotFound(name, cameras, where="the graph's cameras (insets)")
+    if names:
+        try:
+            import cv2  # noqa: F401
+        except ImportError:
+            hint = 'the insets need OpenCV: pip install "wbcf[render]"'
+            if explicit:
+                raise ConfigurationError(hint) from None
+            import warnings
+
+            warnings.warn(f"{hint}; the video has no insets", stacklevel=2)
+            return []
+    return list(dict.fromkeys(names))
+
+
+@dataclass(frozen=True)
+class InsetView:
+    """One camera image inset in a video.
+
+    Attributes:
+        rig: the graph's camera (a stereo rig or an orthogonal one).
+        index: the view of the rig (0 left, 1 right; an orthogonal rig's camera k).
+        label: what the inset says (``rig: left camera``).
+        camera: its camera in :attr:`InsetScene.model`.
+        size: the inset image's width and height [px] (the camera's image scaled).
+        scale: inset pixels per camera pixel, along u and v.
+    """
+
+    rig: str
+    index: int
+    label: str
+    camera: int
+    size: tuple[int, int]
+    scale: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class InsetScene:
+    """What a render worker needs to draw a video's insets.
+
+    Attributes:
+        model: the plant's model, the markers added as printed ArUco plates (mocap bodies
+            after the plant's, ids 0, 1, ... in the markers' order, as the rendered sensor
+            prints them) and a camera for each view (its intrinsics; posed at each frame).
+        views: the insets, in the order they are composed.
+        markers: the markers' names, in order.
+        plates: the plates' mocap indices, in the markers' order.
+        boxes: each inset's box in the video's frames (x, y, width, height).
+    """
+
+    model: mujoco.MjModel
+    views: tuple[InsetView, ...]
+    markers: tuple[str, ...]
+    plates: tuple[int, ...]
+    boxes: tuple[tuple[int, int, int, int], ...]
+
+
+def _inset_model(plant: Any, markers: Sequence[Any], cameras: Sequence[tuple[str, Any]]) -> Any:
+    """The plant's scene with a plate per marker and the cameras (name, PinholeCamera)."""
+    from wbcf.vision.render import aruco_dictionary, marker_texture
+
+    spec = plant.description.scene_spec.copy()
+    dictionary = "DICT_4X4_50"
+    cells = int(aruco_dictionary(dictionary).markerSize) + 2  # code + black border
+    quiet, thickness = 2.0, 0.002  # as the rendered sensor's plates
+    for i, marker in enumerate(markers):
+        texture = marker_texture(dictionary, i, 32, quiet)
+        tex = spec.add_texture(
+            name=INSET_PREFIX + marker.name,
+            type=mujoco.mjtTexture.mjTEXTURE_2D,
+            width=texture.shape[1],
+            height=texture.shape[0],
+            nchannel=3,
+        )
+        tex.data = texture.tobytes()
+        material = spec.add_material(
+            name=INSET_PREFIX + marker.name, emission=0.6, specular=0.0, shininess=0.0
+        )
+        material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = tex.name
+        body = spec.worldbody.add_body(name=INSET_PREFIX + marker.name, mocap=True)
+        half = 0.5 * marker.size * (cells + 2.0 * quiet) / cells
+        body.add_geom(
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[half, half, 0.5 * thickness],
+            pos=[0.0, 0.0, -0.5 * thickness],
+            material=material.name,
+            contype=0,
+            conaffinity=0,
+        )
+        rim = half + thickness
+        body.add_geom(  # a plain backing: the print is not seen from behind
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[rim, rim, 0.5 * thickness],
+            pos=[0.0, 0.0, -1.75 * thickness],
+            rgba=[0.35, 0.35, 0.35, 1.0],
+            contype=0,
+            conaffinity=0,
+        )
+    for name, pinhole in cameras:
+        camera = spec.worldbody.add_camera(name=INSET_PREFIX + name)
+        W, H = int(pinhole.width), int(pinhole.height)
+        pitch = 1.0e-5  # one pixel of the sensor [m] (only ratios matter)
+        camera.resolution = [W, H]
+        camera.sensor_size = [W * pitch, H * pitch]
+        camera.focal_pixel = [pinhole.fx, pinhole.fy]
+        camera.principal_pixel = [(W - 1) / 2.0 - pinhole.cx, (H - 1) / 2.0 - pinhole.cy]
+    model = spec.compile()
+    if model.nq != plant.model.nq or model.nmocap != plant.model.nmocap + len(markers):
+        raise WbcfError("the inset model's state does not match the plant's")
+    near, far = INSET_CLIP
+    model.vis.map.znear = near / model.stat.extent
+    model.vis.map.zfar = far / model.stat.extent
+    return model
+
+
+class _InsetSource:
+    """The run's side of the insets: the :class:`InsetScene` of the run's cameras, and at each
+    frame what changes — the markers' poses, each view's camera pose (a rig may be moved) and
+    the corners the sensor found, in the frame the controller has at that tick (captured
+    ``latency`` frames earlier: on a moving marker they trail its plate a little)."""
+
+    def __init__(self, vision: Any, plant: Any, names: Sequence[str], size: tuple[int, int]):
+        import numpy as np
+
+        self.vision, self.plant, self.names = vision, plant, list(names)
+        views: list[tuple[str, int, str, Any]] = []  # rig, index, label, PinholeCamera
+        for name in self.names:
+            if name in vision.orthogonal:
+                for k, pinhole in enumerate(vision.orthogonal[name].cameras):
+                    views.append((name, k, f"{name}: camera {k + 1}", pinhole))
+            else:
+                rig = vision.rigs[name]
+                views.append((name, 0, f"{name}: left camera", rig.left))
+                views.append((name, 1, f"{name}: right camera", rig.right))
+        markers = list(vision.markers.values())
+        model = _inset_model(
+            plant, markers, [(f"{rig}/{k}", pinhole) for rig, k, _, pinhole in views]
+        )
+        width, height = size
+        aspect = max(float(p.height) / float(p.width) for *_, p in views)
+        rows = math.ceil(len(views) / 2)
+        iw = round(INSET_WIDTH * width)
+        while iw >= 16 and (
+            MARGIN + rows * (round(iw * aspect) + 2 * INSET_BORDER + MARGIN) > height
+        ):
+            iw -= 2
+        if iw < 16:
+            raise ConfigurationError(
+                f"{len(views)} camera views do not fit as insets in a {width}x{height} video"
+            )
+        made = []
+        for rig_name, k, label, pinhole in views:
+            w, h = iw, round(iw * float(pinhole.height) / float(pinhole.width))
+            camera = mujoco.mj_name2id(
+                model, mujoco.mjtObj.mjOBJ_CAMERA, f"{INSET_PREFIX}{rig_name}/{k}"
+            )
+            made.append(
+                InsetView(
+                    rig_name, k, label, int(camera), (w, h), (w / pinhole.width, h / pinhole.height)
+                )
+            )
+        framed = [(w + 2 * INSET_BORDER, h + 2 * INSET_BORDER) for w, h in (v.size for v in made)]
+        plates = tuple(int(model.body(INSET_PREFIX + m.name).mocapid[0]) for m in markers)
+        self.scene = InsetScene(
+            model,
+            tuple(made),
+            tuple(m.name for m in markers),
+            plates,
+            tuple(inset_boxes(framed, width, height)),
+        )
+        self._nan = np.full((len(markers), 4, 2), np.nan)
+
+    def capture(self) -> tuple[Any, ...]:
+        """What the insets of the plant's current state need: the plates' positions and
+        quaternions, the view cameras' (MuJoCo's camera axes), the corners found in each view
+        (views × markers × 4 × 2 [px], NaN where not found)."""
+        import numpy as np
+
+        from wbcf.vision.render import mujoco_camera_pose
+
+        vision, plant, scene = self.vision, self.plant, self.scene
+        q = plant.data.qpos[plant.qpos_addresses]
+        # the markers' poses as the sensor takes them (a robot frame, a scene body, a path)
+        poses = vision._poses(plant.time, q)
+        plate_pos = np.array([poses[m].translation for m in scene.markers])
+        plate_quat = np.empty((len(scene.markers), 4))
+        for i, m in enumerate(scene.markers):
+            mujoco.mju_mat2Quat(plate_quat[i], np.ascontiguousarray(poses[m].rotation).ravel())
+        cam_pos = np.empty((len(scene.views), 3))
+        cam_quat = np.empty((len(scene.views), 4))
+        corners = np.full((len(scene.views), len(scene.markers), 4, 2), np.nan)
+        for v, view in enumerate(scene.views):
+            if view.rig in vision.orthogonal:
+                T = vision.orthogonal[view.rig].poses[view.index]
+            else:
+                T = vision.sensors[view.rig].transform_left_to_world
+                if view.index == 1:
+                    T = T * vision.rigs[view.rig].transform_left_to_right.inverse()
+            cam_pos[v], cam_quat[v] = mujoco_camera_pose(T)
+            frame = vision.frames.get(view.rig)
+            if frame is None:
+                continue
+            for j, m in enumerate(scene.markers):
+                seen = frame.views.get(m)
+                if seen is None:
+                    continue
+                if view.rig in vision.orthogonal:
+                    pixels = seen.pixels[view.index] if view.index < len(seen.pixels) else None
+                else:
+                    pixels = seen.pixels_left if view.index == 0 else seen.pixels_right
+                if pixels is not None:
+                    corners[v, j] = pixels
+        return plate_pos, plate_quat, cam_pos, cam_quat, corners
+
+
+class _InsetDrawer:
+    """The worker's side: draws the insets of a state into its scene picture."""
+
+    def __init__(self, scene: InsetScene, look: Look) -> None:
+        self.scene = scene
+        self.model = scene.model
+        self.data = mujoco.MjData(self.model)
+        self.renderers = {v.size: look.renderer(self.model, *v.size) for v in scene.views}
+
+    def images(self, qpos: Any, mocap_pos: Any, mocap_quat: Any, overlay: Any) -> list[Any]:
+        """Each view's camera image at the state (before the insets' drawing)."""
+        m, d = self.model, self.data
+        plate_pos, plate_quat, cam_pos, cam_quat, _ = overlay
+        d.qpos[:] = qpos
+        n = len(mocap_pos)
+        d.mocap_pos[:n], d.mocap_quat[:n] = mocap_pos, mocap_quat
+        plates = list(self.scene.plates)
+        d.mocap_pos[plates], d.mocap_quat[plates] = plate_pos, plate_quat
+        for view, pos, quat in zip(self.scene.views, cam_pos, cam_quat, strict=True):
+            m.cam_pos[view.camera], m.cam_quat[view.camera] = pos, quat
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_camlight(m, d)
+        mujoco.mj_tendon(m, d)
+        out = []
+        for view in self.scene.views:
+            renderer = self.renderers[view.size]
+            renderer.update_scene(d, camera=view.camera)
+            out.append(renderer.render())
+        return out
+
+    def draw(self, picture: Any, qpos: Any, mocap_pos: Any, mocap_quat: Any, overlay: Any) -> Any:
+        """The scene's picture with each view inset, the corners found drawn on it."""
+        corners = overlay[4]
+        insets = []
+        images = self.images(qpos, mocap_pos, mocap_quat, overlay)
+        for v, (view, image) in enumerate(zip(self.scene.views, images, strict=True)):
+            sx, sy = view.scale
+            found = {  # camera pixels to the inset's (pixel centres at integers)
+                name: (corners[v, j] + 0.5) * (sx, sy) - 0.5
+                for j, name in enumerate(self.scene.markers)
+            }
+            insets.append(inset(image, found, view.label, loupe=0, scale=1.0))
+        return compose(picture, insets)[0]
+
+    def close(self) -> None:
+        for renderer in self.renderers.values():
+            renderer.close()
+
+
 #: The wall time [s] a second worker takes to start drawing (spawn, imports, GL context), as
 #: measured here: counted against a split when the second worker is not ready yet (it starts
 #: with the run and is ready after that long).
@@ -191,15 +615,17 @@ def _render(
     size: tuple[int, int],
     camera: int,
     look: Look,
+    insets: InsetScene | None,
     states: Any,
     done: Any,
     shared: Any,
 ) -> None:
     """A worker: draw and encode each state of ``states`` (index, qpos, mocap_pos, mocap_quat,
-    repeat) until None, skipping those at or after index ``shared[1]`` (another worker's);
-    ``shared[0]`` counts the states drawn, ``shared[2]`` the time drawing them, ``shared[3]``
-    is 1 once the worker is ready to draw (its GL context and encoder made). Then send
-    ``{"frames", "render_s"}`` (or ``{"error"}``) on ``done``."""
+    repeat, overlay: what the insets need, or None) until None, skipping those at or after
+    index ``shared[1]`` (another worker's); ``shared[0]`` counts the states drawn,
+    ``shared[2]`` the time drawing them, ``shared[3]`` is 1 once the worker is ready to draw
+    (its GL context and encoder made). Then send ``{"frames", "render_s"}`` (or
+    ``{"error"}``) on ``done``."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the run's: it finishes the video
@@ -212,12 +638,13 @@ def _render(
         width, height = size
         data = mujoco.MjData(model)
         renderer = look.renderer(model, width, height)
+        drawer = None if insets is None else _InsetDrawer(insets, look)
         out = writer(path, fps, look.encoder)
         with shared.get_lock():
             shared[3] = 1.0
         try:
             while (state := _next(states)) is not None:
-                index, qpos, mocap_pos, mocap_quat, repeat = state
+                index, qpos, mocap_pos, mocap_quat, repeat, overlay = state
                 with shared.get_lock():
                     if index >= shared[1]:
                         continue
@@ -232,6 +659,8 @@ def _render(
                 mujoco.mj_tendon(model, data)
                 renderer.update_scene(data, camera=camera)
                 image = renderer.render()
+                if drawer is not None:
+                    image = drawer.draw(image, qpos, mocap_pos, mocap_quat, overlay)
                 for _ in range(repeat):
                     out.append_data(image)
                 frames += repeat
@@ -241,6 +670,8 @@ def _render(
         finally:
             out.close()
             renderer.close()
+            if drawer is not None:
+                drawer.close()
     except _Orphaned:
         Path(path).unlink(missing_ok=True)
         return
@@ -318,9 +749,21 @@ class VideoFrames:
         width, height: image size [px], even.
         look: how the pictures are drawn (:class:`Look`; default :data:`SOFTWARE`).
         workers: at most this many workers (1: never a second one).
+        insets: cameras of the run's graph (see :func:`inset_cameras`) whose views are
+            inset in the frames' top corners: each camera's images drawn with the same look
+            from the same state (the rig where the sensor has it, the markers as printed
+            plates), :data:`INSET_WIDTH` of the video wide, the corners the run's sensor found
+            in the frame the controller had at that tick drawn over them, each labelled
+            (``rig: left camera``). The loop must have the graph's vision hook
+            (:class:`wbcf.graph.vision.VisionRuntime`). Empty: no insets (the pictures and
+            their cost as without cameras).
 
     Attributes:
         frames: frames captured so far (repeats included).
+        captured: the states sent to the workers, in order: (index, qpos, mocap_pos,
+            mocap_quat, repeat, overlay: what the insets need, or None).
+        insets_drawn: the insets' views (:class:`InsetView`) and boxes in the frames
+            (x, y, width, height), by label, once the run has started (empty without).
         timing: ``capture_s``, ``render_s`` (both workers' drawing and encoding), ``wait_s``
             [s] (see the module docstring), and ``workers`` (1 or 2), after the run.
 
@@ -340,6 +783,7 @@ class VideoFrames:
         height: int = 480,
         look: Look | None = None,
         workers: int = 2,
+        insets: Sequence[str] = (),
     ) -> None:
         if not (math.isfinite(fps) and fps > 0):
             raise ConfigurationError(f"fps must be finite and > 0, got {fps!r}")
@@ -352,13 +796,16 @@ class VideoFrames:
         self.size = (int(width), int(height))
         self.look = SOFTWARE if look is None else look
         self.workers = workers
+        self.insets = [str(name) for name in insets]
+        self.insets_drawn: dict[str, tuple[InsetView, tuple[int, int, int, int]]] = {}
         self.frames = 0
         self.timing = {"capture_s": 0.0, "render_s": 0.0, "wait_s": 0.0, "workers": 1.0}
         self._worker: _Worker | None = None
         self._spare: _Worker | None = None  # the second worker, started with the first
         self._args: tuple[Any, ...] = ()
         self._shared: Any = None
-        self._captured: list[tuple[Any, ...]] = []
+        self.captured: list[tuple[Any, ...]] = []
+        self._source: _InsetSource | None = None
         self._file: Any = None
         self._plant: Any = None
         self._t0 = 0.0
@@ -370,12 +817,18 @@ class VideoFrames:
         plant = loop.plant
         camera = camera_id(plant.model, self.camera)
         ensure_offscreen_gl()  # in the parent: the worker inherits MUJOCO_GL; errors come now
+        self._source = self._insets(loop) if self.insets else None
+        scene = None if self._source is None else self._source.scene
+        if scene is not None:
+            self.insets_drawn = {
+                v.label: (v, box) for v, box in zip(scene.views, scene.boxes, strict=True)
+            }
         self._file = atomic(self.path)
         tmp = self._file.__enter__()
         context = multiprocessing.get_context("spawn")
         self._shared = context.Array("d", [0.0, math.inf, 0.0, 0.0])  # see _render
-        self._args = (plant.model, self.fps, self.size, camera, self.look)
-        self._captured = []
+        self._args = (plant.model, self.fps, self.size, camera, self.look, scene)
+        self.captured = []
         self._worker = _Worker(self._args, tmp, self._shared)
         if self.workers == 2 and (os.cpu_count() or 1) >= 2:  # ready when the run ends
             own = context.Array("d", [0.0, math.inf, 0.0, 0.0])
@@ -384,6 +837,26 @@ class VideoFrames:
         self._capture()
         return None
 
+    def _insets(self, loop: ClosedLoop) -> _InsetSource:
+        """The insets' source: the loop's vision hook must have every camera asked."""
+        import importlib
+
+        # by name: a plain import here closes an import cycle through wbcf.graph in which mypy
+        # loses the type of a task's attribute (wbcf/graph/vision.py, has-type)
+        VisionRuntime = importlib.import_module("wbcf.graph.vision").VisionRuntime
+
+        vision = next((h for h in loop.hooks if isinstance(h, VisionRuntime)), None)
+        cameras = [] if vision is None else list(vision.sensors)
+        if vision is None:
+            raise ConfigurationError(
+                f"insets of {self.insets}: the run has no cameras the controller reads (no "
+                "vision hook in the loop); the valid cameras are none"
+            )
+        for name in self.insets:
+            if name not in cameras:
+                raise CameraNotFound(name, cameras, where="the run's cameras (insets)")
+        return _InsetSource(vision, loop.plant, self.insets, self.size)
+
     def _capture(self) -> None:
         """Send the plant's state for every frame due since the last one."""
         plant = self._plant
@@ -391,10 +864,11 @@ class VideoFrames:
         if due <= self.frames:
             return
         d, repeat = plant.data, due - self.frames
-        state = (len(self._captured), d.qpos.copy(), d.mocap_pos.copy(), d.mocap_quat.copy())
-        self._captured.append((*state, repeat))
+        overlay = None if self._source is None else self._source.capture()
+        state = (len(self.captured), d.qpos.copy(), d.mocap_pos.copy(), d.mocap_quat.copy())
+        self.captured.append((*state, repeat, overlay))
         assert self._worker is not None
-        self._worker.states.put((*state, repeat))
+        self._worker.states.put((*state, repeat, overlay))
         self.frames = due
 
     def frame(self, tick: Tick) -> None:
@@ -405,7 +879,7 @@ class VideoFrames:
     def _split(self, first: _Worker, spare: _Worker) -> bool:
         """Give the spare worker the second part of what is left to draw, if it saves time
         (True); either way the spare's queue is ended."""
-        shared, total = self._shared, len(self._captured)
+        shared, total = self._shared, len(self.captured)
         with spare.shared.get_lock():
             ready = spare.shared[3] > 0
         second = 0
@@ -421,7 +895,7 @@ class VideoFrames:
                     shared[1] = float(total - second)
         split = drawn > 0 and second >= MIN_SPLIT
         if split:
-            for state in self._captured[total - second :]:
+            for state in self.captured[total - second :]:
                 spare.states.put(state)
         spare.states.put(None)
         return split
@@ -462,14 +936,23 @@ class VideoFrames:
 
 
 __all__ = [
+    "CORNER_COLOURS",
     "ENCODER",
     "FULL",
+    "INSET_WIDTH",
     "LOSSLESS",
     "SOFTWARE",
+    "CameraNotFound",
+    "InsetScene",
+    "InsetView",
     "Look",
     "VideoError",
     "VideoFrames",
     "camera_id",
+    "compose",
     "concatenate",
+    "inset",
+    "inset_boxes",
+    "inset_cameras",
     "writer",
 ]

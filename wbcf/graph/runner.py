@@ -315,6 +315,7 @@ class GraphRunner:
         faults: FaultInjector | None = None,
         monitor: FaultMonitor | None = None,
         hooks: Sequence[Hook] = (),
+        insets: bool | Sequence[str] = True,
     ) -> RunResult:
         """Run from the start phase until an outcome, or fail at the graph's max_duration.
 
@@ -327,6 +328,9 @@ class GraphRunner:
         Args:
             progress: a progress bar on stderr, if stderr is a terminal.
             video: record an mp4 here.
+            insets: the video's insets of the cameras the controller reads (see
+                :func:`wbcf.video.inset_cameras`: True every camera the graph has, False
+                none, or these cameras).
             render: MuJoCo's viewer (needs a display).
             faults: faults to inject (tests, campaigns).
             monitor: the fault monitor (default: one with the default hold and stop times).
@@ -358,14 +362,15 @@ class GraphRunner:
             chain.insert(1, scene_hook(self, phases.ctx))
         frames = None
         if video is not None:
-            from wbcf.video import VideoFrames
+            from wbcf.video import VideoFrames, inset_cameras
 
             camera = graph.camera
             if camera is None and any(
                 plant.model.camera(i).name == "overview" for i in range(plant.model.ncam)
             ):
                 camera = "overview"
-            frames = VideoFrames(video, camera=camera)
+            shown = inset_cameras(graph.vision, insets)
+            frames = VideoFrames(video, camera=camera, insets=shown)
             chain.append(frames)
         if progress:
             chain.append(Progress(ticks, graph.name, label=lambda: phases.visits[-1].name))
