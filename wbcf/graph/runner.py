@@ -328,13 +328,13 @@ class GraphRunner:
         Args:
             progress: a progress bar on stderr, if stderr is a terminal.
             video: record an mp4 here.
-            insets: the video's insets of the cameras the controller reads (see
-                :func:`wbcf.video.inset_cameras`: True every camera the graph has, False
-                none, or these cameras).
             render: MuJoCo's viewer (needs a display).
             faults: faults to inject (tests, campaigns).
             monitor: the fault monitor (default: one with the default hold and stop times).
             hooks: more hooks of the loop (see :class:`~wbcf.loop.Hook`), after the graph's.
+            insets: the video's insets of the cameras the controller reads (see
+                :func:`wbcf.video.inset_cameras`: True every camera the graph has, False
+                none, or these cameras).
 
         Raises:
             RunInterrupted: Ctrl-C; its ``partial`` is the RunResult so far, outcome
