@@ -1,12 +1,13 @@
 """The insets of ``wbcf run --video`` (wbcf/video.py): a visual-servoing run's video shows what
 its stereo rig sees.
 
-One short run of tests/graphs/vision/schemes.yaml (a stereo rig, the tool's marker on the
-flange, the analytic sensor) records two lossless videos of the same states: with the rig's
-insets and without. The insets are checked against the rig's images as the rendered sensor
-(wbcf.vision.render, its own model of plates and cameras) draws that state, and against where
-ArUco finds the marker in them; outside the insets and without them, the frames are the scene
-as the video draws it without cameras, pixel for pixel. A graph without cameras
+One short run of tests/graphs/vision/schemes.yaml (a stereo rig, turned 3° half-way, the
+tool's marker on the flange, the analytic sensor) records two lossless videos of the same
+states: with the rig's insets and without. The insets are checked against the rig's images as
+the rendered sensor (wbcf.vision.render, its own model of plates and cameras) draws that state
+from where the rig was turned to, and against where ArUco finds the marker in them; outside
+the insets and without them, the frames are the scene as the video draws it without cameras
+(to a level: H.264 of YUV 4:2:0). A graph without cameras
 (tests/graphs/press.yaml) gets no insets and the same frames as before; the flags' errors name
 the valid cameras.
 """
@@ -24,6 +25,8 @@ pytest.importorskip("cv2")  # the insets are drawn with OpenCV (dev extra)
 GRAPHS = Path(__file__).resolve().parent / "graphs"
 #: The simulated time of each run [s] (a 30 fps video: 1 + 30 × T frames).
 DURATION = 0.5
+#: The stereo rig is turned half-way (its insets show it where the sensor has it).
+MOVE = "{at: 0.25 s, rotate: [0, 0, 3 deg]}"
 
 
 @pytest.fixture(scope="module")
@@ -53,13 +56,13 @@ def _look():
     return dataclasses.replace(SOFTWARE, encoder=LOSSLESS)
 
 
-def _recorded(graph_file: str, tmp: Path, insets: dict[str, list[str]]):
+def _recorded(graph_file: str, tmp: Path, insets: dict[str, list[str]], sets=()):
     """One run of the graph, a lossless video per entry of ``insets`` (its cameras)."""
     from wbcf.graph import load_graph
     from wbcf.graph.runner import GraphRunner
     from wbcf.video import VideoFrames
 
-    graph = load_graph(GRAPHS / graph_file, sets=[f"max_duration={DURATION} s"])
+    graph = load_graph(GRAPHS / graph_file, sets=[f"max_duration={DURATION} s", *sets])
     runner = GraphRunner(graph)
     videos = {
         name: VideoFrames(tmp / f"{name}.mp4", look=_look(), workers=1, insets=cameras)
@@ -72,7 +75,9 @@ def _recorded(graph_file: str, tmp: Path, insets: dict[str, list[str]]):
 @pytest.fixture(scope="module")
 def stereo(gl, tmp_path_factory):
     tmp = tmp_path_factory.mktemp("insets")
-    graph, runner, videos = _recorded("vision/schemes.yaml", tmp, {"on": ["rig"], "off": []})
+    graph, runner, videos = _recorded(
+        "vision/schemes.yaml", tmp, {"on": ["rig"], "off": []}, [f"cameras.rig.move={MOVE}"]
+    )
     return graph, runner, videos, _frames(tmp / "on.mp4"), _frames(tmp / "off.mp4")
 
 
@@ -132,8 +137,9 @@ def test_the_frames_hold_the_rigs_two_views_where_the_boxes_say(stereo):
 
 def test_an_inset_is_the_rigs_image_of_that_state_with_the_corners_found(stereo):
     """The inset's image against the rendered sensor's of the same state (its own model:
-    plates, cameras at 640 × 480, MuJoCo's look), scaled down to the inset; the corners drawn
-    (red: the tool's marker) against where ArUco finds the marker in the sensor's image."""
+    plates, cameras at 640 × 480, MuJoCo's look) with the rig where the move put it, scaled
+    down to the inset; the corners drawn (red: the tool's marker) against where ArUco finds
+    the marker in the sensor's image."""
     import cv2
     import mujoco
     import pinocchio as pin
@@ -164,12 +170,18 @@ def test_an_inset_is_the_rigs_image_of_that_state_with_the_corners_found(stereo)
         mocap_quat,
     )
     mujoco.mj_forward(plant.model, plant.data)
-    with RenderedMarkerSensor(rig, markers, pin.SE3(spec.transform_left_to_world), plant) as s:
+    declared = pin.SE3(spec.transform_left_to_world)
+    moved = pin.SE3(  # turned about its left camera's centre
+        pin.exp3(np.asarray(spec.move["rotate"])) @ declared.rotation, declared.translation
+    )
+    with RenderedMarkerSensor(rig, markers, moved, plant) as s:
         images = s.render(plant)
         found = [s.detect(image) for image in images]
+    with RenderedMarkerSensor(rig, markers, declared, plant) as s:
+        unmoved = s.render(plant)
     corners = overlay[4]  # views × markers × 4 × 2: what the controller had at that tick
-    for v, ((view, (x, y, w, h)), image) in enumerate(
-        zip(videos["on"].insets_drawn.values(), images, strict=True)
+    for v, ((view, (x, y, w, h)), image, before) in enumerate(
+        zip(videos["on"].insets_drawn.values(), images, unmoved, strict=True)
     ):
         expected = cv2.resize(image, view.size, interpolation=cv2.INTER_AREA).astype(int)
         got = on[k, y + 4 : y + h - 4, x + 4 : x + w - 4].astype(int)
@@ -183,12 +195,15 @@ def test_an_inset_is_the_rigs_image_of_that_state_with_the_corners_found(stereo)
         hi = np.ceil(inset_corners.max(axis=0)).astype(int) + 6
         keep[lo[1] : hi[1], lo[0] : hi[0]] = False  # the corners drawn over the marker
         difference = np.abs(got - expected).max(axis=2)[keep]
-        # measured: 0.5 and 1.1 levels on average, 0.06 and 0.14 % of the pixels off by more
+        # measured: 0.4 and 1.1 levels on average, 0.05 and 0.15 % of the pixels off by more
         # than 30 (edges: drawn at the inset's size, not scaled down, and no multisampling)
         assert np.mean(difference) < 3 and np.mean(difference > 30) < 0.01
-        # the scene's pixels there are not the camera's (12 and 28 % off by more than 30)
+        # the scene's pixels there are not the camera's (8 and 28 % off by more than 30)
         other = np.abs(scene - expected).max(axis=2)[keep]
-        assert np.mean(other > 30) > 0.08
+        assert np.mean(other > 30) > 0.04
+        # nor the view of the rig where the file put it (turned 3°: 11 and 26 % off)
+        before = cv2.resize(before, view.size, interpolation=cv2.INTER_AREA).astype(int)
+        assert np.mean(np.abs(got - before).max(axis=2)[keep] > 30) > 0.02
         # the corners the sensor delivered, drawn red, where ArUco finds the marker now (one
         # frame of latency: within 2 inset px) and red dots on them in the frame
         drawn = (corners[v, 0] + 0.5) * view.scale - 0.5
