@@ -19,6 +19,18 @@ last tick, ``workers`` how many drew (a second one takes half of what is left wh
 ends). The pictures are drawn with a :class:`Look` made for a software rasterizer
 (:data:`SOFTWARE`: no shadows, reflections, skybox or multisampling, 14× less CPU a frame than
 MuJoCo's own look on llvmpipe).
+
+Insets: for a task graph whose controller reads cameras, each camera's view is drawn into the
+top corners of the frames (:func:`compose`, :func:`inset`, also the gallery's,
+apps/vision_gallery.py): at each video period the loop also keeps the markers' poses, where
+each rig is (moved or not) and the corners its sensor delivered at that tick
+(:class:`_InsetSource`), and the worker draws each camera's image from the same state, in a
+copy of the plant's model with the markers as printed plates and a camera per view
+(:class:`InsetScene`), at the inset's size (:data:`INSET_WIDTH` of the video wide: 192 × 144
+of 640 × 480), with the same look. Measured on hri_tracking (two views, 640 × 480, this loaded
+2-core machine): the worker 184 ms a frame instead of 135, the capture 3.2 ms a frame instead
+of 0.4 (most of it the plant's acceleration stage, which the sensor's next tick needs anyway).
+A graph without cameras draws and costs what it did.
 """
 
 from __future__ import annotations
