@@ -373,53 +373,23 @@ class InsetScene:
 
 def _inset_model(plant: Any, markers: Sequence[Any], cameras: Sequence[tuple[str, Any]]) -> Any:
     """The plant's scene with a plate per marker and the cameras (name, PinholeCamera)."""
-    from wbcf.vision.render import aruco_dictionary, marker_texture
+    from wbcf.vision.render import (
+        add_marker_plate,
+        aruco_dictionary,
+        marker_texture,
+        set_intrinsics,
+    )
 
     spec = plant.description.scene_spec.copy()
     dictionary = "DICT_4X4_50"
     cells = int(aruco_dictionary(dictionary).markerSize) + 2  # code + black border
     quiet, thickness = 2.0, 0.002  # as the rendered sensor's plates
     for i, marker in enumerate(markers):
-        texture = marker_texture(dictionary, i, 32, quiet)
-        tex = spec.add_texture(
-            name=INSET_PREFIX + marker.name,
-            type=mujoco.mjtTexture.mjTEXTURE_2D,
-            width=texture.shape[1],
-            height=texture.shape[0],
-            nchannel=3,
-        )
-        tex.data = texture.tobytes()
-        material = spec.add_material(
-            name=INSET_PREFIX + marker.name, emission=0.6, specular=0.0, shininess=0.0
-        )
-        material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = tex.name
-        body = spec.worldbody.add_body(name=INSET_PREFIX + marker.name, mocap=True)
         half = 0.5 * marker.size * (cells + 2.0 * quiet) / cells
-        body.add_geom(
-            type=mujoco.mjtGeom.mjGEOM_BOX,
-            size=[half, half, 0.5 * thickness],
-            pos=[0.0, 0.0, -0.5 * thickness],
-            material=material.name,
-            contype=0,
-            conaffinity=0,
-        )
-        rim = half + thickness
-        body.add_geom(  # a plain backing: the print is not seen from behind
-            type=mujoco.mjtGeom.mjGEOM_BOX,
-            size=[rim, rim, 0.5 * thickness],
-            pos=[0.0, 0.0, -1.75 * thickness],
-            rgba=[0.35, 0.35, 0.35, 1.0],
-            contype=0,
-            conaffinity=0,
-        )
+        texture = marker_texture(dictionary, i, 32, quiet)
+        add_marker_plate(spec, INSET_PREFIX + marker.name, texture, half, thickness, 0.6)
     for name, pinhole in cameras:
-        camera = spec.worldbody.add_camera(name=INSET_PREFIX + name)
-        W, H = int(pinhole.width), int(pinhole.height)
-        pitch = 1.0e-5  # one pixel of the sensor [m] (only ratios matter)
-        camera.resolution = [W, H]
-        camera.sensor_size = [W * pitch, H * pitch]
-        camera.focal_pixel = [pinhole.fx, pinhole.fy]
-        camera.principal_pixel = [(W - 1) / 2.0 - pinhole.cx, (H - 1) / 2.0 - pinhole.cy]
+        set_intrinsics(spec.worldbody.add_camera(name=INSET_PREFIX + name), pinhole)
     model = spec.compile()
     if model.nq != plant.model.nq or model.nmocap != plant.model.nmocap + len(markers):
         raise WbcfError("the inset model's state does not match the plant's")

@@ -146,7 +146,51 @@ def mujoco_camera_pose(transform_camera_to_world: pin.SE3) -> tuple[Array, Array
     return np.array(transform_camera_to_world.translation, dtype=np.float64), quat
 
 
-def _set_intrinsics(camera: mujoco.MjsCamera, intrinsics: PinholeCamera) -> None:
+def add_marker_plate(
+    spec: mujoco.MjSpec,
+    name: str,
+    texture: npt.NDArray[np.uint8],
+    half: float,
+    thickness: float,
+    emission: float,
+) -> None:
+    """A printed marker plate as a mocap body ``name`` of ``spec``: the texture on the +z face
+    of a square of half side ``half`` (the marker's xy plane; the texture's rows run along −y,
+    its columns along +x: ArUco's corner order = the Marker's) and a plain grey backing, so the
+    print is not seen from behind. Neither collides."""
+    tex = spec.add_texture(
+        name=name,
+        type=mujoco.mjtTexture.mjTEXTURE_2D,
+        width=texture.shape[1],
+        height=texture.shape[0],
+        nchannel=3,
+    )
+    tex.data = texture.tobytes()
+    material = spec.add_material(name=name, emission=emission, specular=0.0, shininess=0.0)
+    material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = tex.name
+    body = spec.worldbody.add_body(name=name, mocap=True)
+    body.add_geom(
+        name=name,
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[half, half, 0.5 * thickness],
+        pos=[0.0, 0.0, -0.5 * thickness],
+        material=material.name,
+        contype=0,
+        conaffinity=0,
+    )
+    rim = half + max(thickness, 0.002)
+    body.add_geom(
+        name=name + "/backing",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[rim, rim, 0.5 * thickness],
+        pos=[0.0, 0.0, -1.75 * thickness],
+        rgba=[0.35, 0.35, 0.35, 1.0],
+        contype=0,
+        conaffinity=0,
+    )
+
+
+def set_intrinsics(camera: mujoco.MjsCamera, intrinsics: PinholeCamera) -> None:
     """Give a MuJoCo camera the pinhole's focal lengths, principal point and image size."""
     W, H = int(intrinsics.width), int(intrinsics.height)
     camera.resolution = [W, H]
@@ -324,42 +368,8 @@ class RenderedMarkerSensor(MarkerSensor):
         plant_model = self.plant.model
         spec = self.plant.description.scene_spec.copy()
         for name, marker in self.markers.items():
-            texture = self._textures[name]
-            tex = spec.add_texture(
-                name=PREFIX + name,
-                type=mujoco.mjtTexture.mjTEXTURE_2D,
-                width=texture.shape[1],
-                height=texture.shape[0],
-                nchannel=3,
-            )
-            tex.data = texture.tobytes()
-            material = spec.add_material(
-                name=PREFIX + name, emission=emission, specular=0.0, shininess=0.0
-            )
-            material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = tex.name
-            body = spec.worldbody.add_body(name=PREFIX + name, mocap=True)
             half = 0.5 * marker.size * self._plate_scale
-            # printed face: the plate's +z face, on the marker's xy plane; the texture's rows
-            # run along −y, its columns along +x (ArUco's corner order = the Marker's)
-            body.add_geom(
-                name=PREFIX + name,
-                type=mujoco.mjtGeom.mjGEOM_BOX,
-                size=[half, half, 0.5 * thickness],
-                pos=[0.0, 0.0, -0.5 * thickness],
-                material=material.name,
-                contype=0,
-                conaffinity=0,
-            )
-            rim = half + max(thickness, 0.002)
-            body.add_geom(
-                name=PREFIX + name + "/backing",
-                type=mujoco.mjtGeom.mjGEOM_BOX,
-                size=[rim, rim, 0.5 * thickness],
-                pos=[0.0, 0.0, -1.75 * thickness],
-                rgba=[0.35, 0.35, 0.35, 1.0],
-                contype=0,
-                conaffinity=0,
-            )
+            add_marker_plate(spec, PREFIX + name, self._textures[name], half, thickness, emission)
         T_world_left = self._transform_left_to_world
         T_world_right = T_world_left * self.rig.transform_left_to_right.inverse()
         for side, intrinsics, T in (
@@ -368,7 +378,7 @@ class RenderedMarkerSensor(MarkerSensor):
         ):
             pos, quat = mujoco_camera_pose(T)
             camera = spec.worldbody.add_camera(name=PREFIX + side, pos=pos, quat=quat)
-            _set_intrinsics(camera, intrinsics)
+            set_intrinsics(camera, intrinsics)
         model = spec.compile()
         if model.nq != plant_model.nq or model.nmocap != plant_model.nmocap + len(self.markers):
             raise WbcfError(
@@ -509,7 +519,9 @@ __all__ = [
     "PREFIX",
     "ROTATION_MUJOCO_TO_PINHOLE",
     "RenderedMarkerSensor",
+    "add_marker_plate",
     "aruco_dictionary",
     "marker_texture",
     "mujoco_camera_pose",
+    "set_intrinsics",
 ]
