@@ -11,6 +11,7 @@ from scipy.linalg import lapack
 
 from wbcf import checks
 from wbcf.constraints.constraint import Inequalities
+from wbcf.linalg import NEGLIGIBLE_ROW, singular_damping, thin_svd
 from wbcf.robot import Robot
 from wbcf.solvers.command import (
     Array,
@@ -215,10 +216,10 @@ class _FreeSpace:
         """Whether no direction is left free."""
         return self.Z.shape[1] == 0
 
-    def split(self, A: Array, tol: float) -> tuple[Array, Array]:
+    def split(self, A: Array, tol: float) -> tuple[Array, Array, Array]:
         """SVD of A Z: the singular values above ``tol`` (A's own directions, which become
         taken) and, as rows in the coordinates of the current Z, the directions A leaves
-        flat (which stay free: Z narrows to them)."""
+        flat (which stay free: Z narrows to them); with A Z itself."""
         # (A I is not skipped at the start: it turns a -0.0 of A into 0.0, and the SVD's
         # signs follow the signs of zeros)
         AZ = A.dot(self.Z)
@@ -229,7 +230,101 @@ class _FreeSpace:
         flat = Vt[r:]
         if r:
             self.Z = self.Z.dot(flat.T)
-        return S[:r], flat
+        return S[:r], flat, AZ
+
+
+class _Inertia:
+    """M's Cholesky factor for the near-singular damping, computed on first use in a tick
+    (a stack without a task level, or with damping off, never asks for it)."""
+
+    def __init__(self, M: Array) -> None:
+        self.M = M
+        self._L: Array | None = None
+        self.top = 0.0  # trace M ≥ λ_max(M), with L
+
+    @property
+    def L(self) -> Array | None:
+        """L lower triangular with M = L Lᵀ; None if M is not positive definite (or not
+        finite: no damping is computed then, and the level's QP reports the data)."""
+        if self._L is None:
+            L, info = lapack.dpotrf(self.M, lower=1, clean=1)
+            self.top = float(self.M.trace())
+            if info or not math.isfinite(self.top):
+                return None
+            self._L = L
+        return self._L
+
+
+def _damping_terms(
+    inertia: _Inertia,
+    J: Array,
+    AZ: Array,
+    Z: Array | None,
+    S: Array,
+    h: Array,
+    threshold: float,
+    damping: float,
+) -> tuple[Array, int, float, Array] | None:
+    """The near-singular damping of one level, in the coordinates u of q̈ = q̈* + Z u (Z:
+    what the levels above leave free; None: nothing taken yet, u = q̈): the curvature
+    Eᵀ E of its damping rows E u, with how many directions they damp, the smallest σ of
+    the level and M⁻¹h (h: the solver's bias term, −M⁻¹h the free motion). None when every
+    σ of the level is at or above ``threshold`` (nothing is added: the level is solved as
+    without damping, bit for bit).
+
+    The singular values are those of the null-space solver's level (its
+    :func:`~wbcf.linalg.whitened_rows`): B = J̃ Y, J̃ = c J L⁻ᵀ the rows in the
+    inertia-whitened coordinates y = Lᵀ q̈ (M = L Lᵀ), each scaled to norm √w (c = √(w / D),
+    D = diag(J M⁻¹ Jᵀ)), and Y an orthonormal basis of what is free in y, Lᵀ Z. With
+    Lᵀ Z = Y R (R = chol(Zᵀ M Z)), B = D^(-1/2) A Z R⁻¹ (A = √W J, the level's rows; J: them
+    unweighted; AZ: the split's A Z). Of B = Σ σᵢ ũᵢ ṽᵢᵀ, the r largest (r = len(S), the rank
+    the split gave the level) are its directions; those with σᵢ below ``threshold`` get the
+    damping rows
+    E = D^(1/2) Σ μᵢ ũᵢ ṽᵢᵀ R, μᵢ² = :func:`~wbcf.linalg.singular_damping` (σᵢ): the level's
+    least squares ‖A Z u − e‖² gains ‖E u‖². In the null-space solver's metric (rows
+    scaled by D^(-1/2), A Z u = D^(1/2) B R u) that term is Σ μᵢ² (ṽᵢᵀ Δy)², the one whose
+    minimizer is its damped inverse σ / (σ² + μ²); D^(1/2) writes it in the level's own rows.
+
+    The check is cheap first: σ_r(B) ≥ σ_r(A Z) / √(max D · λ_max(M)) (since Zᵀ M Z ⪯
+    λ_max(M) I), λ_max(M) ≤ trace M, from the split's σ_r(A Z) and one triangular solve for
+    D; only when that bound is below the threshold are B and its SVD computed.
+    """
+    L = inertia.L
+    if L is None:
+        return None
+    X, _ = lapack.dtrtrs(L, J.T, lower=1)  # L⁻¹ Jᵀ: its columns' squared norms are D
+    D = (X * X).sum(axis=0)
+    top = float(D.max())
+    smallest = float(S[-1])
+    if smallest * smallest >= threshold * threshold * top * inertia.top:
+        return None
+    if not math.isfinite(top):
+        return None
+    if Z is None:
+        R = L.T  # Lᵀ Z = Lᵀ: Y = I
+    else:
+        R, info = lapack.dpotrf(Z.T.dot(inertia.M).dot(Z), lower=0, clean=1)
+        if info:
+            return None
+    # rows zero up to rounding drop out (c = 0), as whitened_rows decides it, against the
+    # largest D and that of a unit joint row, max diag M⁻¹ (the columns of L⁻¹)
+    Linv, _ = lapack.dtrtri(L, lower=1)
+    floor = NEGLIGIBLE_ROW * NEGLIGIBLE_ROW * max(top, float((Linv * Linv).sum(axis=0).max()))
+    live = D > floor
+    inv = np.zeros(D.shape[0])
+    inv[live] = 1.0 / np.sqrt(D[live])
+    Bt, _ = lapack.dtrtrs(R, (inv[:, None] * AZ).T, lower=0, trans=1)  # (D^(-1/2) A Z R⁻¹)ᵀ
+    U, s, Vt = thin_svd(Bt.T)
+    r = S.shape[0]  # the level's directions: the r largest σ
+    damped = s[:r] < threshold
+    if not np.count_nonzero(damped):
+        return None
+    mu2 = singular_damping(s[:r][damped], threshold, damping)
+    if not np.count_nonzero(mu2 > 0.0):  # damping 0
+        return None
+    E = (np.sqrt(D)[:, None] * U[:, :r][:, damped] * np.sqrt(mu2)).dot(Vt[:r][damped].dot(R))
+    free_motion = lapack.dpotrs(L, h, lower=1)[0]  # M⁻¹ h
+    return E.T.dot(E), int(mu2.shape[0]), float(s[r - 1]), free_motion
 
 
 def _unconstrained(
@@ -299,6 +394,22 @@ class HQPSolver:
     −H⁻¹g (a Cholesky solve), meets every inequality needs no backend: that minimizer is the
     QP's solution, exact where a backend's iterate stops at its tolerance.
 
+    Near singularities (``singular_threshold``, ``damping``: the null-space solver's options,
+    with its meaning and defaults). A level's singular values are taken in the null-space
+    solver's metric: its rows in inertia-whitened coordinates y = Lᵀ q̈ (M = L Lᵀ), each scaled
+    to norm √w (:func:`~wbcf.linalg.whitened_rows`), restricted to what the levels above leave
+    free. Those of its directions whose σ is below ``singular_threshold`` · √max w get damping
+    rows in its cost, ‖J q̈ − r‖² + Σ μ²(σ) (ṽᵀ Δy)² (ṽ: the direction in y, Δy: the change
+    from the solution above, or from the free motion q̈ = −M⁻¹h at the first level), μ rising
+    to ``damping`` · √max w at σ = 0 (:func:`~wbcf.linalg.singular_damping`): in the
+    null-space solver's metric, the term of its damped inverse σ / (σ² + μ²), written in the
+    level's own rows. A target out of reach then does not ask for unbounded accelerations
+    along the near-singular direction. The damped directions are still the level's: the levels
+    below keep what it achieves, as for any other level. A level whose every σ is at or above
+    the threshold gains nothing and is solved as without damping, to the bit (the check
+    costs one triangular solve: a lower bound on σ_min decides it, the SVD only when that bound
+    falls short). ``damping`` = 0 or ``singular_threshold`` = 0 turn it off.
+
     It never raises inside the loop, and non-finite terms never reach a backend: a level that
     cannot be solved is dropped with every level below it (``status.fallback``, the levels'
     statuses), the levels above are kept, and what they leave free takes the nearest command
@@ -312,6 +423,8 @@ class HQPSolver:
             1e-8 for the other backends, whose active-set methods need a clearly positive
             definite Hessian (the optimum of a level is then biased by about ε / σ²(J)).
         tolerance: largest constraint violation accepted from a backend.
+        damping: largest damping μ of a level's near-singular directions, reached at σ = 0.
+        singular_threshold: singular value below which a level's directions are damped.
     """
 
     name = "hqp"
@@ -324,7 +437,12 @@ class HQPSolver:
     flat_regularization = 1e-8
 
     def __init__(
-        self, backend: str = "proxqp", regularization: float | None = None, tolerance: float = 1e-6
+        self,
+        backend: str = "proxqp",
+        regularization: float | None = None,
+        tolerance: float = 1e-6,
+        damping: float = 1e-3,
+        singular_threshold: float = 1e-3,
     ) -> None:
         checks.text("HQPSolver backend (a qpsolvers name)", backend)
         make_backend(backend)  # raises SolverNotFound with the installed names
@@ -335,6 +453,10 @@ class HQPSolver:
             "HQPSolver regularization", regularization, REGULARIZATION
         )
         self.tolerance = checks.number("HQPSolver tolerance", tolerance, TOLERANCE)
+        self.damping = checks.number("HQPSolver damping", damping, checks.NON_NEGATIVE)
+        self.singular_threshold = checks.number(
+            "HQPSolver singular_threshold", singular_threshold, checks.NON_NEGATIVE
+        )
         self._backends: dict[int, ProxQPBackend | QpsolversBackend] = {}
         self.last_problem: QPProblem | None = None
         self._quadprog: QpsolversBackend | None = None
@@ -362,6 +484,7 @@ class HQPSolver:
         eps = self.regularization
         epsM, epsh = eps * M, eps * h  # the levels' ε terms
         free = _FreeSpace(n)  # what the levels above leave free
+        inertia = _Inertia(M) if self.damping > 0.0 and self.singular_threshold > 0.0 else None
         qdd: Array | None = None
         statuses: list[LevelStatus] = []
         fallback: int | None = None
@@ -384,15 +507,18 @@ class HQPSolver:
             if not lt.tasks:
                 continue
             J, r, w = stack_rows(lt.tasks)
+            rows = J  # unweighted (the damping's D)
+            scale = 1.0  # √max w: the damping's threshold and μ scale with it
             if any(x != 1.0 for x in w.tolist()):  # rows weighted by √w (×1 would be a copy)
                 s = np.sqrt(w)
                 J, r = J * s[:, None], r * s
+                scale = float(s.max())
             x: Array | None = None
             note = "non-finite problem data"
             Z = free.Z  # what the levels above leave free (restored if this level fails)
             big = largest(np.abs(J), initial=0.0)  # NaN if J holds one
             if _finite_rows(J, r, big):
-                S, flat_rows = free.split(J, 1e-9 * big)
+                S, flat_rows, JZ = free.split(J, 1e-9 * big)
                 if not S.shape[0]:  # the level acts only where the levels above decided
                     statuses.append(_solved(k + 1, "ok (no direction of its own)"))
                     continue
@@ -403,7 +529,29 @@ class HQPSolver:
                     c = self.flat_regularization * float(S[0] * S[0])
                     flat = c * flat_rows.T.dot(flat_rows)
                 H, g = J.T.dot(J) + epsM, epsh - J.T.dot(r)
+                damped = None
+                if inertia is not None:
+                    damped = _damping_terms(
+                        inertia,
+                        rows,
+                        JZ,
+                        None if qdd is None else Z,
+                        S,
+                        h,
+                        self.singular_threshold * scale,
+                        self.damping * scale,
+                    )
+                if damped is not None:  # near-singular directions: ‖E u‖² joins the cost
+                    Hd = damped[0]
+                    flat = Hd if flat is None else flat + Hd
+                    if qdd is None:  # u = q̈: damped about the free motion q̈ = −M⁻¹h (τ = 0)
+                        g = g + Hd.dot(damped[3])
                 x, note = self._solve(k, H, g, None if qdd is None else Z, qdd, ineq, flat)
+                if damped is not None and x is not None:
+                    note = (
+                        f"{note}; {damped[1]} near-singular direction(s) damped "
+                        f"(σ_min {damped[2]:.2e} < {self.singular_threshold * scale:.2e})"
+                    )
             if x is None:
                 free.Z = Z
                 bad = nonfinite_entries(lt)
