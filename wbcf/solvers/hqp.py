@@ -7,7 +7,7 @@ import math
 from collections.abc import Callable
 
 import numpy as np
-from scipy.linalg import lapack
+from scipy.linalg import blas, lapack
 
 from wbcf import checks
 from wbcf.constraints.constraint import Inequalities
@@ -223,6 +223,14 @@ class _FreeSpace:
         # (A I is not skipped at the start: it turns a -0.0 of A into 0.0, and the SVD's
         # signs follow the signs of zeros)
         AZ = A.dot(self.Z)
+        m = AZ.shape[1]
+        if AZ.shape[0] >= m:
+            # as many rows as free directions or more: most often it takes them all, which
+            # the singular values alone say (no vectors: ~1/3 of the SVD's cost)
+            S, info = lapack.dgesdd(AZ, compute_uv=0)[1::2]
+            if info == 0 and sum(1 for s in S.tolist() if s > tol) == m:
+                self.Z = _filled((self.Z.shape[0], 0), 0.0)
+                return S, _filled((0, m), 0.0), AZ
         _, S, Vt, info = lapack.dgesdd(AZ, full_matrices=1)
         if info != 0:
             S, Vt = np.linalg.svd(AZ, full_matrices=True)[1:]
@@ -233,30 +241,16 @@ class _FreeSpace:
         return S[:r], flat, AZ
 
 
-class _Inertia:
-    """M's Cholesky factor for the near-singular damping, computed on first use in a tick
-    (a stack without a task level, or with damping off, never asks for it)."""
-
-    def __init__(self, M: Array) -> None:
-        self.M = M
-        self._L: Array | None = None
-        self.top = 0.0  # trace M ≥ λ_max(M), with L
-
-    @property
-    def L(self) -> Array | None:
-        """L lower triangular with M = L Lᵀ; None if M is not positive definite (or not
-        finite: no damping is computed then, and the level's QP reports the data)."""
-        if self._L is None:
-            L, info = lapack.dpotrf(self.M, lower=1, clean=1)
-            self.top = float(self.M.trace())
-            if info or not math.isfinite(self.top):
-                return None
-            self._L = L
-        return self._L
+def _inverse_and_trace(M: Array) -> tuple[Array, float]:
+    """M⁻¹ (flattened) and trace M ≥ λ_max(M), for the damping's check; M⁻¹ all NaN if M is
+    not positive definite (no check passes then: the level is solved without damping)."""
+    inverse, info = lapack.dposv(M, _identity(M.shape[0]), lower=1)[1:]
+    flat = inverse.ravel(order="K") if info == 0 else _filled(M.size, math.nan)
+    return flat, sum(M.diagonal().tolist())  # (M.trace() is 2-3 × slower)
 
 
 def _damping_terms(
-    inertia: _Inertia,
+    M: Array,
     J: Array,
     AZ: Array,
     Z: Array | None,
@@ -285,25 +279,26 @@ def _damping_terms(
     scaled by D^(-1/2), A Z u = D^(1/2) B R u) that term is Σ μᵢ² (ṽᵢᵀ Δy)², the one whose
     minimizer is its damped inverse σ / (σ² + μ²); D^(1/2) writes it in the level's own rows.
 
-    The check is cheap first: σ_r(B) ≥ σ_r(A Z) / √(max D · λ_max(M)) (since Zᵀ M Z ⪯
-    λ_max(M) I), λ_max(M) ≤ trace M, from the split's σ_r(A Z) and one triangular solve for
-    D; only when that bound is below the threshold are B and its SVD computed.
+    Called when the solver's cheap check (in :meth:`HQPSolver.solve`) could not rule damping
+    out: σ_r(B) ≥ σ_r(A Z) / √(max D · λ_max(M)) (since Zᵀ M Z ⪯ λ_max(M) I), λ_max(M) ≤
+    trace M, there with max D ≤ Σ wᵢ Dᵢ / min w; here with max D itself first, and only when
+    that bound is below the threshold too are B and its SVD computed.
     """
-    L = inertia.L
-    if L is None:
+    L, info = lapack.dpotrf(M, lower=1, clean=1)
+    if info:
         return None
-    X, _ = lapack.dtrtrs(L, J.T, lower=1)  # L⁻¹ Jᵀ: its columns' squared norms are D
+    X = blas.dtrsm(1.0, L, J.T, lower=1)  # L⁻¹ Jᵀ: its columns' squared norms are D
     D = (X * X).sum(axis=0)
     top = float(D.max())
     smallest = float(S[-1])
-    if smallest * smallest >= threshold * threshold * top * inertia.top:
+    if smallest * smallest >= threshold * threshold * top * float(M.trace()):  # with max D
         return None
     if not math.isfinite(top):
         return None
     if Z is None:
         R = L.T  # Lᵀ Z = Lᵀ: Y = I
     else:
-        R, info = lapack.dpotrf(Z.T.dot(inertia.M).dot(Z), lower=0, clean=1)
+        R, info = lapack.dpotrf(Z.T.dot(M).dot(Z), lower=0, clean=1)
         if info:
             return None
     # rows zero up to rounding drop out (c = 0), as whitened_rows decides it, against the
@@ -313,7 +308,7 @@ def _damping_terms(
     live = D > floor
     inv = np.zeros(D.shape[0])
     inv[live] = 1.0 / np.sqrt(D[live])
-    Bt, _ = lapack.dtrtrs(R, (inv[:, None] * AZ).T, lower=0, trans=1)  # (D^(-1/2) A Z R⁻¹)ᵀ
+    Bt = blas.dtrsm(1.0, R, (inv[:, None] * AZ).T, lower=0, trans_a=1)  # (D^(-1/2) A Z R⁻¹)ᵀ
     U, s, Vt = thin_svd(Bt.T)
     r = S.shape[0]  # the level's directions: the r largest σ
     damped = s[:r] < threshold
@@ -484,7 +479,8 @@ class HQPSolver:
         eps = self.regularization
         epsM, epsh = eps * M, eps * h  # the levels' ε terms
         free = _FreeSpace(n)  # what the levels above leave free
-        inertia = _Inertia(M) if self.damping > 0.0 and self.singular_threshold > 0.0 else None
+        damp = self.damping > 0.0 and self.singular_threshold > 0.0
+        inverse: tuple[Array, float] | None = None  # M⁻¹ and trace M, on first use
         qdd: Array | None = None
         statuses: list[LevelStatus] = []
         fallback: int | None = None
@@ -508,11 +504,11 @@ class HQPSolver:
                 continue
             J, r, w = stack_rows(lt.tasks)
             rows = J  # unweighted (the damping's D)
-            scale = 1.0  # √max w: the damping's threshold and μ scale with it
+            scale = lightest = 1.0  # √max w (the damping's threshold and μ scale with it), min w
             if any(x != 1.0 for x in w.tolist()):  # rows weighted by √w (×1 would be a copy)
                 s = np.sqrt(w)
                 J, r = J * s[:, None], r * s
-                scale = float(s.max())
+                scale, lightest = float(s.max()), float(w.min())
             x: Array | None = None
             note = "non-finite problem data"
             Z = free.Z  # what the levels above leave free (restored if this level fails)
@@ -528,19 +524,30 @@ class HQPSolver:
                 if flat_rows.shape[0]:
                     c = self.flat_regularization * float(S[0] * S[0])
                     flat = c * flat_rows.T.dot(flat_rows)
-                H, g = J.T.dot(J) + epsM, epsh - J.T.dot(r)
+                AtA = J.T.dot(J)
+                H, g = AtA + epsM, epsh - J.T.dot(r)
                 damped = None
-                if inertia is not None:
-                    damped = _damping_terms(
-                        inertia,
-                        rows,
-                        JZ,
-                        None if qdd is None else Z,
-                        S,
-                        h,
-                        self.singular_threshold * scale,
-                        self.damping * scale,
-                    )
+                # near-singular damping unless σ_min ≥ σ_r(A Z) / √(max D · λ_max(M)) ≥ the
+                # threshold rules it out (max D ≤ Σ wᵢ Dᵢ / min w, λ_max(M) ≤ trace M): the
+                # common case, for one product per level and M⁻¹ once per tick
+                t = self.singular_threshold * scale
+                if damp:
+                    if inverse is None:
+                        inverse = _inverse_and_trace(M)
+                    smallest = float(S[-1])
+                    # Σ wᵢ Dᵢ = ⟨M⁻¹, Aᵀ A⟩
+                    weighted = float(inverse[0].dot(AtA.ravel()))
+                    if weighted * inverse[1] * t * t > smallest * smallest * lightest:
+                        damped = _damping_terms(
+                            M,
+                            rows,
+                            JZ,
+                            None if qdd is None else Z,
+                            S,
+                            h,
+                            t,
+                            self.damping * scale,
+                        )
                 if damped is not None:  # near-singular directions: ‖E u‖² joins the cost
                     Hd = damped[0]
                     flat = Hd if flat is None else flat + Hd
@@ -550,7 +557,7 @@ class HQPSolver:
                 if damped is not None and x is not None:
                     note = (
                         f"{note}; {damped[1]} near-singular direction(s) damped "
-                        f"(σ_min {damped[2]:.2e} < {self.singular_threshold * scale:.2e})"
+                        f"(σ_min {damped[2]:.2e} < {t:.2e})"
                     )
             if x is None:
                 free.Z = Z
