@@ -260,3 +260,22 @@ def unreachable_with(monkeypatch: pytest.MonkeyPatch, **options: float) -> int:
     assert not run.error and run.nonfinite_tau == 0
     assert run.log is not None and run.q_excess == 0.0
     return _reversals(np.asarray(run.log.tau))
+
+
+# ------------------------------------------------------------------------------ options
+def test_options_are_checked_as_the_null_space_solvers() -> None:
+    """The same defaults as NullspaceSolver's, through make_solver too, and the same checks."""
+    ns, qp = wbcf.NullspaceSolver(), hqp.HQPSolver()
+    assert (qp.damping, qp.singular_threshold) == (ns.damping, ns.singular_threshold) == (1e-3,) * 2
+    made = controller.make_solver("hqp", damping=0.02, singular_threshold=0.05)
+    assert isinstance(made, hqp.HQPSolver)
+    assert (made.damping, made.singular_threshold) == (0.02, 0.05)
+    for options, words in (
+        ({"damping": -1e-3}, ("HQPSolver damping", "≥ 0", "-0.001")),
+        ({"singular_threshold": -1.0}, ("HQPSolver singular_threshold", "≥ 0")),
+        ({"singular_threshold": math.nan}, ("HQPSolver singular_threshold", "finite")),
+        ({"damping": "x"}, ("HQPSolver damping", "number", "'x'")),
+    ):
+        with pytest.raises(wbcf.errors.WbcfError) as raised:
+            hqp.HQPSolver(**options)  # type: ignore[arg-type]
+        assert all(w in str(raised.value) for w in words), str(raised.value)
