@@ -401,9 +401,9 @@ class HQPSolver:
     level's own rows. A target out of reach then does not ask for unbounded accelerations
     along the near-singular direction. The damped directions are still the level's: the levels
     below keep what it achieves, as for any other level. A level whose every σ is at or above
-    the threshold gains nothing and is solved as without damping, to the bit (the check
-    costs one triangular solve: a lower bound on σ_min decides it, the SVD only when that bound
-    falls short). ``damping`` = 0 or ``singular_threshold`` = 0 turn it off.
+    the threshold gains nothing and is solved as without damping, to the bit (a lower bound on
+    σ_min decides it, from M⁻¹ once per tick and one product per level; the SVD only where that
+    bound falls short). ``damping`` = 0 or ``singular_threshold`` = 0 turn it off.
 
     It never raises inside the loop, and non-finite terms never reach a backend: a level that
     cannot be solved is dropped with every level below it (``status.fallback``, the levels'
