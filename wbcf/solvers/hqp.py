@@ -216,6 +216,21 @@ class _FreeSpace:
         """Whether no direction is left free."""
         return self.Z.shape[1] == 0
 
+    def takes_all(self, A: Array, gram: Array | None, s2: float) -> bool:
+        """Whether σ_min(A Z)² > s2, decided by a Cholesky of (A Z)ᵀ A Z − s2 I (``gram``:
+        (A Z)ᵀ A Z if known); if so, every free direction becomes A's (Z empties). With s2
+        far above the split's rank tolerance (squared), this is what :meth:`split` would
+        decide, for one Cholesky instead of an SVD."""
+        if gram is None:
+            AZ = A.dot(self.Z)
+            gram = AZ.T.dot(AZ)
+        m = gram.shape[0]
+        _, info = lapack.dpotrf(gram - s2 * _identity(m), lower=1, clean=0)
+        if info:
+            return False
+        self.Z = _filled((self.Z.shape[0], 0), 0.0)
+        return True
+
     def split(self, A: Array, tol: float) -> tuple[Array, Array, Array]:
         """SVD of A Z: the singular values above ``tol`` (A's own directions, which become
         taken) and, as rows in the coordinates of the current Z, the directions A leaves
@@ -514,30 +529,40 @@ class HQPSolver:
             Z = free.Z  # what the levels above leave free (restored if this level fails)
             big = largest(np.abs(J), initial=0.0)  # NaN if J holds one
             if _finite_rows(J, r, big):
-                S, flat_rows, JZ = free.split(J, 1e-9 * big)
-                if not S.shape[0]:  # the level acts only where the levels above decided
-                    statuses.append(_solved(k + 1, "ok (no direction of its own)"))
-                    continue
-                # the level's flat directions (free, but not its own): a small curvature there
-                # (none when it takes every direction left: the term would be zeros)
-                flat = None
-                if flat_rows.shape[0]:
-                    c = self.flat_regularization * float(S[0] * S[0])
-                    flat = c * flat_rows.T.dot(flat_rows)
                 AtA = J.T.dot(J)
                 H, g = AtA + epsM, epsh - J.T.dot(r)
-                damped = None
-                # near-singular damping unless σ_min ≥ σ_r(A Z) / √(max D · λ_max(M)) ≥ the
-                # threshold rules it out (max D ≤ Σ wᵢ Dᵢ / min w, λ_max(M) ≤ trace M): the
-                # common case, for one product per level and M⁻¹ once per tick
                 t = self.singular_threshold * scale
+                # near-singular damping unless σ_min ≥ σ_r(A Z) / √(max D · λ_max(M)) ≥ the
+                # threshold rules it out (max D ≤ Σ wᵢ Dᵢ / min w, Σ wᵢ Dᵢ = ⟨M⁻¹, Aᵀ A⟩,
+                # λ_max(M) ≤ trace M), i.e. σ_r(A Z)² ≥ clear: M⁻¹ once per tick, one product
+                # per level
+                clear = math.inf
                 if damp:
                     if inverse is None:
                         inverse = _inverse_and_trace(M)
+                    weighted = float(inverse[0].dot(AtA.ravel())) * inverse[1] * t * t
+                    clear = weighted / lightest if lightest > 0.0 else math.inf
+                flat = damped = None
+                if (
+                    math.isfinite(clear)
+                    and J.shape[0] >= Z.shape[1]
+                    and free.takes_all(
+                        J, AtA if qdd is None else None, max(clear, 1e-12 * big * big)
+                    )
+                ):
+                    pass  # every free direction is the level's, none near-singular
+                else:
+                    S, flat_rows, JZ = free.split(J, 1e-9 * big)
+                    if not S.shape[0]:  # the level acts only where the levels above decided
+                        statuses.append(_solved(k + 1, "ok (no direction of its own)"))
+                        continue
+                    # the level's flat directions (free, but not its own): a small curvature
+                    # there (none when it takes every direction left: the term would be zeros)
+                    if flat_rows.shape[0]:
+                        c = self.flat_regularization * float(S[0] * S[0])
+                        flat = c * flat_rows.T.dot(flat_rows)
                     smallest = float(S[-1])
-                    # Σ wᵢ Dᵢ = ⟨M⁻¹, Aᵀ A⟩
-                    weighted = float(inverse[0].dot(AtA.ravel()))
-                    if weighted * inverse[1] * t * t > smallest * smallest * lightest:
+                    if damp and clear > smallest * smallest:
                         damped = _damping_terms(
                             M,
                             rows,
