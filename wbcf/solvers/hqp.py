@@ -417,8 +417,10 @@ class HQPSolver:
     along the near-singular direction. The damped directions are still the level's: the levels
     below keep what it achieves, as for any other level. A level whose every σ is at or above
     the threshold gains nothing and is solved as without damping, to the bit (a lower bound on
-    σ_min decides it, from M⁻¹ once per tick and one product per level; the SVD only where that
-    bound falls short). ``damping`` = 0 or ``singular_threshold`` = 0 turn it off.
+    σ_min decides it, from M⁻¹ once per tick and one product per level — for a level with as
+    many rows as free directions or more, by one Cholesky that also replaces the split's SVD;
+    the SVD of its whitened rows only where that bound falls short). ``damping`` = 0 or
+    ``singular_threshold`` = 0 turn it off.
 
     It never raises inside the loop, and non-finite terms never reach a backend: a level that
     cannot be solved is dropped with every level below it (``status.fallback``, the levels'
