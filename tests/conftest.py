@@ -22,6 +22,19 @@ def rng() -> np.random.Generator:
     return np.random.default_rng(0)
 
 
+@pytest.fixture(scope="module")
+def gl() -> str:
+    """The offscreen OpenGL backend (EGL or OSMesa) of the tests that render; they are skipped
+    where the machine has none."""
+    from wbcf.errors import ConfigurationError
+    from wbcf.sim import ensure_offscreen_gl
+
+    try:
+        return ensure_offscreen_gl()
+    except ConfigurationError as error:  # pragma: no cover - depends on the machine
+        pytest.skip(f"no offscreen OpenGL backend: {error}")
+
+
 def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
     """The applications' runs of the session: simulated and wall time, real-time factor."""
     import sys

@@ -129,3 +129,14 @@ def ctrl_c_as_at_a_terminal() -> None:
     started with it ignored installs no KeyboardInterrupt handler: the test's Ctrl-C would
     be lost (fresh-ci failed both Ctrl-C tests so)."""
     signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def video_frames(path: Path) -> npt.NDArray[np.uint8]:
+    """Every frame of a video file, decoded (imageio's ffmpeg reader)."""
+    import imageio.v2 as imageio
+
+    reader = imageio.get_reader(path, format="FFMPEG")
+    try:
+        return np.asarray([np.asarray(frame) for frame in reader])
+    finally:
+        reader.close()

@@ -22,6 +22,8 @@ from wbcf.graph import GraphRunner, load_graph
 from wbcf.loop import ClosedLoop, Hook, Log, Tick, run
 from wbcf.tasks import PoseTask, PostureTask
 
+from .helpers import video_frames
+
 DT = 0.002
 Q0 = np.array([0.0, 0.4, 1.2, 0.0, 0.8, 0.0])
 GRAPHS = Path(__file__).parent / "graphs"
@@ -261,26 +263,6 @@ def test_a_wrong_period_or_no_controller_is_refused() -> None:
 
 
 # ------------------------------------------------------------------------------------ video
-@pytest.fixture(scope="module")
-def gl() -> str:
-    from wbcf.sim import ensure_offscreen_gl
-
-    try:
-        return ensure_offscreen_gl()
-    except ConfigurationError as error:  # pragma: no cover - depends on the machine
-        pytest.skip(f"no offscreen OpenGL backend: {error}")
-
-
-def _frames(path: Path) -> np.ndarray:
-    import imageio.v2 as imageio
-
-    reader = imageio.get_reader(path, format="FFMPEG")
-    try:
-        return np.asarray([np.asarray(frame) for frame in reader])
-    finally:
-        reader.close()
-
-
 def test_video_frames_drawn_in_a_worker_are_the_recorders(gl: str, tmp_path: Path) -> None:
     """The states captured by the frame hook, drawn in the worker process, give the video the
     in-process VideoRecorder draws of the same run: as many frames, the same pictures."""
@@ -297,7 +279,7 @@ def test_video_frames_drawn_in_a_worker_are_the_recorders(gl: str, tmp_path: Pat
     controller, plant, _ = tx90(offset=(0.0, 0.2, 0.1), scene="floor")
     with VideoRecorder(plant, tmp_path / "inline.mp4", camera="overview", width=160, height=120):
         ClosedLoop(controller, plant).run(250)
-    drawn, inline = _frames(tmp_path / "worker.mp4"), _frames(tmp_path / "inline.mp4")
+    drawn, inline = video_frames(tmp_path / "worker.mp4"), video_frames(tmp_path / "inline.mp4")
     assert drawn.shape == inline.shape == (16, 120, 160, 3)
     assert np.abs(drawn.astype(int) - inline.astype(int)).max() <= 2  # H.264 of equal images
     assert np.abs(drawn[-1].astype(int) - drawn[0].astype(int)).mean() > 0.1  # the arm moved
@@ -341,7 +323,7 @@ def test_a_second_worker_draws_the_rest_when_the_run_ends_first(
     inline = tmp_path / "inline.mp4"
     with VideoRecorder(plant, inline, camera="overview", fps=60, look=look):
         ClosedLoop(controller, plant).run(500)
-    joined, drawn = _frames(tmp_path / "split.mp4"), _frames(inline)
+    joined, drawn = video_frames(tmp_path / "split.mp4"), video_frames(inline)
     assert joined.shape == drawn.shape == (61, 480, 640, 3)
     assert np.abs(joined.astype(int) - drawn.astype(int)).max() <= 1
     # the arm moved around the joint: a frame lost or repeated there would show
@@ -362,7 +344,7 @@ def test_ctrl_c_finishes_the_video_of_what_was_simulated(gl: str, tmp_path: Path
     with pytest.raises(RunInterrupted):
         ClosedLoop(controller, plant, [video, CtrlC()]).run(1000)
     assert video.frames == 1 + 6
-    assert _frames(tmp_path / "run.mp4").shape == (7, 48, 64, 3)
+    assert video_frames(tmp_path / "run.mp4").shape == (7, 48, 64, 3)
 
 
 def test_a_video_of_an_unknown_camera_is_refused_before_the_run(tmp_path: Path) -> None:

@@ -16,7 +16,7 @@ from wbcf.errors import (
     ShapeError,
     WbcfError,
 )
-from wbcf.sim import MujocoPlant, PlantState, VideoRecorder, ensure_offscreen_gl
+from wbcf.sim import MujocoPlant, PlantState, VideoRecorder
 
 # A floor, a light and a free ball: the robot's joints do not start at qpos[0].
 SCENE = """
@@ -332,14 +332,6 @@ def test_viewer_needs_a_display(tx90, monkeypatch):
         plant.viewer()
     with pytest.raises(ConfigurationError, match="no display"):
         MujocoPlant(tx90, render=True)
-
-
-@pytest.fixture(scope="module")
-def gl() -> str:
-    try:
-        return ensure_offscreen_gl()
-    except ConfigurationError as error:  # pragma: no cover - depends on the machine
-        pytest.skip(f"no offscreen OpenGL backend: {error}")
 
 
 @pytest.mark.parametrize(("control_dt", "size"), [(0.002, (640, 480)), (0.05, (160, 120))])

@@ -20,6 +20,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from .helpers import video_frames
+
 pytest.importorskip("cv2")  # the insets are drawn with OpenCV (dev extra)
 
 GRAPHS = Path(__file__).resolve().parent / "graphs"
@@ -27,27 +29,6 @@ GRAPHS = Path(__file__).resolve().parent / "graphs"
 DURATION = 0.5
 #: The stereo rig is turned half-way (its insets show it where the sensor has it).
 MOVE = "{at: 0.25 s, rotate: [0, 0, 3 deg]}"
-
-
-@pytest.fixture(scope="module")
-def gl() -> str:
-    from wbcf.errors import ConfigurationError
-    from wbcf.sim import ensure_offscreen_gl
-
-    try:
-        return ensure_offscreen_gl()
-    except ConfigurationError as error:  # pragma: no cover - depends on the machine
-        pytest.skip(f"no offscreen OpenGL backend: {error}")
-
-
-def _frames(path: Path) -> np.ndarray:
-    import imageio.v2 as imageio
-
-    reader = imageio.get_reader(path, format="FFMPEG")
-    try:
-        return np.asarray([np.asarray(frame) for frame in reader])
-    finally:
-        reader.close()
 
 
 def _look():
@@ -78,7 +59,7 @@ def stereo(gl, tmp_path_factory):
     graph, runner, videos = _recorded(
         "vision/schemes.yaml", tmp, {"on": ["rig"], "off": []}, [f"cameras.rig.move={MOVE}"]
     )
-    return graph, runner, videos, _frames(tmp / "on.mp4"), _frames(tmp / "off.mp4")
+    return graph, runner, videos, video_frames(tmp / "on.mp4"), video_frames(tmp / "off.mp4")
 
 
 def _scenes(plant, states, tmp: Path, size=(640, 480)) -> np.ndarray:
@@ -102,7 +83,7 @@ def _scenes(plant, states, tmp: Path, size=(640, 480)) -> np.ndarray:
     finally:
         out.close()
         renderer.close()
-    return _frames(tmp / "reference.mp4")
+    return video_frames(tmp / "reference.mp4")
 
 
 def test_the_frames_hold_the_rigs_two_views_where_the_boxes_say(stereo):
@@ -220,7 +201,7 @@ def test_a_graph_without_cameras_gets_the_same_frames_as_before(gl, tmp_path):
     assert inset_cameras(None, True) == []  # what the runner asks for by default
     graph, runner, videos = _recorded("press.yaml", tmp_path, {"plain": []})
     assert graph.vision is None and inset_cameras(graph.vision, True) == []
-    frames = _frames(tmp_path / "plain.mp4")
+    frames = video_frames(tmp_path / "plain.mp4")
     video = videos["plain"]
     assert video.insets_drawn == {} and all(s[5] is None for s in video.captured)
     assert len(frames) == len(video.captured) == 1 + round(30 * DURATION)
