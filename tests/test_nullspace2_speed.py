@@ -26,7 +26,7 @@ def _same(a: np.ndarray, b: np.ndarray) -> bool:
     return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
 
 
-def _solve_6165ed9(solver: NullspaceSolver, levels, robot, speed=None):  # type: ignore[no-untyped-def]
+def _solve_6165ed9(solver: NullspaceSolver, levels, robot):  # type: ignore[no-untyped-def]
     """main 6165ed9's solve up to its status: the tasks' hierarchy for the release, then the
     groups projected again whatever the release kept."""
     locks = {
@@ -39,14 +39,14 @@ def _solve_6165ed9(solver: NullspaceSolver, levels, robot, speed=None):  # type:
     if locks:
         _, qdd_free = solver.hierarchy(robot, [lt.tasks for lt in levels if lt.tasks])
         keeps = {k: solver._needed(lock.terms, qdd_free, lock.release) for k, lock in locks.items()}
-    groups, _, active, top, inequality = solver._groups(levels, keeps)
+    groups, _, active, top = solver._groups(levels, keeps)
     bounds = torque_bounds(levels, robot.nv)
     for attempt in range(RELEASE_PASSES + 1):
         tau, qdd, dropped, _ = solver.project(robot, groups)
         saturated, held = False, True
         if bounds is not None and _any((tau < bounds[0]) | (tau > bounds[1])):
             saturated = True
-            tau, held = solver._saturate(robot, groups[:top], inequality, tau, bounds, speed)
+            tau, held = solver._saturate(robot, groups[:top], tau, bounds)
             qdd = robot.M_inv.dot(tau - robot.h)
         if not locks or attempt == RELEASE_PASSES:
             break
@@ -59,7 +59,7 @@ def _solve_6165ed9(solver: NullspaceSolver, levels, robot, speed=None):  # type:
                 more = True
         if not more:
             break
-        groups, _, active, top, inequality = solver._groups(levels, keeps)
+        groups, _, active, top = solver._groups(levels, keeps)
     return tau, qdd, saturated, held, tuple(active), dropped
 
 
@@ -89,8 +89,7 @@ def test_a_release_that_keeps_no_lock_row_is_the_tasks_projection(
         stack = wbcf.Stack([JointLimits(), TorqueLimits(scale=scale)], *tasks)
         command = solver.solve(stack, robot, 0.002)
         levels = stack.evaluate(robot, 0.002, Locks)
-        speed = solver._speed(stack, robot, 0.002)
-        tau, qdd, sat, _, active, _ = _solve_6165ed9(solver, levels, robot, speed)
+        tau, qdd, sat, _, active, _ = _solve_6165ed9(solver, levels, robot)
         assert _same(command.tau, tau), i
         assert _same(command.qdd, qdd), i
         assert isinstance(command.status, SolveStatus)

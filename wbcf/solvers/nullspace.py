@@ -10,9 +10,7 @@ import numpy as np
 import numpy.typing as npt
 
 from wbcf import checks, linalg
-from wbcf.bounded import nearest_within_torques
 from wbcf.constraints.constraint import Lock, Locks, Release
-from wbcf.constraints.joint_limits import JointLimits
 from wbcf.linalg import RowSpace, damped_inverse, whitened_rows
 from wbcf.robot import Robot
 from wbcf.solvers.command import (
@@ -40,44 +38,8 @@ LockKey = tuple[int, int, int]
 #: Most passes of the command over the released lock rows it needs (see ``solve``).
 RELEASE_PASSES = 3
 
-#: Largest excess of the rows a saturated command keeps, relative to max(1, ‖ẍ*‖), that
-#: still counts as kept (see ``NullspaceSolver._saturate``).
-LOCKS_KEPT = 1e-6
-
 #: Range of the relative threshold of the rank-revealing inverse.
 RCOND = checks.Range(0.0, 1.0, low_open=True, high_open=True)
-
-
-def _scaled_toward(anchor: Array, tau: Array, bounds: tuple[Array, Array]) -> Array:
-    """anchor + s (τ − anchor) with the largest s ∈ [0, 1] within ``bounds`` (``anchor``
-    clipped to them first): τ's direction from the anchor, as much of it as fits."""
-    lower, upper = bounds
-    anchor = np.minimum(np.maximum(anchor, lower), upper)
-    step = tau - anchor
-    with np.errstate(divide="ignore", invalid="ignore"):
-        room = np.where(
-            step > 0, (upper - anchor) / step, np.where(step < 0, (lower - anchor) / step, 1.0)
-        )
-    s = min(max(float(room.min()), 0.0), 1.0)
-    return np.minimum(np.maximum(anchor + s * step, lower), upper)  # type: ignore[no-any-return]
-
-
-def _within(qdd: Array, speed: tuple[Array, Array]) -> bool:
-    """Whether q̈ is within the bounds ``speed`` (to 1e-9 relative); not with a NaN."""
-    tol = 1e-9 * (1.0 + np.abs(qdd))
-    inside = (qdd >= speed[0] - tol) & (qdd <= speed[1] + tol)
-    return np.count_nonzero(inside) == qdd.shape[0]
-
-
-def speed_rows(limits: JointLimits, v: Array, dt: float) -> tuple[Array, Array]:
-    """Bounds on q̈ of every joint that keep its speed within v_a = velocity_activation ·
-    v_max at the next tick, |q̇ + q̈ Δt| ≤ v_a (the joint limits' speed rows below v_a, and
-    the stacked QP's speed bounds at v_a; :class:`~wbcf.constraints.JointLimits`). A joint
-    above v_a is asked back within it in one tick, which the torques may not allow: a
-    saturated command then brakes it as hard as they do (:meth:`NullspaceSolver._saturate`)."""
-    fast = limits.velocity_activation * limits.v_max
-    inv_dt = 1.0 / dt
-    return (-fast - v) * inv_dt, (fast - v) * inv_dt
 
 
 def _any(mask: npt.NDArray[np.bool_]) -> bool:
@@ -156,10 +118,8 @@ class NullspaceSolver:
     bounds cannot be imposed by a projection: a command outside them is scaled toward the
     top-level locks alone (what they leave free held with damping), which keeps the locks and
     as much of the tasks as fits (:meth:`_saturate`). Where the locks themselves need more
-    torque than the bounds allow, a small QP finds the torques within them that keep the locks
-    as far as they can and the speed limit of every joint (a JointLimits' v_a, above the first
-    tasks), nearest to the tasks scaled toward gravity compensation; the status says when even
-    they cannot keep the locks. ``status.saturated`` says when τ was brought within the bounds.
+    torque than the bounds allow, τ is clipped and the status says that they cannot be held;
+    ``status.saturated`` says when either happened.
 
     Args:
         rcond: relative singular-value threshold of the rank-revealing inverse.
@@ -387,73 +347,50 @@ class NullspaceSolver:
 
     def _groups(
         self, levels: Sequence[LevelTerms[Locks]], keeps: dict[LockKey, Keep]
-    ) -> tuple[list[Sequence[TaskTerms]], list[int], list[str], int, list[bool]]:
+    ) -> tuple[list[Sequence[TaskTerms]], list[int], list[str], int]:
         """The groups of the projection: each level's kept lock rows (``keeps``, by (level,
         constraint, lock) index), then its tasks; with the stack level of each group (1 = highest),
-        the names of the active locks, how many lock groups come before the first task, and
-        for each lock of those whether it stands for an inequality (release "reference")."""
+        the names of the active locks and how many lock groups come before the first task."""
         groups: list[Sequence[TaskTerms]] = []
         owners: list[int] = []
         active: list[str] = []
-        inequality: list[bool] = []
         top = 0
         for index, lt in enumerate(levels, 1):
             level_locks = []
-            level_inequality = []
             for j, c in enumerate(lt.constraints):
                 for k, lock in enumerate(c.locks):
                     kept = self._rows(lock.terms, keeps[index, j, k])
                     if kept is not None:
                         level_locks.append(kept)
-                        level_inequality.append(lock.release == "reference")
                         active.append(f"{kept.name}[{kept.dim}]")
             if level_locks:
                 groups.append(level_locks)
                 owners.append(index)
-                if len(groups) == top + 1:
-                    top += 1
-                    inequality += level_inequality
+                top += len(groups) == top + 1
             if lt.tasks:
                 groups.append(lt.tasks)
                 owners.append(index)
-        return groups, owners, active, top, inequality
+        return groups, owners, active, top
 
     def _saturate(
         self,
         robot: Robot,
         lock_groups: Sequence[Sequence[TaskTerms]],
-        inequality: Sequence[bool],
         tau: Array,
         bounds: tuple[Array, Array],
-        speed: tuple[Array, Array] | None,
     ) -> tuple[Array, bool]:
-        """τ within its bounds, keeping the lock groups above every task and ``speed`` (bounds
-        on q̈ of every joint that keep its speed limit, :func:`speed_rows`; None: none) where
-        the torques allow it; and whether they keep the locks.
+        """τ within its bounds, keeping the lock groups above every task where the torques
+        allow it; and whether they do.
 
         τ₀: those locks alone, what they leave free held by the damped hold q̈ = −k q̇
         (:func:`~wbcf.solvers.command.damped_hold`). τ and τ₀ both give the locked rows their
         reference, and so does every τ₀ + s (τ − τ₀) (q̈ is affine in τ): the largest
-        s ∈ [0, 1] within the bounds keeps the locks and as much of the tasks as fits. Where
-        that command passes a speed bound (a joint no speed row holds: one leaving the zone of
-        its limit fast, whose lock is released), the torques nearest to it that keep the
-        locks and the speed bounds are taken instead.
-
-        A τ₀ outside the bounds: no command within them keeps the locks and holds the rest
-        (a speed row kept as an equality asks for the acceleration that reaches v_a in one
-        tick: ~1,200 rad/s² on the TX90's shoulder). Then the torques within the bounds that
-        keep, as far as they can, the locks (the rows of a lock with release "reference",
-        speed rows and distance dampers, as the inequalities they stand for) and the speed
-        bounds of every joint, nearest in the inertia metric to the tasks scaled toward
-        gravity compensation (:func:`~wbcf.bounded.nearest_within_torques`, an exact-penalty
-        QP: a row the torques can keep is kept). Measured on the fault campaign's
-        unreachable target (6 seeds): τ clipped joint by joint there let the saturated
-        shoulder whip the wrist joints, which no row held, to 4.8× their speed limit; now
-        none passes 0.90 of it. With speed bounds on the locked joints only, the 3 kN push
-        whipped joint 6 to 1.67× its limit after the push (tests/test_faults.py).
-
-        NaN in the bounds, the rows or the state gives a NaN τ (the QP's answer), not a
-        plausible one.
+        s ∈ [0, 1] within the bounds keeps the locks and as much of the tasks as fits. A τ₀
+        outside the bounds means that the torques cannot hold the locks (False): scaling toward
+        it would give up the tasks for locks it does not keep, so τ is clipped instead (as
+        before this scaling, measured on tests/test_avoidance.py's position-only reach past a
+        box edge: scaling toward a clipped τ₀ went to 9.1 mm of the 20 mm safety distance,
+        clipping keeps 22.0 mm).
         """
         lower, upper = bounds
         if lock_groups:
@@ -471,60 +408,16 @@ class NullspaceSolver:
         else:
             tau0 = damped_hold(robot)[0]
         held = np.count_nonzero((tau0 >= lower) & (tau0 <= upper)) == tau0.shape[0]
-        reference: Array | None = None
-        if held:
-            scaled = _scaled_toward(tau0, tau, bounds)
-            if speed is None or _within(robot.M_inv.dot(scaled - robot.h), speed):
-                return scaled, True
-            reference = scaled  # it passes a speed bound: the nearest torques that keep them
-        if not lock_groups and speed is None:  # nothing to keep: what fits of the tasks
+        if not held:  # no command within the bounds keeps the locks: keep what fits of all
             return np.minimum(np.maximum(tau, lower), upper), False
-        rows = [t for group in lock_groups for t in group]
-        n = robot.nv
-        if rows:
-            J, r, w = stack_rows(rows)
-            sign = np.concatenate(
-                [
-                    t.unilateral if one and t.unilateral is not None else np.zeros(t.dim)
-                    for t, one in zip(rows, inequality, strict=True)
-                ]
-            )  # u (J q̈ − r) ≤ 0 for the rows of an inequality, J q̈ = r for the others
-            row_lower = np.where(sign > 0, -np.inf, r)
-            row_upper = np.where(sign < 0, np.inf, r)
-        else:
-            J, r, w = np.zeros((0, n)), np.zeros(0), np.zeros(0)
-            row_lower, row_upper = r, r
-        if speed is not None:
-            eye, _, ones = unit_rows(n)
-            J = np.concatenate((J, eye))
-            w = np.concatenate((w, ones))
-            row_lower = np.concatenate((row_lower, speed[0]))
-            row_upper = np.concatenate((row_upper, speed[1]))
-        if reference is None:  # the tasks scaled toward gravity compensation
-            reference = _scaled_toward(robot.h, tau, bounds)
-        tau, excess = nearest_within_torques(robot, J, row_lower, row_upper, w, reference, bounds)
-        locked = excess[: r.shape[0]]
-        size = max(1.0, math.sqrt(float(r.dot(r))))
-        kept = math.sqrt(float(locked.dot(locked))) <= LOCKS_KEPT * size
-        return tau, kept and math.isfinite(float(tau.sum()))
-
-    @staticmethod
-    def _speed(stack: Stack, robot: Robot, dt: float) -> tuple[Array, Array] | None:
-        """The speed bounds on q̈ (:func:`speed_rows`) of the JointLimits above the stack's
-        first tasks (the tightest where several), or None without one."""
-        found: tuple[Array, Array] | None = None
-        for level in stack.levels:
-            for c in level.constraints:
-                if isinstance(c, JointLimits):
-                    lo, hi = speed_rows(c, robot.v, dt)
-                    found = (
-                        (lo, hi)
-                        if found is None
-                        else (np.maximum(found[0], lo), np.minimum(found[1], hi))
-                    )
-            if level.tasks:
-                break
-        return found
+        tau0 = np.minimum(np.maximum(tau0, lower), upper)
+        step = tau - tau0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            room = np.where(
+                step > 0, (upper - tau0) / step, np.where(step < 0, (lower - tau0) / step, 1.0)
+            )
+        s = min(max(float(room.min()), 0.0), 1.0)
+        return np.minimum(np.maximum(tau0 + s * step, lower), upper), held
 
     def solve(self, stack: Stack, robot: Robot, dt: float) -> Command:
         """The command for the robot's current state (after ``robot.update``).
@@ -548,7 +441,7 @@ class NullspaceSolver:
             keeps = {
                 key: self._needed(lock.terms, free.qdd, lock.release) for key, lock in locks.items()
             }
-        groups, owners, active, top, inequality = self._groups(levels, keeps)
+        groups, owners, active, top = self._groups(levels, keeps)
         bounds = torque_bounds(levels, robot.nv)
         for attempt in range(RELEASE_PASSES + 1):
             # no lock row kept: the groups are the tasks' alone, projected already
@@ -557,9 +450,7 @@ class NullspaceSolver:
             saturated, held = False, True
             if bounds is not None and _any((tau < bounds[0]) | (tau > bounds[1])):
                 saturated = True
-                tau, held = self._saturate(
-                    robot, groups[:top], inequality, tau, bounds, self._speed(stack, robot, dt)
-                )
+                tau, held = self._saturate(robot, groups[:top], tau, bounds)
                 qdd = robot.M_inv.dot(tau - robot.h)
             if not locks or attempt == RELEASE_PASSES:
                 break
@@ -573,12 +464,10 @@ class NullspaceSolver:
                     more = True
             if not more:
                 break
-            groups, owners, active, top, inequality = self._groups(levels, keeps)
+            groups, owners, active, top = self._groups(levels, keeps)
         fallback = None if dropped is None else owners[dropped]
         message = "torque saturated" if saturated else "ok"
-        if saturated and not math.isfinite(float(tau.sum())):
-            message += ": no torques within the bounds (non-finite bounds, state or terms)"
-        elif not held:
+        if not held:
             names = sorted({g.name for group in groups[:top] for g in group})
             message += f" beyond what the locks of {names} need: they cannot be held"
         if fallback is not None:
