@@ -276,7 +276,7 @@ def _add_plates(spec: Any, graph: Any) -> None:
     the ids the rendered sensor gives them (0, 1, ... in the file's order)."""
     import mujoco
 
-    from wbcf.vision.render import aruco_dictionary, marker_texture
+    from wbcf.markers import aruco_dictionary, marker_texture
 
     cells = int(aruco_dictionary("DICT_4X4_50").markerSize) + 2
     for i, marker in enumerate(_markers(graph)):

@@ -373,7 +373,7 @@ class InsetScene:
 
 def _inset_model(plant: Any, markers: Sequence[Any], cameras: Sequence[tuple[str, Any]]) -> Any:
     """The plant's scene with a plate per marker and the cameras (name, PinholeCamera)."""
-    from wbcf.vision.render import (
+    from wbcf.markers import (
         add_marker_plate,
         aruco_dictionary,
         marker_texture,
@@ -462,7 +462,7 @@ class _InsetSource:
         (views × markers × 4 × 2 [px], NaN where not found)."""
         import numpy as np
 
-        from wbcf.vision.render import mujoco_camera_pose
+        from wbcf.markers import mujoco_camera_pose
 
         vision, plant, scene = self.vision, self.plant, self.scene
         q = plant.data.qpos[plant.qpos_addresses]
