@@ -240,7 +240,7 @@ def test_a_dgesdd_failure_falls_back_to_the_numpy_form(monkeypatch: pytest.Monke
 
     def failing(*args: object) -> tuple[object, ...]:
         tau, qdd, _, _, _, _ = real(*args)  # type: ignore[arg-type]
-        return np.full_like(tau, 1e300), qdd, -1, kernel.SVD_FAILURE, -1, 0.0
+        return np.full_like(tau, 1e300), qdd, -1, kernel.Why.SVD_FAILED, -1, 0.0
 
     monkeypatch.setattr(kernel, "hierarchy", failing)
     result = NullspaceSolver().project(robot, groups)

@@ -1,5 +1,6 @@
 """Type stub of the compiled kernel wbcf/_hierarchy.pyx."""
 
+import enum
 from collections.abc import Sequence
 
 import numpy as np
@@ -9,11 +10,12 @@ from wbcf.tasks.task import TaskTerms
 
 Array = npt.NDArray[np.float64]
 
-KEPT_ALL: int
-TERMS_NOT_FINITE: int
-PRIORITY_BROKEN: int
-RESULT_NOT_FINITE: int
-SVD_FAILURE: int
+class Why(enum.IntEnum):
+    KEPT = 0
+    NONFINITE_TERMS = 1
+    BREAKS_PRIORITY = 2
+    NONFINITE_RESULT = 3
+    SVD_FAILED = 4
 
 def hierarchy(
     Lit: Array,

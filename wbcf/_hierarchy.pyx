@@ -8,44 +8,30 @@ without one Python call per product. tests/test_nullspace_kernel.py checks it ag
 numpy form over random and degenerate stacks.
 """
 
-from libc.math cimport INFINITY, isfinite, sqrt
+from libc.math cimport isfinite, sqrt
 from libc.stdlib cimport free, malloc
 from libc.string cimport memcpy
 from scipy.linalg.cython_lapack cimport dgesdd
 
 import numpy as np
 
-#: What :func:`hierarchy` returns as ``dropped`` when no group is dropped, and as ``above``
-#: when the dropped group's result is not finite; ``SVD_FAILED``: dgesdd did not converge.
+#: What ``_broken`` returns when no group above changes.
 cdef enum:
-    C_NONE_BROKEN = -2
+    NONE_BROKEN = -2
 
-#: Why :func:`hierarchy` dropped a group (its ``why``): none dropped; the group's terms are not
-#: finite; it would change what a group above achieves; its result is not finite; LAPACK's
-#: dgesdd did not converge (the result is then meaningless: use the numpy form).
-cdef enum:
+
+cpdef enum Why:
+    """Why :func:`hierarchy` dropped a group: none dropped; the group's terms are not finite;
+    it would change what a group above achieves; its result is not finite; LAPACK's dgesdd did
+    not converge (the result is then meaningless: use the numpy form)."""
     KEPT = 0
     NONFINITE_TERMS = 1
     BREAKS_PRIORITY = 2
     NONFINITE_RESULT = 3
     SVD_FAILED = 4
 
-KEPT_ALL = KEPT
-SVD_FAILURE = SVD_FAILED
-TERMS_NOT_FINITE = NONFINITE_TERMS
-PRIORITY_BROKEN = BREAKS_PRIORITY
-RESULT_NOT_FINITE = NONFINITE_RESULT
 
-
-__all__ = [
-    "KEPT_ALL",
-    "PRIORITY_BROKEN",
-    "RESULT_NOT_FINITE",
-    "SVD_FAILURE",
-    "TERMS_NOT_FINITE",
-    "hierarchy",
-    "whitening",
-]
+__all__ = ["Why", "hierarchy", "whitening"]
 
 
 cdef struct Work:
@@ -169,8 +155,8 @@ cdef int _step(Work *W, const double[:, ::1] Lit, double reference, const double
 cdef int _broken(const double *J, const long *starts, const long *achieved, const double *a,
                  int count, const double *qdd, int n, double tolerance,
                  double *change) noexcept nogil:
-    """The first achieved group whose J q̈ changes (NOT_FINITE: q̈ is not finite; NOT_DROPPED:
-    none), its change in ``change``."""
+    """The first achieved group whose J q̈ changes (-1: q̈ is not finite; NONE_BROKEN: none),
+    its change in ``change``."""
     cdef int g, i, j, index
     cdef long lo, hi
     cdef double total = 0.0, d, p, dd, aa
@@ -194,7 +180,7 @@ cdef int _broken(const double *J, const long *starts, const long *achieved, cons
         change[0] = sqrt(dd)
         if not change[0] <= tolerance * (sqrt(aa) if sqrt(aa) > 1.0 else 1.0):
             return index
-    return -2  # none
+    return NONE_BROKEN
 
 
 cdef bint _copy_task(object t, double *J, double *r, double *w, double *f, int n) except -1:
@@ -244,8 +230,7 @@ def hierarchy(
 ):
     """τ, q̈ of the projection hierarchy over ``groups`` (lists of TaskTerms, highest first).
 
-    Returns (τ, q̈, the dropped group or -1, why (KEPT = 0, TERMS_NOT_FINITE, PRIORITY_BROKEN,
-    RESULT_NOT_FINITE, SVD_FAILURE), the group above whose
+    Returns (τ, q̈, the dropped group or -1, why (:class:`Why`), the group above whose
     achievement it would change, by how much). A group whose terms are not finite is dropped
     with the ones below it; so is one that would change what a group above achieves; what the
     kept groups leave free then takes the hold q̈ → ``hold``.
@@ -363,7 +348,7 @@ def hierarchy(
                         stepped[j] = qdd[j] + W.step[j]
                     broken = _broken(J, starts, achieved, a, count, stepped, n, tolerance,
                                      &change)
-                    if broken != C_NONE_BROKEN:
+                    if broken != NONE_BROKEN:
                         dropped = g
                         if broken == -1:
                             why = NONFINITE_RESULT
@@ -398,7 +383,7 @@ def hierarchy(
                         stepped[j] = qdd[j] + W.step[j]
                     p = 0.0
                     if _broken(J, starts, achieved, a, count, stepped, n, tolerance,
-                               &p) == C_NONE_BROKEN:
+                               &p) == NONE_BROKEN:
                         for j in range(n):
                             qdd[j] = stepped[j]
             for i in range(n):  # τ = M q̈ + h

@@ -42,6 +42,21 @@ RELEASE_PASSES = 3
 RCOND = checks.Range(0.0, 1.0, low_open=True, high_open=True)
 
 
+#: Why a group was dropped whose step would make q̈ non-finite.
+NONFINITE_RESULT = "its result is not finite"
+
+
+def _nonfinite_terms(group: Sequence[TaskTerms]) -> str:
+    """Why a group whose terms are not finite was dropped: the tasks that hold NaN or inf."""
+    bad = [t.name for t in group if nonfinite_entries(LevelTerms((t,), ()))]
+    return f"non-finite terms in {bad}"
+
+
+def _changes(name: str, change: float) -> str:
+    """Why a group was dropped whose step changes what group ``name``, above it, achieves."""
+    return f"it would change what {name!r}, above it, achieves by {change:.2e}"
+
+
 def _any(mask: npt.NDArray[np.bool_]) -> bool:
     """mask.any(): np.count_nonzero counts without a ufunc reduction (~2 µs less, measured)."""
     return bool(np.count_nonzero(mask))
@@ -181,18 +196,15 @@ class NullspaceSolver:
             linalg.NEGLIGIBLE_ROW * linalg.NEGLIGIBLE_ROW,  # read now: tests change it
             PRIORITY_TOLERANCE,
         )
-        if why == kernel.KEPT_ALL:
+        if why == kernel.Why.KEPT:
             return Projection(tau, qdd)
-        if why == kernel.SVD_FAILURE:  # dgesdd did not converge: numpy's SVD as a fallback
+        if why == kernel.Why.SVD_FAILED:  # dgesdd did not converge: numpy's SVD as a fallback
             return self._project_numpy(robot, groups)
-        if why == kernel.TERMS_NOT_FINITE:
-            bad = [t.name for t in groups[dropped] if nonfinite_entries(LevelTerms((t,), ()))]
-            return Projection(tau, qdd, dropped, f"non-finite terms in {bad}")
-        if why == kernel.RESULT_NOT_FINITE:
-            return Projection(tau, qdd, dropped, "its result is not finite")
-        name = groups[above][0].name
-        reason = f"it would change what {name!r}, above it, achieves by {change:.2e}"
-        return Projection(tau, qdd, dropped, reason)
+        if why == kernel.Why.NONFINITE_TERMS:
+            return Projection(tau, qdd, dropped, _nonfinite_terms(groups[dropped]))
+        if why == kernel.Why.NONFINITE_RESULT:
+            return Projection(tau, qdd, dropped, NONFINITE_RESULT)
+        return Projection(tau, qdd, dropped, _changes(groups[above][0].name, change))
 
     def _project_numpy(self, robot: Robot, groups: Sequence[Sequence[TaskTerms]]) -> Projection:
         """:meth:`project` in numpy: the specification the compiled kernel follows, and its
@@ -223,8 +235,7 @@ class NullspaceSolver:
             if not math.isfinite(float(J.sum()) + float(r.sum())) or (
                 force is not None and not math.isfinite(float(force.sum()))
             ):
-                bad = [t.name for t in group if nonfinite_entries(LevelTerms((t,), ()))]
-                dropped, reason = i, f"non-finite terms in {bad}"
+                dropped, reason = i, _nonfinite_terms(group)
                 break
             if taken.full:  # the levels above left no freedom (the rest is checked still)
                 continue
@@ -282,12 +293,12 @@ class NullspaceSolver:
     def _broken(achieved: Sequence[tuple[str, Array, Array]], qdd: Array) -> str | None:
         """Why q̈ breaks the priority of the groups applied so far, or None if it keeps it."""
         if not math.isfinite(float(qdd.sum())):
-            return "its result is not finite"
+            return NONFINITE_RESULT
         for name, J, a in achieved:
             d = J.dot(qdd) - a
             change = math.sqrt(float(d.dot(d)))
             if not change <= PRIORITY_TOLERANCE * max(1.0, math.sqrt(float(a.dot(a)))):
-                return f"it would change what {name!r}, above it, achieves by {change:.2e}"
+                return _changes(name, change)
         return None
 
     @staticmethod
