@@ -108,8 +108,10 @@ def test_widening_reuses_the_values_only_for_the_same_x(rng: np.random.Generator
     ineq.widen_to(x, 1e-9)
     v = np.concatenate((ineq.C.dot(x), x))
     dv = 1e-9 * (1.0 + np.abs(v))
-    assert np.array_equal(ineq.lo, np.minimum(lo, v - dv))
-    assert np.array_equal(ineq.hi, np.maximum(hi, v + dv))
+    # (the compiled widening sums C x in its own order: equal to rounding)
+    np.testing.assert_allclose(ineq.lo, np.minimum(lo, v - dv), rtol=1e-15, atol=1e-15)
+    np.testing.assert_allclose(ineq.hi, np.maximum(hi, v + dv), rtol=1e-15, atol=1e-15)
+    assert ineq.holds(x)  # x is inside the widened bounds
     y = x + 1.0  # another array: computed for it
     assert np.array_equal(ineq.values(y), np.concatenate((ineq.C.dot(y), y)))
     # rows added: the values are computed anew, with them, for the same x

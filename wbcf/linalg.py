@@ -8,6 +8,7 @@ checks LAPACK's ``info`` and raises :class:`numpy.linalg.LinAlgError` as numpy w
 from __future__ import annotations
 
 import functools
+import importlib
 from typing import Any
 
 import numpy as np
@@ -36,15 +37,20 @@ lapack: Any = _Lapack()
 
 
 @functools.cache
-def kernel() -> Any:
-    """The compiled kernel (wbcf/_hierarchy.pyx, which ``pip install`` builds), imported on its
-    first use like SciPy's LAPACK above (it loads it); None in a source tree that was not
-    built, where the numpy forms run instead, ~3× slower."""
+def compiled(name: str) -> Any:
+    """The compiled module ``wbcf.<name>`` (a Cython kernel, which ``pip install`` builds:
+    ``_hierarchy``, the null-space projection; ``_stacked``, the stacked QP's common path),
+    imported on its first use like SciPy's LAPACK above (each loads it); None in a source
+    tree that was not built, where the numpy forms run instead, ~3× slower."""
     try:
-        from wbcf import _hierarchy
+        return importlib.import_module(f"wbcf.{name}")
     except ImportError:
         return None
-    return _hierarchy
+
+
+def kernel() -> Any:
+    """The null-space kernel (wbcf/_hierarchy.pyx), or None: :func:`compiled`."""
+    return compiled("_hierarchy")
 
 
 def cholesky_lower(A: Array) -> Array:

@@ -9,7 +9,7 @@ from collections.abc import Callable
 import numpy as np
 from scipy.linalg import blas, lapack
 
-from wbcf import checks
+from wbcf import checks, linalg
 from wbcf.constraints.constraint import Inequalities
 from wbcf.linalg import NEGLIGIBLE_ROW, singular_damping, thin_svd
 from wbcf.robot import Robot
@@ -161,6 +161,10 @@ class _Inequalities:
         """Widen the bounds just enough that x satisfies them with a margin of
         ``margin`` · (1 + |row value|) (x is the solution above): a level below then has x,
         strictly inside, as a feasible point, whatever the backend's tolerances."""
+        compiled = linalg.compiled("_stacked")
+        if compiled is not None:
+            self.lo, self.hi = compiled.widen(self.C, x, self.lo, self.hi, margin)
+            return
         v = self.values(x)
         dv = margin * (1.0 + np.abs(v))
         self.lo = np.minimum(self.lo, v - dv)
@@ -221,6 +225,12 @@ class _FreeSpace:
         (A Z)ᵀ A Z if known); if so, every free direction becomes A's (Z empties). With s2
         far above the split's rank tolerance (squared), this is what :meth:`split` would
         decide, for one Cholesky instead of an SVD."""
+        compiled = linalg.compiled("_stacked")
+        if compiled is not None:
+            if not compiled.takes_all(A, self.Z, gram, s2):
+                return False
+            self.Z = _filled((self.Z.shape[0], 0), 0.0)
+            return True
         if gram is None:
             AZ = A.dot(self.Z)
             gram = AZ.T.dot(AZ)
@@ -235,6 +245,12 @@ class _FreeSpace:
         """SVD of A Z: the singular values above ``tol`` (A's own directions, which become
         taken) and, as rows in the coordinates of the current Z, the directions A leaves
         flat (which stay free: Z narrows to them); with A Z itself."""
+        compiled = linalg.compiled("_stacked")
+        if compiled is not None:
+            found = compiled.split(A, self.Z, tol)
+            if found is not None:
+                S, flat, AZ, self.Z = found
+                return S, flat, AZ
         # (A I is not skipped at the start: it turns a -0.0 of A into 0.0, and the SVD's
         # signs follow the signs of zeros)
         AZ = A.dot(self.Z)
@@ -657,6 +673,11 @@ class HQPSolver:
         """
         if not _finite_total(H, g) or ineq.bad():
             return None, "non-finite problem data"
+        compiled = linalg.compiled("_stacked")
+        if compiled is not None:  # the cost's minimizer, if feasible, in one call
+            x = compiled.minimizer(H, g, Z, qdd, flat, ineq.C, ineq.lo, ineq.hi)
+            if x is not None:
+                return x, "ok"
         holds = None  # the problem's own violation decides whether the minimizer is feasible
         if qdd is None or Z is None:
             Hu, gu = (H, g) if flat is None else (H + flat, g)
@@ -682,7 +703,8 @@ class HQPSolver:
                 ub=None,
             )
         self.last_problem = problem
-        x, note = _unconstrained(problem, holds), "ok"
+        # (the kernel found the minimizer infeasible already)
+        x, note = (None, "ok") if compiled is not None else (_unconstrained(problem, holds), "ok")
         if x is None:
             x, note = self._checked(self._backend(key), problem)
         if x is None:

@@ -1,0 +1,22 @@
+"""Type stub of the compiled kernel wbcf/_stacked.pyx."""
+
+import numpy as np
+import numpy.typing as npt
+
+Array = npt.NDArray[np.float64]
+
+__all__: list[str]
+
+def minimizer(
+    H: Array,
+    g: Array,
+    Z: Array | None,
+    qdd: Array | None,
+    flat: Array | None,
+    C: Array,
+    lo: Array,
+    hi: Array,
+) -> Array | None: ...
+def takes_all(A: Array, Z: Array, gram: Array | None, s2: float) -> bool: ...
+def split(A: Array, Z: Array, tol: float) -> tuple[Array, Array, Array, Array] | None: ...
+def widen(C: Array, x: Array, lo: Array, hi: Array, margin: float) -> tuple[Array, Array]: ...

@@ -1,0 +1,352 @@
+# cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True, initializedcheck=False
+"""The stacked QP's common path compiled (Cython over LAPACK's Cholesky).
+
+Most levels of :class:`wbcf.solvers.hqp.HQPSolver` need no QP backend: the minimizer of their
+cost meets every inequality. :func:`minimizer` decides that and gives it in one call, where the
+numpy form (``HQPSolver._solve`` with ``_unconstrained``) makes some twenty: the reduced cost
+on q̈ = q̈* + Z u, its Cholesky solve (LAPACK's dpotrf and dpotrs, the routines the numpy form
+calls, through SciPy's Cython bindings), the values of the inequality rows and their check.
+:func:`widen` is ``_Inequalities.widen_to``'s arithmetic. tests/test_stacked_kernel.py checks
+both against the numpy form over random and degenerate problems.
+"""
+
+from libc.math cimport NAN, fabs, isfinite, isnan
+from libc.stdlib cimport free, malloc
+from scipy.linalg.cython_lapack cimport dgesdd, dpotrf, dpotrs
+
+import numpy as np
+
+__all__ = ["minimizer", "split", "takes_all", "widen"]
+
+# placeholders for the memoryviews of absent arguments (never read)
+_NO_MATRIX = np.zeros((1, 1))
+_NO_VECTOR = np.zeros(1)
+
+
+cdef inline bint _outside(double value, double low, double high) noexcept nogil:
+    """Whether a row's value fails low ≤ value ≤ high (a NaN fails)."""
+    return not (low - value <= 0.0 and value - high <= 0.0)
+
+
+cdef int _minimizer(const double[:, :] H, const double[:] g, const double[:, :] Zv,
+                    const double[:] q0, const double[:, :] F, bint first, bint has_flat,
+                    const double[:, :] C, const double[:] lo, const double[:] hi,
+                    Py_ssize_t m, double *work) noexcept nogil:
+    """:func:`minimizer`'s work: q̈ in work's last n entries; 0 if it meets every
+    inequality, 1 if it does not, 2 if the reduced cost has no finite minimizer."""
+    cdef Py_ssize_t n = H.shape[0], rows = C.shape[0], i, j, k
+    cdef double p, value, low, high
+    cdef int mi = <int> m, info, one = 1
+    cdef char uplo = b'U'
+    cdef double *Hu = work
+    cdef double *u = Hu + m * m  # m: the right-hand side, then the solution
+    cdef double *HZ = u + m      # n × m: H Z
+    cdef double *t = HZ + n * m  # n: H q̈* + g
+    cdef double *d = t + n       # n: Z u
+    cdef double *x = d + n       # n: q̈
+    if first:  # Hu = H, column-major (symmetric: either order), rhs g
+        for i in range(n):
+            for j in range(n):
+                Hu[i + j * m] = H[i, j]
+            u[i] = g[i]
+    else:
+        for i in range(n):  # HZ = H Z, t = H q̈* + g
+            p = 0.0
+            for k in range(n):
+                p = p + H[i, k] * q0[k]
+            t[i] = p + g[i]
+            for j in range(m):
+                p = 0.0
+                for k in range(n):
+                    p = p + H[i, k] * Zv[k, j]
+                HZ[i * m + j] = p
+        for i in range(m):  # Hu = Zᵀ H Z, rhs Zᵀ t
+            p = 0.0
+            for k in range(n):
+                p = p + Zv[k, i] * t[k]
+            u[i] = p
+            for j in range(m):
+                p = 0.0
+                for k in range(n):
+                    p = p + Zv[k, i] * HZ[k * m + j]
+                Hu[i + j * m] = p
+    if has_flat:
+        for i in range(m):
+            for j in range(m):
+                Hu[i + j * m] = Hu[i + j * m] + F[i, j]
+    dpotrf(&uplo, &mi, Hu, &mi, &info)
+    if info != 0:
+        return 2
+    dpotrs(&uplo, &mi, &one, Hu, &mi, u, &mi, &info)
+    if info != 0:
+        return 2
+    for i in range(m):
+        u[i] = -u[i]
+        if not isfinite(u[i]):
+            return 2
+    for i in range(n):  # d = Z u (u itself at the first level), q̈ = q̈* + d
+        if first:
+            p = u[i]
+            x[i] = p
+        else:
+            p = 0.0
+            for j in range(m):
+                p = p + Zv[i, j] * u[j]
+            x[i] = q0[i] + p
+        d[i] = p
+    for i in range(rows + n):  # C's rows, then the box: the first level's values C q̈ and q̈,
+        low, high = lo[i], hi[i]  # or on Z (C Z) u and Z u against the bounds less C q̈*, q̈*
+        if not first and i >= rows and not isfinite(low) and not isfinite(high):
+            continue  # (a box row without a finite bound is not among the reduced QP's)
+        if i < rows:
+            p = 0.0
+            for k in range(n):
+                p = p + C[i, k] * d[k]
+            value = p
+            if not first:
+                p = 0.0
+                for k in range(n):
+                    p = p + C[i, k] * q0[k]
+        else:
+            value = d[i - rows]
+            p = 0.0 if first else q0[i - rows]
+        if not first:
+            low, high = low - p, high - p
+        if _outside(value, low, high):
+            return 1
+    return 0
+
+
+def minimizer(const double[:, :] H, const double[:] g, object Z, object qdd, object flat,
+              const double[:, :] C, const double[:] lo, const double[:] hi):
+    """q̈ minimizing ½ q̈ᵀ H q̈ + gᵀ q̈ over q̈ = q̈* + Z u when that minimizer meets every
+    inequality lo ≤ [C q̈; q̈] ≤ hi, else None (the cost is not positive definite on Z, or its
+    minimizer is not finite or breaks an inequality: a backend decides the level then).
+
+    Z (n × m, orthonormal columns) and qdd (q̈*): what the levels above leave free and their
+    solution, both None at the first level (q̈ = u). flat (m × m, or None): curvature added to
+    the reduced cost. The inequality rows are those of ``_Inequalities``: C's, then the box
+    (on Z, as in ``_Inequalities.reduced``, only the box rows with a finite bound). The
+    minimizer is
+    u = −(Zᵀ H Z + flat)⁻¹ Zᵀ (H q̈* + g) (Cholesky); on Z the rows are checked reduced, as the
+    numpy form's QP has them: (C Z) u against lo − C q̈*. A NaN value breaks its row.
+    """
+    cdef Py_ssize_t n = H.shape[0], rows = C.shape[0], m, i
+    cdef bint first = Z is None or qdd is None
+    cdef const double[:, :] Zv = _NO_MATRIX
+    cdef const double[:] q0 = _NO_VECTOR
+    cdef const double[:, :] F = _NO_MATRIX
+    cdef int code
+    if H.shape[1] != n or g.shape[0] != n or C.shape[1] != n or lo.shape[0] != rows + n \
+            or hi.shape[0] != rows + n:
+        raise ValueError("minimizer: inconsistent shapes")
+    m = n
+    if not first:
+        Zv = Z
+        q0 = qdd
+        m = Zv.shape[1]
+        if Zv.shape[0] != n or q0.shape[0] != n:
+            raise ValueError("minimizer: inconsistent shapes")
+    if flat is not None:
+        F = flat
+        if F.shape[0] != m or F.shape[1] != m:
+            raise ValueError("minimizer: inconsistent shapes")
+    if m == 0:
+        return None
+    cdef double *work = <double *> malloc((m * m + m + n * m + 3 * n) * sizeof(double))
+    if work == NULL:
+        raise MemoryError()
+    try:
+        with nogil:
+            code = _minimizer(H, g, Zv, q0, F, first, flat is not None, C, lo, hi, m, work)
+        if code != 0:
+            return None
+        out = np.empty(n)
+        for i in range(n):
+            out[i] = work[m * m + m + n * m + 2 * n + i]
+        return out
+    finally:
+        free(work)
+
+
+cdef inline double _min(double a, double b) noexcept nogil:
+    """np.minimum's: NaN if either is."""
+    if isnan(a) or isnan(b):
+        return NAN
+    return a if a <= b else b
+
+
+cdef inline double _max(double a, double b) noexcept nogil:
+    """np.maximum's: NaN if either is."""
+    if isnan(a) or isnan(b):
+        return NAN
+    return a if a >= b else b
+
+
+def widen(const double[:, :] C, const double[:] x, const double[:] lo, const double[:] hi,
+          double margin):
+    """(lo', hi'): lo and hi widened to hold v = [C x; x] with a margin of
+    margin · (1 + |v|), lo' = min(lo, v − dv), hi' = max(hi, v + dv) (new arrays; NaN
+    propagates as NumPy's minimum and maximum propagate it)."""
+    cdef Py_ssize_t n = x.shape[0], rows = C.shape[0], i, k
+    cdef double p, dv
+    if C.shape[1] != n or lo.shape[0] != rows + n or hi.shape[0] != rows + n:
+        raise ValueError("widen: inconsistent shapes")
+    new_lo = np.empty(rows + n)
+    new_hi = np.empty(rows + n)
+    cdef double[::1] L = new_lo, U = new_hi
+    with nogil:
+        for i in range(rows + n):
+            if i < rows:
+                p = 0.0
+                for k in range(n):
+                    p = p + C[i, k] * x[k]
+            else:
+                p = x[i - rows]
+            dv = margin * (1.0 + fabs(p))
+            L[i] = _min(lo[i], p - dv)
+            U[i] = _max(hi[i], p + dv)
+    return new_lo, new_hi
+
+
+def takes_all(const double[:, :] A, const double[:, :] Z, object gram, double s2):
+    """Whether σ_min(A Z)² > s2: a Cholesky (LAPACK's dpotrf) of (A Z)ᵀ A Z − s2 I succeeds
+    (``gram``: (A Z)ᵀ A Z when known, else computed); ``_FreeSpace.takes_all``'s test."""
+    cdef Py_ssize_t rows = A.shape[0], n = A.shape[1], m = Z.shape[1], i, j, k
+    cdef const double[:, :] G = _NO_MATRIX
+    cdef bint known = gram is not None
+    cdef double p
+    cdef int mi = <int> m, info = 0
+    cdef char uplo = b'L'
+    if Z.shape[0] != n:
+        raise ValueError("takes_all: inconsistent shapes")
+    if known:
+        G = gram
+        if G.shape[0] != m or G.shape[1] != m:
+            raise ValueError("takes_all: inconsistent shapes")
+    if m == 0:
+        return True
+    cdef double *W = <double *> malloc((m * m + rows * m) * sizeof(double))
+    if W == NULL:
+        raise MemoryError()
+    cdef double *AZ = W + m * m
+    try:
+        with nogil:
+            if not known:
+                for i in range(rows):
+                    for j in range(m):
+                        p = 0.0
+                        for k in range(n):
+                            p = p + A[i, k] * Z[k, j]
+                        AZ[i * m + j] = p
+            for i in range(m):
+                for j in range(m):
+                    if known:
+                        p = G[i, j]
+                    else:
+                        p = 0.0
+                        for k in range(rows):
+                            p = p + AZ[k * m + i] * AZ[k * m + j]
+                    if i == j:
+                        p = p - s2
+                    W[i + j * m] = p
+            dpotrf(&uplo, &mi, W, &mi, &info)
+        return info == 0
+    finally:
+        free(W)
+
+
+def split(const double[:, :] A, const double[:, :] Z, double tol):
+    """``_FreeSpace.split``'s SVD of A Z (LAPACK's dgesdd): (S, flat, AZ, Z') with S the
+    singular values above ``tol`` (the level's own directions), flat the directions A Z leaves
+    flat as rows in the coordinates of Z (m − len(S) of them), AZ = A Z and Z' = Z flatᵀ the
+    free directions left (n × 0 when A takes them all); None when dgesdd did not converge
+    (the numpy form decides then)."""
+    cdef Py_ssize_t rows = A.shape[0], n = A.shape[1], m = Z.shape[1], i, j, k, r
+    cdef int mi = <int> m, ri = <int> rows, mn, lwork, info = 0, ldvt
+    cdef double p
+    cdef char jobz
+    if Z.shape[0] != n:
+        raise ValueError("split: inconsistent shapes")
+    AZ_out = np.empty((rows, m))
+    cdef double[:, ::1] AZ = AZ_out
+    mn = <int> (rows if rows < m else m)
+    ldvt = ri if ri > 0 else 1
+    for i in range(rows):
+        for j in range(m):
+            p = 0.0
+            for k in range(n):
+                p = p + A[i, k] * Z[k, j]
+            AZ[i, j] = p
+    if m == 0 or rows == 0:
+        return (np.empty(0), np.zeros((0, m)) if rows else np.eye(m), AZ_out,
+                np.zeros((n, 0)) if rows else np.array(Z))
+    # AZ row-major (rows × m) is (A Z)ᵀ column-major (m × rows) = U S Vᵀ: A Z = V S Uᵀ, so
+    # the right singular vectors of A Z are U's columns (m × m)
+    cdef double *X = <double *> malloc((m * rows + mn + m * m + rows * rows) * sizeof(double))
+    cdef int *iwork = <int *> malloc(8 * mn * sizeof(int))
+    cdef double *work = NULL
+    if X == NULL or iwork == NULL:
+        free(X)
+        free(iwork)
+        raise MemoryError()
+    cdef double *S = X + m * rows
+    cdef double *U = S + mn
+    cdef double *VT = U + m * m
+    # LAPACK's bound for jobz 'A' (4 mn² + 6 mn + max), and for 'N' (3 mn + max(mx, 7 mn))
+    lwork = 4 * mn * mn + 7 * mn + (<int> (rows if rows > m else m)) + 7 * mn + 8
+    work = <double *> malloc(lwork * sizeof(double))
+    if work == NULL:
+        free(X)
+        free(iwork)
+        raise MemoryError()
+    try:
+        r = -1
+        if rows >= m:
+            # as many rows as free directions or more: most often A takes them all, which the
+            # singular values alone say (no vectors: ~1/3 of the SVD's cost)
+            for i in range(rows):
+                for j in range(m):
+                    X[j + i * m] = AZ[i, j]
+            jobz = b'N'
+            dgesdd(&jobz, &mi, &ri, X, &mi, S, U, &mi, VT, &ldvt, work, &lwork, iwork, &info)
+            if info == 0:
+                r = 0
+                while r < mn and S[r] > tol:
+                    r = r + 1
+                if r == m:
+                    S_out = np.empty(r)
+                    for i in range(r):
+                        S_out[i] = S[i]
+                    return S_out, np.zeros((0, m)), AZ_out, np.zeros((n, 0))
+        for i in range(rows):
+            for j in range(m):
+                X[j + i * m] = AZ[i, j]
+        jobz = b'A'
+        dgesdd(&jobz, &mi, &ri, X, &mi, S, U, &mi, VT, &ldvt, work, &lwork, iwork, &info)
+        if info != 0:
+            return None
+        r = 0
+        while r < mn and S[r] > tol:
+            r = r + 1
+        S_out = np.empty(r)
+        for i in range(r):
+            S_out[i] = S[i]
+        flat_out = np.empty((m - r, m))
+        for i in range(m - r):  # rows of Vt[r:] = columns r.. of U
+            for j in range(m):
+                flat_out[i, j] = U[j + (r + i) * m]
+        if r == 0:
+            return S_out, flat_out, AZ_out, np.array(Z)
+        Z_out = np.empty((n, m - r))
+        for i in range(n):
+            for j in range(m - r):
+                p = 0.0
+                for k in range(m):
+                    p = p + Z[i, k] * U[k + (r + j) * m]
+                Z_out[i, j] = p
+        return S_out, flat_out, AZ_out, Z_out
+    finally:
+        free(X)
+        free(iwork)
+        free(work)
