@@ -1,12 +1,13 @@
 """The stacked QP's compiled common path (wbcf/_stacked.pyx) against its numpy specification.
 
-``HQPSolver`` calls the kernel where it is built: ``minimizer`` (a level's cost minimizer when
-it meets every inequality), ``split`` and ``takes_all`` (what a level takes of the free
-directions) and ``widen`` (the bounds widened around a solution). The numpy forms they
-replace run where ``linalg.compiled`` finds no module. Both must give the same commands and
-statuses over random stacks and states, and each function the same result as its numpy form
-over random and degenerate inputs (rank-deficient, structurally zero, duplicated rows, bounds
-met on their edge, infinite and NaN bounds, costs that are not positive definite).
+``HQPSolver`` calls the kernel where it is built: ``weighted_rows`` (a level's rows weighted
+and its cost), ``inverse_and_trace`` (M⁻¹ for the damping's check), ``minimizer`` (a level's
+cost minimizer when it meets every inequality), ``split`` and ``takes_all`` (what a level
+takes of the free directions) and ``widen`` (the bounds widened around a solution). The numpy
+forms they replace run where ``linalg.compiled`` finds no module. Both must give the same
+commands and statuses over random stacks and states, and each function the same result as its
+numpy form over random and degenerate inputs (rank-deficient, structurally zero, duplicated
+rows, bounds met on their edge, infinite and NaN bounds, costs that are not positive definite).
 """
 
 from __future__ import annotations
@@ -51,7 +52,14 @@ def numpy_form(monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
 def test_the_kernel_is_built(kernel: Any) -> None:
     """The installed package has the kernel: without it the solver runs the numpy forms and
     the comparisons below would compare them with themselves."""
-    assert set(kernel.__all__) == {"minimizer", "split", "takes_all", "widen"}
+    assert set(kernel.__all__) == {
+        "inverse_and_trace",
+        "minimizer",
+        "split",
+        "takes_all",
+        "weighted_rows",
+        "widen",
+    }
 
 
 def _close(a: np.ndarray, b: np.ndarray, agree: float = AGREE) -> bool:
@@ -79,14 +87,14 @@ def test_random_stacks_give_the_numpy_forms_command(
         assert fast.status.ok == slow.status.ok, (trial, fast.status, slow.status)
         assert fast.status.fallback == slow.status.fallback
         assert [s.solved for s in fast.status.levels] == [s.solved for s in slow.status.levels]
-        # a backend's iterate stops at its tolerance: the same problem gives the same
-        # command to that tolerance (1e-7 of proxqp), the closed form to rounding
-        backend = any("quadprog" in s.message for s in slow.status.levels)
-        tolerance = 1e-5 if backend else 1e-6
-        assert _close(fast.qdd, slow.qdd, tolerance), (trial, fast.qdd - slow.qdd)
-        assert _close(fast.tau, slow.tau, tolerance)
-        agree += bool(np.array_equal(fast.qdd, slow.qdd))
+        # a backend's iterate stops at its tolerance (proxqp's 1e-7 absolute): the same
+        # problem, rounded otherwise, gives the same command to that tolerance; the levels
+        # solved in closed form (most) agree to rounding
+        assert _close(fast.qdd, slow.qdd, 1e-5), (trial, fast.qdd - slow.qdd)
+        assert _close(fast.tau, slow.tau, 1e-5), (trial, fast.tau - slow.tau)
+        agree += _close(fast.qdd, slow.qdd) and _close(fast.tau, slow.tau)
         differ += not np.array_equal(fast.qdd, slow.qdd)
+    assert agree > 40, agree
     assert differ > 0  # the kernel ran (its sums round differently from numpy's)
 
 
@@ -299,3 +307,61 @@ def test_widen_is_the_numpy_forms(kernel: Any, numpy_form: None) -> None:
         v = np.concatenate((C.dot(x), x))
         inside = ~np.isnan(new_lo)
         assert (new_lo[inside] < v[inside]).all() and (new_hi > v).all()
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # (the numpy form's)
+def test_weighted_rows_and_inverse_are_the_numpy_forms(kernel: Any, numpy_form: None) -> None:
+    """Random rows and weights (all 1, some 0, tiny and huge), zero rows, NaN and inf in J, r
+    and w, entries whose squares overflow; M positive definite or not."""
+    rng = np.random.default_rng(13)
+    none = 0
+    for trial in range(2000):
+        n, rows = int(rng.integers(1, 9)), int(rng.integers(1, 8))
+        J = rng.standard_normal((rows, n)) * 10.0 ** rng.integers(-3, 4)
+        r = rng.standard_normal(rows)
+        w = np.ones(rows) if trial % 3 == 0 else rng.uniform(0.0, 10.0, rows)
+        kind = trial % 11
+        if kind == 1:
+            J[0] = 0.0
+            w[-1] = 0.0
+        elif kind == 2:
+            J[int(rng.integers(rows)), int(rng.integers(n))] = math.nan
+        elif kind == 3:
+            r[0] = math.inf
+        elif kind == 4:
+            w[0] = math.nan
+        elif kind == 5:
+            J[0, 0] = 1e200  # finite, its square overflows: the numpy form's sums decide
+        elif kind == 6:
+            J[0, 0] = -math.inf
+        B = rng.standard_normal((n, n))
+        M = B.dot(B.T) + 0.1 * np.eye(n) if trial % 5 else B - B.T  # not positive definite
+        inverse = hqp._inverse_and_trace(M)  # the numpy form (numpy_form fixture)
+        got_inverse = kernel.inverse_and_trace(M)
+        assert got_inverse[1] == inverse[1]  # the same sum, in the same order
+        assert np.array_equal(np.isnan(got_inverse[0]), np.isnan(inverse[0]))
+        if not np.isnan(inverse[0]).any():
+            assert _close(got_inverse[0], inverse[0], 1e-9 * np.linalg.cond(M))
+        epsM, epsh = 1e-10 * M, 1e-10 * rng.standard_normal(n)
+        expected = hqp._weighted_rows(J, r, w, epsM, epsh, inverse[0])
+        got = kernel.weighted_rows(J, r, w, epsM, epsh, inverse[0])
+        if got is None:  # only for finite entries whose squares overflow
+            assert kind == 5 and expected[5] is not None, trial
+            none += 1
+            continue
+        for a, b in zip(got[:2], expected[:2], strict=True):
+            assert np.array_equal(a, b, equal_nan=True)  # the same IEEE products
+        for a, b in zip(got[2:5], expected[2:5], strict=True):
+            assert a == b or (math.isnan(a) and math.isnan(b)), trial
+        assert (got[5] is None) == (expected[5] is None), trial
+        if got[5] is not None and expected[5] is not None:
+            for a, b in zip(got[5][:3], expected[5][:3], strict=True):
+                assert _close(a, b, 1e-12), trial
+            weighted, expected_weighted = got[5][3], expected[5][3]
+            if math.isnan(expected_weighted):
+                assert math.isnan(weighted)
+            else:
+                assert abs(weighted - expected_weighted) <= 1e-9 * (1.0 + abs(expected_weighted))
+    assert none > 50
+    no_inverse = kernel.weighted_rows(J, r, np.ones(rows), epsM, epsh, None)
+    assert no_inverse is None or no_inverse[5] is None or math.isnan(no_inverse[5][3])

@@ -10,13 +10,13 @@ calls, through SciPy's Cython bindings), the values of the inequality rows and t
 both against the numpy form over random and degenerate problems.
 """
 
-from libc.math cimport NAN, fabs, isfinite, isnan
+from libc.math cimport NAN, fabs, isfinite, isnan, sqrt
 from libc.stdlib cimport free, malloc
 from scipy.linalg.cython_lapack cimport dgesdd, dpotrf, dpotrs
 
 import numpy as np
 
-__all__ = ["minimizer", "split", "takes_all", "widen"]
+__all__ = ["inverse_and_trace", "minimizer", "split", "takes_all", "weighted_rows", "widen"]
 
 # placeholders for the memoryviews of absent arguments (never read)
 _NO_MATRIX = np.zeros((1, 1))
@@ -350,3 +350,120 @@ def split(const double[:, :] A, const double[:, :] Z, double tol):
         free(X)
         free(iwork)
         free(work)
+
+
+def inverse_and_trace(const double[:, :] M):
+    """(M⁻¹ flattened, trace M): ``hqp._inverse_and_trace``'s (LAPACK's dpotrf and dpotrs on
+    the identity, as its dposv); M⁻¹ all NaN when M is not positive definite."""
+    cdef Py_ssize_t n = M.shape[0], i, j
+    cdef int ni = <int> n, info = 0
+    cdef char uplo = b'L'
+    cdef double trace = 0.0
+    if M.shape[1] != n:
+        raise ValueError("inverse_and_trace: M is not square")
+    out = np.empty(n * n)
+    cdef double[::1] X = out
+    cdef double *L = <double *> malloc((n * n + 1) * sizeof(double))
+    if L == NULL:
+        raise MemoryError()
+    try:
+        with nogil:
+            for i in range(n):
+                trace = trace + M[i, i]
+                for j in range(n):
+                    L[i + j * n] = M[i, j]
+                    X[i + j * n] = 1.0 if i == j else 0.0
+            dpotrf(&uplo, &ni, L, &ni, &info)
+            if info == 0:
+                dpotrs(&uplo, &ni, &ni, L, &ni, &X[0], &ni, &info)
+            if info != 0:
+                for i in range(n * n):
+                    X[i] = NAN
+        return out, trace
+    finally:
+        free(L)
+
+
+def weighted_rows(const double[:, :] J, const double[:] r, const double[:] w,
+                  const double[:, :] epsM, const double[:] epsh, object inverse):
+    """A level's rows weighted and its cost, ``HQPSolver.solve``'s numpy form in one call:
+    (A, e, big, scale, lightest, terms) with A = √W J, e = √W r (J and r themselves when every
+    weight is 1), big = max |A| (NaN if A holds one), scale = √max w and lightest = min w (1
+    and 1 when every weight is 1), and terms = (Aᵀ A, H = Aᵀ A + ε M, g = ε h − Aᵀ e,
+    ⟨M⁻¹, Aᵀ A⟩ (NaN without ``inverse``, M⁻¹ flattened)), or None when A or e is not finite.
+    None in all when the entries are finite but their squares overflow (the numpy form's
+    sums decide then)."""
+    cdef Py_ssize_t rows = J.shape[0], n = J.shape[1], i, j, k
+    cdef bint weighted = False, known = inverse is not None
+    cdef const double[:] Minv = _NO_VECTOR
+    cdef double s, p, big = 0.0, scale = 0.0, lightest = 0.0, squares = 0.0, product = 0.0
+    cdef bint nan = False
+    if r.shape[0] != rows or w.shape[0] != rows or epsM.shape[0] != n or epsM.shape[1] != n \
+            or epsh.shape[0] != n:
+        raise ValueError("weighted_rows: inconsistent shapes")
+    if known:
+        Minv = inverse
+        if Minv.shape[0] != n * n:
+            raise ValueError("weighted_rows: inconsistent shapes")
+    for i in range(rows):
+        if w[i] != 1.0:
+            weighted = True
+            break
+    A_out = np.empty((rows, n))
+    e_out = np.empty(rows)
+    cdef double[:, ::1] A = A_out
+    cdef double[::1] e = e_out
+    with nogil:
+        for i in range(rows):
+            s = 1.0
+            if weighted:  # (NaN propagates, as in s.max() and w.min())
+                s = sqrt(w[i])
+                scale = s if i == 0 else _max(scale, s)
+                lightest = w[i] if i == 0 else _min(lightest, w[i])
+            for j in range(n):
+                p = J[i, j] * s if weighted else J[i, j]
+                A[i, j] = p
+                if isnan(p):
+                    nan = True
+                elif fabs(p) > big:
+                    big = fabs(p)
+                squares = squares + p * p
+            p = r[i] * s if weighted else r[i]
+            e[i] = p
+            squares = squares + p * p
+    if not weighted:
+        scale = lightest = 1.0
+    if nan:
+        big = NAN
+    if not isfinite(squares):
+        for i in range(rows):
+            for j in range(n):
+                if not isfinite(A[i, j]):
+                    return A_out, e_out, big, scale, lightest, None
+            if not isfinite(e[i]):
+                return A_out, e_out, big, scale, lightest, None
+        return None  # finite entries whose squares overflow: the numpy form decides
+    AtA_out = np.empty((n, n))
+    H_out = np.empty((n, n))
+    g_out = np.empty(n)
+    cdef double[:, ::1] AtA = AtA_out, H = H_out
+    cdef double[::1] g = g_out
+    with nogil:
+        for i in range(n):
+            for j in range(i, n):
+                p = 0.0
+                for k in range(rows):
+                    p = p + A[k, i] * A[k, j]
+                AtA[i, j] = p
+                AtA[j, i] = p
+        for i in range(n):
+            p = 0.0
+            for k in range(rows):
+                p = p + A[k, i] * e[k]
+            g[i] = epsh[i] - p
+            for j in range(n):
+                H[i, j] = AtA[i, j] + epsM[i, j]
+                if known:
+                    product = product + Minv[i * n + j] * AtA[i, j]
+    return A_out, e_out, big, scale, lightest, (
+        AtA_out, H_out, g_out, product if known else NAN)

@@ -272,9 +272,43 @@ class _FreeSpace:
         return S[:r], flat, AZ
 
 
+def _weighted_rows(
+    J: Array, r: Array, w: Array, epsM: Array, epsh: Array, inverse: Array | None
+) -> tuple[Array, Array, float, float, float, tuple[Array, Array, Array, float] | None]:
+    """A level's rows weighted by √w and its cost: (A, e, big, scale, lightest, terms).
+
+    A = √W J and e = √W r (J and r themselves when every weight is 1: ×1 would be a copy),
+    big = max |A| (NaN if A holds one), scale = √max w (the damping's threshold and μ scale
+    with it) and lightest = min w, and terms = (Aᵀ A, H = Aᵀ A + ε M, g = ε h − Aᵀ e,
+    ⟨M⁻¹, Aᵀ A⟩ for ``inverse`` = M⁻¹ flattened, else NaN), None when A or e is not finite
+    (NaN, ±inf, or sums that overflow: :func:`_finite_rows`). The compiled kernel's where it
+    is built.
+    """
+    compiled = linalg.compiled("_stacked")
+    if compiled is not None:
+        found = compiled.weighted_rows(J, r, w, epsM, epsh, inverse)
+        if found is not None:  # (None: squares that overflow, which the sums below decide)
+            return found  # type: ignore[no-any-return]
+    scale = lightest = 1.0
+    if any(x != 1.0 for x in w.tolist()):
+        s = np.sqrt(w)
+        J, r = J * s[:, None], r * s
+        scale, lightest = float(s.max()), float(w.min())
+    big = largest(np.abs(J), initial=0.0)  # NaN if J holds one
+    if not _finite_rows(J, r, big):
+        return J, r, big, scale, lightest, None
+    AtA = J.T.dot(J)
+    weighted = math.nan if inverse is None else float(inverse.dot(AtA.ravel()))
+    return J, r, big, scale, lightest, (AtA, AtA + epsM, epsh - J.T.dot(r), weighted)
+
+
 def _inverse_and_trace(M: Array) -> tuple[Array, float]:
     """M⁻¹ (flattened) and trace M ≥ λ_max(M), for the damping's check; M⁻¹ all NaN if M is
-    not positive definite (no check passes then: the level is solved without damping)."""
+    not positive definite (no check passes then: the level is solved without damping). The
+    compiled kernel's where it is built."""
+    compiled = linalg.compiled("_stacked")
+    if compiled is not None:
+        return compiled.inverse_and_trace(M)  # type: ignore[no-any-return]
     inverse, info = lapack.dposv(M, _identity(M.shape[0]), lower=1)[1:]
     flat = inverse.ravel(order="K") if info == 0 else _filled(M.size, math.nan)
     return flat, sum(M.diagonal().tolist())  # (M.trace() is 2-3 × slower)
@@ -535,30 +569,25 @@ class HQPSolver:
                 ineq.add(robot, h, lt.constraints)
             if not lt.tasks:
                 continue
-            J, r, w = stack_rows(lt.tasks)
-            rows = J  # unweighted (the damping's D)
-            scale = lightest = 1.0  # √max w (the damping's threshold and μ scale with it), min w
-            if any(x != 1.0 for x in w.tolist()):  # rows weighted by √w (×1 would be a copy)
-                s = np.sqrt(w)
-                J, r = J * s[:, None], r * s
-                scale, lightest = float(s.max()), float(w.min())
+            rows, r, w = stack_rows(lt.tasks)  # (rows unweighted: the damping's D)
+            if damp and inverse is None:
+                inverse = _inverse_and_trace(M)
+            J, r, big, scale, lightest, terms = _weighted_rows(
+                rows, r, w, epsM, epsh, None if inverse is None else inverse[0]
+            )
             x: Array | None = None
             note = "non-finite problem data"
             Z = free.Z  # what the levels above leave free (restored if this level fails)
-            big = largest(np.abs(J), initial=0.0)  # NaN if J holds one
-            if _finite_rows(J, r, big):
-                AtA = J.T.dot(J)
-                H, g = AtA + epsM, epsh - J.T.dot(r)
+            if terms is not None:
+                AtA, H, g, weighted = terms
                 t = self.singular_threshold * scale
                 # near-singular damping unless σ_min ≥ σ_r(A Z) / √(max D · λ_max(M)) ≥ the
                 # threshold rules it out (max D ≤ Σ wᵢ Dᵢ / min w, Σ wᵢ Dᵢ = ⟨M⁻¹, Aᵀ A⟩,
                 # λ_max(M) ≤ trace M), i.e. σ_r(A Z)² ≥ clear: M⁻¹ once per tick, one product
                 # per level
                 clear = math.inf
-                if damp:
-                    if inverse is None:
-                        inverse = _inverse_and_trace(M)
-                    weighted = float(inverse[0].dot(AtA.ravel())) * inverse[1] * t * t
+                if inverse is not None:
+                    weighted = weighted * inverse[1] * t * t
                     clear = weighted / lightest if lightest > 0.0 else math.inf
                 flat = damped = None
                 if (
