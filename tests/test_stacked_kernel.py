@@ -22,6 +22,7 @@ import pytest
 import wbcf
 from tests.random_stacks import joint_stack, random_stack
 from wbcf import linalg
+from wbcf.constraints.constraint import Inequalities
 from wbcf.solvers import hqp
 from wbcf.solvers.qp import QPProblem
 
@@ -53,6 +54,7 @@ def test_the_kernel_is_built(kernel: Any) -> None:
     """The installed package has the kernel: without it the solver runs the numpy forms and
     the comparisons below would compare them with themselves."""
     assert set(kernel.__all__) == {
+        "add_inequalities",
         "inverse_and_trace",
         "minimizer",
         "split",
@@ -365,3 +367,65 @@ def test_weighted_rows_and_inverse_are_the_numpy_forms(kernel: Any, numpy_form: 
     assert none > 50
     no_inverse = kernel.weighted_rows(J, r, np.ones(rows), epsM, epsh, None)
     assert no_inverse is None or no_inverse[5] is None or math.isnan(no_inverse[5][3])
+
+
+def test_add_inequalities_is_the_numpy_forms(kernel: Any, numpy_form: None) -> None:
+    """Constraints of every kind (acceleration bounds, rows, torque bounds on one side or
+    both), added in turns, with NaN and infinite bounds and non-finite rows: the same rows,
+    bounds and ``bad``."""
+    robot = wbcf.Robot("tx90")
+    rng = np.random.default_rng(17)
+    n = robot.nv
+    robot.update(rng.uniform(-1, 1, n), rng.uniform(-1, 1, n))
+    bad = 0
+    for trial in range(600):
+        h = rng.standard_normal(n) * 10.0
+        numpy_ineq, kernel_ineq = hqp._Inequalities(n), hqp._Inequalities(n)
+        for _turn in range(int(rng.integers(1, 4))):
+            constraints = []
+            for _ in range(int(rng.integers(1, 4))):
+                kind = int(rng.integers(4))
+                lower = rng.uniform(-5, 0, n)
+                upper = rng.uniform(0, 5, n)
+                if rng.random() < 0.1:
+                    lower[int(rng.integers(n))] = math.nan
+                if rng.random() < 0.2:
+                    upper[int(rng.integers(n))] = math.inf
+                if kind == 0:
+                    constraints.append(Inequalities("acc", acc_lower=lower, acc_upper=upper))
+                elif kind == 1:
+                    k = int(rng.integers(1, 4))
+                    C = rng.standard_normal((k, n))
+                    if rng.random() < 0.05:
+                        C[0, 0] = math.inf
+                    constraints.append(Inequalities("rows", C=C, lower=lower[:k], upper=upper[:k]))
+                elif kind == 2:
+                    constraints.append(Inequalities("tau", tau_lower=lower, tau_upper=upper))
+                else:
+                    constraints.append(Inequalities("tau_up", tau_upper=upper))
+            numpy_ineq.add(robot, h, tuple(constraints))  # the numpy form (fixture)
+            C, lo, hi, nan = kernel.add_inequalities(
+                kernel_ineq.C, kernel_ineq.lo, kernel_ineq.hi, robot, h, tuple(constraints)
+            )
+            kernel_ineq.C, kernel_ineq.lo, kernel_ineq.hi = C, lo, hi
+            assert np.array_equal(C, numpy_ineq.C, equal_nan=True), trial
+            assert np.array_equal(lo, numpy_ineq.lo, equal_nan=True), trial
+            assert np.array_equal(hi, numpy_ineq.hi, equal_nan=True), trial
+            assert nan == numpy_ineq.bad(), trial
+            bad += nan
+    assert 50 < bad < 500
+
+
+def test_add_inequalities_leaves_other_bounds_to_the_numpy_form(kernel: Any) -> None:
+    """A bound that is not a float64 vector of its length (a scalar, integers, a list) is
+    the numpy form's to broadcast: the kernel says None and ``add`` gives the numpy result."""
+    robot = wbcf.Robot("tx90")
+    n = robot.nv
+    robot.update(np.zeros(n), np.zeros(n))
+    for bound in (100.0, np.full(n, 100, dtype=int), [100.0] * n, np.full(n - 1, 100.0)):
+        c = Inequalities("tau", tau_upper=bound)  # type: ignore[arg-type]
+        ineq = hqp._Inequalities(n)
+        assert kernel.add_inequalities(ineq.C, ineq.lo, ineq.hi, robot, robot.h, (c,)) is None
+        if np.shape(bound) in ((), (n,)):
+            ineq.add(robot, robot.h, (c,))
+            assert np.array_equal(ineq.hi[:n], 100.0 - robot.h)

@@ -10,13 +10,13 @@ calls, through SciPy's Cython bindings), the values of the inequality rows and t
 both against the numpy form over random and degenerate problems.
 """
 
-from libc.math cimport NAN, fabs, isfinite, isnan, sqrt
+from libc.math cimport INFINITY, NAN, fabs, isfinite, isnan, sqrt
 from libc.stdlib cimport free, malloc
 from scipy.linalg.cython_lapack cimport dgesdd, dpotrf, dpotrs
 
 import numpy as np
 
-__all__ = ["inverse_and_trace", "minimizer", "split", "takes_all", "weighted_rows", "widen"]
+__all__ = ["add_inequalities", "inverse_and_trace", "minimizer", "split", "takes_all", "weighted_rows", "widen"]
 
 # placeholders for the memoryviews of absent arguments (never read)
 _NO_MATRIX = np.zeros((1, 1))
@@ -467,3 +467,114 @@ def weighted_rows(const double[:, :] J, const double[:] r, const double[:] w,
                     product = product + Minv[i * n + j] * AtA[i, j]
     return A_out, e_out, big, scale, lightest, (
         AtA_out, H_out, g_out, product if known else NAN)
+
+
+cdef inline bint _sum_is_nan(const double[:] a, Py_ssize_t start, Py_ssize_t stop) noexcept nogil:
+    cdef double s = 0.0
+    cdef Py_ssize_t i
+    for i in range(start, stop):
+        s = s + a[i]
+    return isnan(s)
+
+
+def add_inequalities(object C_before, const double[:] lo0, const double[:] hi0,
+                     object robot, const double[:] h, object constraints):
+    """``_Inequalities.add``: (C, lo, hi, bad), the rows and stacked bounds with those of
+    ``constraints`` (all written on q̈, τ = M q̈ + h: a torque bound is the rows of M with
+    the bounds less h) added, and whether a bound holds NaN or a row is not finite (``bad``:
+    a part's sum is NaN, or C's is not finite, as ``_Inequalities._check`` decides it).
+
+    C_before (m0 × n), lo0 and hi0 (m0 + n: C's rows', then the box's) are the inequalities so
+    far (C_before itself is returned when no rows are added);
+    the new rows follow them in the constraints' order, the box bounds are intersected (NaN
+    propagating as NumPy's maximum and minimum propagate it). None when a bound or row is not
+    a float64 array of its shape (the numpy form broadcasts and converts it then)."""
+    cdef const double[:, :] C0 = C_before
+    cdef Py_ssize_t n = h.shape[0], m0 = C0.shape[0], rows = 0, i, j, at, k
+    cdef double total_C = 0.0
+    cdef bint bad
+    cdef const double[:, :] block
+    cdef const double[:] a
+    cdef const double[:] b
+    if C0.shape[1] != n or lo0.shape[0] != m0 + n or hi0.shape[0] != m0 + n:
+        raise ValueError("add_inequalities: inconsistent shapes")
+    for c in constraints:
+        if c.C is not None:
+            rows += c.C.shape[0]
+        if c.tau_lower is not None or c.tau_upper is not None:
+            rows += n
+    if rows:
+        C_out = np.empty((m0 + rows, n))
+    else:
+        C_out = C_before
+    lo_out = np.empty(m0 + rows + n)
+    hi_out = np.empty(m0 + rows + n)
+    cdef double[::1] L = lo_out, U = hi_out
+    cdef double[:, ::1] Cw
+    if rows:
+        Cw = C_out
+        for i in range(m0):
+            for j in range(n):
+                Cw[i, j] = C0[i, j]
+    for i in range(m0):
+        L[i], U[i] = lo0[i], hi0[i]
+    for j in range(n):  # the box
+        L[m0 + rows + j], U[m0 + rows + j] = lo0[m0 + j], hi0[m0 + j]
+    at = m0
+    try:
+        for c in constraints:
+            x = c.acc_lower
+            if x is not None:
+                a = x
+                if a.shape[0] != n:
+                    return None
+                for j in range(n):
+                    L[m0 + rows + j] = _max(L[m0 + rows + j], a[j])
+            x = c.acc_upper
+            if x is not None:
+                a = x
+                if a.shape[0] != n:
+                    return None
+                for j in range(n):
+                    U[m0 + rows + j] = _min(U[m0 + rows + j], a[j])
+            x = c.C
+            if x is not None:
+                block = x
+                a = c.lower
+                b = c.upper
+                k = block.shape[0]
+                if block.shape[1] != n or a.shape[0] != k or b.shape[0] != k:
+                    return None
+                for i in range(k):
+                    for j in range(n):
+                        Cw[at + i, j] = block[i, j]
+                    L[at + i], U[at + i] = a[i], b[i]
+                at += k
+            x, y = c.tau_lower, c.tau_upper
+            if x is not None or y is not None:
+                block = robot.M
+                if x is not None:
+                    a = x
+                    if a.shape[0] != n:
+                        return None
+                if y is not None:
+                    b = y
+                    if b.shape[0] != n:
+                        return None
+                for i in range(n):
+                    for j in range(n):
+                        Cw[at + i, j] = block[i, j]
+                    L[at + i] = (-INFINITY if x is None else a[i]) - h[i]
+                    U[at + i] = (INFINITY if y is None else b[i]) - h[i]
+                at += n
+    except (TypeError, ValueError):  # not float64 vectors of the right length
+        return None
+    cdef const double[:, :] Cv = C_out
+    with nogil:
+        for i in range(Cv.shape[0]):
+            for j in range(n):
+                total_C = total_C + Cv[i, j]
+        bad = (_sum_is_nan(L, 0, m0 + rows) or _sum_is_nan(U, 0, m0 + rows)
+               or _sum_is_nan(L, m0 + rows, m0 + rows + n)
+               or _sum_is_nan(U, m0 + rows, m0 + rows + n) or not isfinite(total_C))
+    return C_out, lo_out, hi_out, bad

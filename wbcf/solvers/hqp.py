@@ -118,6 +118,16 @@ class _Inequalities:
         """Intersect with the inequalities of constraints, all written on q̈ (τ = M q̈ + h)."""
         if not constraints:
             return
+        compiled = linalg.compiled("_stacked")
+        found = (
+            None
+            if compiled is None
+            else compiled.add_inequalities(self.C, self.lo, self.hi, robot, h, constraints)
+        )
+        if found is not None:  # the same rows and bounds, and _check's answer, in one call
+            self.C, self.lo, self.hi, self._nan = found
+            self._rows = self._at = None
+            return
         l0, u0, lb, ub = self.parts()
         C, l, u = [self.C], [l0], [u0]  # the rows so far, then each constraint's
         for c in constraints:
