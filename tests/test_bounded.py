@@ -243,3 +243,35 @@ def test_a_nan_input_gives_nan_not_an_answer_for_other_numbers(where: str) -> No
         (np.full(n, -50.0), np.full(n, 50.0)),
     )
     assert np.isnan(tau).all() and np.isnan(excess).all()
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+@pytest.mark.parametrize("seed", range(4))
+def test_when_proxsuite_stops_short_quadprog_gives_the_same_torques(
+    name: str, seed: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """proxsuite with a budget of 2 iterations does not solve the QP (its status says so):
+    quadprog's answer is used instead, and it is proxsuite's converged one, tight bounds and
+    all (it was the unclipped last iterate, unchecked)."""
+    import proxsuite
+
+    rng = np.random.default_rng(300 + seed)
+    robot = _robot(name, rng)
+    lock = _rows(robot, rng, 3, unilateral=True)
+    lock.acc_ref[:] *= 50.0
+    tau_max = rng.uniform(5.0, 20.0, robot.nv)
+    bounds = (-tau_max, tau_max)
+    converged = _nearest(robot, [lock], [True], robot.h, bounds)
+    solved = []
+    real_solve = proxsuite.proxqp.dense.QP.solve
+
+    def solve(qp: proxsuite.proxqp.dense.QP) -> None:
+        real_solve(qp)
+        solved.append(qp.results.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED)
+
+    monkeypatch.setattr(proxsuite.proxqp.dense.QP, "solve", solve)
+    monkeypatch.setattr("wbcf.bounded.MAX_ITER", 2)
+    tau, excess = _nearest(robot, [lock], [True], robot.h, bounds)
+    assert solved == [False]
+    assert np.allclose(tau, converged[0], rtol=0.0, atol=1e-5 * float(tau_max.max()))
+    assert np.allclose(excess, converged[1], rtol=0.0, atol=1e-4 * (1.0 + np.abs(excess).max()))

@@ -18,6 +18,9 @@ EXCESS_PRICE = 1e6
 
 _BIG = 1e20  # proxsuite's infinite bound
 
+#: proxsuite's iteration budget for this QP (cold start)
+MAX_ITER = 10_000
+
 
 def nearest_within_torques(
     robot: Robot,
@@ -45,10 +48,14 @@ def nearest_within_torques(
     (μ = ``EXCESS_PRICE``: an exact penalty, a row the torques can keep is kept). A small
     dense QP (proxsuite), well scaled: the rows have norm √w, the Hessian is the identity.
 
+    When proxsuite does not report the QP solved (within ``MAX_ITER`` iterations), quadprog's
+    dual active set, exact on a small dense QP, solves it from scratch.
+
     Returns:
         (τ [N·m], each row's excess: J q̈ − upper above, J q̈ − lower below, 0 within); both
         NaN when a row, a bound or the reference is NaN (or a row or the reference infinite):
-        no answer rather than one for other numbers (proxsuite returns 0 on NaN bounds).
+        no answer rather than one for other numbers (proxsuite returns 0 on NaN bounds); both
+        NaN too when neither proxsuite nor quadprog solves the QP.
     """
     import proxsuite
 
@@ -80,22 +87,37 @@ def nearest_within_torques(
     qp = proxsuite.proxqp.dense.QP(n + 2 * m, 0, m + n, True)
     qp.settings.eps_abs = 1e-9
     qp.settings.eps_rel = 0.0
-    qp.settings.max_iter = 10_000
+    qp.settings.max_iter = MAX_ITER
     qp.settings.verbose = False
-    qp.init(
-        H,
-        g,
-        None,
-        None,
-        C,
-        np.maximum(np.concatenate((row_l, bounds[0])), -_BIG),
-        np.minimum(np.concatenate((row_u, bounds[1])), _BIG),
-        np.concatenate((np.full(n, -_BIG), np.zeros(2 * m))),
-        np.full(n + 2 * m, _BIG),
-    )
+    lo = np.maximum(np.concatenate((row_l, bounds[0])), -_BIG)
+    hi = np.minimum(np.concatenate((row_u, bounds[1])), _BIG)
+    box_lo = np.concatenate((np.full(n, -_BIG), np.zeros(2 * m)))
+    qp.init(H, g, None, None, C, lo, hi, box_lo, np.full(n + 2 * m, _BIG))
     qp.solve()
+    if qp.results.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED:
+        z = np.array(qp.results.x[:n])
+    else:
+        from wbcf.solvers.qp import QPProblem, QpsolversBackend
+
+        big = np.abs(np.concatenate((lo, hi))) >= _BIG
+        unbounded = np.where(big[: m + n], -np.inf, lo), np.where(big[m + n :], np.inf, hi)
+        x, _ = QpsolversBackend("quadprog").solve(
+            QPProblem(
+                H,
+                g,
+                np.zeros((0, n + 2 * m)),
+                np.zeros(0),
+                C,
+                *unbounded,
+                np.where(box_lo <= -_BIG, -np.inf, box_lo),
+                np.full(n + 2 * m, np.inf),
+            )
+        )
+        if x is None:
+            return np.full(n, np.nan), np.full(m, np.nan)
+        z = x[:n]
     # the torque rows are met to the solver's tolerance: clip what is left onto the bounds
-    tau = np.minimum(np.maximum(L.dot(np.array(qp.results.x[:n])), bounds[0]), bounds[1])
+    tau = np.minimum(np.maximum(L.dot(z), bounds[0]), bounds[1])
     rows = J.dot(robot.M_inv.dot(tau - robot.h))
     excess = np.where(rows > upper, rows - upper, np.where(rows < lower, rows - lower, 0.0))
     return tau, excess
