@@ -233,8 +233,16 @@ def test_the_flags_errors_name_the_valid_cameras(capsys, tmp_path):
     assert main([*argv, "--no-insets"]) == 2
     assert "--no-insets is about the video: give --video" in capsys.readouterr().err
     press = ["run", str(GRAPHS / "press.yaml"), "--out", str(out), "--video", "p.mp4"]
-    assert main([*press, "--insets"]) == 2
+    assert main([*press, "--insets", "all"]) == 2
     assert "the graph has no cameras" in capsys.readouterr().err
+    # the cameras are one value: a file named after them is the graph's, not a camera
+    schemes = str(GRAPHS / "vision" / "schemes.yaml")
+    video = ["--video", str(tmp_path / "v.mp4"), "--out", str(out)]
+    assert main(["run", "--insets", "rig,rog", schemes, *video]) == 2
+    assert "camera 'rog' not found" in capsys.readouterr().err
+    with pytest.raises(SystemExit):  # a value is needed
+        main(["run", schemes, *video, "--insets"])
+    assert "--insets: expected one argument" in capsys.readouterr().err
     assert not out.exists()  # refused before the run
     with pytest.raises(SystemExit):
         main(["run", "--help"])

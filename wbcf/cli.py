@@ -315,7 +315,8 @@ def _run(args: argparse.Namespace) -> int:
         if args.insets is not None:  # checked now, before the run
             from wbcf.video import inset_cameras
 
-            insets = inset_cameras(graph.vision, args.insets)
+            names = [] if args.insets == "all" else [n for n in args.insets.split(",") if n]
+            insets = inset_cameras(graph.vision, names)
     elif args.insets is not None or args.no_insets:
         flag = "--no-insets" if args.no_insets else "--insets"
         raise ConfigurationError(f"{flag} is about the video: give --video FILE.mp4 too")
@@ -561,12 +562,12 @@ def build_parser() -> argparse.ArgumentParser:
     shown = runner.add_mutually_exclusive_group()
     shown.add_argument(
         "--insets",
-        nargs="*",
-        metavar="CAMERA",
+        metavar="CAMERAS",
         default=None,
-        help="with --video: inset these cameras' views in the top corners, the markers the "
-        "sensor found drawn on them (default: every camera the controller reads, if the graph "
-        "has cameras; --insets alone: all of them, an error if it has none)",
+        help="with --video: inset these cameras' views (comma-separated names, or 'all') in "
+        "the top corners, the markers the sensor found drawn on them (default: every camera "
+        "the controller reads, if the graph has cameras; --insets all: every one, an error "
+        "if it has none)",
     )
     shown.add_argument(
         "--no-insets",
