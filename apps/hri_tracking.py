@@ -365,23 +365,10 @@ def _moves(moves: Any) -> list[dict[str, Any]]:
     return out
 
 
-def hri_cell_scene(
-    hand: Any,
-    hand_rpy: Any,
-    shoulder: Any,
-    moves: Any,
-    wait: float = 1.0,
-    upper_arm: float = 0.32,
-    forearm: float = 0.3,
-    hand_radius: float = 0.035,
-    arm_radius: float = 0.04,
-) -> HriCell:
-    """The ``hri_cell`` scene type (see the module docstring)."""
-    return HriCell(
-        hri_person(
-            hand, hand_rpy, shoulder, moves, wait, upper_arm, forearm, hand_radius, arm_radius
-        )
-    )
+def hri_cell_scene(**params: Any) -> HriCell:
+    """The ``hri_cell`` scene type (see the module docstring): the cell with the person that
+    :func:`hri_person` makes of ``params`` (its parameters, with its defaults)."""
+    return HriCell(hri_person(**params))
 
 
 def hri_person(
