@@ -146,6 +146,45 @@ def test_near_singular_levels_are_damped_alike(robot: wbcf.Robot) -> None:
     assert damped >= 50
 
 
+def test_a_near_singular_level_below_degenerate_ones_keeps_every_priority(
+    robot: wbcf.Robot,
+) -> None:
+    """Duplicated and dependent rows (1e-13 apart) above or below a near-singular level (two
+    rows 1e-5 apart, inside what a level above took but for that): every group is kept and
+    none changes what a group above achieves, in both forms. The near-singular level's
+    singular vector leans into the taken directions by ~ε/σ; without the basis
+    re-orthogonalized (``RowSpace._orthogonalized``), a level below found a spurious singular
+    value there and 20-25 % of these stacks dropped a level ("it would change what 'dup'
+    achieves by" 1e-5 to 5e-2), which one 1e-15 perturbation of the rows flipped."""
+    rng = np.random.default_rng(4)
+    n = robot.nv
+    robot.update(pin.neutral(robot.model) + rng.uniform(-0.5, 0.5, n), rng.uniform(-1, 1, n))
+    for _ in range(60):
+        A = rng.normal(size=(3, n))
+        zero_row = np.vstack([A[:2], np.zeros((1, n))])
+        near = np.vstack([A[0], A[0] + 1e-5 * rng.normal(size=n)])
+        groups = [
+            [terms("zero_row", zero_row, rng.normal(size=3))],
+            [
+                terms(
+                    "dup", np.vstack([A, A[:1]]), rng.normal(size=4), weight=rng.uniform(0.1, 10, 4)
+                )
+            ],
+            [terms("dependent", A[:2] + 1e-13 * rng.normal(size=(2, n)), rng.normal(size=2))],
+            [terms("near_singular", near, rng.normal(size=2))],
+            [terms("tall", rng.normal(size=(n + 3, n)), rng.normal(size=n + 3))],
+            [terms("after_full", A, rng.normal(size=3))],
+        ]
+        order = [groups[i] for i in rng.permutation(len(groups))]
+        kernel, numpy_form = both(robot, order)
+        assert kernel.dropped is None and numpy_form.dropped is None, (
+            [g[0].name for g in order],
+            kernel.reason,
+            numpy_form.reason,
+        )
+        assert_same(kernel, numpy_form, AGREE_NEAR_SINGULAR)
+
+
 def test_strided_and_fortran_inputs(robot: wbcf.Robot) -> None:
     """The kernel reads its tasks' arrays through their strides: views and Fortran order give
     the numbers their contiguous copies give."""

@@ -46,6 +46,7 @@ cdef struct Work:
     double *VT      # n × rows: dgesdd's Vᵀ of Aᵀ (the Uᵀ of A), column-major
     double *gains   # n
     double *tmp     # rows
+    double *tmp2    # n: a new direction's products with the basis
     double *dy      # n
     double *step    # n
     double *B       # n × n: the taken basis, rows
@@ -129,6 +130,25 @@ cdef int _step(Work *W, const double[:, ::1] Lit, double reference, const double
             ratio = W.S[i] / eps
             p = 1.0 - ratio * ratio
             W.gains[i] = W.S[i] / (W.S[i] * W.S[i] + mu2 * (p if p > 0.0 else 0.0))
+    for k in range(kk):
+        # the new directions made orthogonal to the basis again (RowSpace._orthogonalized: a
+        # near-singular level's singular vectors lean into it by ~ε ‖A‖ / σ), unit norm
+        for l in range(W.rank):
+            p = 0.0
+            for j in range(n):
+                p = p + W.Ucol[j + k * n] * W.B[l * n + j]
+            W.tmp2[l] = p
+        if W.rank:
+            s = 0.0
+            for j in range(n):
+                p = W.Ucol[j + k * n]
+                for l in range(W.rank):
+                    p = p - W.tmp2[l] * W.B[l * n + j]
+                W.Ucol[j + k * n] = p
+                s = s + p * p
+            s = sqrt(s)
+            for j in range(n):
+                W.Ucol[j + k * n] = W.Ucol[j + k * n] / s
     for j in range(n):
         W.dy[j] = 0.0
     for k in range(kk):  # dy = V diag(gains) Uᵀ e
@@ -274,6 +294,7 @@ def hierarchy(
     W.c = <double *> malloc(size * sizeof(double))
     W.e = <double *> malloc(size * sizeof(double))
     W.tmp = <double *> malloc(size * sizeof(double))
+    W.tmp2 = <double *> malloc(n * sizeof(double))
     W.S = <double *> malloc(n * sizeof(double))
     W.Ucol = <double *> malloc(n * n * sizeof(double))
     W.VT = <double *> malloc(n * size * sizeof(double))
@@ -394,7 +415,8 @@ def hierarchy(
     finally:
         free(J); free(r); free(w); free(f); free(starts); free(has_force)
         free(stepped); free(a); free(achieved); free(eye); free(ones)
-        free(W.Jt); free(W.A); free(W.X); free(W.c); free(W.e); free(W.tmp); free(W.S)
+        free(W.Jt); free(W.A); free(W.X); free(W.c); free(W.e); free(W.tmp); free(W.tmp2)
+        free(W.S)
         free(W.Ucol); free(W.VT); free(W.gains); free(W.dy); free(W.step); free(W.B)
         free(W.iwork); free(W.work)
     return tau_out, qdd_out, dropped, why, above, change

@@ -127,8 +127,25 @@ class RowSpace:
         if np.count_nonzero(keep) < keep.shape[0]:  # not keep.all(), without a ufunc reduction
             U, S, Vt = U[:, keep], S[keep], Vt[keep]
         if S.shape[0]:
-            self.basis = Vt if not self.basis.shape[0] else np.concatenate((self.basis, Vt))
+            if self.basis.shape[0]:
+                Vt = self._orthogonalized(Vt)
+                self.basis = np.concatenate((self.basis, Vt))
+            else:
+                self.basis = Vt
         return U, S, Vt
+
+    def _orthogonalized(self, Vt: Array) -> Array:
+        """The new directions made orthogonal to the basis again, each of unit norm.
+
+        The SVD gives a singular vector of A P to about ε ‖A‖ / σ: one of a near-singular
+        level (σ of 1e-7 of ‖A‖) leans into the basis by ~1e-9. Kept as it is, P = I − BᵀB
+        stops being a projection by as much, and a level below finds a spurious singular value
+        of that size inside the directions taken above, whose step changes what they achieve
+        (by up to 1e-2 in random degenerate stacks). One Gram-Schmidt pass against the basis
+        (orthonormal to rounding) brings the lean back to rounding; the new rows, orthonormal
+        among themselves, move by its square."""
+        Vt = Vt - Vt.dot(self.basis.T).dot(self.basis)
+        return Vt / np.sqrt((Vt * Vt).sum(axis=1))[:, None]  # type: ignore[no-any-return]
 
 
 #: A row whose M⁻¹-weighted norm √D is below this fraction of the largest (of its level's rows
