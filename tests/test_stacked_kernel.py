@@ -54,6 +54,10 @@ def test_the_kernel_is_built(kernel: Any) -> None:
     """The installed package has the kernel: without it the solver runs the numpy forms and
     the comparisons below would compare them with themselves."""
     assert set(kernel.__all__) == {
+        "BROKEN",
+        "FOUND",
+        "NONFINITE",
+        "OVERFLOW",
         "add_inequalities",
         "inverse_and_trace",
         "minimizer",
@@ -192,7 +196,8 @@ def test_minimizer_is_the_numpy_forms(kernel: Any) -> None:
         ineq = hqp._Inequalities(n)
         ineq.C, ineq.lo, ineq.hi = C, lo, hi
         expected = _numpy_minimizer(H, g, Z, qdd, flat, ineq)
-        got = kernel.minimizer(H, g, Z, qdd, flat, C, lo, hi)
+        code, got = kernel.minimizer(H, g, Z, qdd, flat, C, lo, hi)
+        assert (code == kernel.FOUND) == (got is not None)
         if (got is None) != (expected is None):
             # rounding decides a minimizer on a bound's edge (either form may find it outside:
             # then a backend solves the level, and finds the same point to its tolerance);
@@ -216,33 +221,42 @@ def test_minimizer_is_the_numpy_forms(kernel: Any) -> None:
 
 def test_minimizer_on_non_finite_bounds_and_results(kernel: Any) -> None:
     """A NaN bound breaks its row (the solver rules NaN bounds out before: ``bad``); infinite
-    bounds are absent; a minimizer that overflows is not finite: None."""
+    bounds are absent; NaN or inf in H or g is NONFINITE, finite entries whose squares
+    overflow are OVERFLOW (the numpy form's sums decide them), a minimizer that overflows
+    is not finite: BROKEN."""
     n = 4
     H, g = np.eye(n), -np.ones(n)  # minimizer: ones
     C = np.ones((1, n))  # C x = 4
     lo, hi = np.full(1 + n, -math.inf), np.full(1 + n, math.inf)
-    assert np.array_equal(kernel.minimizer(H, g, None, None, None, C, lo, hi), np.ones(n))
+
+    def found(*args: Any) -> Any:
+        return kernel.minimizer(*args)[0]
+
+    code, x = kernel.minimizer(H, g, None, None, None, C, lo, hi)
+    assert code == kernel.FOUND and np.array_equal(x, np.ones(n))
     nan_lo = lo.copy()
     nan_lo[0] = math.nan
-    assert kernel.minimizer(H, g, None, None, None, C, nan_lo, hi) is None
+    assert found(H, g, None, None, None, C, nan_lo, hi) == kernel.BROKEN
     tight = hi.copy()
     tight[0] = 3.999  # C x = 4 > 3.999
-    assert kernel.minimizer(H, g, None, None, None, C, lo, tight) is None
+    assert found(H, g, None, None, None, C, lo, tight) == kernel.BROKEN
     tight[0] = 4.0  # on its edge: met
-    assert kernel.minimizer(H, g, None, None, None, C, lo, tight) is not None
+    assert found(H, g, None, None, None, C, lo, tight) == kernel.FOUND
     empty = np.full(1 + n, math.inf)  # lo = +inf: nothing meets it
-    assert kernel.minimizer(H, g, None, None, None, C, empty, hi) is None
-    huge = np.full(n, -1e300)
-    assert kernel.minimizer(1e-300 * H, huge, None, None, None, C, lo, hi) is None  # 1e600
-    nan_g = g.copy()
-    nan_g[1] = math.nan
-    assert kernel.minimizer(H, nan_g, None, None, None, C, lo, hi) is None
+    assert found(H, g, None, None, None, C, empty, hi) == kernel.BROKEN
+    assert found(1e-300 * H, np.full(n, -1e10), None, None, None, C, lo, hi) == kernel.BROKEN
+    assert found(H, np.full(n, -1e300), None, None, None, C, lo, hi) == kernel.OVERFLOW
+    for bad in (math.nan, math.inf):
+        nan_g, nan_H = g.copy(), H.copy()
+        nan_g[1] = nan_H[2, 3] = bad
+        assert found(H, nan_g, None, None, None, C, lo, hi) == kernel.NONFINITE
+        assert found(nan_H, g, None, None, None, C, lo, hi) == kernel.NONFINITE
     Z = _orthonormal(np.random.default_rng(0), n, 2)
     # on Z, as in the reduced QP, a box row without a finite bound is not checked
     nan_box = lo.copy()
     nan_box[1] = math.nan
-    assert kernel.minimizer(H, g, None, None, None, C, nan_box, hi) is None
-    assert kernel.minimizer(H, g, Z, np.zeros(n), None, C, nan_box, hi) is not None
+    assert found(H, g, None, None, None, C, nan_box, hi) == kernel.BROKEN
+    assert found(H, g, Z, np.zeros(n), None, C, nan_box, hi) == kernel.FOUND
     with pytest.raises(ValueError, match="inconsistent shapes"):
         kernel.minimizer(H, g, None, None, None, C, lo[:-1], hi)
 
@@ -271,15 +285,18 @@ def test_split_and_takes_all_are_the_numpy_forms(kernel: Any, numpy_form: None) 
         tol = 1e-9 * float(np.abs(A).max())
         free = hqp._FreeSpace(n)
         free.Z = Z
-        S, flat, AZ = free.split(A, tol)
-        Sk, flatk, AZk, Zk = kernel.split(A, Z, tol)
+        S, gram, AZ = free.split(A, tol)
+        Sk, gramk, AZk, Zk = kernel.split(A, Z, tol)
         assert S.shape == Sk.shape, trial
         assert _close(Sk, S) and _close(AZk, AZ)
-        assert flatk.shape == flat.shape and Zk.shape == free.Z.shape
+        assert Zk.shape == free.Z.shape
         # the same free space: projectors equal, orthonormal columns, A Z' ≈ 0 off the rank
         assert _close(Zk.dot(Zk.T), free.Z.dot(free.Z.T), 1e-7)
         assert _close(Zk.T.dot(Zk), np.eye(Zk.shape[1]), 1e-12)
-        assert _close(flatk.T.dot(flatk), flat.T.dot(flat), 1e-7)
+        assert (gram is None) == (gramk is None) == (S.shape[0] == Z.shape[1]), trial
+        if gram is not None:  # Fᵀ F: the projector onto the flat directions, in Z's coordinates
+            assert _close(gramk, gram, 1e-7)
+            assert _close(gramk.dot(gramk), gramk, 1e-12)
         ranks.add(S.shape[0])
         s2 = float(rng.uniform(0.0, 2.0)) * float(S[-1] ** 2 if S.shape[0] else 1.0)
         gram = (A.dot(Z)).T.dot(A.dot(Z)) if trial % 3 == 0 else None

@@ -7,6 +7,11 @@ Array = npt.NDArray[np.float64]
 
 __all__: list[str]
 
+FOUND: int
+BROKEN: int
+NONFINITE: int
+OVERFLOW: int
+
 def minimizer(
     H: Array,
     g: Array,
@@ -16,9 +21,9 @@ def minimizer(
     C: Array,
     lo: Array,
     hi: Array,
-) -> Array | None: ...
+) -> tuple[int, Array | None]: ...
 def takes_all(A: Array, Z: Array, gram: Array | None, s2: float) -> bool: ...
-def split(A: Array, Z: Array, tol: float) -> tuple[Array, Array, Array, Array] | None: ...
+def split(A: Array, Z: Array, tol: float) -> tuple[Array, Array | None, Array, Array] | None: ...
 def widen(C: Array, x: Array, lo: Array, hi: Array, margin: float) -> tuple[Array, Array]: ...
 def inverse_and_trace(M: Array) -> tuple[Array, float]: ...
 def weighted_rows(

@@ -16,7 +16,12 @@ from scipy.linalg.cython_lapack cimport dgesdd, dpotrf, dpotrs
 
 import numpy as np
 
-__all__ = ["add_inequalities", "inverse_and_trace", "minimizer", "split", "takes_all", "weighted_rows", "widen"]
+__all__ = [
+    "BROKEN",
+    "FOUND",
+    "NONFINITE",
+    "OVERFLOW",
+    "add_inequalities", "inverse_and_trace", "minimizer", "split", "takes_all", "weighted_rows", "widen"]
 
 # placeholders for the memoryviews of absent arguments (never read)
 _NO_MATRIX = np.zeros((1, 1))
@@ -117,26 +122,36 @@ cdef int _minimizer(const double[:, :] H, const double[:] g, const double[:, :] 
     return 0
 
 
+#: What :func:`minimizer` found: the minimizer, feasible; none (the reduced cost is not
+#: positive definite, or its minimizer breaks an inequality or is not finite); H or g not
+#: finite; finite entries of H and g whose squares overflow (the numpy form's sums decide).
+FOUND, BROKEN, NONFINITE, OVERFLOW = 0, 1, 2, 3
+
+
 def minimizer(const double[:, :] H, const double[:] g, object Z, object qdd, object flat,
               const double[:, :] C, const double[:] lo, const double[:] hi):
-    """q̈ minimizing ½ q̈ᵀ H q̈ + gᵀ q̈ over q̈ = q̈* + Z u when that minimizer meets every
-    inequality lo ≤ [C q̈; q̈] ≤ hi, else None (the cost is not positive definite on Z, or its
-    minimizer is not finite or breaks an inequality: a backend decides the level then).
+    """(FOUND, q̈) with q̈ minimizing ½ q̈ᵀ H q̈ + gᵀ q̈ over q̈ = q̈* + Z u when that minimizer
+    meets every inequality lo ≤ [C q̈; q̈] ≤ hi; else (BROKEN, None) when the cost is not
+    positive definite on Z or its minimizer is not finite or breaks an inequality (a backend
+    decides the level then), (NONFINITE, None) when H or g holds NaN or ±inf, and
+    (OVERFLOW, None) when their entries are finite but their squares overflow.
 
     Z (n × m, orthonormal columns) and qdd (q̈*): what the levels above leave free and their
     solution, both None at the first level (q̈ = u). flat (m × m, or None): curvature added to
     the reduced cost. The inequality rows are those of ``_Inequalities``: C's, then the box
     (on Z, as in ``_Inequalities.reduced``, only the box rows with a finite bound). The
-    minimizer is
-    u = −(Zᵀ H Z + flat)⁻¹ Zᵀ (H q̈* + g) (Cholesky); on Z the rows are checked reduced, as the
-    numpy form's QP has them: (C Z) u against lo − C q̈*. A NaN value breaks its row.
+    minimizer is u = −(Zᵀ H Z + flat)⁻¹ Zᵀ (H q̈* + g) (Cholesky); on Z the rows are checked
+    reduced, as the numpy form's QP has them: (C Z) u against lo − C q̈*. A NaN value breaks
+    its row.
     """
-    cdef Py_ssize_t n = H.shape[0], rows = C.shape[0], m, i
+    cdef Py_ssize_t n = H.shape[0], rows = C.shape[0], m, i, j
     cdef bint first = Z is None or qdd is None
     cdef const double[:, :] Zv = _NO_MATRIX
     cdef const double[:] q0 = _NO_VECTOR
     cdef const double[:, :] F = _NO_MATRIX
     cdef int code
+    cdef double squares = 0.0
+    cdef double[::1] O
     if H.shape[1] != n or g.shape[0] != n or C.shape[1] != n or lo.shape[0] != rows + n \
             or hi.shape[0] != rows + n:
         raise ValueError("minimizer: inconsistent shapes")
@@ -151,8 +166,20 @@ def minimizer(const double[:, :] H, const double[:] g, object Z, object qdd, obj
         F = flat
         if F.shape[0] != m or F.shape[1] != m:
             raise ValueError("minimizer: inconsistent shapes")
+    for i in range(n):
+        for j in range(n):
+            squares = squares + H[i, j] * H[i, j]
+        squares = squares + g[i] * g[i]
+    if not isfinite(squares):
+        for i in range(n):
+            for j in range(n):
+                if not isfinite(H[i, j]):
+                    return NONFINITE, None
+            if not isfinite(g[i]):
+                return NONFINITE, None
+        return OVERFLOW, None
     if m == 0:
-        return None
+        return BROKEN, None
     cdef double *work = <double *> malloc((m * m + m + n * m + 3 * n) * sizeof(double))
     if work == NULL:
         raise MemoryError()
@@ -160,11 +187,12 @@ def minimizer(const double[:, :] H, const double[:] g, object Z, object qdd, obj
         with nogil:
             code = _minimizer(H, g, Zv, q0, F, first, flat is not None, C, lo, hi, m, work)
         if code != 0:
-            return None
+            return BROKEN, None
         out = np.empty(n)
+        O = out
         for i in range(n):
-            out[i] = work[m * m + m + n * m + 2 * n + i]
-        return out
+            O[i] = work[m * m + m + n * m + 2 * n + i]
+        return FOUND, out
     finally:
         free(work)
 
@@ -257,12 +285,14 @@ def takes_all(const double[:, :] A, const double[:, :] Z, object gram, double s2
 
 
 def split(const double[:, :] A, const double[:, :] Z, double tol):
-    """``_FreeSpace.split``'s SVD of A Z (LAPACK's dgesdd): (S, flat, AZ, Z') with S the
-    singular values above ``tol`` (the level's own directions), flat the directions A Z leaves
-    flat as rows in the coordinates of Z (m − len(S) of them), AZ = A Z and Z' = Z flatᵀ the
-    free directions left (n × 0 when A takes them all); None when dgesdd did not converge
-    (the numpy form decides then)."""
+    """``_FreeSpace.split``'s SVD of A Z (LAPACK's dgesdd): (S, gram, AZ, Z') with S the
+    singular values above ``tol`` (the level's own directions), gram = Fᵀ F for F the
+    directions A Z leaves flat as rows in the coordinates of Z (m − len(S) of them; None when
+    there is none), AZ = A Z and Z' = Z Fᵀ the free directions left (n × 0 when A takes them
+    all); None when dgesdd did not converge (the numpy form decides then)."""
     cdef Py_ssize_t rows = A.shape[0], n = A.shape[1], m = Z.shape[1], i, j, k, r
+    cdef double[::1] Sv
+    cdef double[:, ::1] G, Zw
     cdef int mi = <int> m, ri = <int> rows, mn, lwork, info = 0, ldvt
     cdef double p
     cdef char jobz
@@ -279,7 +309,7 @@ def split(const double[:, :] A, const double[:, :] Z, double tol):
                 p = p + A[i, k] * Z[k, j]
             AZ[i, j] = p
     if m == 0 or rows == 0:
-        return (np.empty(0), np.zeros((0, m)) if rows else np.eye(m), AZ_out,
+        return (np.empty(0), None if rows else np.eye(m), AZ_out,
                 np.zeros((n, 0)) if rows else np.array(Z))
     # AZ row-major (rows × m) is (A Z)ᵀ column-major (m × rows) = U S Vᵀ: A Z = V S Uᵀ, so
     # the right singular vectors of A Z are U's columns (m × m)
@@ -316,9 +346,10 @@ def split(const double[:, :] A, const double[:, :] Z, double tol):
                     r = r + 1
                 if r == m:
                     S_out = np.empty(r)
+                    Sv = S_out
                     for i in range(r):
-                        S_out[i] = S[i]
-                    return S_out, np.zeros((0, m)), AZ_out, np.zeros((n, 0))
+                        Sv[i] = S[i]
+                    return S_out, None, AZ_out, np.zeros((n, 0))
         for i in range(rows):
             for j in range(m):
                 X[j + i * m] = AZ[i, j]
@@ -330,22 +361,28 @@ def split(const double[:, :] A, const double[:, :] Z, double tol):
         while r < mn and S[r] > tol:
             r = r + 1
         S_out = np.empty(r)
-        for i in range(r):
-            S_out[i] = S[i]
-        flat_out = np.empty((m - r, m))
-        for i in range(m - r):  # rows of Vt[r:] = columns r.. of U
-            for j in range(m):
-                flat_out[i, j] = U[j + (r + i) * m]
-        if r == 0:
-            return S_out, flat_out, AZ_out, np.array(Z)
-        Z_out = np.empty((n, m - r))
-        for i in range(n):
-            for j in range(m - r):
-                p = 0.0
-                for k in range(m):
-                    p = p + Z[i, k] * U[k + (r + j) * m]
-                Z_out[i, j] = p
-        return S_out, flat_out, AZ_out, Z_out
+        gram_out = np.empty((m, m))
+        Z_out = np.empty((n, m - r)) if r else np.array(Z)
+        Sv, G = S_out, gram_out
+        with nogil:
+            for i in range(r):
+                Sv[i] = S[i]
+            for i in range(m):  # Fᵀ F, F = Vt[r:]: the rows of Vt[r:] are U's columns r..
+                for j in range(m):
+                    p = 0.0
+                    for k in range(r, m):
+                        p = p + U[i + k * m] * U[j + k * m]
+                    G[i, j] = p
+        if r:
+            Zw = Z_out
+            with nogil:
+                for i in range(n):
+                    for j in range(m - r):
+                        p = 0.0
+                        for k in range(m):
+                            p = p + Z[i, k] * U[k + (r + j) * m]
+                        Zw[i, j] = p
+        return S_out, gram_out if r < m else None, AZ_out, Z_out
     finally:
         free(X)
         free(iwork)

@@ -251,16 +251,17 @@ class _FreeSpace:
         self.Z = _filled((self.Z.shape[0], 0), 0.0)
         return True
 
-    def split(self, A: Array, tol: float) -> tuple[Array, Array, Array]:
+    def split(self, A: Array, tol: float) -> tuple[Array, Array | None, Array]:
         """SVD of A Z: the singular values above ``tol`` (A's own directions, which become
-        taken) and, as rows in the coordinates of the current Z, the directions A leaves
-        flat (which stay free: Z narrows to them); with A Z itself."""
+        taken), Fᵀ F for F the directions A leaves flat (which stay free: Z narrows to them),
+        as rows in the coordinates of the current Z (None when there is none); with A Z
+        itself."""
         compiled = linalg.compiled("_stacked")
         if compiled is not None:
             found = compiled.split(A, self.Z, tol)
             if found is not None:
-                S, flat, AZ, self.Z = found
-                return S, flat, AZ
+                S, gram, AZ, self.Z = found
+                return S, gram, AZ
         # (A I is not skipped at the start: it turns a -0.0 of A into 0.0, and the SVD's
         # signs follow the signs of zeros)
         AZ = A.dot(self.Z)
@@ -271,7 +272,7 @@ class _FreeSpace:
             S, info = lapack.dgesdd(AZ, compute_uv=0)[1::2]
             if info == 0 and sum(1 for s in S.tolist() if s > tol) == m:
                 self.Z = _filled((self.Z.shape[0], 0), 0.0)
-                return S, _filled((0, m), 0.0), AZ
+                return S, None, AZ
         _, S, Vt, info = lapack.dgesdd(AZ, full_matrices=1)
         if info != 0:
             S, Vt = np.linalg.svd(AZ, full_matrices=True)[1:]
@@ -279,7 +280,7 @@ class _FreeSpace:
         flat = Vt[r:]
         if r:
             self.Z = self.Z.dot(flat.T)
-        return S[:r], flat, AZ
+        return S[:r], flat.T.dot(flat) if flat.shape[0] else None, AZ
 
 
 def _weighted_rows(
@@ -609,15 +610,14 @@ class HQPSolver:
                 ):
                     pass  # every free direction is the level's, none near-singular
                 else:
-                    S, flat_rows, JZ = free.split(J, 1e-9 * big)
+                    S, flat_gram, JZ = free.split(J, 1e-9 * big)
                     if not S.shape[0]:  # the level acts only where the levels above decided
                         statuses.append(_solved(k + 1, "ok (no direction of its own)"))
                         continue
                     # the level's flat directions (free, but not its own): a small curvature
                     # there (none when it takes every direction left: the term would be zeros)
-                    if flat_rows.shape[0]:
-                        c = self.flat_regularization * float(S[0] * S[0])
-                        flat = c * flat_rows.T.dot(flat_rows)
+                    if flat_gram is not None:
+                        flat = (self.flat_regularization * float(S[0] * S[0])) * flat_gram
                     smallest = float(S[-1])
                     if damp and clear > smallest * smallest:
                         damped = _damping_terms(
@@ -710,13 +710,18 @@ class HQPSolver:
         feasible: a level fails only on its own new constraints; a backend's failure gets a
         second opinion (:meth:`_rescue`).
         """
-        if not _finite_total(H, g) or ineq.bad():
+        if ineq.bad():
             return None, "non-finite problem data"
         compiled = linalg.compiled("_stacked")
+        found = None  # the kernel's verdict (None: no kernel)
         if compiled is not None:  # the cost's minimizer, if feasible, in one call
-            x = compiled.minimizer(H, g, Z, qdd, flat, ineq.C, ineq.lo, ineq.hi)
-            if x is not None:
+            found, x = compiled.minimizer(H, g, Z, qdd, flat, ineq.C, ineq.lo, ineq.hi)
+            if found == compiled.FOUND:
                 return x, "ok"
+            if found == compiled.NONFINITE:
+                return None, "non-finite problem data"
+        if (found is None or found == compiled.OVERFLOW) and not _finite_total(H, g):
+            return None, "non-finite problem data"
         holds = None  # the problem's own violation decides whether the minimizer is feasible
         if qdd is None or Z is None:
             Hu, gu = (H, g) if flat is None else (H + flat, g)
@@ -742,8 +747,9 @@ class HQPSolver:
                 ub=None,
             )
         self.last_problem = problem
-        # (the kernel found the minimizer infeasible already)
-        x, note = (None, "ok") if compiled is not None else (_unconstrained(problem, holds), "ok")
+        # (the kernel found the minimizer infeasible already, unless its squares overflow)
+        broken = found is not None and found == compiled.BROKEN
+        x, note = (None, "ok") if broken else (_unconstrained(problem, holds), "ok")
         if x is None:
             x, note = self._checked(self._backend(key), problem)
         if x is None:
