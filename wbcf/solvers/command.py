@@ -95,7 +95,8 @@ def force_feedforward(levels: Sequence[LevelTerms[Any]], n: int) -> Array | None
     for lt in levels:
         for t in lt.tasks:
             if t.force_selection is not None and t.force_ref is not None:
-                tau = t.J.T @ (t.force_selection @ t.force_ref)
+                # (.dot: the BLAS calls of @, bit for bit, without the ufunc machinery)
+                tau = t.J.T.dot(t.force_selection.dot(t.force_ref))
                 total = tau if total is None else total + tau
     return total
 
