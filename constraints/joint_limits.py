@@ -26,6 +26,11 @@ from wbcf.graph.schema import Param, declare
 from wbcf.robot import Robot
 from wbcf.tasks.task import Gains, TaskTerms
 
+try:  # the compiled per-tick bounds and test (wbcf/_limits.pyx, which ``pip install`` builds)
+    from wbcf import _limits
+except ImportError:  # a source tree not built: their numpy forms, the specification
+    _limits = None  # type: ignore[assignment]
+
 Mask = npt.NDArray[np.bool_]
 
 #: Width of the activation zone (the range task-graph files declare).
@@ -46,6 +51,14 @@ HYSTERESIS = 0.2
 #: A joint that moved over one tick by more than twice what its speeds allow, plus this
 #: [rad], jumped (a reset, a replayed state): the hysteresis forgets what it held.
 JUMP = 1e-4
+#: The attributes of the kernel's pack rows (``wbcf._limits.PACK_ROWS``) not named as they are.
+_PACKED = {
+    "tau_limit": "_tau_limit",
+    "q_max_in": "_q_max_in",
+    "q_min_in": "_q_min_in",
+    "mid": "_mid",
+    "watch": "_watch",
+}
 
 
 class JointLimits(Constraint):
@@ -249,7 +262,18 @@ class JointLimits(Constraint):
         if self.gains.v_max is not None:
             self._leave = np.minimum(self._leave, self.gains.v_max)
         self._forget()
+        self._repack()
         self._bound = True
+
+    def _repack(self) -> None:
+        """The constant vectors the compiled kernel reads, as one array (rows
+        ``_limits.PACK_ROWS``), or None where it is not built (the numpy forms run)."""
+        self._pack: Array | None = None
+        if _limits is not None:
+            self._pack = np.ascontiguousarray(
+                [getattr(self, _PACKED.get(row, row)) for row in _limits.PACK_ROWS],
+                dtype=np.float64,
+            )
 
     def _forget(self) -> None:
         """No joint held (see :meth:`_held`)."""
@@ -304,6 +328,7 @@ class JointLimits(Constraint):
             if isinstance(c, TorqueLimits) and c.tau_max is not None:
                 self._tau_limit = np.minimum(self._tau_limit, c.tau_max)
                 self._torque_linked = True
+        self._repack()
 
     def braking(self) -> tuple[Array, Array]:
         """Deceleration available toward the upper and the lower limit [rad/s²] at the
@@ -328,6 +353,22 @@ class JointLimits(Constraint):
     def _any_near_or_fast(self, q: Array, v: Array) -> bool:
         """Whether :meth:`_locks` has a row: a joint in (or braking toward) the zone of its
         nearer limit (:func:`lock_zone` at :meth:`braking`), or faster than its speed watch.
+
+        The compiled kernel's loop (``wbcf._limits.near_or_fast``, ~1 µs) where it is built,
+        else :meth:`_any_near_or_fast_numpy`."""
+        pack = self._pack
+        if pack is not None:
+            robot = self._robot
+            try:
+                if robot is not None and robot.tick:
+                    return _limits.near_or_fast(pack, q, v, robot.M, robot.h)
+                return _limits.near_or_fast(pack, q, v, None, None)
+            except (TypeError, ValueError):  # not float64 vectors of n entries
+                pass
+        return self._any_near_or_fast_numpy(q, v)
+
+    def _any_near_or_fast_numpy(self, q: Array, v: Array) -> bool:
+        """:meth:`_any_near_or_fast` without the kernel (its specification).
 
         The same test joint by joint in Python floats (the same IEEE operations in the same
         order as the arrays', so the same answer): a few numbers per joint cost less than
@@ -420,7 +461,30 @@ class JointLimits(Constraint):
     def _acceleration_bounds(
         self, q: Array, v: Array, dt: float
     ) -> tuple[Array, Array, Mask | None]:
-        """:meth:`acceleration_bounds`, and which joints' bounds were widened (None: none)."""
+        """:meth:`acceleration_bounds`, and which joints' bounds were widened (None: none).
+
+        The compiled kernel's loop (``wbcf._limits.bounds``, ~2 µs) where it is built, else
+        :meth:`_acceleration_bounds_numpy`: the same numbers to the bit."""
+        pack = self._pack
+        if pack is not None:
+            robot = self._robot
+            try:
+                if robot is not None and robot.tick:
+                    lower, upper, excludes = _limits.bounds(pack, q, v, dt, robot.M, robot.h)
+                else:
+                    lower, upper, excludes = _limits.bounds(pack, q, v, dt, None, None)
+            except (TypeError, ValueError):  # not float64 vectors of n entries
+                pass
+            else:
+                if self._torque_linked and excludes:
+                    return self._within_torques(lower, upper)
+                return lower, upper, None
+        return self._acceleration_bounds_numpy(q, v, dt)
+
+    def _acceleration_bounds_numpy(
+        self, q: Array, v: Array, dt: float
+    ) -> tuple[Array, Array, Mask | None]:
+        """:meth:`_acceleration_bounds` without the kernel (its specification)."""
         inv_dt = 1.0 / dt
         a_hi, a_lo = self.braking()
         lo_v = (-self.v_max - v) * inv_dt
@@ -440,20 +504,27 @@ class JointLimits(Constraint):
         lower = np.minimum(np.maximum(np.maximum(lo_p, lo_b), lo_v), hi_v)
         lower = np.minimum(lower, upper)
         if self._torque_linked and np.count_nonzero((lower > 0) | (upper < 0)):
-            # bounds the torques cannot meet would make the whole QP infeasible (and its
-            # fallback a mere damped hold): widen them to the hardest stop the torques allow
-            stop = self._reachable(lower, upper)
-            if stop is not None:
-                # beyond a bound by more than the QP's tolerance (1e-9 on its rows)
-                tol = 1e-7 * (1.0 + np.abs(stop))
-                below, above = stop < lower - tol, stop > upper + tol
-                # a hair short of the hardest stop: on it the QP's feasible set would be a
-                # single vertex of the torque box (proxqp ran out of iterations on it)
-                back = STOP_BACKOFF * (1.0 + np.abs(stop))
-                lower = np.where(below, stop - back, lower)
-                upper = np.where(above, stop + back, upper)
-                return lower, upper, below | above
+            return self._within_torques(lower, upper)
         return lower, upper, None
+
+    def _within_torques(self, lower: Array, upper: Array) -> tuple[Array, Array, Mask | None]:
+        """The bounds, widened where the torques cannot meet them, and which were (None:
+        none): the rare path of :meth:`_acceleration_bounds`, when a joint's bounds exclude
+        q̈ = 0 (lower > 0 or upper < 0)."""
+        # bounds the torques cannot meet would make the whole QP infeasible (and its
+        # fallback a mere damped hold): widen them to the hardest stop the torques allow
+        stop = self._reachable(lower, upper)
+        if stop is None:
+            return lower, upper, None
+        # beyond a bound by more than the QP's tolerance (1e-9 on its rows)
+        tol = 1e-7 * (1.0 + np.abs(stop))
+        below, above = stop < lower - tol, stop > upper + tol
+        # a hair short of the hardest stop: on it the QP's feasible set would be a single
+        # vertex of the torque box (proxqp ran out of iterations on it)
+        back = STOP_BACKOFF * (1.0 + np.abs(stop))
+        lower = np.where(below, stop - back, lower)
+        upper = np.where(above, stop + back, upper)
+        return lower, upper, below | above
 
     # ------------------------------------------------------------------ null-space locks
     def _locks(self, q: Array, v: Array, dt: float) -> tuple[Lock, ...]:
