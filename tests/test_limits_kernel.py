@@ -270,25 +270,36 @@ def test_the_kernel_gives_the_numpy_forms_numbers_to_the_bit(
         assert seen["rare"] > 20, seen  # the rare path ran, from the kernel's flag
 
 
-@pytest.mark.parametrize("robot_name", ["tx90", "iiwa14"])
+@pytest.mark.parametrize("robot_name", ["tx90", "iiwa14", "exact"])
 def test_landmarks_and_signed_zeros(robot_name: str) -> None:
     """Every joint on one landmark of its limits (the limit, the buffered limit, the zone's
     boundary, mid-range, or the next double beside them) at a speed of +0, −0 or ±the
     smallest double: where the bounds are ±0, the same zero (NumPy's maximum and minimum of
-    equal operands give the second one)."""
-    robot = wbcf.Robot(robot_name)
-    limits = JointLimits()
+    equal operands give the second one). "exact": limits ±1, margin 1/16, a_max 8 and
+    v_max 4, all binary fractions, so that a joint is exactly on its zone's boundary
+    (y = margin) or exactly on its braking distance's (y − ẏ²/(2 a_max) = margin at
+    q = ∓7/8, q̇ = ∓1): the comparisons' equal case."""
+    robot = wbcf.Robot("iiwa14" if robot_name == "exact" else robot_name)
+    n = robot.nv
+    if robot_name == "exact":
+        limits = JointLimits(q_min=-1.0, q_max=1.0, margin=0.0625, a_max=8.0, v_max=4.0)
+    else:
+        limits = JointLimits()
     Stack([limits]).bind(robot)
     marks = [limits.q_min, limits._q_min_in, limits._zone_lo, limits._mid]
     marks += [limits._zone_hi, limits._q_max_in, limits.q_max]
+    marks += [np.full(n, -0.875), np.full(n, 0.875)]
     marks += [np.nextafter(m, side) for m in marks[:] for side in (-np.inf, np.inf)]
-    speeds = (0.0, -0.0, 5e-324, -5e-324)
-    negative_zero = 0
+    speeds = (0.0, -0.0, 5e-324, -5e-324, 1.0, -1.0)
+    negative_zero = ties = 0
     for state_of in (True, False):
         limits._robot = robot if state_of else None
         for q in marks:
+            y = np.minimum(q - limits.q_min, limits.q_max - q)
             for s in speeds:
                 v = np.full(robot.nv, s)
+                stop = y - v * v / (2.0 * limits.a_max)  # where the joint approaches
+                ties += int(np.count_nonzero((y == limits.margin) | (stop == limits.margin)))
                 for dt in (0.002, 1.0):
                     got = outcome(limits._acceleration_bounds, q, v, dt)
                     assert got == outcome(limits._acceleration_bounds_numpy, q, v, dt), (q, s)
@@ -297,6 +308,8 @@ def test_landmarks_and_signed_zeros(robot_name: str) -> None:
                     negative_zero += int(((both == 0) & np.signbit(both)).sum())
                 assert limits._any_near_or_fast(q, v) == limits._any_near_or_fast_numpy(q, v)
     assert negative_zero > 0  # a −0 among the bounds: the zeros' signs were compared
+    if robot_name == "exact":
+        assert ties > 0
 
 
 @pytest.mark.parametrize("robot_name", ["tx90", "iiwa14"])
