@@ -202,6 +202,7 @@ class JointLimits(Constraint):
         self.buffer = checks.non_negative(f"{self.name}: buffer", buffer, "rad")
         self._bound = False
         self._robot: Robot | None = None
+        self._no_locks: Locks | None = None
 
     def _vector(self, key: str, default: Array, n: int) -> Array:
         value = self._given[key]
@@ -638,7 +639,14 @@ class JointLimits(Constraint):
         """The null-space locks of the joints near a limit or too fast (class docstring)."""
         if not self._bound:
             self.bind(robot)
-        return Locks(name=self.name, locks=self._locks(robot.q, robot.v, dt))
+        locks = self._locks(robot.q, robot.v, dt)
+        if locks:
+            return Locks(name=self.name, locks=locks)
+        # the common case, nothing locked: one (frozen) container, ~1 µs a tick less
+        empty = self._no_locks
+        if empty is None or empty.name != self.name:
+            empty = self._no_locks = Locks(name=self.name)
+        return empty
 
     def potentials(self, robot: Robot, dt: float) -> Potentials:
         """Repelling joint torques inside the activation zone (:meth:`_potential`)."""

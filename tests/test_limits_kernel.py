@@ -412,3 +412,24 @@ def test_a_tree_without_the_module_runs() -> None:
         [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False
     )
     assert done.returncode == 0 and done.stdout.strip() == "ran", done.stderr
+
+
+def test_nothing_locked_is_one_empty_container() -> None:
+    """locks() far from the limits: no lock, under the constraint's (current) name; near a
+    limit: the lock's rows."""
+    robot = wbcf.Robot("tx90")
+    limits = JointLimits()
+    Stack([limits]).bind(robot)
+    lo, hi = limits.q_min, limits.q_max
+    robot.update((lo + hi) / 2, np.zeros(robot.nv))
+    first = limits.locks(robot, 0.002)
+    assert first.locks == () and first.name == limits.name and first.unmet == ""
+    robot.update((lo + hi) / 2 + 0.01, np.full(robot.nv, 0.01))
+    assert limits.locks(robot, 0.002) is first
+    limits.name = "renamed"
+    assert limits.locks(robot, 0.002).name == "renamed"
+    q = (lo + hi) / 2
+    q[1] = hi[1] - 0.5 * limits.margin[1]  # inside the zone
+    robot.update(q, np.zeros(robot.nv))
+    (lock,) = limits.locks(robot, 0.002).locks
+    assert lock.terms.J.shape == (1, robot.nv) and lock.terms.J[0, 1] == 1.0
