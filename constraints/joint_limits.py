@@ -355,10 +355,10 @@ class JointLimits(Constraint):
         """Whether :meth:`_locks` has a row: a joint in (or braking toward) the zone of its
         nearer limit (:func:`lock_zone` at :meth:`braking`), or faster than its speed watch.
 
-        The compiled kernel's loop (``wbcf._limits.near_or_fast``, ~1 µs) where it is built,
+        The compiled kernel's loop (``wbcf._limits.near_or_fast``, ~1.5 µs) where it is built,
         else :meth:`_any_near_or_fast_numpy`."""
         pack = self._pack
-        if pack is not None:
+        if pack is not None and _limits is not None:  # (None: unpickled where not built)
             robot = self._robot
             try:
                 if robot is not None and robot.tick:
@@ -464,10 +464,10 @@ class JointLimits(Constraint):
     ) -> tuple[Array, Array, Mask | None]:
         """:meth:`acceleration_bounds`, and which joints' bounds were widened (None: none).
 
-        The compiled kernel's loop (``wbcf._limits.bounds``, ~2 µs) where it is built, else
+        The compiled kernel's loop (``wbcf._limits.bounds``, ~3 µs) where it is built, else
         :meth:`_acceleration_bounds_numpy`: the same numbers to the bit."""
         pack = self._pack
-        if pack is not None:
+        if pack is not None and _limits is not None:  # (None: unpickled where not built)
             robot = self._robot
             try:
                 if robot is not None and robot.tick:

@@ -433,3 +433,20 @@ def test_nothing_locked_is_one_empty_container() -> None:
     robot.update(q, np.zeros(robot.nv))
     (lock,) = limits.locks(robot, 0.002).locks
     assert lock.terms.J.shape == (1, robot.nv) and lock.terms.J[0, 1] == 1.0
+
+
+def test_a_pack_without_the_module_runs_the_numpy_forms(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A constraint bound with the kernel, then the module gone (None, as where a bound
+    object would arrive in a process without it): the numpy forms run, not an error."""
+    robot = wbcf.Robot("tx90")
+    limits = JointLimits()
+    Stack([limits, TorqueLimits()]).bind(robot)
+    q = (limits.q_min + limits.q_max) / 2 + 0.3
+    v = np.full(robot.nv, 0.4)
+    robot.update(q, v)
+    want = outcome(limits._acceleration_bounds, q, v, 0.002)
+    near = limits._any_near_or_fast(q, v)
+    monkeypatch.setattr(module, "_limits", None)
+    assert limits._pack is not None
+    assert outcome(limits._acceleration_bounds, q, v, 0.002) == want
+    assert limits._any_near_or_fast(q, v) == near
