@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
-from wbcf import checks
+from wbcf import checks, linalg
 from wbcf.bounded import nearest_within_torques
 from wbcf.constraints.constraint import (
     Array,
@@ -26,10 +26,10 @@ from wbcf.graph.schema import Param, declare
 from wbcf.robot import Robot
 from wbcf.tasks.task import Gains, TaskTerms
 
-try:  # the compiled per-tick bounds and test (wbcf/_limits.pyx, which ``pip install`` builds)
-    from wbcf import _limits
-except ImportError:  # a source tree not built: their numpy forms, the specification
-    _limits = None  # type: ignore[assignment]
+# the compiled per-tick bounds and test (wbcf/_limits.pyx, which ``pip install`` builds; it
+# imports nothing beyond numpy), or None in a source tree not built: their numpy forms run,
+# the specification
+_limits = linalg.compiled("_limits")
 
 Mask = npt.NDArray[np.bool_]
 
