@@ -208,6 +208,8 @@ class ContactForceTask(FrameTask):
         # ndarray.dot: @ to the bit (the same BLAS call) without the matmul ufunc's dispatch
         R_sensor = robot.transform(robot.sensor_frame).rotation
         on_tool_world = R_sensor.dot(robot.wrench[:3])
+        if self._world_axes:  # the task frame is the world's (Rᵀ x = x: not computed)
+            return -on_tool_world[self._force_linear]
         return -(self._axes_fixed.T.dot(on_tool_world))[self._force_linear]
 
     def _force_law(self, measured: Array) -> list[float]:

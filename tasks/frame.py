@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
@@ -122,12 +123,18 @@ class FrameTask(Task):
         else:
             self._axes_fixed = checks.rotation(f"{owner} axes_frame", axes_frame).copy()
             axes_frame = "fixed"
+        #: the axes are the world's: "world", or a fixed rotation that is the identity (a
+        #: contact task's default task frame), whose products Rᵀ x give x again (but the sign
+        #: of a zero entry, and a non-finite entry spread over its block): none is computed
+        self._world_axes = axes_frame == "world" or (
+            self._axes_fixed is not None and bool((self._axes_fixed == np.eye(3)).all())
+        )
         self._selects_all = self.axes == AXES
         # consecutive rows (position, orientation): a slice, whose views cost less than copies
         first = int(self._rows[0])
         consecutive = self._rows.tolist() == list(range(first, first + len(self.axes)))
         self._row_span = slice(first, first + len(self.axes)) if consecutive else None
-        self._all_world = self._selects_all and axes_frame == "world"
+        self._all_world = self._selects_all and self._world_axes
         self.axes_frame = axes_frame
         self.set_rows(len(self.axes))
         self.set_laws()
@@ -186,6 +193,43 @@ class FrameTask(Task):
             else checks.finite_vector(f"task {self.name!r} target acceleration", acceleration, 6)
         )
 
+    def set_target_along(
+        self,
+        start: pin.SE3,
+        offset: Sequence[float],
+        velocity: Sequence[float],
+        acceleration: Sequence[float],
+    ) -> None:
+        """The target ``start`` moved by ``offset`` [m] (world), with the feed-forward
+        velocity [m/s] and acceleration [m/s²] of its origin (world; the angular parts zero),
+        each three floats: what a path sets each tick (:class:`wbcf.graph.model.ActivePath`).
+
+        The same as :meth:`set_target` of that placement and :meth:`set_target_motion` of
+        the 6-vectors, with their checks done at once on the floats (``start``, a target
+        already set, is not checked again); anything else than three finite floats each
+        goes through those two, and their errors.
+        """
+        position = start.translation + np.array(offset)
+        try:  # one sum is finite iff every entry is (an overflow, or no numbers: the checks)
+            plain = len(offset) == len(velocity) == len(acceleration) == 3 and math.isfinite(
+                sum(position.tolist()) + sum(velocity) + sum(acceleration)
+            )
+        except TypeError:
+            plain = False
+        if plain:
+            target = start.copy()
+            target.translation = position
+            self.target = target
+            self.target_velocity = np.array([*velocity, 0.0, 0.0, 0.0])
+            self.target_acceleration = np.array([*acceleration, 0.0, 0.0, 0.0])
+            return
+        target = start.copy()
+        target.translation = position
+        self.set_target(target)
+        self.set_target_motion(
+            np.array([*velocity, 0.0, 0.0, 0.0]), np.array([*acceleration, 0.0, 0.0, 0.0])
+        )
+
     # ------------------------------------------------------------------ terms
     def bind(self, robot: Robot, dt: float | None = None) -> None:
         super().bind(robot, dt)
@@ -193,7 +237,9 @@ class FrameTask(Task):
             self._axes_fid = robot.frame_id(self.axes_frame)
 
     def _axes_rotation(self, robot: Robot, current: pin.SE3, target: pin.SE3) -> Array | None:
-        if self.axes_frame == "world":
+        """The rotation of the selection's axes (axes to world) this tick; None for the
+        world's own axes."""
+        if self._world_axes:
             return None
         if self._axes_fixed is not None:
             return self._axes_fixed

@@ -71,6 +71,10 @@ class ActivePath:
     def drive(self, phase_t: float) -> None:
         """Set the task's target, velocity and acceleration for the time into the phase."""
         offset, velocity, acceleration = sample_floats(self.path, self.t0 + phase_t)
+        along = getattr(self.task, "set_target_along", None)
+        if along is not None:  # a frame task: the same, checked at once (FrameTask's)
+            along(self.start, offset, velocity, acceleration)
+            return
         target = self.start.copy()
         target.translation = self.start.translation + np.array(offset)
         self.task.set_target(target)

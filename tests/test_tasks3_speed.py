@@ -1,0 +1,97 @@
+"""The fifth pass's cheaper per-tick paths (tasks, graph hooks, loop) give the numbers of the
+forms they replace (kept here as the reference); the commits that made them give their
+figures (bench/README.md, "Fifth pass")."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import wbcf
+from wbcf.stack import Stack
+from wbcf.tasks import PoseTask
+from wbcf.tasks.contact_force import ContactForceTask
+
+from .helpers import random_state
+
+
+def _equal_but_zero_signs(a: np.ndarray, b: np.ndarray) -> bool:
+    """Equal values, with the same shape; bits that differ only in the sign of a zero (what
+    a product by the identity may change: 1·0 + 0·(−x) = +0 for a −0 entry)."""
+    a, b = np.asarray(a), np.asarray(b)
+    if a.shape != b.shape or not np.array_equal(a, b):
+        return False
+    differs = a.view(np.uint64) != b.view(np.uint64)
+    return bool((a[differs] == 0.0).all())
+
+
+@pytest.mark.parametrize("axes", [None, ("x", "y", "z", "rz")])
+def test_identity_task_frame_is_the_world_axes(
+    rng: np.random.Generator, axes: tuple[str, ...] | None
+) -> None:
+    """A contact task's default task frame (the identity) takes the world's path: no product
+    by Rᵀ = I; its terms, measured force and integral are the rotated form's."""
+    robot = wbcf.Robot("tx90", tool="eraser")
+    fast = ContactForceTask("tool/tip", axes=axes, kp_angular=900.0, name="fast")
+    slow = ContactForceTask("tool/tip", axes=axes, kp_angular=900.0, name="slow")
+    slow._world_axes = slow._all_world = False  # the rotated form, as before this pass
+    assert fast._world_axes and fast.axes_frame == "fixed"
+    Stack(fast, slow).bind(robot, 0.002)
+    for i in range(200):
+        q, v = random_state(robot, rng)
+        robot.update(q, v, rng.normal(scale=30.0, size=6))
+        target = pin.SE3(pin.rpy.rpyToMatrix(*rng.uniform(-1, 1, 3)), rng.uniform(-1, 1, 3))
+        motion = (np.ones(6), np.ones(6)) if i % 2 else rng.standard_normal((2, 6))
+        for task in (fast, slow):
+            task.set_target(target)
+            task.set_target_motion(*motion)
+        a, b = fast.compute(robot), slow.compute(robot)
+        for field in ("J", "drift", "acc_ref", "error", "velocity", "weight", "force_ref"):
+            assert _equal_but_zero_signs(getattr(a, field), getattr(b, field)), (i, field)
+        assert _equal_but_zero_signs(fast.measured_force, slow.measured_force)
+        assert _equal_but_zero_signs(fast.integral, slow.integral)
+
+
+def test_a_rotated_task_frame_is_not_the_world_axes() -> None:
+    R = pin.rpy.rpyToMatrix(0.0, 0.0, 1e-9)  # next to the identity: still rotated
+    assert not ContactForceTask("tool/tip", task_rotation=R)._world_axes
+    assert not PoseTask("flange", None, axes_frame=R)._world_axes
+    assert PoseTask("flange", None, axes_frame=np.eye(3))._all_world
+
+
+def _set_old_way(task: PoseTask, start: pin.SE3, offset: list, velocity: list, acc: list) -> None:
+    """main ff8f8b6's ActivePath.drive after the path's sample."""
+    target = start.copy()
+    target.translation = start.translation + np.array(offset)
+    task.set_target(target)
+    task.set_target_motion(np.array([*velocity, 0.0, 0.0, 0.0]), np.array([*acc, 0.0, 0.0, 0.0]))
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        ([np.nan, 0.0, 0.0], [0.0] * 3, [0.0] * 3),
+        ([0.0] * 3, [0.0, np.inf, 0.0], [0.0] * 3),
+        ([0.0] * 3, [0.0] * 3, [0.0, 0.0, -np.inf]),
+        ([1e308, 0.0, 0.0], [1e308] * 3, [0.0] * 3),  # finite, but the sum overflows
+        ([0.0] * 3, [0.0] * 2, [0.0] * 3),
+        ([0.0] * 3, [0.0] * 3, ["fast", 0.0, 0.0]),
+    ],
+)
+def test_a_target_along_a_path_is_set_targets_or_its_error(bad: tuple[list, list, list]) -> None:
+    start = wbcf.Robot("tx90").transform("flange").copy()
+    fast, old = PoseTask("flange", start, name="p"), PoseTask("flange", start, name="p")
+    errors = []
+    for set_it in (fast.set_target_along, lambda *a: _set_old_way(old, *a)):
+        try:
+            set_it(start, *bad)
+        except Exception as error:  # compared below
+            errors.append((type(error), str(error)))
+    if errors:
+        assert len(errors) == 2 and errors[0] == errors[1], errors
+        assert "task 'p' target" in errors[0][1]
+    else:  # the overflowing sum: the checks take the finite values
+        for name in ("target_velocity", "target_acceleration"):
+            assert np.array_equal(getattr(fast, name), getattr(old, name))
+        assert np.array_equal(fast.target.homogeneous, old.target.homogeneous)
