@@ -87,9 +87,9 @@ class WipingMetrics(Metrics):
             self.path = next((p for p in ctx.paths if isinstance(p.path, RectanglePath)), None)
         robot = ctx.robot
         self.phase_t.append(ctx.phase_t)
-        placement = robot.transform(ctx.frame_id(self.frame))
-        self.tip.append(np.array(placement.translation))  # copies
-        self.axis.append(placement.rotation[:, 2].copy())
+        _, position, rotation = robot.placement_views(ctx.frame_id(self.frame))
+        self.tip.append(position.copy())
+        self.axis.append(rotation[:, 2].copy())
         self.push.append(-float(ctx.applied_force()[2]))
         self.contact.append(contact_force_z(plant.data))
 

@@ -597,7 +597,7 @@ class InsertionMetrics(Metrics):
         d = plant.data
         self.phases.append(ctx.phase)
         self.push.append(-float(ctx.applied_force()[2]))
-        self.tip_z.append(float(ctx.robot.transform(ctx.frame_id(self.frame)).translation[2]))
+        self.tip_z.append(float(ctx.robot.placement_views(ctx.frame_id(self.frame))[1][2]))
         depth, force = contact_readings(d)
         self.penetration.append(depth)
         self.contact_force.append(force)

@@ -206,7 +206,7 @@ class ContactForceTask(FrameTask):
         assert self._axes_fixed is not None
         # the sensor's placement of this tick, read in place (robot.rotation copies it);
         # ndarray.dot: @ to the bit (the same BLAS call) without the matmul ufunc's dispatch
-        R_sensor = robot.transform(robot.sensor_frame).rotation
+        R_sensor = robot.placement_views(robot.sensor_frame)[2]
         on_tool_world = R_sensor.dot(robot.wrench[:3])
         if self._world_axes:  # the task frame is the world's (Rᵀ x = x: not computed)
             return -on_tool_world[self._force_linear]

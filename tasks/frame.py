@@ -142,6 +142,7 @@ class FrameTask(Task):
         self.target_velocity: Array | None = None
         self.target_acceleration: Array | None = None
         self._axes_fid: int | None = None
+        self._views_of_target: tuple[pin.SE3, Array, Array] | None = None
 
     def default_name(self) -> str:
         return f"{self.kind}:{self.frame}"
@@ -246,21 +247,31 @@ class FrameTask(Task):
         if self.axes_frame == "local":
             return np.asarray(current.rotation)
         if self.axes_frame == "target":
-            return np.asarray(target.rotation)
+            return self._target_views(target)[1]
         assert self._axes_fid is not None
-        return np.asarray(robot.transform(self._axes_fid).rotation)
+        return robot.placement_views(self._axes_fid)[2]
+
+    def _target_views(self, target: pin.SE3) -> tuple[Array, Array]:
+        """The target's translation and rotation, views of it made once per target object
+        (an SE3's ``.translation`` makes a new view each read; these see its changes in
+        place, a new target makes new ones)."""
+        views = self._views_of_target
+        if views is None or views[0] is not target:
+            views = self._views_of_target = (target, target.translation, target.rotation)
+        return views[1], views[2]
 
     def kinematics(self, robot: Robot) -> Kinematics:
         fid = self._fid if self._fid is not None else self.frame_index(robot)
-        current = robot.transform(fid)
+        current, position, rotation = robot.placement_views(fid)
         if self.target is None:
             self.target = current.copy()
         target = self.target
+        target_position, target_rotation = self._target_views(target)
         J = robot.jacobian(fid)
         drift = robot.drift(fid)
         # no position row kept (an orientation task): their error is not computed
-        linear = _ZERO3 if self._linear is None else target.translation - current.translation
-        angular = pin.log3(target.rotation.dot(current.rotation.T))
+        linear = _ZERO3 if self._linear is None else target_position - position
+        angular = pin.log3(target_rotation.dot(rotation.T))
         feed_v, feed_a = self.target_velocity, self.target_acceleration
         R = None if self._all_world else self._axes_rotation(robot, current, target)
         if R is None:

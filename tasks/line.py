@@ -81,7 +81,8 @@ class _LineTask(Task):
     def _origin(self, robot: Robot) -> tuple[Array, Array, Array]:
         """Frame origin x [m], linear Jacobian J_v and linear drift a_v, world-aligned."""
         fid = self.frame_index(robot)
-        return robot.transform(fid).translation, robot.jacobian(fid)[:3], robot.drift(fid)[:3]
+        position = robot.placement_views(fid)[1]
+        return position, robot.jacobian(fid)[:3], robot.drift(fid)[:3]
 
 
 class PointOnLineTask(_LineTask):

@@ -87,14 +87,14 @@ class CoincidentPointTask(Task):
 
     def kinematics(self, robot: Robot) -> Kinematics:
         fid = self.frame_index(robot)
-        T = robot.transform(fid)
+        _, position, rotation = robot.placement_views(fid)
         J6 = robot.jacobian(fid)
         a6 = robot.drift(fid)
         if self.offset is None:
-            x, J, drift = T.translation, J6[:3], a6[:3]
+            x, J, drift = position, J6[:3], a6[:3]
         else:
-            r = T.rotation @ self.offset
-            x = T.translation + r
+            r = rotation @ self.offset
+            x = position + r
             J = J6[:3] - _skew(r) @ J6[3:]
             omega = J6[3:] @ robot.v
             drift = a6[:3] + np.cross(a6[3:], r) + np.cross(omega, np.cross(omega, r))

@@ -95,3 +95,39 @@ def test_a_target_along_a_path_is_set_targets_or_its_error(bad: tuple[list, list
         for name in ("target_velocity", "target_acceleration"):
             assert np.array_equal(getattr(fast, name), getattr(old, name))
         assert np.array_equal(fast.target.homogeneous, old.target.homogeneous)
+
+
+def test_placement_views_follow_each_update(rng: np.random.Generator) -> None:
+    """The views a robot hands out once are its frame's placement at every later update,
+    read-only; a fresh robot's pinocchio pass gives the same bits."""
+    robot, other = wbcf.Robot("tx90"), wbcf.Robot("tx90")
+    placement, position, rotation = robot.placement_views("flange")
+    assert robot.placement_views(robot.frame_id("flange"))[1] is position
+    assert robot.transform("flange") is placement
+    for _ in range(20):
+        q, v = random_state(robot, rng)
+        robot.update(q, v)
+        other.update(q, v)
+        fresh = other.data.oMf[other.frame_id("flange")]
+        assert position.tobytes() == fresh.translation.tobytes()
+        assert rotation.tobytes() == fresh.rotation.tobytes()
+    with pytest.raises(ValueError, match="read-only"):
+        position[0] = 1.0
+
+
+def test_a_targets_views_see_it_changed_in_place() -> None:
+    """A frame task reads its target through views made once per target object: a target
+    changed in place (its translation or rotation set) or replaced is what it regulates to."""
+    robot = wbcf.Robot("tx90")
+    task = PoseTask("flange", None)
+    Stack(task).bind(robot)
+    task.kinematics(robot)
+    here = robot.transform("flange")
+    moved = here.translation + np.array([0.01, -0.02, 0.03])
+    task.target.translation = moved
+    assert np.allclose(task.kinematics(robot).error[:3], [0.01, -0.02, 0.03], atol=1e-15)
+    turned = pin.SE3(pin.rpy.rpyToMatrix(0.0, 0.0, 0.2), np.zeros(3)) * here
+    task.target.rotation = turned.rotation
+    assert np.allclose(task.kinematics(robot).error[3:], [0.0, 0.0, 0.2], atol=1e-12)
+    task.set_target(here)
+    assert np.abs(task.kinematics(robot).error).max() < 1e-12

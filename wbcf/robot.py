@@ -114,6 +114,11 @@ class Robot:
         self._has_passive = bool(np.any(passive.damping) or np.any(passive.stiffness))
         self._M_inv: Array | None = None
         self._whitening: Array | None = None
+        #: each frame's placement read so far: pinocchio's SE3 of ``data.oMf`` (a reference,
+        #: refreshed in place by each update) and views of its translation and rotation, made
+        #: once (each read of ``data.oMf[i]``, ``.translation`` or ``.rotation`` makes a new
+        #: binding object, ~0.5 µs each)
+        self._placements: dict[int, tuple[pin.SE3, Array, Array]] = {}
         self._jacobians: dict[int, Array] = {}
         self._drifts: dict[int, Array] = {}
         self.sensor_frame = "ft_sensor"
@@ -205,7 +210,21 @@ class Robot:
     def transform(self, frame: str | int) -> pin.SE3:
         """Placement of a frame in the world frame (maps frame coordinates to world)."""
         fid = frame if isinstance(frame, int) else self.frame_id(frame)
-        return self._oMf[fid]
+        found = self._placements.get(fid)
+        return (self.placement_views(fid) if found is None else found)[0]
+
+    def placement_views(self, frame: str | int) -> tuple[pin.SE3, Array, Array]:
+        """The frame's placement in the world (:meth:`transform`) with its translation [m]
+        and rotation (frame to world), read-only views of it: what each update refreshes in
+        place, so the same objects every tick (copy what must outlive the tick)."""
+        fid = frame if isinstance(frame, int) else self.frame_id(frame)
+        found = self._placements.get(fid)
+        if found is None:
+            placement = self._oMf[fid]
+            translation, rotation = placement.translation, placement.rotation
+            translation.flags.writeable = rotation.flags.writeable = False
+            found = self._placements[fid] = (placement, translation, rotation)
+        return found
 
     def position(self, frame: str | int) -> Array:
         """Position of a frame's origin in the world frame [m]."""

@@ -191,7 +191,7 @@ class Context:
         if w is None:
             force = np.zeros(3)
         else:  # -R w: the product on pinocchio's rotation itself (a copy of it: the same bits)
-            rotation = robot.transform(self.frame_id(robot.sensor_frame)).rotation
+            rotation = robot.placement_views(self.frame_id(robot.sensor_frame))[2]
             force = -rotation.dot(w[:3])
         force.flags.writeable = False
         self._force = (robot, robot.tick, w, force)
@@ -314,7 +314,7 @@ class DropBelow(Condition):
         self._check_numbers()
 
     def holds(self, ctx: Context) -> bool:
-        z = ctx.robot.transform(ctx.frame_id(self.frame)).translation[2]  # no copy of the point
+        z = ctx.robot.placement_views(ctx.frame_id(self.frame))[1][2]  # no copy of the point
         return float(z) < self.reference - self.depth
 
     def describe(self) -> str:
