@@ -131,3 +131,64 @@ def test_a_targets_views_see_it_changed_in_place() -> None:
     assert np.allclose(task.kinematics(robot).error[3:], [0.0, 0.0, 0.2], atol=1e-12)
     task.set_target(here)
     assert np.abs(task.kinematics(robot).error).max() < 1e-12
+
+
+SPECIAL = [0.0, -0.0, 1.0, -1.0, 1e-300, 1e308, -1e308, np.nan, np.inf, -np.inf]
+
+
+def _same(a: object, b: object) -> bool:
+    """Equal to the bit (the sign of a zero and a NaN too), with the same shape."""
+    a, b = np.asarray(a), np.asarray(b)
+    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+
+
+class _ArraysLowPass:
+    """main ff8f8b6's LowPass.__call__ (the arrays' form)."""
+
+    def __init__(self, alpha: float) -> None:
+        self.alpha, self.value = alpha, None
+
+    def __call__(self, sample: np.ndarray) -> np.ndarray:
+        x = np.asarray(sample, dtype=np.float64)
+        if self.value is None:
+            self.value = x.copy()
+        elif np.isfinite(x).all() and np.isfinite(self.value).all():
+            self.value = self.value + self.alpha * (x - self.value)
+        else:
+            good, started = np.isfinite(x), np.isfinite(self.value)
+            step = np.where(started, self.value + self.alpha * (x - self.value), x)
+            self.value = np.where(good, step, self.value)
+        return self.value
+
+
+def test_low_pass_in_floats_is_the_arrays_form(rng: np.random.Generator) -> None:
+    from wbcf.filters import LowPass
+
+    fast, old = LowPass(30.0, 0.002), _ArraysLowPass(LowPass(30.0, 0.002).alpha)
+    for i in range(3000):
+        x = rng.normal(scale=10.0 ** rng.integers(-3, 4), size=6)
+        if i % 5 == 0:  # bad channels, huge values (an overflow), zeros of both signs
+            x[rng.integers(0, 6, 2)] = rng.choice(SPECIAL, 2)
+        if i == 1500:
+            x[:] = 1e308  # every channel near the top: the output's sum overflows
+        with np.errstate(over="ignore", invalid="ignore"):
+            assert _same(fast(x), old(x)), i
+
+
+def test_force_along_an_axis_is_the_product_by_its_unit_vector(rng: np.random.Generator) -> None:
+    from wbcf.graph.model import Context, ForceAbove
+
+    ctx = Context(robot=wbcf.Robot("tx90"))
+    for axis in ("x", "y", "z", "-x", "-y", "-z"):
+        condition = ForceAbove(5.0, axis=axis)
+        for i in range(400):
+            force = rng.normal(scale=20.0, size=3)
+            if i % 3 == 0:
+                force[rng.integers(0, 3, 2)] = rng.choice(SPECIAL, 2)
+            ctx.applied_force = lambda f=force: f  # type: ignore[method-assign]
+            with np.errstate(invalid="ignore"):  # 0 · ∞ in the product
+                got, want = condition.along(ctx), float(force @ condition._unit)
+                held = condition.holds(ctx)
+            # the same value (a zero's sign may differ: the unit vector's zeros add +0)
+            assert got == want or (np.isnan(got) and np.isnan(want)), (axis, force)
+            assert held == (want > 5.0)

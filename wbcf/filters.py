@@ -40,7 +40,17 @@ class LowPass:
         x = np.asarray(sample, dtype=np.float64)
         if self.value is None:
             self.value = x.copy()
-        elif all_finite(x) and all_finite(self.value):
+            return self.value
+        if x.ndim == 1 and x.shape == self.value.shape:
+            # the common case, channel by channel in Python floats: the arrays' operations
+            # (x − y, α ·, y +), in their order, so their bits; one sum is finite iff every
+            # output is, which a NaN or an infinity in x or y makes none (α > 0)
+            a = self.alpha
+            out = [y + a * (s - y) for s, y in zip(x.tolist(), self.value.tolist(), strict=True)]
+            if math.isfinite(sum(out)):
+                self.value = np.array(out)
+                return self.value
+        if all_finite(x) and all_finite(self.value):  # an overflow: the arrays' inf
             self.value = self.value + self.alpha * (x - self.value)
         else:  # keep each channel that reads NaN/inf; start those that had no finite sample
             good = np.isfinite(x)

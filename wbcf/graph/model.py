@@ -15,6 +15,7 @@ Anything a task-graph file does, this API does too::
 from __future__ import annotations
 
 import abc
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar
@@ -286,9 +287,21 @@ class ForceAbove(Condition):
         super().__init__(dwell)
         self.value, self.axis, self._unit = value, axis, signed_axis(axis)
         self._check_numbers()
+        #: the axis' index and sign: the force along a signed world axis is ± one of its
+        #: entries, what the product by the unit vector gives (its zeros add ±0) while
+        #: every entry is finite (0 · NaN or 0 · ∞ is NaN)
+        self._index, self._sign = _AXES[axis.lstrip("+-")], float(self._unit.sum())
+
+    def along(self, ctx: Context) -> float:
+        """The force the robot applies along the condition's axis now [N]."""
+        force = ctx.applied_force()
+        entries = force.tolist()
+        if math.isfinite(sum(entries)):
+            return self._sign * entries[self._index]
+        return float(force @ self._unit)
 
     def holds(self, ctx: Context) -> bool:
-        return float(ctx.applied_force() @ self._unit) > self.value
+        return self.along(ctx) > self.value
 
     def describe(self) -> str:
         return f"force along {self.axis} > {self.value:g} N for {self.dwell:g} s"
@@ -298,7 +311,7 @@ class ForceBelow(ForceAbove):
     """The force the robot applies along ``axis`` stays below ``value`` [N] for ``dwell``."""
 
     def holds(self, ctx: Context) -> bool:
-        return float(ctx.applied_force() @ self._unit) < self.value
+        return self.along(ctx) < self.value
 
     def describe(self) -> str:
         return f"force along {self.axis} < {self.value:g} N for {self.dwell:g} s"
