@@ -215,7 +215,7 @@ def test_jacobian_times_velocity_is_matmul_for_every_layout(rng: np.random.Gener
 def test_robot_state_checked_at_once_is_as_vectors_answer(rng: np.random.Generator) -> None:
     """Robot.update's one check of q, v and the wrench says True only where as_vector takes
     each unchanged, and update gives the same state whichever way it went; bad values
-    (NaN, inf, an overflowing sum of squares, other dtypes, shapes, lists) still get
+    (NaN, inf, an overflowing sum, other dtypes, shapes, lists) still get
     as_vector's conversions and errors."""
     from wbcf.errors import WbcfError
     from wbcf.robot import _finite_vectors, as_vector
@@ -229,7 +229,7 @@ def test_robot_state_checked_at_once_is_as_vectors_answer(rng: np.random.Generat
         if choice == 1:
             q[rng.integers(0, 6)] = rng.choice([np.nan, np.inf, -np.inf])
         elif choice == 2:
-            v = v * 1e160  # finite entries whose squares overflow
+            v = np.full(robot.nv, 1e308)  # finite entries whose sum overflows
         elif choice == 3:
             v = v.astype(np.float32)
         elif choice == 4:

@@ -192,3 +192,20 @@ def test_force_along_an_axis_is_the_product_by_its_unit_vector(rng: np.random.Ge
             # the same value (a zero's sign may differ: the unit vector's zeros add +0)
             assert got == want or (np.isnan(got) and np.isnan(want)), (axis, force)
             assert held == (want > 5.0)
+
+
+def test_plant_state_is_the_joints_entries(rng: np.random.Generator) -> None:
+    """The state read through slices (consecutive joints) is the fancy-indexed copy, read-only;
+    joints out of order keep their index arrays."""
+    from wbcf.sim import MujocoPlant, _as_slice
+
+    plant = MujocoPlant(wbcf.Robot("tx90", tool="eraser").description)
+    assert isinstance(plant._q_rows, slice) and isinstance(plant._v_rows, slice)
+    plant.step(rng.normal(scale=5.0, size=6))
+    state = plant.state()
+    assert _same(state.q, plant.data.qpos[plant.qpos_addresses])
+    assert _same(state.v, plant.data.qvel[plant.dof_addresses])
+    assert not state.q.flags.writeable and state.q.base is None
+    shuffled = np.array([2, 0, 1])
+    assert _as_slice(shuffled) is shuffled
+    assert _as_slice(np.array([3, 4, 5])) == slice(3, 6)

@@ -33,14 +33,14 @@ def _symmetric_from_upper(upper: Array, mask: npt.NDArray[np.bool_]) -> Array:
 
 def _finite_vectors(values: tuple[tuple[object, int], ...]) -> bool:
     """Whether each value is a float64 vector of its size with finite entries, as
-    :func:`as_vector` accepts one unchanged, decided for all at once: one sum of squares is
-    finite iff every entry is (an overflow says False: as_vector then decides). False sends
+    :func:`as_vector` accepts one unchanged, decided for all at once: one sum of the entries
+    is finite iff every entry is (an overflow says False: as_vector then decides). False sends
     the values through as_vector, its conversions and clear errors."""
     total = 0.0
     for value, size in values:
         if type(value) is not np.ndarray or value.dtype != np.float64 or value.shape != (size,):
             return False
-        total += value.dot(value)
+        total += sum(value.tolist())  # for a few entries, less than a dot product
     return math.isfinite(total)
 
 

@@ -107,6 +107,14 @@ def _cross(a: list[float], b: list[float]) -> list[float]:
     return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 
 
+def _as_slice(indices: npt.NDArray[np.int_]) -> slice | npt.NDArray[np.int_]:
+    """``indices`` as a slice if they are consecutive and increasing, else themselves."""
+    first = int(indices[0]) if len(indices) else 0
+    if indices.tolist() == list(range(first, first + len(indices))):
+        return slice(first, first + len(indices))
+    return indices
+
+
 def _site_pose(
     model: mujoco.MjModel, data: mujoco.MjData, frame: str
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
@@ -300,6 +308,9 @@ class MujocoPlant:
         self.joint_ids = np.array(ids, dtype=int)
         self.qpos_addresses = m.jnt_qposadr[self.joint_ids].astype(int)
         self.dof_addresses = m.jnt_dofadr[self.joint_ids].astype(int)
+        #: the same as slices where the joints' entries are consecutive (the usual case: a
+        #: slice's copy costs less than a fancy index's, the same entries)
+        self._q_rows, self._v_rows = (_as_slice(self.qpos_addresses), _as_slice(self.dof_addresses))
 
     def _map_actuators(self, actuation: str) -> str:
         """Find each joint's actuator, check their kinds, and return the mode in use."""
@@ -563,7 +574,7 @@ class MujocoPlant:
 
     def state(self) -> PlantState:
         """The current joint state (copies)."""
-        q, v = self._qpos[self.qpos_addresses], self._qvel[self.dof_addresses]  # copies
+        q, v = self._qpos[self._q_rows].copy(), self._qvel[self._v_rows].copy()
         q.setflags(write=False)
         v.setflags(write=False)
         return PlantState(self.data.time, q, v)
