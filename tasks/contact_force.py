@@ -170,6 +170,11 @@ class ContactForceTask(FrameTask):
                 f"{owner}: force axes {missing} must be among its axes {list(self.axes)}"
             )
         self._force_linear = np.array([LINEAR_AXES.index(a) for a in self.force_axes])
+        # the same entries as a slice where they are consecutive (one axis, or x-y, y-z ...):
+        # a view, where the index array copies
+        first, n = int(self._force_linear[0]), len(self._force_linear)
+        consecutive = self._force_linear.tolist() == list(range(first, first + n))
+        self._force_entries = slice(first, first + n) if consecutive else self._force_linear
         self._force_rows = np.array([self.axes.index(a) for a in self.force_axes])
         self._force_row_list: list[int] = self._force_rows.tolist()
         k = len(self.axes)
@@ -209,8 +214,8 @@ class ContactForceTask(FrameTask):
         R_sensor = robot.placement_views(robot.sensor_frame)[2]
         on_tool_world = R_sensor.dot(robot.wrench[:3])
         if self._world_axes:  # the task frame is the world's (Rᵀ x = x: not computed)
-            return -on_tool_world[self._force_linear]
-        return -(self._axes_fixed.T.dot(on_tool_world))[self._force_linear]
+            return -on_tool_world[self._force_entries]
+        return -(self._axes_fixed.T.dot(on_tool_world))[self._force_entries]
 
     def _force_law(self, measured: Array) -> list[float]:
         """f* of this tick from the measured force, the force integral moved on (only in

@@ -209,3 +209,17 @@ def test_plant_state_is_the_joints_entries(rng: np.random.Generator) -> None:
     shuffled = np.array([2, 0, 1])
     assert _as_slice(shuffled) is shuffled
     assert _as_slice(np.array([3, 4, 5])) == slice(3, 6)
+
+
+@pytest.mark.parametrize("force_axes", [("z",), ("x", "y"), ("z", "x")])
+def test_measured_force_entries_are_the_fancy_indexed_ones(
+    rng: np.random.Generator, force_axes: tuple[str, ...]
+) -> None:
+    robot = wbcf.Robot("tx90", tool="eraser")
+    task = ContactForceTask("tool/tip", force_axes=force_axes, force=[5.0] * len(force_axes))
+    Stack(task).bind(robot, 0.002)
+    assert isinstance(task._force_entries, slice) == (force_axes != ("z", "x"))
+    for _ in range(50):
+        robot.update(*random_state(robot, rng), rng.normal(scale=30.0, size=6))
+        on_tool = robot.transform(robot.sensor_frame).rotation @ robot.wrench[:3]
+        assert _same(task.applied_force(robot), -on_tool[task._force_linear])

@@ -342,6 +342,7 @@ class MujocoPlant:
             actuators.append(a)
             kinds.append(kind)
         self.actuator_ids = np.array(actuators, dtype=int)
+        self._ctrl_rows = _as_slice(self.actuator_ids)  # a slice's write costs less
         ids = self.actuator_ids
         servo = np.array([k != "motor" for k in kinds], dtype=bool)
         if servo.any() and not servo.all():
@@ -709,7 +710,7 @@ class MujocoPlant:
                 applied[self.tau_clipped],
             )
         warnings_before = self._bad_state.tolist()
-        self._ctrl[self.actuator_ids] = ctrl
+        self._ctrl[self._ctrl_rows] = ctrl
         self._physics(self.n_substeps)
         return self._after_step(warnings_before)
 

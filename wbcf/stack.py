@@ -23,12 +23,17 @@ class TaskNotFound(NotFoundError):
 C = TypeVar("C", Inequalities, Locks, Potentials)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class LevelTerms(Generic[C]):
     """The terms of one level for one tick: its tasks', and its constraints' in one form."""
 
     tasks: tuple[TaskTerms, ...]
     constraints: tuple[C, ...]
+
+    def __init__(self, tasks: tuple[TaskTerms, ...], constraints: tuple[C, ...]) -> None:
+        # a frozen dataclass's own __init__ sets each field by object.__setattr__; one update
+        # of the instance's dict is the same, for less (every level, every tick)
+        self.__dict__.update(tasks=tasks, constraints=constraints)
 
 
 class Level:
