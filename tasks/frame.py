@@ -134,6 +134,8 @@ class FrameTask(Task):
         first = int(self._rows[0])
         consecutive = self._rows.tolist() == list(range(first, first + len(self.axes)))
         self._row_span = slice(first, first + len(self.axes)) if consecutive else None
+        #: the rows are one whole block, the three of the position or of the rotation
+        self._block = self._row_span if self._row_span in (slice(0, 3), slice(3, 6)) else None
         self._all_world = self._selects_all and self._world_axes
         self.axes_frame = axes_frame
         self.set_rows(len(self.axes))
@@ -270,10 +272,21 @@ class FrameTask(Task):
         J = robot.jacobian(fid)
         drift = robot.drift(fid)
         # no position row kept (an orientation task): their error is not computed
+        # nor those of the rotation when no rotation row is kept (a position task)
         linear = _ZERO3 if self._linear is None else target_position - position
-        angular = pin.log3(target_rotation.dot(rotation.T))
+        angular = _ZERO3 if self._angular is None else pin.log3(target_rotation.dot(rotation.T))
         feed_v, feed_a = self.target_velocity, self.target_acceleration
         R = None if self._all_world else self._axes_rotation(robot, current, target)
+        block = self._block
+        if R is None and block is not None:  # the world's rotation or position rows
+            return Kinematics(
+                J[block],
+                drift[block],
+                linear if self._angular is None else angular,  # new arrays: the rows' error
+                None,
+                None if feed_v is None else feed_v[block],
+                None if feed_a is None else feed_a[block],
+            )
         if R is None:
             error = np.empty(6)
             error[:3] = linear

@@ -223,3 +223,35 @@ def test_measured_force_entries_are_the_fancy_indexed_ones(
         robot.update(*random_state(robot, rng), rng.normal(scale=30.0, size=6))
         on_tool = robot.transform(robot.sensor_frame).rotation @ robot.wrench[:3]
         assert _same(task.applied_force(robot), -on_tool[task._force_linear])
+
+
+@pytest.mark.parametrize(
+    ("make", "rotated"),
+    [("orientation", False), ("position", False), ("position", True), ("orientation", True)],
+)
+def test_a_block_of_rows_is_the_pose_tasks_rows(
+    rng: np.random.Generator, make: str, rotated: bool
+) -> None:
+    """An orientation or position task (its rotation's or position's three rows, the other
+    block's error never computed) gives the rows of a pose task's terms, to the bit."""
+    from wbcf.tasks import OrientationTask, PositionTask
+
+    robot = wbcf.Robot("tx90")
+    R = pin.rpy.rpyToMatrix(0.4, -0.3, 1.2) if rotated else None
+    frame = {} if R is None else {"axes_frame": R}
+    cls = OrientationTask if make == "orientation" else PositionTask
+    task = cls("flange", None, **frame)
+    pose = PoseTask("flange", None, name="pose", **frame)
+    rows = slice(3, 6) if make == "orientation" else slice(0, 3)
+    for i in range(60):
+        robot.update(*random_state(robot, rng))
+        target = pin.SE3(pin.rpy.rpyToMatrix(*rng.uniform(-1, 1, 3)), rng.uniform(-1, 1, 3))
+        motion = rng.standard_normal((2, 6)) if i % 2 else (None, None)
+        for t in (task, pose):
+            t.set_target(target)
+            t.set_target_motion(*motion)
+        got, want = task.kinematics(robot), pose.kinematics(robot)
+        for a, b in zip(got, want, strict=True):
+            assert (a is None) == (b is None)
+            if a is not None:
+                assert _same(a, b[rows]), i
