@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
@@ -122,12 +123,20 @@ class FrameTask(Task):
         else:
             self._axes_fixed = checks.rotation(f"{owner} axes_frame", axes_frame).copy()
             axes_frame = "fixed"
+        #: the axes are the world's: "world", or a fixed rotation that is the identity (a
+        #: contact task's default task frame), whose products Rᵀ x give x again (but the sign
+        #: of a zero entry, and a non-finite entry spread over its block): none is computed
+        self._world_axes = axes_frame == "world" or (
+            self._axes_fixed is not None and bool((self._axes_fixed == np.eye(3)).all())
+        )
         self._selects_all = self.axes == AXES
         # consecutive rows (position, orientation): a slice, whose views cost less than copies
         first = int(self._rows[0])
         consecutive = self._rows.tolist() == list(range(first, first + len(self.axes)))
         self._row_span = slice(first, first + len(self.axes)) if consecutive else None
-        self._all_world = self._selects_all and axes_frame == "world"
+        #: the rows are one whole block, the three of the position or of the rotation
+        self._block = self._row_span if self._row_span in (slice(0, 3), slice(3, 6)) else None
+        self._all_world = self._selects_all and self._world_axes
         self.axes_frame = axes_frame
         self.set_rows(len(self.axes))
         self.set_laws()
@@ -135,6 +144,7 @@ class FrameTask(Task):
         self.target_velocity: Array | None = None
         self.target_acceleration: Array | None = None
         self._axes_fid: int | None = None
+        self._views_of_target: tuple[pin.SE3, Array, Array] | None = None
 
     def default_name(self) -> str:
         return f"{self.kind}:{self.frame}"
@@ -186,6 +196,43 @@ class FrameTask(Task):
             else checks.finite_vector(f"task {self.name!r} target acceleration", acceleration, 6)
         )
 
+    def set_target_along(
+        self,
+        start: pin.SE3,
+        offset: Sequence[float],
+        velocity: Sequence[float],
+        acceleration: Sequence[float],
+    ) -> None:
+        """The target ``start`` moved by ``offset`` [m] (world), with the feed-forward
+        velocity [m/s] and acceleration [m/s²] of its origin (world; the angular parts zero),
+        each three floats: what a path sets each tick (:class:`wbcf.graph.model.ActivePath`).
+
+        The same as :meth:`set_target` of that placement and :meth:`set_target_motion` of
+        the 6-vectors, with their checks done at once on the floats (``start``, a target
+        already set, is not checked again); anything else than three finite floats each
+        goes through those two, and their errors.
+        """
+        position = start.translation + np.array(offset)
+        try:  # one sum is finite iff every entry is (an overflow, or no numbers: the checks)
+            plain = len(offset) == len(velocity) == len(acceleration) == 3 and math.isfinite(
+                sum(position.tolist()) + sum(velocity) + sum(acceleration)
+            )
+        except TypeError:
+            plain = False
+        if plain:
+            target = start.copy()
+            target.translation = position
+            self.target = target
+            self.target_velocity = np.array([*velocity, 0.0, 0.0, 0.0])
+            self.target_acceleration = np.array([*acceleration, 0.0, 0.0, 0.0])
+            return
+        target = start.copy()
+        target.translation = position
+        self.set_target(target)
+        self.set_target_motion(
+            np.array([*velocity, 0.0, 0.0, 0.0]), np.array([*acceleration, 0.0, 0.0, 0.0])
+        )
+
     # ------------------------------------------------------------------ terms
     def bind(self, robot: Robot, dt: float | None = None) -> None:
         super().bind(robot, dt)
@@ -193,30 +240,53 @@ class FrameTask(Task):
             self._axes_fid = robot.frame_id(self.axes_frame)
 
     def _axes_rotation(self, robot: Robot, current: pin.SE3, target: pin.SE3) -> Array | None:
-        if self.axes_frame == "world":
+        """The rotation of the selection's axes (axes to world) this tick; None for the
+        world's own axes."""
+        if self._world_axes:
             return None
         if self._axes_fixed is not None:
             return self._axes_fixed
         if self.axes_frame == "local":
             return np.asarray(current.rotation)
         if self.axes_frame == "target":
-            return np.asarray(target.rotation)
+            return self._target_views(target)[1]
         assert self._axes_fid is not None
-        return np.asarray(robot.transform(self._axes_fid).rotation)
+        return robot.placement_views(self._axes_fid)[2]
+
+    def _target_views(self, target: pin.SE3) -> tuple[Array, Array]:
+        """The target's translation and rotation, views of it made once per target object
+        (an SE3's ``.translation`` makes a new view each read; these see its changes in
+        place, a new target makes new ones)."""
+        views = self._views_of_target
+        if views is None or views[0] is not target:
+            views = self._views_of_target = (target, target.translation, target.rotation)
+        return views[1], views[2]
 
     def kinematics(self, robot: Robot) -> Kinematics:
         fid = self._fid if self._fid is not None else self.frame_index(robot)
-        current = robot.transform(fid)
+        current, position, rotation = robot.placement_views(fid)
         if self.target is None:
             self.target = current.copy()
         target = self.target
+        target_position, target_rotation = self._target_views(target)
         J = robot.jacobian(fid)
         drift = robot.drift(fid)
         # no position row kept (an orientation task): their error is not computed
-        linear = _ZERO3 if self._linear is None else target.translation - current.translation
-        angular = pin.log3(target.rotation.dot(current.rotation.T))
+        # nor those of the rotation when no rotation row is kept (a position task)
+        linear = _ZERO3 if self._linear is None else target_position - position
+        angular = _ZERO3 if self._angular is None else pin.log3(target_rotation.dot(rotation.T))
         feed_v, feed_a = self.target_velocity, self.target_acceleration
         R = None if self._all_world else self._axes_rotation(robot, current, target)
+        block = self._block
+        if R is None and block is not None:  # the world's rotation or position rows
+            return Kinematics(
+                J[block],
+                drift[block],
+                linear if self._angular is None else angular,  # new arrays: the rows' error
+                None,
+                None if feed_v is None else feed_v[block],
+                None if feed_a is None else feed_a[block],
+            )
         if R is None:
             error = np.empty(6)
             error[:3] = linear

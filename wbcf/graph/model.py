@@ -15,6 +15,7 @@ Anything a task-graph file does, this API does too::
 from __future__ import annotations
 
 import abc
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar
@@ -71,6 +72,10 @@ class ActivePath:
     def drive(self, phase_t: float) -> None:
         """Set the task's target, velocity and acceleration for the time into the phase."""
         offset, velocity, acceleration = sample_floats(self.path, self.t0 + phase_t)
+        along = getattr(self.task, "set_target_along", None)
+        if along is not None:  # a frame task: the same, checked at once (FrameTask's)
+            along(self.start, offset, velocity, acceleration)
+            return
         target = self.start.copy()
         target.translation = self.start.translation + np.array(offset)
         self.task.set_target(target)
@@ -187,7 +192,7 @@ class Context:
         if w is None:
             force = np.zeros(3)
         else:  # -R w: the product on pinocchio's rotation itself (a copy of it: the same bits)
-            rotation = robot.transform(self.frame_id(robot.sensor_frame)).rotation
+            rotation = robot.placement_views(self.frame_id(robot.sensor_frame))[2]
             force = -rotation.dot(w[:3])
         force.flags.writeable = False
         self._force = (robot, robot.tick, w, force)
@@ -282,9 +287,21 @@ class ForceAbove(Condition):
         super().__init__(dwell)
         self.value, self.axis, self._unit = value, axis, signed_axis(axis)
         self._check_numbers()
+        #: the axis' index and sign: the force along a signed world axis is ± one of its
+        #: entries, what the product by the unit vector gives (its zeros add ±0) while
+        #: every entry is finite (0 · NaN or 0 · ∞ is NaN)
+        self._index, self._sign = _AXES[axis.lstrip("+-")], float(self._unit.sum())
+
+    def along(self, ctx: Context) -> float:
+        """The force the robot applies along the condition's axis now [N]."""
+        force = ctx.applied_force()
+        entries = force.tolist()
+        if math.isfinite(sum(entries)):
+            return self._sign * entries[self._index]
+        return float(force @ self._unit)
 
     def holds(self, ctx: Context) -> bool:
-        return float(ctx.applied_force() @ self._unit) > self.value
+        return self.along(ctx) > self.value
 
     def describe(self) -> str:
         return f"force along {self.axis} > {self.value:g} N for {self.dwell:g} s"
@@ -294,7 +311,7 @@ class ForceBelow(ForceAbove):
     """The force the robot applies along ``axis`` stays below ``value`` [N] for ``dwell``."""
 
     def holds(self, ctx: Context) -> bool:
-        return float(ctx.applied_force() @ self._unit) < self.value
+        return self.along(ctx) < self.value
 
     def describe(self) -> str:
         return f"force along {self.axis} < {self.value:g} N for {self.dwell:g} s"
@@ -310,7 +327,7 @@ class DropBelow(Condition):
         self._check_numbers()
 
     def holds(self, ctx: Context) -> bool:
-        z = ctx.robot.transform(ctx.frame_id(self.frame)).translation[2]  # no copy of the point
+        z = ctx.robot.placement_views(ctx.frame_id(self.frame))[1][2]  # no copy of the point
         return float(z) < self.reference - self.depth
 
     def describe(self) -> str:
