@@ -514,6 +514,22 @@ cdef inline bint _sum_is_nan(const double[:] a, Py_ssize_t start, Py_ssize_t sto
     return isnan(s)
 
 
+cdef bint _intersect(double[::1] bound, Py_ssize_t start, object given, Py_ssize_t n,
+                     bint upper) except -1:
+    """bound[start:start + n] intersected with ``given`` (NumPy's minimum for an upper bound,
+    maximum for a lower one; nothing for None); False when ``given`` is not n floats."""
+    cdef const double[:] a
+    cdef Py_ssize_t j
+    if given is None:
+        return True
+    a = given
+    if a.shape[0] != n:
+        return False
+    for j in range(n):
+        bound[start + j] = _min(bound[start + j], a[j]) if upper else _max(bound[start + j], a[j])
+    return True
+
+
 def add_inequalities(object C_before, const double[:] lo0, const double[:] hi0,
                      object robot, const double[:] h, object constraints):
     """``_Inequalities.add``: (C, lo, hi, bad), the rows and stacked bounds with those of
@@ -560,20 +576,9 @@ def add_inequalities(object C_before, const double[:] lo0, const double[:] hi0,
     at = m0
     try:
         for c in constraints:
-            x = c.acc_lower
-            if x is not None:
-                a = x
-                if a.shape[0] != n:
-                    return None
-                for j in range(n):
-                    L[m0 + rows + j] = _max(L[m0 + rows + j], a[j])
-            x = c.acc_upper
-            if x is not None:
-                a = x
-                if a.shape[0] != n:
-                    return None
-                for j in range(n):
-                    U[m0 + rows + j] = _min(U[m0 + rows + j], a[j])
+            if not (_intersect(L, m0 + rows, c.acc_lower, n, False)
+                    and _intersect(U, m0 + rows, c.acc_upper, n, True)):
+                return None
             x = c.C
             if x is not None:
                 block = x
