@@ -205,7 +205,9 @@ cdef int _broken(const double *J, const long *starts, const long *achieved, cons
 
 cdef bint _copy_task(object t, double *J, double *r, double *w, double *f, int n) except -1:
     """A task's rows into the stacked buffers (J, ẍ* − J̇q̇, weights, Ω_f f*); False when its
-    J or ẍ* − J̇q̇ is not finite (or its force term, when it has one)."""
+    J or ẍ* − J̇q̇ is not finite (or its force term, when it has one). Raises ValueError when a
+    term's shape is not the task's (m rows of n), TypeError or ValueError when one is not
+    float64: the caller names what is wrong, or runs the numpy form."""
     cdef const double[:, :] Jv = t.J
     cdef const double[:] acc = t.acc_ref
     cdef const double[:] drift = t.drift
@@ -214,6 +216,8 @@ cdef bint _copy_task(object t, double *J, double *r, double *w, double *f, int n
     cdef const double[:] reference
     cdef int m = Jv.shape[0], i, j
     cdef double x, total = 0.0
+    if Jv.shape[1] != n or acc.shape[0] != m or drift.shape[0] != m or weight.shape[0] != m:
+        raise ValueError(f"task {t.name!r}: terms of the wrong shape")  # (the caller says which)
     for i in range(m):
         for j in range(n):
             x = Jv[i, j]
@@ -227,6 +231,8 @@ cdef bint _copy_task(object t, double *J, double *r, double *w, double *f, int n
     if t.force_selection is not None and t.force_ref is not None:
         selection = t.force_selection
         reference = t.force_ref
+        if selection.shape[0] != m or selection.shape[1] != m or reference.shape[0] != m:
+            raise ValueError(f"task {t.name!r}: force terms of the wrong shape")
         for i in range(m):
             x = 0.0
             for j in range(m):

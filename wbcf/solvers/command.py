@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from wbcf.errors import ConfigurationError
 from wbcf.robot import Robot
 from wbcf.stack import LevelTerms
 from wbcf.tasks.task import TaskTerms
@@ -165,6 +166,36 @@ def nonfinite_entries(level: LevelTerms[Any]) -> list[str]:
     return names
 
 
+def malformed_terms(tasks: Sequence[TaskTerms], n: int) -> str:
+    """What is wrong with the shapes of these tasks' terms for a robot of n joints, as an
+    error's message ("" when nothing): J is m × n, ẍ*, J̇q̇ and the weights have its m rows,
+    a force part an m × m selection and m references. Checked only when a solver's algebra
+    failed on them (a task's bug): the common path pays nothing for it."""
+    for t in tasks:
+        J = np.asarray(t.J)
+        if J.ndim != 2 or J.shape[1] != n:
+            return (
+                f"task {t.name!r} gave J of shape {J.shape}; the robot has {n} joints: (rows, {n})"
+            )
+        m = J.shape[0]
+        shapes: dict[str, tuple[int, ...]] = {"acc_ref": (m,), "drift": (m,), "weight": (m,)}
+        if t.force_selection is not None or t.force_ref is not None:
+            shapes.update(force_selection=(m, m), force_ref=(m,))
+        for name, shape in shapes.items():
+            found = np.shape(getattr(t, name))
+            if found != shape:
+                return f"task {t.name!r} gave {name} of shape {found}; its J has {m} rows: {shape}"
+    return ""
+
+
+def check_terms(tasks: Sequence[TaskTerms], n: int) -> None:
+    """Raise a ConfigurationError with :func:`malformed_terms`' message, if it has one (a
+    solver's algebra failed on these tasks' terms: it says which term of which task)."""
+    problem = malformed_terms(tasks, n)
+    if problem:
+        raise ConfigurationError(problem)
+
+
 def unmet_constraints(levels: Sequence[LevelTerms[Any]]) -> str:
     """What the constraints of the levels cannot hold this tick (their containers' ``unmet``),
     as one line, or ""."""
@@ -235,11 +266,13 @@ __all__ = [
     "Command",
     "LevelStatus",
     "SolveStatus",
+    "check_terms",
     "damped_hold",
     "force_feedforward",
     "hold_acceleration",
     "level_residual",
     "level_statuses",
+    "malformed_terms",
     "nonfinite_entries",
     "stack_rows",
     "task_errors",

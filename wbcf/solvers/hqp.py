@@ -18,6 +18,7 @@ from wbcf.solvers.command import (
     Command,
     LevelStatus,
     SolveStatus,
+    check_terms,
     damped_hold,
     force_feedforward,
     nonfinite_entries,
@@ -297,7 +298,11 @@ def _weighted_rows(
     """
     compiled = linalg.compiled("_stacked")
     if compiled is not None:
-        found = compiled.weighted_rows(J, r, w, epsM, epsh, inverse)
+        try:
+            found = compiled.weighted_rows(J, r, w, epsM, epsh, inverse)
+        except (TypeError, ValueError):  # not float64 (or of the wrong shape: raised again)
+            J, r, w = (np.asarray(a, dtype=np.float64) for a in (J, r, w))
+            found = compiled.weighted_rows(J, r, w, epsM, epsh, inverse)
         if found is not None:  # (None: squares that overflow, which the sums below decide)
             return found  # type: ignore[no-any-return]
     scale = lightest = 1.0
@@ -488,7 +493,9 @@ class HQPSolver:
     statuses), the levels above are kept, and what they leave free takes the nearest command
     (in the M⁻¹ metric) to holding the robot against gravity with damping, τ = h − k M q̇
     (``HOLD_DAMPING``), within their inequalities. If even that QP fails, the command is the
-    hold clipped to the torque bounds.
+    hold clipped to the torque bounds. The one exception: a task whose terms do not have its
+    shape (a bug of that task) raises a ConfigurationError that names the task and the term
+    (:func:`~wbcf.solvers.command.check_terms`; the loop's monitor then stops safely).
 
     Args:
         backend: QP backend by qpsolvers name ("proxqp" default: persistent and warm-started).
@@ -551,7 +558,11 @@ class HQPSolver:
         levels = stack.evaluate(robot, dt, Inequalities)
         n = robot.nv
         M, h = robot.M, robot.h
-        force = force_feedforward(levels, n)
+        try:
+            force = force_feedforward(levels, n)
+        except ValueError:  # a force part of the wrong shape
+            check_terms([t for lt in levels for t in lt.tasks], n)
+            raise
         if force is not None:  # hybrid force/motion: τ = M q̈ + h + Σ Jᵀ Ω_f f*
             h = h + force
         eps = self.regularization
@@ -568,7 +579,11 @@ class HQPSolver:
             if free.full:  # the levels above left no freedom: this one keeps their command
                 if not lt.tasks:  # (and no QP below reads the inequalities any more)
                     continue
-                J, r, _ = stack_rows(lt.tasks)
+                try:
+                    J, r, _ = stack_rows(lt.tasks)
+                except ValueError:
+                    check_terms(lt.tasks, n)
+                    raise
                 if _finite_total(J, r):
                     statuses.append(_solved(k + 1, "ok (no freedom left)"))
                     continue
@@ -580,12 +595,20 @@ class HQPSolver:
                 ineq.add(robot, h, lt.constraints)
             if not lt.tasks:
                 continue
-            rows, r, w = stack_rows(lt.tasks)  # (rows unweighted: the damping's D)
+            try:
+                rows, r, w = stack_rows(lt.tasks)  # (rows unweighted: the damping's D)
+            except ValueError:
+                check_terms(lt.tasks, n)
+                raise
             if damp and inverse is None:
                 inverse = _inverse_and_trace(M)
-            J, r, big, scale, lightest, terms = _weighted_rows(
-                rows, r, w, epsM, epsh, None if inverse is None else inverse[0]
-            )
+            try:
+                J, r, big, scale, lightest, terms = _weighted_rows(
+                    rows, r, w, epsM, epsh, None if inverse is None else inverse[0]
+                )
+            except ValueError:  # terms of the wrong shape (a task's bug): which, and how
+                check_terms(lt.tasks, n)
+                raise
             x: Array | None = None
             note = "non-finite problem data"
             Z = free.Z  # what the levels above leave free (restored if this level fails)

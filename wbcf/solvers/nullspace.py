@@ -18,6 +18,7 @@ from wbcf.solvers.command import (
     Array,
     Command,
     SolveStatus,
+    check_terms,
     damped_hold,
     hold_acceleration,
     level_statuses,
@@ -183,19 +184,27 @@ class NullspaceSolver:
         """
         kernel = linalg.kernel()
         if kernel is None:  # a source tree that was not built
-            return self._project_numpy(robot, groups)
-        tau, qdd, dropped, why, above, change = kernel.hierarchy(
-            robot.whitening,
-            robot.h,
-            robot.M,
-            groups if isinstance(groups, list) else list(groups),
-            hold_acceleration(robot),
-            self.rcond,
-            self.singular_threshold,
-            self.damping,
-            linalg.NEGLIGIBLE_ROW * linalg.NEGLIGIBLE_ROW,  # read now: tests change it
-            PRIORITY_TOLERANCE,
-        )
+            try:
+                return self._project_numpy(robot, groups)
+            except ValueError:  # numpy's "not aligned": which term of which task
+                check_terms([t for group in groups for t in group], robot.nv)
+                raise
+        try:
+            tau, qdd, dropped, why, above, change = kernel.hierarchy(
+                robot.whitening,
+                robot.h,
+                robot.M,
+                groups if isinstance(groups, list) else list(groups),
+                hold_acceleration(robot),
+                self.rcond,
+                self.singular_threshold,
+                self.damping,
+                linalg.NEGLIGIBLE_ROW * linalg.NEGLIGIBLE_ROW,  # read now: tests change it
+                PRIORITY_TOLERANCE,
+            )
+        except (TypeError, ValueError):  # terms of the wrong shape, or not float64
+            check_terms([t for group in groups for t in group], robot.nv)
+            return self._project_numpy(robot, groups)  # (it takes any real dtype)
         if why == kernel.Why.KEPT:
             return Projection(tau, qdd)
         if why == kernel.Why.SVD_FAILED:  # dgesdd did not converge: numpy's SVD as a fallback
