@@ -18,6 +18,7 @@ import pytest
 
 import wbcf
 from wbcf import linalg
+from wbcf.constraints.constraint import Inequalities
 from wbcf.errors import ConfigurationError
 from wbcf.solvers import hqp, nullspace
 from wbcf.stack import LevelTerms
@@ -148,3 +149,37 @@ def test_terms_of_the_wrong_shape_are_named(
         return
     with pytest.raises(ConfigurationError, match=message):
         SOLVERS[solver]().solve(_Levels((good,), (bad,)), robot, 0.002)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.int64])
+@pytest.mark.parametrize("kind", ["rows", "acceleration", "torque"])
+def test_a_constraints_bounds_of_other_dtypes_give_the_float64_command(
+    robot: wbcf.Robot, dtype: type, kind: str
+) -> None:
+    """A user's constraint may hand the stacked QP its rows and bounds as float32 or integer
+    arrays (the kernel's stacking then leaves them to the numpy form): the command of their
+    float64 form, to rounding."""
+    n = robot.nv
+    task = _terms("reach", np.eye(3, n), np.array([40.0, -30.0, 20.0]))
+    posture = _terms("posture", np.eye(n), np.zeros(n))
+
+    def command(as_type: type) -> wbcf.solvers.Command:
+        if kind == "rows":  # binding: the reach asks 40 along the row's direction
+            bounds = {"C": np.eye(1, n), "lower": -np.ones(1) * 5, "upper": np.ones(1) * 5}
+        elif kind == "acceleration":
+            bounds = {"acc_lower": -np.full(n, 10.0), "acc_upper": np.full(n, 10.0)}
+        else:
+            bounds = {"tau_lower": -np.full(n, 500.0), "tau_upper": np.full(n, 500.0)}
+        c = Inequalities("c", **{k: v.astype(as_type) for k, v in bounds.items()})
+        levels = [LevelTerms((task,), (c,)), LevelTerms((posture,), ())]
+
+        class Stack:
+            def evaluate(self, robot: wbcf.Robot, dt: float, form: object) -> list[Any]:
+                return levels
+
+        return hqp.HQPSolver().solve(Stack(), robot, 0.002)  # type: ignore[arg-type]
+
+    reference, other = command(np.float64), command(dtype)
+    assert other.status.ok and reference.status.ok, other.status.message
+    scale = max(1.0, float(np.abs(reference.tau).max()))
+    assert np.allclose(other.tau, reference.tau, rtol=0.0, atol=1e-7 * scale)

@@ -150,7 +150,9 @@ class _Inequalities:
         if not self.C.shape[0]:  # no rows before: the first constraint's own (unless more)
             del C[0], l[0], u[0]
         if C:
-            self.C = C[0] if len(C) == 1 else np.vstack(C)
+            # (float64: a constraint's rows may come in another dtype, which the kernel's
+            # widening and minimizer, like the backends, read as float64)
+            self.C = np.asarray(C[0] if len(C) == 1 else np.vstack(C), dtype=np.float64)
         self.lo = np.concatenate((*l, lb))
         self.hi = np.concatenate((*u, ub))
         self._rows = self._at = None
