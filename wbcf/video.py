@@ -467,7 +467,7 @@ class _InsetSource:
         vision, plant, scene = self.vision, self.plant, self.scene
         q = plant.data.qpos[plant.qpos_addresses]
         # the markers' poses as the sensor takes them (a robot frame, a scene body, a path)
-        poses = vision._poses(plant.time, q)
+        poses = vision.marker_poses(plant.time, q)
         plate_pos = np.array([poses[m].translation for m in scene.markers])
         plate_quat = np.empty((len(scene.markers), 4))
         for i, m in enumerate(scene.markers):

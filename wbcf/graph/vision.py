@@ -1444,7 +1444,11 @@ class VisionRuntime:
         return task
 
     # ------------------------------------------------------------------ hook
-    def _poses(self, t: float, q: Array) -> dict[str, pin.SE3]:
+    def marker_poses(self, t: float, q: Array) -> dict[str, pin.SE3]:
+        """Every marker's placement in the world at time t [s] and joint positions q: on a
+        frame of the robot (forward kinematics at q), on a body of the scene (the plant's), on
+        a path (its offset at t), or fixed. What the sensors see this tick, and what a video's
+        insets draw (:mod:`wbcf.video`)."""
         model, data = self.model, self._data
         pin.framesForwardKinematics(model, data, q)
         poses = {}
@@ -1465,7 +1469,7 @@ class VisionRuntime:
 
     def before(self, tick: Any) -> None:
         t, q = tick.t, np.asarray(tick.reading.q, dtype=float)
-        poses = self._poses(t, q)
+        poses = self.marker_poses(t, q)
         self._history.append((t, {n: p.copy() for n, p in poses.items()}))
         while self._history and self._history[0][0] < t - 1.0:
             self._history.popleft()
@@ -1524,7 +1528,7 @@ class VisionRuntime:
             cartesian = np.full(6, np.nan)
             if desired is not None:
                 truth = self.sensors[task.camera].transform_left_to_world * desired
-                now = self._poses(tick.t, q)[task.tracker.marker.name]
+                now = self.marker_poses(tick.t, q)[task.tracker.marker.name]
                 cartesian = np.concatenate(
                     (
                         np.asarray(now.translation - truth.translation),
