@@ -1,10 +1,11 @@
-"""Shared helpers of the tests: random states within limits, tolerances."""
+"""Shared helpers of the tests: random states within limits, tolerances, task terms."""
 
 from __future__ import annotations
 
 import json
 import math
 import signal
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -13,6 +14,8 @@ import numpy.typing as npt
 import pinocchio as pin
 
 import wbcf
+from wbcf.stack import LevelTerms
+from wbcf.tasks.task import TaskTerms
 
 Array = npt.NDArray[np.float64]
 
@@ -28,6 +31,36 @@ def random_state(
     q = rng.uniform(mid - half, mid + half)
     v = rng.normal(scale=0.5, size=robot.nv)
     return q, v
+
+
+def task_terms(name: str, J: npt.NDArray[Any], r: npt.NDArray[Any], **extra: Any) -> TaskTerms:
+    """A task's terms for one tick, rows J and reference r: no drift and weights 1 (in J's
+    dtype) unless ``extra`` gives them (drift, weight, force_selection, force_ref)."""
+    m = J.shape[0]
+    return TaskTerms(
+        name=name,
+        J=J,
+        drift=extra.get("drift", np.zeros(m, dtype=J.dtype)),
+        acc_ref=r,
+        error=np.zeros(m),
+        velocity=np.zeros(m),
+        weight=extra.get("weight", np.ones(m, dtype=J.dtype)),
+        force_selection=extra.get("force_selection"),
+        force_ref=extra.get("force_ref"),
+    )
+
+
+class TermsStack:
+    """A stack whose evaluation returns given terms, to hand a solver levels as they are:
+    each level a LevelTerms, or a sequence of task terms (without constraints)."""
+
+    def __init__(self, *levels: LevelTerms[Any] | Sequence[TaskTerms]) -> None:
+        self.levels = [
+            lt if isinstance(lt, LevelTerms) else LevelTerms(tuple(lt), ()) for lt in levels
+        ]
+
+    def evaluate(self, robot: wbcf.Robot, dt: float, form: object) -> list[LevelTerms[Any]]:
+        return self.levels
 
 
 def relative_error(a: Array, b: Array) -> float:

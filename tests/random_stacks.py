@@ -26,8 +26,9 @@ import qpsolvers
 import wbcf
 from wbcf.constraints import JointLimits, TorqueLimits
 from wbcf.tasks import JointTask, OrientationTask, PoseTask, PositionTask, PostureTask
+from wbcf.tasks.task import TaskTerms
 
-from .helpers import random_state, relative_error
+from .helpers import random_state, relative_error, task_terms
 
 Array = np.ndarray
 Entry = wbcf.tasks.Task | wbcf.constraints.Constraint
@@ -262,12 +263,34 @@ def check_priority(
     )
 
 
+def degenerate_tasks(rng: np.random.Generator, n: int) -> list[TaskTerms]:
+    """Six tasks' terms in a random order, degenerate together: rows A (3 × n), A with a
+    structurally zero row, A with a duplicated row (weighted), two rows dependent on A's
+    (1e-13 apart), a near-singular pair (A's first row and one 1e-5 from it), more rows than
+    joints, and A itself. A near-singular level's SVD direction leans into what the levels
+    above took by ~ε/σ (tests/test_nullspace_kernel.py, tests/test_hqp_priority.py)."""
+    A = rng.normal(size=(3, n))
+    near = np.vstack([A[0], A[0] + 1e-5 * rng.normal(size=n)])
+    tasks = [
+        task_terms("zero_row", np.vstack([A[:2], np.zeros((1, n))]), rng.normal(size=3)),
+        task_terms(
+            "dup", np.vstack([A, A[:1]]), rng.normal(size=4), weight=rng.uniform(0.1, 10, 4)
+        ),
+        task_terms("dependent", A[:2] + 1e-13 * rng.normal(size=(2, n)), rng.normal(size=2)),
+        task_terms("near_singular", near, rng.normal(size=2)),
+        task_terms("tall", rng.normal(size=(n + 3, n)), rng.normal(size=n + 3)),
+        task_terms("after_full", A, rng.normal(size=3)),
+    ]
+    return [tasks[i] for i in rng.permutation(len(tasks))]
+
+
 __all__ = [
     "DEGENERATE_FRAMES",
     "PriorityCheck",
     "RandomStack",
     "achieved",
     "check_priority",
+    "degenerate_tasks",
     "dropped_solvable",
     "feasible",
     "joint_stack",

@@ -16,9 +16,9 @@ import pinocchio as pin
 import pytest
 
 import wbcf
+from tests.helpers import TermsStack
+from tests.random_stacks import degenerate_tasks
 from wbcf.solvers import hqp
-from wbcf.stack import LevelTerms
-from wbcf.tasks.task import TaskTerms
 
 #: A level's J q̈ after the levels below, against its own solution's, relative to
 #: max(1, ‖J q̈‖): the null-space solver's PRIORITY_TOLERANCE is 1e-6; measured ≤ 1.1e-11.
@@ -39,30 +39,6 @@ class _Recording(hqp.HQPSolver):
         return x, note
 
 
-class _Levels:
-    """A stack whose evaluation returns these levels' terms (one task a level)."""
-
-    def __init__(self, tasks: list[TaskTerms]) -> None:
-        self.levels = [LevelTerms((t,), ()) for t in tasks]
-
-    def evaluate(self, robot: wbcf.Robot, dt: float, form: object) -> list[LevelTerms]:
-        return self.levels  # type: ignore[return-value]
-
-
-def _terms(name: str, J: np.ndarray, r: np.ndarray, weight: np.ndarray | None = None) -> TaskTerms:
-    m = J.shape[0]
-    zeros = np.zeros(m)
-    return TaskTerms(
-        name=name,
-        J=J,
-        drift=zeros,
-        acc_ref=r,
-        error=zeros,
-        velocity=zeros,
-        weight=np.ones(m) if weight is None else weight,
-    )
-
-
 @pytest.mark.parametrize("name", ["tx90", "iiwa14"])
 def test_degenerate_stacks_keep_every_level(name: str) -> None:
     robot = wbcf.Robot(name)
@@ -71,19 +47,9 @@ def test_degenerate_stacks_keep_every_level(name: str) -> None:
     robot.update(pin.neutral(robot.model) + rng.uniform(-0.5, 0.5, n), rng.uniform(-1, 1, n))
     worst = 0.0
     for _ in range(60):
-        A = rng.normal(size=(3, n))
-        near = np.vstack([A[0], A[0] + 1e-5 * rng.normal(size=n)])
-        tasks = [
-            _terms("zero_row", np.vstack([A[:2], np.zeros((1, n))]), rng.normal(size=3)),
-            _terms("dup", np.vstack([A, A[:1]]), rng.normal(size=4), rng.uniform(0.1, 10, 4)),
-            _terms("dependent", A[:2] + 1e-13 * rng.normal(size=(2, n)), rng.normal(size=2)),
-            _terms("near_singular", near, rng.normal(size=2)),
-            _terms("tall", rng.normal(size=(n + 3, n)), rng.normal(size=n + 3)),
-            _terms("after_full", A, rng.normal(size=3)),
-        ]
-        tasks = [tasks[i] for i in rng.permutation(len(tasks))]
+        tasks = degenerate_tasks(rng, n)
         solver = _Recording()
-        command = solver.solve(_Levels(tasks), robot, 0.002)  # type: ignore[arg-type]
+        command = solver.solve(TermsStack(*[(t,) for t in tasks]), robot, 0.002)  # type: ignore[arg-type]
         assert command.status.ok, command.status.message
         assert solver.solutions, "no level was solved"
         for k, own in solver.solutions.items():

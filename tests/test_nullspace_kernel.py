@@ -14,7 +14,8 @@ import pinocchio as pin
 import pytest
 
 import wbcf
-from tests.random_stacks import joint_stack, random_stack
+from tests.helpers import task_terms
+from tests.random_stacks import degenerate_tasks, joint_stack, random_stack
 from wbcf import linalg
 from wbcf.solvers.nullspace import NullspaceSolver, Projection
 from wbcf.tasks.task import TaskTerms
@@ -37,22 +38,6 @@ def assert_same(kernel: Projection, numpy_form: Projection, agree: float = AGREE
     assert kernel.dropped == numpy_form.dropped
     # the reason names the same level; its printed change is rounding-level either way
     assert kernel.reason.split(" by ")[0] == numpy_form.reason.split(" by ")[0]
-
-
-def terms(name: str, J: np.ndarray, r: np.ndarray, **extra: np.ndarray) -> TaskTerms:
-    m = J.shape[0]
-    zeros = np.zeros(m)
-    return TaskTerms(
-        name=name,
-        J=J,
-        drift=extra.get("drift", zeros),
-        acc_ref=r,
-        error=zeros,
-        velocity=zeros,
-        weight=extra.get("weight", np.ones(m)),
-        force_selection=extra.get("force_selection"),
-        force_ref=extra.get("force_ref"),
-    )
 
 
 def test_the_kernel_is_built() -> None:
@@ -98,11 +83,11 @@ def test_degenerate_groups(robot: wbcf.Robot) -> None:
         tall = rng.normal(size=(n + 3, n))  # more rows than joints: takes every direction
         f = rng.normal(size=3)
         groups = [
-            [terms("zero_row", zero_row, rng.normal(size=3))],
-            [terms("dup", duplicated, rng.normal(size=4), weight=rng.uniform(0.1, 10, 4))],
-            [terms("dependent", dependent, rng.normal(size=2))],
+            [task_terms("zero_row", zero_row, rng.normal(size=3))],
+            [task_terms("dup", duplicated, rng.normal(size=4), weight=rng.uniform(0.1, 10, 4))],
+            [task_terms("dependent", dependent, rng.normal(size=2))],
             [
-                terms(
+                task_terms(
                     "force",
                     zero_row,
                     rng.normal(size=3),
@@ -110,8 +95,8 @@ def test_degenerate_groups(robot: wbcf.Robot) -> None:
                     force_ref=f,
                 )
             ],
-            [terms("tall", tall, rng.normal(size=n + 3))],
-            [terms("after_full", A, rng.normal(size=3))],
+            [task_terms("tall", tall, rng.normal(size=n + 3))],
+            [task_terms("after_full", A, rng.normal(size=3))],
         ]
         order = rng.permutation(len(groups))
         assert_same(*both(robot, [groups[i] for i in order]))
@@ -134,9 +119,9 @@ def test_near_singular_levels_are_damped_alike(robot: wbcf.Robot) -> None:
         A = rng.normal(size=(3, n))
         near = np.vstack([A[0], A[0] + 10 ** rng.uniform(-7, -3) * rng.normal(size=n)])
         groups = [
-            [terms("near", near, rng.normal(size=2))],
-            [terms("regular", A, rng.normal(size=3))],
-            [terms("tall", rng.normal(size=(n + 3, n)), rng.normal(size=n + 3))],
+            [task_terms("near", near, rng.normal(size=2))],
+            [task_terms("regular", A, rng.normal(size=3))],
+            [task_terms("tall", rng.normal(size=(n + 3, n)), rng.normal(size=n + 3))],
         ]
         kernel, numpy_form = both(robot, groups)
         assert_same(kernel, numpy_form, AGREE_NEAR_SINGULAR)
@@ -160,22 +145,7 @@ def test_a_near_singular_level_below_degenerate_ones_keeps_every_priority(
     n = robot.nv
     robot.update(pin.neutral(robot.model) + rng.uniform(-0.5, 0.5, n), rng.uniform(-1, 1, n))
     for _ in range(60):
-        A = rng.normal(size=(3, n))
-        zero_row = np.vstack([A[:2], np.zeros((1, n))])
-        near = np.vstack([A[0], A[0] + 1e-5 * rng.normal(size=n)])
-        groups = [
-            [terms("zero_row", zero_row, rng.normal(size=3))],
-            [
-                terms(
-                    "dup", np.vstack([A, A[:1]]), rng.normal(size=4), weight=rng.uniform(0.1, 10, 4)
-                )
-            ],
-            [terms("dependent", A[:2] + 1e-13 * rng.normal(size=(2, n)), rng.normal(size=2))],
-            [terms("near_singular", near, rng.normal(size=2))],
-            [terms("tall", rng.normal(size=(n + 3, n)), rng.normal(size=n + 3))],
-            [terms("after_full", A, rng.normal(size=3))],
-        ]
-        order = [groups[i] for i in rng.permutation(len(groups))]
+        order = [[t] for t in degenerate_tasks(rng, n)]
         kernel, numpy_form = both(robot, order)
         assert kernel.dropped is None and numpy_form.dropped is None, (
             [g[0].name for g in order],
@@ -195,10 +165,13 @@ def test_strided_and_fortran_inputs(robot: wbcf.Robot) -> None:
     Jf = np.asfortranarray(rng.normal(size=(4, n)))
     weight = np.broadcast_to(np.float64(2.0), (6,))  # zero stride
     r = rng.normal(size=12)[::2]
-    groups = [[terms("strided", J, r, weight=weight)], [terms("fortran", Jf, rng.normal(size=4))]]
+    groups = [
+        [task_terms("strided", J, r, weight=weight)],
+        [task_terms("fortran", Jf, rng.normal(size=4))],
+    ]
     contiguous = [
-        [terms("strided", J.copy(), r.copy(), weight=np.full(6, 2.0))],
-        [terms("fortran", np.ascontiguousarray(Jf), groups[1][0].acc_ref.copy())],
+        [task_terms("strided", J.copy(), r.copy(), weight=np.full(6, 2.0))],
+        [task_terms("fortran", np.ascontiguousarray(Jf), groups[1][0].acc_ref.copy())],
     ]
     solver = NullspaceSolver()
     a, b = solver.project(robot, groups), solver.project(robot, contiguous)
@@ -222,7 +195,7 @@ def test_non_finite_terms_drop_their_group_and_hold_the_rest(where: str, value: 
         "force_ref": rng.normal(size=2),
     }
     bad[where][-1] = value
-    second = terms(
+    second = task_terms(
         "second",
         bad["J"],
         bad["acc_ref"],
@@ -231,9 +204,9 @@ def test_non_finite_terms_drop_their_group_and_hold_the_rest(where: str, value: 
         force_ref=bad["force_ref"],
     )
     groups = [
-        [terms("first", rng.normal(size=(2, n)), rng.normal(size=2))],
+        [task_terms("first", rng.normal(size=(2, n)), rng.normal(size=2))],
         [second],
-        [terms("third", rng.normal(size=(2, n)), rng.normal(size=2))],
+        [task_terms("third", rng.normal(size=(2, n)), rng.normal(size=2))],
     ]
     kernel, numpy_form = both(robot, groups)
     assert_same(kernel, numpy_form)
@@ -257,8 +230,8 @@ def test_a_broken_priority_drops_the_same_level(monkeypatch: pytest.MonkeyPatch)
     A = rng.normal(size=(3, n))
     noise = 1e-17 * rng.normal(size=(1, n))  # a row of rounding noise
     groups = [
-        [terms("top", A, rng.normal(size=3))],
-        [terms("noise", noise, np.array([1.0]))],
+        [task_terms("top", A, rng.normal(size=3))],
+        [task_terms("noise", noise, np.array([1.0]))],
     ]
     kernel, numpy_form = both(robot, groups)
     assert_same(kernel, numpy_form)
@@ -272,7 +245,7 @@ def test_a_dgesdd_failure_falls_back_to_the_numpy_form(monkeypatch: pytest.Monke
     robot = wbcf.Robot("tx90")
     rng = np.random.default_rng(8)
     robot.update(pin.neutral(robot.model), np.zeros(robot.nv))
-    groups = [[terms("task", rng.normal(size=(3, robot.nv)), rng.normal(size=3))]]
+    groups = [[task_terms("task", rng.normal(size=(3, robot.nv)), rng.normal(size=3))]]
     kernel = linalg.kernel()
     assert kernel is not None
     real = kernel.hierarchy

@@ -11,12 +11,11 @@ numpy forms raised numpy's "shapes not aligned").
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 import pytest
 
 import wbcf
+from tests.helpers import TermsStack, task_terms
 from wbcf import linalg
 from wbcf.constraints.constraint import Inequalities
 from wbcf.errors import ConfigurationError
@@ -25,31 +24,6 @@ from wbcf.stack import LevelTerms
 from wbcf.tasks.task import TaskTerms
 
 SOLVERS = {"hqp": hqp.HQPSolver, "nullspace": nullspace.NullspaceSolver}
-
-
-class _Levels:
-    """A stack whose evaluation returns these levels' terms."""
-
-    def __init__(self, *levels: tuple[TaskTerms, ...]) -> None:
-        self.levels = [LevelTerms(tasks, ()) for tasks in levels]
-
-    def evaluate(self, robot: wbcf.Robot, dt: float, form: object) -> list[LevelTerms[Any]]:
-        return self.levels
-
-
-def _terms(name: str, J: np.ndarray, r: np.ndarray, **extra: np.ndarray) -> TaskTerms:
-    m = J.shape[0]
-    return TaskTerms(
-        name=name,
-        J=J,
-        drift=extra.get("drift", np.zeros(m, dtype=J.dtype)),
-        acc_ref=r,
-        error=np.zeros(m),
-        velocity=np.zeros(m),
-        weight=extra.get("weight", np.ones(m, dtype=J.dtype)),
-        force_selection=extra.get("force_selection"),
-        force_ref=extra.get("force_ref"),
-    )
 
 
 @pytest.fixture
@@ -74,9 +48,9 @@ def test_other_dtypes_give_the_float64_command(robot: wbcf.Robot, solver: str, d
         levels.append((J, r, rng.integers(1, 4, size=m), f"level{k}"))
 
     def command(as_type: type) -> wbcf.solvers.Command:
-        stack = _Levels(
+        stack = TermsStack(
             *(
-                (_terms(name, J.astype(as_type), r.astype(as_type), weight=w.astype(as_type)),)
+                (task_terms(name, J.astype(as_type), r.astype(as_type), weight=w.astype(as_type)),)
                 for J, r, w, name in levels
             )
         )
@@ -127,7 +101,7 @@ def test_terms_of_the_wrong_shape_are_named(
         extra["weight"] = np.ones(1)
     else:
         extra["force_selection"], extra["force_ref"] = np.eye(3), np.ones(2)
-    good = _terms("good", np.eye(2, n), np.ones(2))
+    good = task_terms("good", np.eye(2, n), np.ones(2))
     bad = TaskTerms(
         name="bad",
         J=J,
@@ -142,13 +116,13 @@ def test_terms_of_the_wrong_shape_are_named(
     if not built and term == "weight":
         # the numpy forms broadcast one weight over the rows, NumPy's rule: the command of
         # that weight on every row (the kernels, which read a weight per row, name it)
-        command = SOLVERS[solver]().solve(_Levels((good,), (bad,)), robot, 0.002)  # type: ignore[arg-type]
+        command = SOLVERS[solver]().solve(TermsStack((good,), (bad,)), robot, 0.002)  # type: ignore[arg-type]
         every = TaskTerms(**{**bad.__dict__, "weight": np.ones(3)})
-        same = SOLVERS[solver]().solve(_Levels((good,), (every,)), robot, 0.002)  # type: ignore[arg-type]
+        same = SOLVERS[solver]().solve(TermsStack((good,), (every,)), robot, 0.002)  # type: ignore[arg-type]
         assert np.array_equal(command.tau, same.tau)
         return
     with pytest.raises(ConfigurationError, match=message):
-        SOLVERS[solver]().solve(_Levels((good,), (bad,)), robot, 0.002)  # type: ignore[arg-type]
+        SOLVERS[solver]().solve(TermsStack((good,), (bad,)), robot, 0.002)  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize("dtype", [np.float32, np.int64])
@@ -160,8 +134,8 @@ def test_a_constraints_bounds_of_other_dtypes_give_the_float64_command(
     arrays (the kernel's stacking then leaves them to the numpy form): the command of their
     float64 form, to rounding."""
     n = robot.nv
-    task = _terms("reach", np.eye(3, n), np.array([40.0, -30.0, 20.0]))
-    posture = _terms("posture", np.eye(n), np.zeros(n))
+    task = task_terms("reach", np.eye(3, n), np.array([40.0, -30.0, 20.0]))
+    posture = task_terms("posture", np.eye(n), np.zeros(n))
 
     def command(as_type: type) -> wbcf.solvers.Command:
         if kind == "rows":  # binding: the reach asks 40 along the row's direction
@@ -171,13 +145,8 @@ def test_a_constraints_bounds_of_other_dtypes_give_the_float64_command(
         else:
             bounds = {"tau_lower": -np.full(n, 500.0), "tau_upper": np.full(n, 500.0)}
         c = Inequalities("c", **{k: v.astype(as_type) for k, v in bounds.items()})
-        levels = [LevelTerms((task,), (c,)), LevelTerms((posture,), ())]
-
-        class Stack:
-            def evaluate(self, robot: wbcf.Robot, dt: float, form: object) -> list[Any]:
-                return levels
-
-        return hqp.HQPSolver().solve(Stack(), robot, 0.002)  # type: ignore[arg-type]
+        stack = TermsStack(LevelTerms((task,), (c,)), (posture,))
+        return hqp.HQPSolver().solve(stack, robot, 0.002)  # type: ignore[arg-type]
 
     reference, other = command(np.float64), command(dtype)
     assert other.status.ok and reference.status.ok, other.status.message
