@@ -39,7 +39,8 @@ lapack: Any = _Lapack()
 @functools.cache
 def compiled(name: str) -> Any:
     """The compiled module ``wbcf.<name>`` (a Cython kernel, which ``pip install`` builds:
-    ``_hierarchy``, the null-space projection; ``_stacked``, the stacked QP's common path),
+    ``_hierarchy``, the null-space projection; ``_stacked``, the stacked QP's common path;
+    ``_limits``, the joint limits' bounds),
     imported on its first use like SciPy's LAPACK above (each loads it); None in a source
     tree that was not built, where the numpy forms run instead, ~3× slower."""
     try:

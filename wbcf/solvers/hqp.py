@@ -558,13 +558,17 @@ class HQPSolver:
             dt: control period [s] (read by constraints).
         """
         levels = stack.evaluate(robot, dt, Inequalities)
+        try:
+            return self._command(levels, robot)
+        except ValueError:  # terms of the wrong shape (a task's bug): which, and how
+            check_terms([t for lt in levels for t in lt.tasks], robot.nv)
+            raise
+
+    def _command(self, levels: list[LevelTerms[Inequalities]], robot: Robot) -> Command:
+        """:meth:`solve` for the levels' terms of this tick."""
         n = robot.nv
         M, h = robot.M, robot.h
-        try:
-            force = force_feedforward(levels, n)
-        except ValueError:  # a force part of the wrong shape
-            check_terms([t for lt in levels for t in lt.tasks], n)
-            raise
+        force = force_feedforward(levels, n)
         if force is not None:  # hybrid force/motion: τ = M q̈ + h + Σ Jᵀ Ω_f f*
             h = h + force
         eps = self.regularization
@@ -581,11 +585,7 @@ class HQPSolver:
             if free.full:  # the levels above left no freedom: this one keeps their command
                 if not lt.tasks:  # (and no QP below reads the inequalities any more)
                     continue
-                try:
-                    J, r, _ = stack_rows(lt.tasks)
-                except ValueError:
-                    check_terms(lt.tasks, n)
-                    raise
+                J, r, _ = stack_rows(lt.tasks)
                 if _finite_total(J, r):
                     statuses.append(_solved(k + 1, "ok (no freedom left)"))
                     continue
@@ -597,20 +597,12 @@ class HQPSolver:
                 ineq.add(robot, h, lt.constraints)
             if not lt.tasks:
                 continue
-            try:
-                rows, r, w = stack_rows(lt.tasks)  # (rows unweighted: the damping's D)
-            except ValueError:
-                check_terms(lt.tasks, n)
-                raise
+            rows, r, w = stack_rows(lt.tasks)  # (rows unweighted: the damping's D)
             if damp and inverse is None:
                 inverse = _inverse_and_trace(M)
-            try:
-                J, r, big, scale, lightest, terms = _weighted_rows(
-                    rows, r, w, epsM, epsh, None if inverse is None else inverse[0]
-                )
-            except ValueError:  # terms of the wrong shape (a task's bug): which, and how
-                check_terms(lt.tasks, n)
-                raise
+            J, r, big, scale, lightest, terms = _weighted_rows(
+                rows, r, w, epsM, epsh, None if inverse is None else inverse[0]
+            )
             x: Array | None = None
             note = "non-finite problem data"
             Z = free.Z  # what the levels above leave free (restored if this level fails)
